@@ -1,0 +1,445 @@
+"""Sensor messages as numpy values, and their protobuf form.
+
+This module and its siblings are the only place where numpy meets protobuf. A
+:class:`SensorMessage` is the validated numpy view of one of the six sensor messages; it is
+built by :func:`sensor_message` (from numpy) or :func:`from_proto` / :func:`decode` (from the
+wire), and turned back by :func:`to_proto` / :func:`encode`. Both directions validate and raise
+:class:`~vind.errors.MessageError` naming the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Union
+
+import numpy as np
+from google.protobuf.message import DecodeError
+from numpy.typing import ArrayLike, NDArray
+
+from vind.errors import MessageError
+from vind.msg.kinds import KIND_SPECS, MessageKind
+from vind.v1 import header_pb2, sensor_pb2
+
+__all__ = [
+    "QUATERNION_NORM_TOLERANCE",
+    "SYMMETRY_TOLERANCE",
+    "ClockBase",
+    "SensorMessage",
+    "SensorProto",
+    "decode",
+    "encode",
+    "from_proto",
+    "proto_class",
+    "sensor_message",
+    "to_proto",
+    "validate_proto",
+]
+
+SensorProto = Union[  # noqa: UP007 - a runtime alias used in isinstance-free annotations
+    sensor_pb2.Pose2D,
+    sensor_pb2.Twist2D,
+    sensor_pb2.Accel2D,
+    sensor_pb2.Pose3D,
+    sensor_pb2.Twist3D,
+    sensor_pb2.Accel3D,
+]
+
+#: Accepted deviation of a quaternion's norm from 1; within it the quaternion is normalised.
+QUATERNION_NORM_TOLERANCE = 1e-3
+#: Relative tolerance of the covariance symmetry check: |C - Cᵀ| ≤ tol · max(1, max |C|).
+SYMMETRY_TOLERANCE = 1e-9
+
+
+class ClockBase:
+    """Time bases of ``Header.clock`` (see header.proto)."""
+
+    EPOCH = header_pb2.CLOCK_BASE_EPOCH
+    BOOT = header_pb2.CLOCK_BASE_BOOT
+    SIM = header_pb2.CLOCK_BASE_SIM
+
+
+_PROTO_CLASSES: dict[MessageKind, type[SensorProto]] = {
+    MessageKind.POSE2D: sensor_pb2.Pose2D,
+    MessageKind.TWIST2D: sensor_pb2.Twist2D,
+    MessageKind.ACCEL2D: sensor_pb2.Accel2D,
+    MessageKind.POSE3D: sensor_pb2.Pose3D,
+    MessageKind.TWIST3D: sensor_pb2.Twist3D,
+    MessageKind.ACCEL3D: sensor_pb2.Accel3D,
+}
+_KIND_OF_CLASS: dict[type, MessageKind] = {cls: kind for kind, cls in _PROTO_CLASSES.items()}
+# the scalar value fields of the 2D messages, in component order
+_FIELDS_2D: dict[MessageKind, tuple[str, str, str]] = {
+    MessageKind.POSE2D: ("x", "y", "yaw"),
+    MessageKind.TWIST2D: ("vx", "vy", "yaw_rate"),
+    MessageKind.ACCEL2D: ("ax", "ay", "yaw_accel"),
+}
+
+
+def proto_class(kind: MessageKind) -> type[SensorProto]:
+    """The generated protobuf class of a message kind."""
+    return _PROTO_CLASSES[kind]
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SensorMessage:
+    """Validated numpy view of one sensor message.
+
+    Attributes:
+        kind: which of the six messages.
+        stamp_ns: time of validity [ns] in the clock base ``clock``.
+        values: shape (3,) for the 2D kinds and (6,) for Twist3D/Accel3D, in component order;
+            shape (7,) for Pose3D: position (x, y, z) [m] then orientation (w, x, y, z).
+            Read-only.
+        covariance: shape (3, 3) or (6, 6), ROS order; read-only.
+        mask: bitfield of the components the estimator may use (bit i = component i).
+        frame_id: frame the values are expressed in.
+        source_id: producing sensor.
+        seq: per-publisher sequence number.
+        clock: ``ClockBase`` of the stamp.
+    """
+
+    kind: MessageKind
+    stamp_ns: int
+    values: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    mask: int
+    frame_id: str = ""
+    source_id: str = ""
+    seq: int = 0
+    clock: int = field(default=ClockBase.EPOCH)
+
+    @property
+    def used(self) -> NDArray[np.bool_]:
+        """Boolean per covariance component: may the estimator use it."""
+        dim = KIND_SPECS[self.kind].dim
+        return np.array([(self.mask >> i) & 1 == 1 for i in range(dim)], dtype=bool)
+
+    @property
+    def position_m(self) -> NDArray[np.float64]:
+        """Pose3D: position (3,) [m]."""
+        self._require(MessageKind.POSE3D, "position_m")
+        return self.values[:3]
+
+    @property
+    def q_wxyz(self) -> NDArray[np.float64]:
+        """Pose3D: orientation quaternion (4,), w first."""
+        self._require(MessageKind.POSE3D, "q_wxyz")
+        return self.values[3:]
+
+    def _require(self, kind: MessageKind, what: str) -> None:
+        if self.kind is not kind:
+            raise MessageError(f"{what} exists only on {kind.value}, not on {self.kind.value}")
+
+    def with_seq(self, seq: int) -> SensorMessage:
+        """Copy with another sequence number (what a publisher stamps on)."""
+        return SensorMessage(
+            self.kind,
+            self.stamp_ns,
+            self.values,
+            self.covariance,
+            self.mask,
+            self.frame_id,
+            self.source_id,
+            seq,
+            self.clock,
+        )
+
+    def equals(self, other: SensorMessage) -> bool:
+        """Exact equality of every field (NaN equal to NaN)."""
+        return (
+            self.kind is other.kind
+            and self.stamp_ns == other.stamp_ns
+            and self.mask == other.mask
+            and self.frame_id == other.frame_id
+            and self.source_id == other.source_id
+            and self.seq == other.seq
+            and self.clock == other.clock
+            and np.array_equal(self.values, other.values, equal_nan=True)
+            and np.array_equal(self.covariance, other.covariance, equal_nan=True)
+        )
+
+
+# --- validation (pure Python on short lists: faster than numpy at these sizes) ----------------
+
+
+def _check_stamp(name: str, stamp_ns: int) -> None:
+    if not -(2**63) <= stamp_ns < 2**63:
+        raise MessageError(f"{name}.header.stamp_ns: expected an int64, got {stamp_ns}")
+    if stamp_ns < 0:
+        raise MessageError(f"{name}.header.stamp_ns: expected a time ≥ 0 ns, got {stamp_ns}")
+
+
+def _check_mask(name: str, mask: int, dim: int) -> None:
+    if not 0 <= mask < (1 << dim):
+        raise MessageError(
+            f"{name}.mask: expected a bitfield of {dim} components (0..{(1 << dim) - 1}), "
+            f"got {mask}"
+        )
+
+
+def _check_covariance(name: str, cov: Sequence[float], dim: int) -> None:
+    if len(cov) != dim * dim:
+        raise MessageError(
+            f"{name}.covariance: expected {dim * dim} values (row-major {dim}x{dim}), "
+            f"got {len(cov)}"
+        )
+    scale = 1.0
+    for i, c in enumerate(cov):
+        if not math.isfinite(c):
+            raise MessageError(
+                f"{name}.covariance[{i}] (row {i // dim}, col {i % dim}): "
+                f"expected a finite value, got {c}"
+            )
+        scale = max(scale, abs(c))
+    tol = SYMMETRY_TOLERANCE * scale
+    for r in range(dim):
+        d = cov[r * dim + r]
+        if d < 0.0:
+            raise MessageError(
+                f"{name}.covariance[{r * dim + r}] (variance of component {r}): "
+                f"expected ≥ 0, got {d}"
+            )
+        for c in range(r + 1, dim):
+            a, b = cov[r * dim + c], cov[c * dim + r]
+            if abs(a - b) > tol:
+                raise MessageError(
+                    f"{name}.covariance: expected a symmetric matrix, got [{r},{c}] = {a} "
+                    f"but [{c},{r}] = {b}"
+                )
+
+
+def _check_values(
+    name: str, kind: MessageKind, values: Sequence[float], mask: int
+) -> Sequence[float]:
+    """Check finiteness (NaN only where masked out) and the quaternion; returns the values with a
+    normalised quaternion."""
+    spec = KIND_SPECS[kind]
+    if kind is MessageKind.POSE3D:
+        comps: Sequence[tuple[int, str]] = [(0, "x"), (1, "y"), (2, "z")]
+    else:
+        comps = list(enumerate(spec.value_names))
+    for i, comp in comps:
+        v = values[i]
+        if not math.isfinite(v) and (mask >> i & 1 or not math.isnan(v)):
+            why = "a finite value" if math.isnan(v) else "a finite value (or NaN if masked out)"
+            raise MessageError(f"{name}.{_field_path(kind, comp)}: expected {why}, got {v}")
+    if kind is MessageKind.POSE3D:
+        w, x, y, z = values[3], values[4], values[5], values[6]
+        orientation_used = mask & 0b111000 != 0
+        finite = all(math.isfinite(q) for q in (w, x, y, z))
+        if not finite:
+            if orientation_used:
+                raise MessageError(
+                    f"{name}.orientation: expected a finite unit quaternion, got "
+                    f"(w, x, y, z) = ({w}, {x}, {y}, {z})"
+                )
+            return values
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            if not orientation_used and norm == 0.0:
+                return values  # orientation absent and masked out
+            raise MessageError(
+                f"{name}.orientation: expected a unit quaternion (|q| = 1 ± "
+                f"{QUATERNION_NORM_TOLERANCE:g}), got |q| = {norm:.6g} for (w, x, y, z) = "
+                f"({w}, {x}, {y}, {z})"
+            )
+        if abs(norm - 1.0) > 1e-12:  # leave already-normalised ones bit-exact
+            return [*values[:3], w / norm, x / norm, y / norm, z / norm]
+    return values
+
+
+def _field_path(kind: MessageKind, comp: str) -> str:
+    if kind in _FIELDS_2D:
+        return comp
+    if kind is MessageKind.POSE3D:
+        return f"position.{comp}"
+    axis = {"vx": "x", "vy": "y", "vz": "z", "ax": "x", "ay": "y", "az": "z"}
+    if comp in axis:
+        return f"linear.{axis[comp]}"
+    return f"angular.{'xyz'[['roll', 'pitch', 'yaw'].index(comp.partition('_')[0])]}"
+
+
+# --- numpy side -------------------------------------------------------------------------------
+
+
+def sensor_message(
+    kind: MessageKind,
+    stamp_ns: int,
+    values: ArrayLike,
+    covariance: ArrayLike,
+    *,
+    mask: int | None = None,
+    frame_id: str = "",
+    source_id: str = "",
+    seq: int = 0,
+    clock: int = ClockBase.EPOCH,
+    mask_nan: bool = True,
+) -> SensorMessage:
+    """Build a validated :class:`SensorMessage` from numpy values.
+
+    Args:
+        kind: message kind.
+        stamp_ns: time of validity [ns].
+        values: (3,), (6,) or, for Pose3D, (7,) = position [m] + quaternion (w, x, y, z).
+        covariance: (dim, dim) or its dim² row-major values.
+        mask: bitfield of usable components; None = all.
+        frame_id, source_id, seq, clock: header fields.
+        mask_nan: clear the mask bit of every NaN component (a sensor that did not measure it).
+
+    Raises:
+        MessageError: naming the field and the value.
+    """
+    spec = KIND_SPECS[kind]
+    name = kind.value
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    if v.shape != (spec.value_size,):
+        raise MessageError(
+            f"{name}.values: expected {spec.value_size} values ({', '.join(spec.value_names)}), "
+            f"got shape {np.shape(values)}"
+        )
+    c = np.asarray(covariance, dtype=np.float64)
+    if c.shape not in ((spec.dim, spec.dim), (spec.dim * spec.dim,)):
+        raise MessageError(
+            f"{name}.covariance: expected shape ({spec.dim}, {spec.dim}), got {c.shape}"
+        )
+    m = spec.full_mask if mask is None else int(mask)
+    _check_mask(name, m, spec.dim)
+    if mask_nan:
+        nan = np.isnan(v)
+        if kind is MessageKind.POSE3D:
+            if nan[:3].any():
+                m &= ~sum(1 << i for i in range(3) if nan[i])
+            if nan[3:].any():
+                m &= 0b000111
+        else:
+            m &= ~sum(1 << i for i in range(spec.dim) if nan[i])
+    if not isinstance(stamp_ns, int | np.integer):
+        raise MessageError(
+            f"{name}.header.stamp_ns: expected integer nanoseconds, got {stamp_ns!r}"
+        )
+    stamp = int(stamp_ns)
+    _check_stamp(name, stamp)
+    flat = c.reshape(-1).tolist()
+    _check_covariance(name, flat, spec.dim)
+    checked = _check_values(name, kind, v.tolist(), m)
+    return SensorMessage(
+        kind,
+        stamp,
+        _readonly(np.array(checked, dtype=np.float64)),
+        _readonly(np.array(flat, dtype=np.float64).reshape(spec.dim, spec.dim)),
+        m,
+        frame_id,
+        source_id,
+        int(seq),
+        int(clock),
+    )
+
+
+# --- protobuf side ----------------------------------------------------------------------------
+
+
+def _values_of(kind: MessageKind, pb: SensorProto) -> list[float]:
+    if kind in _FIELDS_2D:
+        a, b, c = _FIELDS_2D[kind]
+        return [getattr(pb, a), getattr(pb, b), getattr(pb, c)]
+    if isinstance(pb, sensor_pb2.Pose3D):
+        p, q = pb.position, pb.orientation
+        return [p.x, p.y, p.z, q.w, q.x, q.y, q.z]
+    assert isinstance(pb, sensor_pb2.Twist3D | sensor_pb2.Accel3D)
+    lin, ang = pb.linear, pb.angular
+    return [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+
+
+def _kind_of(pb: object) -> MessageKind:
+    kind = _KIND_OF_CLASS.get(type(pb))
+    if kind is None:
+        raise MessageError(f"expected one of the six sensor messages, got {type(pb).__name__}")
+    return kind
+
+
+def validate_proto(pb: SensorProto) -> None:
+    """Validate a received protobuf sensor message in place (no numpy); raises MessageError."""
+    kind = _kind_of(pb)
+    spec = KIND_SPECS[kind]
+    name = kind.value
+    mask = pb.mask if pb.HasField("mask") else spec.full_mask
+    _check_mask(name, mask, spec.dim)
+    _check_stamp(name, pb.header.stamp_ns)
+    _check_covariance(name, pb.covariance, spec.dim)
+    _check_values(name, kind, _values_of(kind, pb), mask)
+
+
+def from_proto(pb: SensorProto) -> SensorMessage:
+    """Validated numpy view of a protobuf sensor message; raises MessageError."""
+    kind = _kind_of(pb)
+    spec = KIND_SPECS[kind]
+    name = kind.value
+    mask = pb.mask if pb.HasField("mask") else spec.full_mask
+    _check_mask(name, mask, spec.dim)
+    h = pb.header
+    _check_stamp(name, h.stamp_ns)
+    cov = list(pb.covariance)
+    _check_covariance(name, cov, spec.dim)
+    values = _check_values(name, kind, _values_of(kind, pb), mask)
+    return SensorMessage(
+        kind,
+        h.stamp_ns,
+        _readonly(np.array(values, dtype=np.float64)),
+        _readonly(np.array(cov, dtype=np.float64).reshape(spec.dim, spec.dim)),
+        mask,
+        h.frame_id,
+        h.source_id,
+        h.seq,
+        h.clock,
+    )
+
+
+def to_proto(m: SensorMessage) -> SensorProto:
+    """Protobuf form of a :class:`SensorMessage` (already validated when built)."""
+    pb = _PROTO_CLASSES[m.kind]()
+    h = pb.header
+    h.stamp_ns = m.stamp_ns
+    h.frame_id = m.frame_id
+    h.source_id = m.source_id
+    h.seq = m.seq
+    h.clock = m.clock  # type: ignore[assignment]
+    v = m.values.tolist()
+    if m.kind in _FIELDS_2D:
+        a, b, c = _FIELDS_2D[m.kind]
+        setattr(pb, a, v[0])
+        setattr(pb, b, v[1])
+        setattr(pb, c, v[2])
+    elif isinstance(pb, sensor_pb2.Pose3D):
+        p, q = pb.position, pb.orientation
+        p.x, p.y, p.z = v[0], v[1], v[2]
+        q.w, q.x, q.y, q.z = v[3], v[4], v[5], v[6]
+    else:
+        assert isinstance(pb, sensor_pb2.Twist3D | sensor_pb2.Accel3D)
+        pb.linear.x, pb.linear.y, pb.linear.z = v[0], v[1], v[2]
+        pb.angular.x, pb.angular.y, pb.angular.z = v[3], v[4], v[5]
+    pb.covariance.extend(m.covariance.reshape(-1).tolist())
+    if m.mask != KIND_SPECS[m.kind].full_mask:
+        pb.mask = m.mask
+    return pb
+
+
+def encode(m: SensorMessage) -> bytes:
+    """Wire bytes of a sensor message."""
+    return to_proto(m).SerializeToString()
+
+
+def decode(kind: MessageKind, payload: bytes) -> SensorMessage:
+    """Parse and validate wire bytes of a known kind; raises MessageError (never DecodeError)."""
+    pb = _PROTO_CLASSES[kind]()
+    try:
+        pb.ParseFromString(payload)
+    except DecodeError as err:
+        raise MessageError(f"{kind.value}: cannot parse {len(payload)} bytes: {err}") from err
+    return from_proto(pb)
