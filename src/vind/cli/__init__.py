@@ -1,5 +1,4 @@
-"""The ``vind`` command: one entry point, subcommands as thin wrappers over library functions."""
+"""The ``vind`` command: one entry point (``vind.cli.main.main``), subcommands as thin
+wrappers over library functions (``vind.cli.cmd_<name>``)."""
 
-from vind.cli.main import main
-
-__all__ = ["main"]
+__all__: list[str] = []
