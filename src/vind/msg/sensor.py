@@ -69,6 +69,11 @@ _PROTO_CLASSES: dict[MessageKind, type[SensorProto]] = {
     MessageKind.ACCEL3D: sensor_pb2.Accel3D,
 }
 _KIND_OF_CLASS: dict[type, MessageKind] = {cls: kind for kind, cls in _PROTO_CLASSES.items()}
+# per generated class: (kind, name, covariance dim, full mask), looked up once per message
+_LAYOUT: dict[type, tuple[MessageKind, str, int, int]] = {
+    cls: (kind, kind.value, KIND_SPECS[kind].dim, KIND_SPECS[kind].full_mask)
+    for kind, cls in _PROTO_CLASSES.items()
+}
 # the scalar value fields of the 2D messages, in component order
 _FIELDS_2D: dict[MessageKind, tuple[str, str, str]] = {
     MessageKind.POSE2D: ("x", "y", "yaw"),
@@ -311,15 +316,15 @@ def sensor_message(
         )
     m = spec.full_mask if mask is None else int(mask)
     _check_mask(name, m, spec.dim)
-    if mask_nan:
+    if mask_nan and not np.isfinite(v.sum()):
         nan = np.isnan(v)
-        if kind is MessageKind.POSE3D:
-            if nan[:3].any():
+        if nan.any():
+            if kind is MessageKind.POSE3D:
                 m &= ~sum(1 << i for i in range(3) if nan[i])
-            if nan[3:].any():
-                m &= 0b000111
-        else:
-            m &= ~sum(1 << i for i in range(spec.dim) if nan[i])
+                if nan[3:].any():
+                    m &= 0b000111
+            else:
+                m &= ~sum(1 << i for i in range(spec.dim) if nan[i])
     if not isinstance(stamp_ns, int | np.integer):
         raise MessageError(
             f"{name}.header.stamp_ns: expected integer nanoseconds, got {stamp_ns!r}"
@@ -327,8 +332,7 @@ def sensor_message(
     stamp = int(stamp_ns)
     _check_stamp(name, stamp)
     flat = c.reshape(-1).tolist()
-    _check_covariance(name, flat, spec.dim)
-    checked = _check_values(name, kind, v.tolist(), m)
+    checked = _validated(name, kind, v.tolist(), flat, m)
     return SensorMessage(
         kind,
         stamp,
@@ -342,12 +346,41 @@ def sensor_message(
     )
 
 
+_TRANSPOSED = {d: [c * d + r for r in range(d) for c in range(d)] for d in (3, 6)}
+_DIAGONAL = {d: [r * d + r for r in range(d)] for d in (3, 6)}
+_isfinite = math.isfinite
+
+
+def _validated(
+    name: str,
+    kind: MessageKind,
+    values: list[float],
+    cov: list[float],
+    mask: int,
+) -> list[float]:
+    """Validate values and row-major covariance given as lists; returns the values (quaternion
+    normalised). The common valid case costs a few passes in C over short lists (cheaper than
+    numpy at these sizes); the detailed checks that name the offending entry run only when one
+    of them fails."""
+    dim = 6 if len(cov) == 36 else 3
+    if not (  # finite, non-negative diagonal, exactly symmetric
+        all(map(_isfinite, cov))
+        and min(map(cov.__getitem__, _DIAGONAL[dim])) >= 0.0
+        and list(map(cov.__getitem__, _TRANSPOSED[dim])) == cov
+    ):
+        _check_covariance(name, cov, dim)
+    if kind is not MessageKind.POSE3D and all(map(_isfinite, values)):
+        return values
+    return list(_check_values(name, kind, values, mask))
+
+
 # --- protobuf side ----------------------------------------------------------------------------
 
 
 def _values_of(kind: MessageKind, pb: SensorProto) -> list[float]:
-    if kind in _FIELDS_2D:
-        a, b, c = _FIELDS_2D[kind]
+    fields = _FIELDS_2D.get(kind)
+    if fields is not None:
+        a, b, c = fields
         return [getattr(pb, a), getattr(pb, b), getattr(pb, c)]
     if isinstance(pb, sensor_pb2.Pose3D):
         p, q = pb.position, pb.orientation
@@ -378,21 +411,27 @@ def validate_proto(pb: SensorProto) -> None:
 
 def from_proto(pb: SensorProto) -> SensorMessage:
     """Validated numpy view of a protobuf sensor message; raises MessageError."""
-    kind = _kind_of(pb)
-    spec = KIND_SPECS[kind]
-    name = kind.value
-    mask = pb.mask if pb.HasField("mask") else spec.full_mask
-    _check_mask(name, mask, spec.dim)
+    layout = _LAYOUT.get(type(pb))
+    if layout is None:
+        _kind_of(pb)  # raises, naming the type
+        raise AssertionError  # pragma: no cover
+    kind, name, dim, full_mask = layout
+    mask = pb.mask if pb.HasField("mask") else full_mask
+    if not 0 <= mask <= full_mask:
+        _check_mask(name, mask, dim)
     h = pb.header
-    _check_stamp(name, h.stamp_ns)
+    stamp_ns = h.stamp_ns
+    if stamp_ns < 0:
+        _check_stamp(name, stamp_ns)
     cov = list(pb.covariance)
-    _check_covariance(name, cov, spec.dim)
-    values = _check_values(name, kind, _values_of(kind, pb), mask)
+    if len(cov) != dim * dim:
+        _check_covariance(name, cov, dim)  # raises, naming the length
+    values = _validated(name, kind, _values_of(kind, pb), cov, mask)
     return SensorMessage(
         kind,
-        h.stamp_ns,
+        stamp_ns,
         _readonly(np.array(values, dtype=np.float64)),
-        _readonly(np.array(cov, dtype=np.float64).reshape(spec.dim, spec.dim)),
+        _readonly(np.array(cov, dtype=np.float64).reshape(dim, dim)),
         mask,
         h.frame_id,
         h.source_id,
