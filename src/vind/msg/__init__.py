@@ -5,6 +5,7 @@
 classes for header-level and status messages are re-exported for the transport.
 """
 
+from vind.msg.batch import MessageBatch, merge_batches
 from vind.msg.estimate import EstimateData, EstimateFlag, decode_estimate, encode_estimate
 from vind.msg.kinds import KIND_SPECS, KindSpec, MessageKind, Quantity, kind_from_name
 from vind.msg.registry import (
@@ -40,6 +41,7 @@ __all__ = [
     "Header",
     "Health",
     "KindSpec",
+    "MessageBatch",
     "MessageKind",
     "NodeStatus",
     "Quantity",
@@ -51,6 +53,7 @@ __all__ = [
     "encode_estimate",
     "from_proto",
     "kind_from_name",
+    "merge_batches",
     "message_class",
     "message_class_from_schema",
     "parse_with_schema",
