@@ -1,0 +1,390 @@
+"""ROS 1 and ROS 2 bags, read with the ``rosbags`` library (no ROS install needed).
+
+Supported message types: ``sensor_msgs/Imu``, ``nav_msgs/Odometry``,
+``geometry_msgs/{Pose,Twist,Accel}WithCovarianceStamped``, ``geometry_msgs/PoseStamped``,
+``sensor_msgs/NavSatFix``. ROS 1 messages of these types are decoded in bulk with numpy
+(their serialisation is a fixed layout once the frame ids are known), which makes a 400 s bag a
+matter of milliseconds after decompression; anything else goes through rosbags' deserialiser.
+
+Conversions (ROS order and conventions are kept: covariance order, frames, stamps from the
+header): quaternions become (w, x, y, z); a covariance whose first element is −1 ("not
+provided" in ROS) masks out its part; other covariances are copied as they are (zeros
+included: the sensor's configured noise then applies).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.errors import InteropError
+from vind.interop.recording import GnssBatch, Recording
+from vind.msg import MessageBatch, MessageKind
+
+__all__ = ["SUPPORTED_TYPES", "accepts", "read_bag"]
+
+SUPPORTED_TYPES = (
+    "sensor_msgs/msg/Imu",
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "geometry_msgs/msg/TwistWithCovarianceStamped",
+    "geometry_msgs/msg/AccelWithCovarianceStamped",
+    "geometry_msgs/msg/PoseStamped",
+    "sensor_msgs/msg/NavSatFix",
+)
+
+_ANGULAR = 0b111000
+_LINEAR = 0b000111
+
+
+def accepts(path: Path) -> bool:
+    """A ROS 1 ``.bag`` file or a ROS 2 bag folder."""
+    if path.is_file():
+        with path.open("rb") as f:
+            return f.read(13) == b"#ROSBAG V2.0\n"
+    return path.is_dir() and (path / "metadata.yaml").exists()
+
+
+# --- column extraction from flat float64 bodies -------------------------------------------------
+
+
+def _block6(block: NDArray[np.float64], where: str) -> NDArray[np.float64]:
+    """(N, 6, 6) covariance with a (N, 3, 3) block on the linear or the angular diagonal."""
+    out = np.zeros((block.shape[0], 6, 6))
+    if where == "lin":
+        out[:, :3, :3] = block
+    else:
+        out[:, 3:, 3:] = block
+    return out
+
+
+def _given(cov_first: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """ROS: covariance[0] == −1 means the quantity is not provided."""
+    return np.asarray(cov_first != -1.0)
+
+
+def _sym(c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Symmetrise recorded covariances (some drivers write them asymmetric by rounding)."""
+    return np.asarray(0.5 * (c + c.transpose(0, 2, 1)))
+
+
+def _imu_streams(
+    topic: str, t: NDArray[np.int64], body: NDArray[np.float64], frame: str
+) -> dict[str, MessageBatch]:
+    # body: q(x y z w) 4, ocov 9, gyro 3, gcov 9, acc 3, acov 9  = 37 float64
+    q_xyzw, ocov = body[:, 0:4], body[:, 4:13].reshape(-1, 3, 3)
+    gyro, gcov = body[:, 13:16], body[:, 16:25].reshape(-1, 3, 3)
+    acc, acov = body[:, 25:28], body[:, 28:37].reshape(-1, 3, 3)
+    n = t.shape[0]
+    zeros3 = np.zeros((n, 3))
+    out: dict[str, MessageBatch] = {}
+    g_ok = _given(gcov[:, 0, 0])
+    if g_ok.any():
+        cov = _block6(_sym(np.where(g_ok[:, None, None], gcov, 0.0)), "ang")
+        out[f"{topic}#gyro"] = MessageBatch.build(
+            MessageKind.TWIST3D,
+            t,
+            np.hstack([zeros3, gyro]),
+            cov,
+            np.where(g_ok, _ANGULAR, 0),
+            frame_id=frame,
+            source_id=topic,
+        )
+    a_ok = _given(acov[:, 0, 0])
+    if a_ok.any():
+        cov = _block6(_sym(np.where(a_ok[:, None, None], acov, 0.0)), "lin")
+        out[f"{topic}#accel"] = MessageBatch.build(
+            MessageKind.ACCEL3D,
+            t,
+            np.hstack([acc, zeros3]),
+            cov,
+            np.where(a_ok, _LINEAR, 0),
+            frame_id=frame,
+            source_id=topic,
+        )
+    norm = np.linalg.norm(q_xyzw, axis=1)
+    o_ok = _given(ocov[:, 0, 0]) & (np.abs(norm - 1.0) < 1e-3)
+    if o_ok.any():
+        q_wxyz = np.where(o_ok[:, None], q_xyzw[:, [3, 0, 1, 2]], np.nan)
+        cov = _block6(_sym(np.where(o_ok[:, None, None], ocov, 0.0)), "ang")
+        out[f"{topic}#orientation"] = MessageBatch.build(
+            MessageKind.POSE3D,
+            t,
+            np.hstack([np.full((n, 3), np.nan), q_wxyz]),
+            cov,
+            np.where(o_ok, _ANGULAR, 0),
+            frame_id=frame,
+            source_id=topic,
+        )
+    return out
+
+
+def _pose_batch(
+    t: NDArray[np.int64],
+    pose: NDArray[np.float64],
+    cov: NDArray[np.float64] | None,
+    frame: str,
+    src: str,
+) -> MessageBatch:
+    """Pose3D batch from (N, 7) position + quaternion (x, y, z, w); an orientation that is not a
+    unit quaternion (drivers that only give position write zeros) is masked out."""
+    q_wxyz = pose[:, [6, 3, 4, 5]]
+    n = t.shape[0]
+    c = np.zeros((n, 6, 6)) if cov is None else _sym(cov.reshape(-1, 6, 6))
+    ok = np.ones(n, dtype=bool) if cov is None else _given(c[:, 0, 0])
+    c = np.where(ok[:, None, None], c, 0.0)
+    q_ok = np.abs(np.linalg.norm(q_wxyz, axis=1) - 1.0) < 1e-3
+    q_wxyz = np.where(q_ok[:, None], q_wxyz, np.nan)
+    mask = np.where(ok, np.where(q_ok, 0b111111, 0b000111), 0)
+    return MessageBatch.build(
+        MessageKind.POSE3D,
+        t,
+        np.hstack([pose[:, 0:3], q_wxyz]),
+        c,
+        mask,
+        frame_id=frame,
+        source_id=src,
+    )
+
+
+def _vec6_batch(
+    kind: MessageKind,
+    t: NDArray[np.int64],
+    v: NDArray[np.float64],
+    cov: NDArray[np.float64],
+    frame: str,
+    src: str,
+) -> MessageBatch:
+    c = _sym(cov.reshape(-1, 6, 6))
+    ok = _given(c[:, 0, 0])
+    c = np.where(ok[:, None, None], c, 0.0)
+    return MessageBatch.build(
+        kind, t, v, c, np.where(ok, 0b111111, 0), frame_id=frame, source_id=src
+    )
+
+
+def _gnss(
+    t: NDArray[np.int64], status: NDArray[np.int64], body: NDArray[np.float64], frame: str
+) -> GnssBatch:
+    # body: lat lon alt (3), cov 9 (ENU, row-major)
+    return GnssBatch(
+        t.astype(np.int64),
+        body[:, 0:3].copy(),
+        _sym(body[:, 3:12].reshape(-1, 3, 3)),
+        status.astype(np.int64),
+        frame,
+    )
+
+
+# --- ROS 1 bulk decoding -------------------------------------------------------------------------
+
+_U32 = struct.Struct("<I")
+_HEADER = struct.Struct("<III")  # seq, sec, nsec
+
+
+def _ros1_header(raw: bytes) -> tuple[int, str, int]:
+    """(stamp_ns, frame_id, offset after the header) of a ROS 1 message with a Header first."""
+    _, sec, nsec = _HEADER.unpack_from(raw, 0)
+    (flen,) = _U32.unpack_from(raw, 12)
+    frame = raw[16 : 16 + flen].decode("utf-8", "replace")
+    return sec * 1_000_000_000 + nsec, frame, 16 + flen
+
+
+def _skip_string(raw: bytes, off: int) -> tuple[str, int]:
+    (n,) = _U32.unpack_from(raw, off)
+    return raw[off + 4 : off + 4 + n].decode("utf-8", "replace"), off + 4 + n
+
+
+def _ros1_bulk(
+    topic: str, msgtype: str, raws: list[bytes], recv: list[int], rec: Recording
+) -> bool:
+    """Decode one topic's ROS 1 messages in bulk; False if the type has no bulk decoder."""
+    n = len(raws)
+    stamps = np.empty(n, dtype=np.int64)
+    bodies: list[bytes] = []
+    frame = ""
+    child = ""
+    status = np.zeros(n, dtype=np.int64)
+    for i, raw in enumerate(raws):
+        stamps[i], frame, off = _ros1_header(raw)
+        if msgtype == "nav_msgs/msg/Odometry":
+            child, off = _skip_string(raw, off)
+        elif msgtype == "sensor_msgs/msg/NavSatFix":
+            status[i] = struct.unpack_from("<b", raw, off)[0]
+            off += 3  # int8 status, uint16 service
+            bodies.append(raw[off : off + 96])  # lat lon alt + 9 covariance
+            continue
+        bodies.append(raw[off:])
+    sizes = {len(b) for b in bodies}
+    expected = {
+        "sensor_msgs/msg/Imu": 37 * 8,
+        "nav_msgs/msg/Odometry": (7 + 36 + 6 + 36) * 8,
+        "geometry_msgs/msg/PoseWithCovarianceStamped": (7 + 36) * 8,
+        "geometry_msgs/msg/TwistWithCovarianceStamped": (6 + 36) * 8,
+        "geometry_msgs/msg/AccelWithCovarianceStamped": (6 + 36) * 8,
+        "geometry_msgs/msg/PoseStamped": 7 * 8,
+        "sensor_msgs/msg/NavSatFix": 12 * 8,
+    }.get(msgtype)
+    if expected is None or n == 0:
+        return False
+    if sizes != {expected}:
+        raise InteropError(
+            f"{rec.source}: topic {topic} ({msgtype}): expected message bodies of {expected} "
+            f"bytes after the header, got sizes {sorted(sizes)}"
+        )
+    body = np.frombuffer(b"".join(bodies), dtype="<f8").reshape(n, -1)
+    _store(topic, msgtype, stamps, body, frame, child, status, rec)
+    rec.receive_stamps_ns[topic] = np.asarray(recv, dtype=np.int64)
+    return True
+
+
+def _store(
+    topic: str,
+    msgtype: str,
+    t: NDArray[np.int64],
+    body: NDArray[np.float64],
+    frame: str,
+    child: str,
+    status: NDArray[np.int64],
+    rec: Recording,
+) -> None:
+    """Turn decoded columns into streams of the recording."""
+    if msgtype == "sensor_msgs/msg/Imu":
+        rec.streams.update(_imu_streams(topic, t, body, frame))
+    elif msgtype == "nav_msgs/msg/Odometry":
+        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], body[:, 7:43], frame, topic)
+        rec.streams[f"{topic}#twist"] = _vec6_batch(
+            MessageKind.TWIST3D, t, body[:, 43:49], body[:, 49:85], child or frame, topic
+        )
+    elif msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
+        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], body[:, 7:43], frame, topic)
+    elif msgtype == "geometry_msgs/msg/PoseStamped":
+        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], None, frame, topic)
+    elif msgtype == "geometry_msgs/msg/TwistWithCovarianceStamped":
+        rec.streams[f"{topic}#twist"] = _vec6_batch(
+            MessageKind.TWIST3D, t, body[:, 0:6], body[:, 6:42], frame, topic
+        )
+    elif msgtype == "geometry_msgs/msg/AccelWithCovarianceStamped":
+        rec.streams[f"{topic}#accel"] = _vec6_batch(
+            MessageKind.ACCEL3D, t, body[:, 0:6], body[:, 6:42], frame, topic
+        )
+    elif msgtype == "sensor_msgs/msg/NavSatFix":
+        rec.gnss[topic] = _gnss(t, status, body, frame)
+
+
+# --- generic path (ROS 2, or anything rosbags can deserialise) -----------------------------------
+
+
+def _f(obj: Any, *names: str) -> list[float]:
+    return [float(getattr(obj, n)) for n in names]
+
+
+def _flatten(msgtype: str, m: Any) -> tuple[int, str, str, int, list[float]]:
+    """(stamp_ns, frame, child frame, status, body) of a deserialised message, in the layout of
+    the ROS 1 bulk decoder."""
+    h = m.header
+    stamp = int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
+    frame = str(h.frame_id)
+    if msgtype == "sensor_msgs/msg/Imu":
+        body = (
+            _f(m.orientation, "x", "y", "z", "w")
+            + list(map(float, m.orientation_covariance))
+            + _f(m.angular_velocity, "x", "y", "z")
+            + list(map(float, m.angular_velocity_covariance))
+            + _f(m.linear_acceleration, "x", "y", "z")
+            + list(map(float, m.linear_acceleration_covariance))
+        )
+        return stamp, frame, "", 0, body
+    if msgtype == "sensor_msgs/msg/NavSatFix":
+        body = [float(m.latitude), float(m.longitude), float(m.altitude)]
+        body += list(map(float, m.position_covariance))
+        return stamp, frame, "", int(m.status.status), body
+
+    def pose(p: Any) -> list[float]:
+        return _f(p.position, "x", "y", "z") + _f(p.orientation, "x", "y", "z", "w")
+
+    def vec6(v: Any) -> list[float]:
+        return _f(v.linear, "x", "y", "z") + _f(v.angular, "x", "y", "z")
+
+    if msgtype == "nav_msgs/msg/Odometry":
+        body = pose(m.pose.pose) + list(map(float, m.pose.covariance))
+        body += vec6(m.twist.twist) + list(map(float, m.twist.covariance))
+        return stamp, frame, str(m.child_frame_id), 0, body
+    if msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
+        return stamp, frame, "", 0, pose(m.pose.pose) + list(map(float, m.pose.covariance))
+    if msgtype == "geometry_msgs/msg/PoseStamped":
+        return stamp, frame, "", 0, pose(m.pose)
+    if msgtype == "geometry_msgs/msg/TwistWithCovarianceStamped":
+        return stamp, frame, "", 0, vec6(m.twist.twist) + list(map(float, m.twist.covariance))
+    if msgtype == "geometry_msgs/msg/AccelWithCovarianceStamped":
+        return stamp, frame, "", 0, vec6(m.accel.accel) + list(map(float, m.accel.covariance))
+    raise InteropError(f"unsupported message type {msgtype}")  # pragma: no cover
+
+
+def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
+    """Read the supported topics of a ROS 1 or ROS 2 bag into a :class:`Recording`.
+
+    Args:
+        path: a ROS 1 ``.bag`` file or a ROS 2 bag folder.
+        topics: only these topics (default: every topic of a supported type).
+
+    Raises:
+        InteropError: unreadable bag, unknown topic, or a malformed message.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    rec = Recording(str(path))
+    is_ros1 = path.is_file()
+    store = get_typestore(Stores.ROS1_NOETIC if is_ros1 else Stores.ROS2_HUMBLE)
+    try:
+        reader = AnyReader([path], default_typestore=store)
+        reader.open()
+    except Exception as err:  # rosbags raises its own hierarchy; translate at the boundary
+        raise InteropError(f"{path}: cannot open bag: {err}") from err
+    try:
+        conns = [c for c in reader.connections if c.msgtype in SUPPORTED_TYPES]
+        if topics is not None:
+            known = {c.topic for c in reader.connections}
+            missing = [t for t in topics if t not in known]
+            if missing:
+                raise InteropError(
+                    f"{path}: no topic {', '.join(missing)}; it has {', '.join(sorted(known))}"
+                )
+            conns = [c for c in conns if c.topic in topics]
+        raws: dict[str, list[bytes]] = defaultdict(list)
+        recv: dict[str, list[int]] = defaultdict(list)
+        types: dict[str, str] = {}
+        objs: dict[str, list[Any]] = defaultdict(list)
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            types[conn.topic] = conn.msgtype
+            recv[conn.topic].append(t_ns)
+            if is_ros1:
+                raws[conn.topic].append(bytes(raw))
+            else:
+                objs[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+    except InteropError:
+        raise
+    except Exception as err:
+        raise InteropError(f"{path}: cannot read bag: {err}") from err
+    finally:
+        reader.close()
+    for topic, msgtype in sorted(types.items()):
+        if is_ros1:
+            try:
+                _ros1_bulk(topic, msgtype, raws[topic], recv[topic], rec)
+            except struct.error as err:
+                raise InteropError(f"{path}: topic {topic}: malformed message: {err}") from err
+            continue
+        rows = [_flatten(msgtype, m) for m in objs[topic]]
+        t = np.array([r[0] for r in rows], dtype=np.int64)
+        body = np.array([r[4] for r in rows], dtype=np.float64)
+        status = np.array([r[3] for r in rows], dtype=np.int64)
+        _store(topic, msgtype, t, body, rows[0][1], rows[0][2], status, rec)
+        rec.receive_stamps_ns[topic] = np.asarray(recv[topic], dtype=np.int64)
+    return rec

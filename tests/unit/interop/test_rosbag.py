@@ -1,0 +1,176 @@
+"""ROS bag reading: synthetic ROS 1 bags with known content, written with rosbags."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from rosbags.rosbag1 import Writer
+from rosbags.typesys import Stores, get_typestore
+
+from vind.errors import InteropError
+from vind.interop import open_recording
+from vind.interop.rosbag import read_bag
+from vind.msg import MessageKind
+
+TS = get_typestore(Stores.ROS1_NOETIC)
+T = TS.types
+
+
+def _header(stamp_ns: int, frame: str) -> Any:
+    return T["std_msgs/msg/Header"](
+        seq=0,
+        stamp=T["builtin_interfaces/msg/Time"](
+            sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+        ),
+        frame_id=frame,
+    )
+
+
+def _vec(x: float, y: float, z: float) -> Any:
+    return T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+
+def _quat(x: float, y: float, z: float, w: float) -> Any:
+    return T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
+
+
+def _imu(stamp_ns: int, i: int, orientation_given: bool = True) -> Any:
+    ocov = np.diag([0.01, 0.02, 0.03]).reshape(-1)
+    if not orientation_given:
+        ocov = np.array([-1.0] + [0.0] * 8)
+    return T["sensor_msgs/msg/Imu"](
+        header=_header(stamp_ns, "imu_link"),
+        orientation=_quat(0.0, 0.0, np.sin(0.1 * i / 2), np.cos(0.1 * i / 2)),
+        orientation_covariance=ocov,
+        angular_velocity=_vec(0.1, 0.2, 0.3 + i),
+        angular_velocity_covariance=np.diag([1e-4, 2e-4, 3e-4]).reshape(-1),
+        linear_acceleration=_vec(0.5, -0.5, 9.81),
+        linear_acceleration_covariance=np.diag([1e-2, 2e-2, 3e-2]).reshape(-1),
+    )
+
+
+def _odom(stamp_ns: int, i: int) -> Any:
+    cov = np.diag(np.arange(1.0, 7.0)).reshape(-1)
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(stamp_ns, "odom"),
+        child_frame_id="base_link",
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=float(i), y=2.0, z=0.0),
+                orientation=_quat(0.0, 0.0, 0.0, 1.0),
+            ),
+            covariance=cov,
+        ),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=_vec(1.0, 0.0, 0.0), angular=_vec(0, 0, 0.5)),
+            covariance=cov * 0.1,
+        ),
+    )
+
+
+def _fix(stamp_ns: int) -> Any:
+    return T["sensor_msgs/msg/NavSatFix"](
+        header=_header(stamp_ns, "gps"),
+        status=T["sensor_msgs/msg/NavSatStatus"](status=1, service=1),
+        latitude=42.0,
+        longitude=-71.0,
+        altitude=10.0,
+        position_covariance=np.diag([4.0, 4.0, 9.0]).reshape(-1),
+        position_covariance_type=2,
+    )
+
+
+@pytest.fixture
+def bag(tmp_path: Path) -> Path:
+    path = tmp_path / "test.bag"
+    with Writer(path) as w:
+        c_imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=TS)
+        c_odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=TS)
+        c_fix = w.add_connection("/fix", "sensor_msgs/msg/NavSatFix", typestore=TS)
+        for i in range(20):
+            t = 1_000_000_000 + i * 10_000_000
+            w.write(c_imu, t + 5, TS.serialize_ros1(_imu(t, i), "sensor_msgs/msg/Imu"))
+            if i % 2 == 0:
+                w.write(c_odom, t, TS.serialize_ros1(_odom(t, i), "nav_msgs/msg/Odometry"))
+            if i % 10 == 0:
+                w.write(c_fix, t, TS.serialize_ros1(_fix(t), "sensor_msgs/msg/NavSatFix"))
+    return path
+
+
+def test_imu_becomes_gyro_accel_orientation_streams(bag: Path) -> None:
+    rec = open_recording(bag)
+    gyro = rec.stream("/imu#gyro")
+    accel = rec.stream("/imu#accel")
+    orient = rec.stream("/imu#orientation")
+    assert gyro.kind is MessageKind.TWIST3D and len(gyro) == 20
+    assert gyro.stamps_ns[3] == 1_030_000_000  # header stamp, not the receive time
+    assert rec.receive_stamps_ns["/imu"][3] == 1_030_000_005
+    assert gyro.values[3].tolist() == [0, 0, 0, 0.1, 0.2, 3.3]
+    assert int(gyro.mask[0]) == 0b111000
+    assert np.allclose(np.diag(gyro.covariance[0])[3:], [1e-4, 2e-4, 3e-4])
+    assert accel.values[0].tolist() == [0.5, -0.5, 9.81, 0, 0, 0]
+    assert int(accel.mask[0]) == 0b000111
+    # quaternion converted to (w, x, y, z)
+    assert np.allclose(orient.values[2, 3:], [np.cos(0.1), 0, 0, np.sin(0.1)])
+    assert int(orient.mask[0]) == 0b111000
+    assert gyro.frame_id == "imu_link"
+
+
+def test_odometry_becomes_pose_and_twist(bag: Path) -> None:
+    rec = read_bag(bag)
+    pose = rec.stream("/odom#pose")
+    twist = rec.stream("/odom#twist")
+    assert len(pose) == 10
+    assert pose.values[1].tolist() == [2.0, 2.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    assert np.allclose(np.diag(pose.covariance[0]), np.arange(1.0, 7.0))
+    assert pose.frame_id == "odom" and twist.frame_id == "base_link"
+    assert twist.values[0].tolist() == [1.0, 0, 0, 0, 0, 0.5]
+
+
+def test_navsatfix_becomes_gnss(bag: Path) -> None:
+    rec = read_bag(bag)
+    fix = rec.gnss["/fix"]
+    assert len(fix) == 2
+    assert fix.lat_lon_alt[0].tolist() == [42.0, -71.0, 10.0]
+    assert np.allclose(np.diag(fix.covariance_enu[0]), [4, 4, 9])
+    assert fix.status.tolist() == [1, 1]
+
+
+def test_orientation_not_provided_gives_no_stream(tmp_path: Path) -> None:
+    path = tmp_path / "noorient.bag"
+    with Writer(path) as w:
+        c = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=TS)
+        for i in range(3):
+            w.write(
+                c, i, TS.serialize_ros1(_imu(i, i, orientation_given=False), "sensor_msgs/msg/Imu")
+            )
+    rec = read_bag(path)
+    assert "/imu#orientation" not in rec.streams
+    assert "/imu#gyro" in rec.streams
+
+
+def test_topic_selection_and_unknown_topic(bag: Path) -> None:
+    rec = read_bag(bag, topics=["/odom"])
+    assert sorted(rec.streams) == ["/odom#pose", "/odom#twist"]
+    with pytest.raises(InteropError, match=r"no topic /nope; it has /fix, /imu, /odom"):
+        read_bag(bag, topics=["/nope"])
+
+
+def test_not_a_bag(tmp_path: Path) -> None:
+    junk = tmp_path / "x.bag"
+    junk.write_bytes(b"hello")
+    with pytest.raises(InteropError, match="not a recording Vind can read"):
+        open_recording(junk)
+    with pytest.raises(InteropError, match="no such file"):
+        open_recording(tmp_path / "missing.bag")
+
+
+def test_truncated_bag_is_an_interop_error(bag: Path, tmp_path: Path) -> None:
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(InteropError, match="cut.bag"):
+        read_bag(cut)
