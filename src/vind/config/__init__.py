@@ -1,0 +1,98 @@
+"""Configuration: human-readable YAML (topology + parameters) -> frozen, validated objects.
+
+A file has two parts: the **topology** (sensors, the messages they publish, their hosts and
+nodes, the filters consuming them) and the **parameters** of each sensor and filter, plus a few
+system-wide sections (directory, transport, security, hosts). ``extends`` merges base files
+under a file. See ``docs/configuration.md``.
+
+Example::
+
+    from vind.config import load_config
+
+    config = load_config("examples/config/robot_base.yaml")
+    imu = config.sensor("imu0")
+    imu.mask, imu.covariance(), imu.T_body_sensor()
+    config.sensors_for_filter("ekf")
+
+Every problem of a file is reported at once, each as
+``file:line:col: key.path: expected ..., got ...`` (:class:`vind.errors.ConfigError` holds them
+in ``problems``).
+"""
+
+from vind.config.frozen import FrozenDict
+from vind.config.layouts import (
+    IMU_STREAMS,
+    MESSAGE_COMPONENTS,
+    MOTION_MODELS,
+    MotionModelLayout,
+    components,
+    mask_from_names,
+    names_from_mask,
+    state_layout,
+)
+from vind.config.loader import check_config, load_config, load_config_text
+from vind.config.options import OptionDoc, describe_options, dump_yaml, example_yaml
+from vind.config.schema import (
+    CovarianceSpec,
+    DirectoryConfig,
+    DriverConfig,
+    Extrinsic,
+    FilterParams,
+    FilterTopology,
+    Frames,
+    HostConfig,
+    ImuNoise,
+    Parameters,
+    ProducerOptions,
+    SecurityConfig,
+    SensorParams,
+    SensorTopology,
+    SystemConfig,
+    Topology,
+    TransportConfig,
+    UkfParams,
+    VindConfig,
+)
+from vind.config.views import Filter, Node, Sensor, Stream
+
+__all__ = [
+    "IMU_STREAMS",
+    "MESSAGE_COMPONENTS",
+    "MOTION_MODELS",
+    "CovarianceSpec",
+    "DirectoryConfig",
+    "DriverConfig",
+    "Extrinsic",
+    "Filter",
+    "FilterParams",
+    "FilterTopology",
+    "Frames",
+    "FrozenDict",
+    "HostConfig",
+    "ImuNoise",
+    "MotionModelLayout",
+    "Node",
+    "OptionDoc",
+    "Parameters",
+    "ProducerOptions",
+    "SecurityConfig",
+    "Sensor",
+    "SensorParams",
+    "SensorTopology",
+    "Stream",
+    "SystemConfig",
+    "Topology",
+    "TransportConfig",
+    "UkfParams",
+    "VindConfig",
+    "check_config",
+    "components",
+    "describe_options",
+    "dump_yaml",
+    "example_yaml",
+    "load_config",
+    "load_config_text",
+    "mask_from_names",
+    "names_from_mask",
+    "state_layout",
+]

@@ -1,0 +1,708 @@
+"""Cross-checks: the rules that relate several options of a configuration.
+
+The schema models check each option alone; here the two parts of a file are held against each
+other (every topology sensor has parameters and vice versa, consumers name existing filters,
+roles fit message types and motion models, masks and noise fit message types, matrix sizes fit
+state sizes, hosts, nodes and topics are consistent, ...).
+
+The checks work on :class:`Parts`: the entries that validated on their own, plus the names as
+written. The loader builds it from a file that may be broken elsewhere, so that every problem of
+a file is reported at once; :meth:`Parts.from_config` builds it from a whole
+:class:`~vind.config.schema.VindConfig`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from vind.config._text import KeyPath, show, suggestion
+from vind.config.layouts import (
+    MESSAGE_COMPONENTS,
+    MESSAGE_DIM,
+    MOTION_MODELS,
+    is_pose,
+    position_components,
+)
+from vind.config.views import used_components
+
+if TYPE_CHECKING:
+    from vind.config.schema import (
+        CovarianceSpec,
+        FilterParams,
+        FilterTopology,
+        SecurityConfig,
+        SensorParams,
+        SensorTopology,
+        TransportConfig,
+        VindConfig,
+    )
+
+__all__ = ["Finding", "Parts", "cross_check"]
+
+#: Relative tolerance of the symmetry check and of the eigenvalue sign checks.
+MATRIX_TOL = 1e-9
+LOCALHOST = "localhost"
+_INPUT_MESSAGES = ("imu", "Accel2D", "Accel3D")
+_IMU_MODELS = tuple(name for name, layout in MOTION_MODELS.items() if layout.imu_driven)
+
+
+@dataclass(frozen=True, slots=True)
+class Finding:
+    """One problem found by a cross-check.
+
+    Attributes:
+        path: key path of the offending option.
+        message: what was expected and what came.
+        at_key: point at the key of ``path`` rather than at its value.
+    """
+
+    path: KeyPath
+    message: str
+    at_key: bool = False
+
+
+@dataclass
+class Parts:
+    """What the cross-checks look at.
+
+    The ``*_names`` tuples hold every name written in the file, the mappings only the entries
+    that validated on their own; ``None`` means that section did not validate (its checks are
+    skipped: its own problems are already reported).
+    """
+
+    topology_sensor_names: tuple[str, ...] = ()
+    parameter_sensor_names: tuple[str, ...] = ()
+    topology_filter_names: tuple[str, ...] = ()
+    parameter_filter_names: tuple[str, ...] = ()
+    sensor_topology: dict[str, SensorTopology] = field(default_factory=dict)
+    sensor_params: dict[str, SensorParams] = field(default_factory=dict)
+    filter_topology: dict[str, FilterTopology] = field(default_factory=dict)
+    filter_params: dict[str, FilterParams] = field(default_factory=dict)
+    host_names: tuple[str, ...] | None = ()
+    transport: TransportConfig | None = None
+    security: SecurityConfig | None = None
+    invalid: dict[tuple[str, str], frozenset[str]] = field(default_factory=dict)
+
+    def ok(self, section: str, name: str, *fields: str) -> bool:
+        """True when entry ``name`` of ``section`` exists and ``fields`` of it are valid.
+
+        ``section`` is one of ``sensor_topology``, ``sensor_params``, ``filter_topology``,
+        ``filter_params``; an entry may be partly valid (its invalid fields are listed in
+        :attr:`invalid`, and are absent from the object).
+        """
+        if name not in getattr(self, section):
+            return False
+        bad = self.invalid.get((section, name), frozenset())
+        return not bad.intersection(fields)
+
+    @property
+    def topology_complete(self) -> bool:
+        """True when every sensor and filter of the topology validated in full."""
+        return (
+            len(self.sensor_topology) == len(self.topology_sensor_names)
+            and len(self.filter_topology) == len(self.topology_filter_names)
+            and not any(
+                bad for (section, _), bad in self.invalid.items() if section.endswith("topology")
+            )
+        )
+
+    @classmethod
+    def from_config(cls, config: VindConfig) -> Parts:
+        """The parts of a whole configuration."""
+        return cls(
+            topology_sensor_names=tuple(config.topology.sensors),
+            parameter_sensor_names=tuple(config.parameters.sensors),
+            topology_filter_names=tuple(config.topology.filters),
+            parameter_filter_names=tuple(config.parameters.filters),
+            sensor_topology=dict(config.topology.sensors),
+            sensor_params=dict(config.parameters.sensors),
+            filter_topology=dict(config.topology.filters),
+            filter_params=dict(config.parameters.filters),
+            host_names=tuple(config.hosts),
+            transport=config.transport,
+            security=config.security,
+        )
+
+
+def cross_check(parts: Parts) -> list[Finding]:
+    """Every cross-check problem of ``parts`` (empty when consistent)."""
+    out: list[Finding] = []
+    _check_names(parts, out)
+    _check_sensor_topology(parts, out)
+    _check_sensor_params(parts, out)
+    _check_filters(parts, out)
+    _check_nodes_and_topics(parts, out)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _check_names(parts: Parts, out: list[Finding]) -> None:
+    for kind in ("sensors", "filters"):
+        in_topology = (
+            parts.topology_sensor_names if kind == "sensors" else parts.topology_filter_names
+        )
+        in_parameters = (
+            parts.parameter_sensor_names if kind == "sensors" else parts.parameter_filter_names
+        )
+        only_topology = [n for n in in_topology if n not in in_parameters]
+        only_parameters = [n for n in in_parameters if n not in in_topology]
+        what = kind[:-1]
+        for name in only_topology:
+            out.append(
+                Finding(
+                    ("topology", kind, name),
+                    f"{what} has no parameters: expected parameters.{kind}.{name}, got none",
+                    at_key=True,
+                )
+            )
+        for name in only_parameters:
+            out.append(
+                Finding(
+                    ("parameters", kind, name),
+                    f"{what} is not in the topology: expected a {what} declared under "
+                    f"topology.{kind}{_listing(in_topology)}, got {name!r}"
+                    + suggestion(name, only_topology),
+                    at_key=True,
+                )
+            )
+
+
+def _listing(names: tuple[str, ...] | list[str]) -> str:
+    return f" ({', '.join(names)})" if names else ""
+
+
+def _check_host(parts: Parts, path: KeyPath, host: str, out: list[Finding]) -> None:
+    if parts.host_names is None or host == LOCALHOST or host in parts.host_names:
+        return
+    declared = (LOCALHOST, *[h for h in parts.host_names if h != LOCALHOST])
+    out.append(
+        Finding(
+            path,
+            f"expected a host declared under hosts ({', '.join(declared)}), got {host!r}"
+            + suggestion(host, declared),
+        )
+    )
+
+
+def _message_fits(message: str, model: str, two_d: bool) -> bool:
+    if message == "imu":
+        return True
+    layout = MOTION_MODELS[model]
+    if layout.dim == 2:
+        return MESSAGE_DIM[message] == 2
+    return MESSAGE_DIM[message] == 3 or two_d
+
+
+def _check_sensor_topology(parts: Parts, out: list[Finding]) -> None:
+    for name, topo in parts.sensor_topology.items():
+        base: KeyPath = ("topology", "sensors", name)
+        if parts.ok("sensor_topology", name, "host"):
+            _check_host(parts, (*base, "host"), topo.host, out)
+        has_message = parts.ok("sensor_topology", name, "message")
+        if not has_message or not parts.ok("sensor_topology", name, "consumers", "producer"):
+            continue
+        if topo.producer != "none" and not is_pose(topo.message):
+            out.append(
+                Finding(
+                    (*base, "producer"),
+                    f"expected a Pose2D or Pose3D message for producer {topo.producer!r}, got "
+                    f"message {topo.message}",
+                )
+            )
+        for filt, role in topo.consumers.items():
+            path: KeyPath = (*base, "consumers", filt)
+            if filt not in parts.topology_filter_names:
+                out.append(
+                    Finding(
+                        path,
+                        "expected a filter declared under topology.filters"
+                        f"{_listing(parts.topology_filter_names)}, got {filt!r}"
+                        + suggestion(filt, parts.topology_filter_names),
+                        at_key=True,
+                    )
+                )
+                continue
+            params = (
+                parts.filter_params[filt]
+                if parts.ok("filter_params", filt, "motion_model", "two_d")
+                else None
+            )
+            if role == "input" and topo.message not in _INPUT_MESSAGES:
+                out.append(
+                    Finding(
+                        path,
+                        "expected role measurement for a "
+                        f"{topo.message} sensor (role input needs message imu, Accel2D or "
+                        "Accel3D), got input",
+                    )
+                )
+            elif role == "input" and params is not None:
+                layout = MOTION_MODELS[params.motion_model]
+                if not layout.imu_driven:
+                    out.append(
+                        Finding(
+                            path,
+                            f"expected role measurement: filter {filt!r} uses motion model "
+                            f"{params.motion_model}, which takes no input (role input needs "
+                            f"{' or '.join(_IMU_MODELS)}), got input",
+                        )
+                    )
+            if params is not None and not _message_fits(
+                topo.message, params.motion_model, params.two_d
+            ):
+                layout = MOTION_MODELS[params.motion_model]
+                wanted = "a 2D message (Pose2D, Twist2D, Accel2D) or imu"
+                if layout.dim == 3:
+                    wanted = "a 3D message (Pose3D, Twist3D, Accel3D) or imu (or set two_d)"
+                out.append(
+                    Finding(
+                        path,
+                        f"expected {wanted} for filter {filt!r} (motion model "
+                        f"{params.motion_model}), got {topo.message}",
+                        at_key=True,
+                    )
+                )
+
+
+def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
+    for name, params in parts.sensor_params.items():
+        if not parts.ok("sensor_topology", name, "message", "producer"):
+            continue  # unknown or invalid topology entry: reported elsewhere
+        topo = parts.sensor_topology[name]
+        base: KeyPath = ("parameters", "sensors", name)
+        message = topo.message
+        comps = MESSAGE_COMPONENTS[message]
+        producer = topo.producer
+
+        def ok(*fields: str, sensor: str = name) -> bool:
+            return parts.ok("sensor_params", sensor, *fields)
+
+        mask_ok = ok("mask") and _check_mask(base, message, producer, params.mask, out)
+
+        # noise
+        if not ok("noise", "imu"):
+            pass
+        elif params.noise is None:
+            if params.imu is None:
+                wanted = (
+                    "noise or imu (noise densities)" if message == "imu" else "a covariance spec"
+                )
+                out.append(Finding((*base, "noise"), f"missing required option, expected {wanted}"))
+        elif mask_ok:
+            used = used_components(message, producer, params.mask)
+            size = params.noise.size
+            if size is not None and size not in {len(used), len(comps)}:
+                if len(used) == len(comps):
+                    wanted = f"{len(comps)} values (one per component of {message}: "
+                    wanted += f"{', '.join(comps)})"
+                else:
+                    wanted = f"{len(used)} values (one per used component: {', '.join(used)}) "
+                    wanted += f"or {len(comps)} (every component of {message})"
+                out.append(
+                    Finding((*base, "noise", params.noise.form), f"expected {wanted}, got {size}")
+                )
+            else:
+                _check_spec((*base, "noise"), params.noise, out, definite=True)
+        if ok("imu") and params.imu is not None and message != "imu":
+            out.append(
+                Finding(
+                    (*base, "imu"),
+                    f"expected no imu block: noise densities apply to message imu, got message "
+                    f"{message}",
+                    at_key=True,
+                )
+            )
+        for flag in ("differential", "relative"):
+            if ok(flag) and getattr(params, flag) and not is_pose(message):
+                out.append(
+                    Finding(
+                        (*base, flag),
+                        f"expected false: {flag} applies to Pose2D/Pose3D sensors, got true for "
+                        f"message {message}",
+                    )
+                )
+        if ok("remove_gravity") and params.remove_gravity and message not in {"imu", "Accel3D"}:
+            out.append(
+                Finding(
+                    (*base, "remove_gravity"),
+                    f"expected false: remove_gravity applies to imu and Accel3D sensors, got "
+                    f"true for message {message}",
+                )
+            )
+        if ok("producer_options"):
+            _check_producer(base, topo, params, out)
+
+
+def _check_mask(
+    base: KeyPath, message: str, producer: str, mask: tuple[str, ...] | None, out: list[Finding]
+) -> bool:
+    if mask is None:
+        return True
+    comps = MESSAGE_COMPONENTS[message]
+    ok = True
+    if not mask:
+        out.append(
+            Finding((*base, "mask"), f"expected at least one component of {message}, got []")
+        )
+        return False
+    allowed = comps
+    what = f"a component of {message}"
+    if producer in {"trilateration", "gnss"} and is_pose(message):
+        allowed = position_components(message)
+        what = f"a position component of {message} (producer {producer})"
+    seen: set[str] = set()
+    for i, comp in enumerate(mask):
+        if comp in seen:
+            out.append(
+                Finding((*base, "mask", i), f"expected each component once, got {comp!r} again")
+            )
+            ok = False
+        elif comp not in allowed:
+            out.append(
+                Finding(
+                    (*base, "mask", i),
+                    f"expected {what} ({', '.join(allowed)}), got {comp!r}"
+                    + suggestion(comp, allowed),
+                )
+            )
+            ok = False
+        seen.add(comp)
+    return ok
+
+
+def _check_spec(base: KeyPath, spec: CovarianceSpec, out: list[Finding], *, definite: bool) -> None:
+    """Symmetry and (semi-)definiteness of a covariance spec whose size is already right."""
+    need = "positive" if definite else "non-negative"
+    if spec.std is not None or spec.diagonal is not None:
+        values = spec.std if spec.std is not None else spec.diagonal
+        assert values is not None
+        if definite:
+            for i, v in enumerate(values):
+                if v <= 0.0:
+                    out.append(
+                        Finding(
+                            (*base, spec.form, i),
+                            f"expected a {need} value (measurement noise must be positive "
+                            f"definite), got {show(v)}",
+                        )
+                    )
+        return
+    if spec.scalar_identity is not None:
+        if definite and spec.scalar_identity <= 0.0:
+            out.append(
+                Finding(
+                    (*base, "scalar_identity"),
+                    f"expected a {need} variance (measurement noise must be positive definite), "
+                    f"got {show(spec.scalar_identity)}",
+                )
+            )
+        return
+    assert spec.covariance is not None
+    matrix = np.array(spec.covariance, dtype=np.float64)
+    scale = max(1.0, float(np.max(np.abs(matrix))))
+    n = len(matrix)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if abs(matrix[i, j] - matrix[j, i]) > MATRIX_TOL * scale:
+                out.append(
+                    Finding(
+                        (*base, "covariance", i, j),
+                        f"expected a symmetric matrix, got {show(float(matrix[i, j]))} here and "
+                        f"{show(float(matrix[j, i]))} at [{j}][{i}]",
+                    )
+                )
+                return
+    smallest = float(np.linalg.eigvalsh(matrix).min())
+    if smallest < -MATRIX_TOL * scale or (definite and smallest <= MATRIX_TOL * scale):
+        kind = "positive definite" if definite else "positive semi-definite"
+        out.append(
+            Finding(
+                (*base, "covariance"),
+                f"expected a {kind} matrix, got smallest eigenvalue {smallest:.6g}",
+            )
+        )
+
+
+def _check_producer(
+    base: KeyPath, topo: SensorTopology, params: SensorParams, out: list[Finding]
+) -> None:
+    options = params.producer_options
+    producer = topo.producer
+    if producer == "none":
+        if options is not None:
+            out.append(
+                Finding(
+                    (*base, "producer_options"),
+                    "expected no producer_options: the sensor's topology names no producer",
+                    at_key=True,
+                )
+            )
+        return
+    if not is_pose(topo.message):
+        return  # reported on the topology side
+    dim = MESSAGE_DIM[topo.message]
+    if producer == "trilateration":
+        if options is None or options.beacons is None:
+            out.append(
+                Finding(
+                    (*base, "producer_options", "beacons"),
+                    "missing required option for producer trilateration, expected beacon name "
+                    "-> position",
+                )
+            )
+        else:
+            needed = dim + 1
+            if len(options.beacons) < needed:
+                out.append(
+                    Finding(
+                        (*base, "producer_options", "beacons"),
+                        f"expected at least {needed} beacons for trilateration in {dim}D, got "
+                        f"{len(options.beacons)}",
+                    )
+                )
+            for beacon, position in options.beacons.items():
+                if len(position) not in ({2, 3} if dim == 2 else {3}):
+                    wanted = "[x, y] or [x, y, z]" if dim == 2 else "[x, y, z]"
+                    out.append(
+                        Finding(
+                            (*base, "producer_options", "beacons", beacon),
+                            f"expected a position {wanted}, got {show(list(position))}",
+                        )
+                    )
+        if options is not None and options.datum is not None:
+            out.append(
+                Finding(
+                    (*base, "producer_options", "datum"),
+                    "expected no datum: it applies to producer gnss, got producer trilateration",
+                    at_key=True,
+                )
+            )
+    elif producer == "gnss":
+        if options is None or options.datum is None:
+            out.append(
+                Finding(
+                    (*base, "producer_options", "datum"),
+                    "missing required option for producer gnss, expected [latitude, longitude, "
+                    "altitude]",
+                )
+            )
+        if options is not None and options.beacons is not None:
+            out.append(
+                Finding(
+                    (*base, "producer_options", "beacons"),
+                    "expected no beacons: they apply to producer trilateration, got producer gnss",
+                    at_key=True,
+                )
+            )
+
+
+def _check_filters(parts: Parts, out: list[Finding]) -> None:
+    for name, topo in parts.filter_topology.items():
+        if parts.ok("filter_topology", name, "host"):
+            _check_host(parts, ("topology", "filters", name, "host"), topo.host, out)
+    inputs: dict[str, list[str]] = {}
+    consumed: set[str] = set()
+    for sensor, stopo in parts.sensor_topology.items():
+        if not parts.ok("sensor_topology", sensor, "consumers"):
+            continue
+        for filt, role in stopo.consumers.items():
+            consumed.add(filt)
+            if role == "input":
+                inputs.setdefault(filt, []).append(sensor)
+    for name in parts.topology_filter_names:
+        if name not in consumed and parts.topology_complete:
+            out.append(
+                Finding(
+                    ("topology", "filters", name),
+                    "expected at least one sensor listing this filter under consumers, got none",
+                    at_key=True,
+                )
+            )
+    for name, params in parts.filter_params.items():
+
+        def ok(*fields: str, filt: str = name) -> bool:
+            return parts.ok("filter_params", filt, *fields)
+
+        if not ok("motion_model"):
+            continue
+        base: KeyPath = ("parameters", "filters", name)
+        layout = MOTION_MODELS[params.motion_model]
+        states = layout.states
+        for option in ("process_noise", "initial_covariance"):
+            if not ok(option):
+                continue
+            spec: CovarianceSpec = getattr(params, option)
+            if spec.size is not None and spec.size != layout.size:
+                out.append(
+                    Finding(
+                        (*base, option, spec.form),
+                        f"expected {layout.size} values, one per state of {params.motion_model} "
+                        f"({', '.join(states)}), got {spec.size}",
+                    )
+                )
+            else:
+                _check_spec((*base, option), spec, out, definite=False)
+        state = params.initial_state if ok("initial_state") else None
+        if isinstance(state, Mapping):
+            for key in state:
+                if key not in states:
+                    out.append(
+                        Finding(
+                            (*base, "initial_state", key),
+                            f"expected a state of {params.motion_model} ({', '.join(states)}), "
+                            f"got {key!r}" + suggestion(key, states),
+                            at_key=True,
+                        )
+                    )
+        elif state is not None and len(state) != layout.size:
+            out.append(
+                Finding(
+                    (*base, "initial_state"),
+                    f"expected {layout.size} values, one per state of {params.motion_model} "
+                    f"({', '.join(states)}), got {len(state)}",
+                )
+            )
+        if ok("type") and params.type == "kf" and not layout.linear:
+            linear = [m for m, lay in MOTION_MODELS.items() if lay.linear]
+            out.append(
+                Finding(
+                    (*base, "type"),
+                    f"expected ekf or ukf for the nonlinear motion model {params.motion_model} "
+                    f"(kf needs a linear one: {', '.join(linear)}), got 'kf'",
+                )
+            )
+        if ok("type", "ukf") and "ukf" in params.model_fields_set and params.type != "ukf":
+            out.append(
+                Finding(
+                    (*base, "ukf"),
+                    f"expected no ukf block: it applies to type ukf, got type {params.type!r}",
+                    at_key=True,
+                )
+            )
+        if ok("two_d") and params.two_d and layout.dim == 2:
+            out.append(
+                Finding(
+                    (*base, "two_d"),
+                    f"expected false: two_d constrains a 3D motion model, and "
+                    f"{params.motion_model} is planar, got true",
+                )
+            )
+        if layout.imu_driven and name in parts.topology_filter_names:
+            feeding = inputs.get(name, [])
+            if not feeding and parts.topology_complete:
+                out.append(
+                    Finding(
+                        (*base, "motion_model"),
+                        f"expected one sensor with role input for filter {name!r}: motion model "
+                        f"{params.motion_model} is driven by an IMU, got none",
+                    )
+                )
+            for extra in feeding[1:]:
+                out.append(
+                    Finding(
+                        ("topology", "sensors", extra, "consumers", name),
+                        f"expected one input sensor for filter {name!r}, got also {feeding[0]!r}",
+                    )
+                )
+
+
+def _check_nodes_and_topics(parts: Parts, out: list[Finding]) -> None:
+    node_host: dict[str, tuple[str, str]] = {}
+    topics: dict[str, str] = {}
+    nodes: set[str] = set()
+    hosts: set[str] = set()
+
+    def claim(topic: str, owner: str, path: KeyPath, at_key: bool) -> None:
+        if topic in topics:
+            out.append(
+                Finding(
+                    path,
+                    f"expected a topic of its own, got {topic!r} used by {topics[topic]}",
+                    at_key=at_key,
+                )
+            )
+        else:
+            topics[topic] = owner
+
+    def place(node: str, host: str, owner: str, base: KeyPath, explicit_node: bool) -> None:
+        nodes.add(node)
+        hosts.add(host)
+        if node in node_host and node_host[node][0] != host:
+            first_host, first_owner = node_host[node]
+            path: KeyPath = (*base, "node") if explicit_node else (*base, "host")
+            out.append(
+                Finding(
+                    path,
+                    f"expected host {first_host!r} for node {node!r} (a node is one process; "
+                    f"{first_owner} runs it there), got {host!r}",
+                )
+            )
+        else:
+            node_host.setdefault(node, (host, owner))
+
+    for name, topo in parts.sensor_topology.items():
+        if not parts.ok("sensor_topology", name, "host", "node", "topic", "message"):
+            continue
+        base: KeyPath = ("topology", "sensors", name)
+        place(topo.node or name, topo.host, f"sensor {name!r}", base, topo.node is not None)
+        topic = topo.topic or name
+        path = (*base, "topic") if topo.topic is not None else base
+        if topo.message == "imu":
+            for suffix in ("/gyro", "/accel"):
+                claim(topic + suffix, f"sensor {name!r}", path, topo.topic is None)
+        else:
+            claim(topic, f"sensor {name!r}", path, topo.topic is None)
+    for name, ftopo in parts.filter_topology.items():
+        if not parts.ok("filter_topology", name, "host", "node", "topic"):
+            continue
+        base = ("topology", "filters", name)
+        place(ftopo.node or name, ftopo.host, f"filter {name!r}", base, ftopo.node is not None)
+        path = (*base, "topic") if ftopo.topic is not None else base
+        claim(ftopo.topic or name, f"filter {name!r}", path, ftopo.topic is None)
+
+    transport = parts.transport
+    if transport is not None and transport.kind != "tcp":
+        if len(hosts) > 1 or (hosts and hosts != {LOCALHOST}):
+            out.append(
+                Finding(
+                    ("transport", "kind"),
+                    f"expected tcp: sensors and filters run on hosts {', '.join(sorted(hosts))}, "
+                    f"and {transport.kind} works within one host, got {transport.kind!r}",
+                )
+            )
+        elif transport.kind == "inproc" and len(nodes) > 1:
+            out.append(
+                Finding(
+                    ("transport", "kind"),
+                    f"expected tcp or ipc: inproc works within one process, got {len(nodes)} "
+                    f"nodes ({', '.join(sorted(nodes))})",
+                )
+            )
+
+    security = parts.security
+    if security is not None and parts.topology_complete:
+        for topic, allowed in security.allow.items():
+            if topic not in topics:
+                out.append(
+                    Finding(
+                        ("security", "allow", topic),
+                        f"expected a topic of this configuration ({', '.join(topics)}), got "
+                        f"{topic!r}" + suggestion(topic, topics),
+                        at_key=True,
+                    )
+                )
+            for i, node in enumerate(allowed):
+                if node not in nodes:
+                    out.append(
+                        Finding(
+                            ("security", "allow", topic, i),
+                            f"expected a node of this configuration ({', '.join(sorted(nodes))}), "
+                            f"got {node!r}" + suggestion(node, nodes),
+                        )
+                    )

@@ -1,0 +1,851 @@
+"""The configuration schema: frozen, validated pydantic models.
+
+A Vind configuration file has two parts: the **topology** (which sensors exist, what they
+publish, on which host and node, and which filters consume them) and the **parameters** of each
+sensor and filter. :class:`VindConfig` is the root. Every option carries a one-line doc
+(``description``) and a default where one makes sense; :func:`vind.config.describe_options`
+lists them all from these models.
+
+The models check what one option can check on its own (types, ranges, lengths, "exactly one of").
+Checks that relate several options (topology against parameters, masks against message types,
+matrix sizes against motion models, ...) live in :mod:`vind.config.checks` and run when a
+:class:`VindConfig` is built, so that no inconsistent configuration object can exist.
+
+Units are SI and carried by the option names (``rate_hz``, ``timeout_s``, ``gravity_m_s2``);
+angles in configuration files are in degrees only where the name says ``_deg``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+import numpy as np
+from annotated_types import Ge, Gt, Le
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    Strict,
+    StringConstraints,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from vind.config._text import dotted, show
+from vind.config.frozen import FrozenDict, freeze
+from vind.config.layouts import MessageKind, MotionModelKind
+from vind.geometry import matrix_from_quat, quat_from_euler_zyx
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from vind.config.views import Filter, Node, Sensor
+
+__all__ = [
+    "FRAME_PATTERN",
+    "HOST_PATTERN",
+    "LOCALHOST",
+    "NAME_PATTERN",
+    "QUATERNION_NORMALISE_TOL",
+    "QUATERNION_REJECT_TOL",
+    "TOPIC_PATTERN",
+    "CovarianceSpec",
+    "DirectoryConfig",
+    "DriverConfig",
+    "Extrinsic",
+    "FilterParams",
+    "FilterTopology",
+    "Frames",
+    "HostConfig",
+    "ImuNoise",
+    "Parameters",
+    "ProducerKind",
+    "ProducerOptions",
+    "Role",
+    "SecurityConfig",
+    "SensorParams",
+    "SensorTopology",
+    "SystemConfig",
+    "Topology",
+    "TransportConfig",
+    "UkfParams",
+    "VindConfig",
+]
+
+#: The host every configuration has, whether declared or not.
+LOCALHOST = "localhost"
+#: A quaternion whose norm is further than this from 1 is rejected.
+QUATERNION_REJECT_TOL = 1e-3
+#: A quaternion whose norm is further than this from 1 (but within the reject tolerance) is
+#: normalised with a warning.
+QUATERNION_NORMALISE_TOL = 1e-6
+
+NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
+TOPIC_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*$"
+FRAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-/]*$"
+HOST_PATTERN = r"^[A-Za-z0-9]([A-Za-z0-9_\-.]*[A-Za-z0-9])?$"
+_ENDPOINT = re.compile(
+    r"^(tcp://(?P<host>[^\s:/]+|\*|\[[0-9a-fA-F:]+\]):(?P<port>\d+)|ipc://\S+|inproc://\S+)$"
+)
+
+#: Human descriptions of the string patterns, used in problem messages.
+PATTERN_TEXT: dict[str, str] = {
+    NAME_PATTERN: "a name of letters, digits, '_' or '-' starting with a letter or '_'",
+    TOPIC_PATTERN: "a topic: names of letters, digits, '_' or '-' separated by '/'",
+    FRAME_PATTERN: "a frame name of letters, digits, '_', '-' or '/'",
+    HOST_PATTERN: "a host name or IP address",
+}
+
+# ---- scalar types: strict, so that YAML's "100" (a string) or yes (a string in YAML 1.2) is not
+# silently taken for a number or a boolean; integers are accepted where a number is expected.
+Number = Annotated[float, Strict()]
+PositiveNumber = Annotated[float, Strict(), Gt(0)]
+NonNegativeNumber = Annotated[float, Strict(), Ge(0)]
+PositiveInt = Annotated[int, Strict(), Gt(0)]
+NonNegativeInt = Annotated[int, Strict(), Ge(0)]
+Bool = Annotated[bool, Strict()]
+Text = Annotated[str, Strict()]
+Name = Annotated[str, Strict(), StringConstraints(pattern=NAME_PATTERN)]
+TopicName = Annotated[str, Strict(), StringConstraints(pattern=TOPIC_PATTERN)]
+FrameName = Annotated[str, Strict(), StringConstraints(pattern=FRAME_PATTERN)]
+HostName = Annotated[str, Strict(), StringConstraints(pattern=HOST_PATTERN)]
+
+Role = Literal["input", "measurement"]
+ProducerKind = Literal["none", "trilateration", "gnss"]
+FilterKind = Literal["kf", "ekf", "ukf"]
+TransportKind = Literal["tcp", "ipc", "inproc"]
+
+
+def _length(n: int) -> AfterValidator:
+    def check(value: tuple[float, ...]) -> tuple[float, ...]:
+        if len(value) != n:
+            raise ValueError(f"expected a list of {n} numbers, got {show(list(value))}")
+        return value
+
+    check.vind_length = n  # type: ignore[attr-defined]  # read by the option docs
+    return AfterValidator(check)
+
+
+def _non_empty(value: tuple[Any, ...]) -> tuple[Any, ...]:
+    if not value:
+        raise ValueError("expected a non-empty list, got []")
+    return value
+
+
+Vector = Annotated[tuple[Number, ...], AfterValidator(_non_empty)]
+Vector3 = Annotated[tuple[Number, ...], _length(3)]
+Vector4 = Annotated[tuple[Number, ...], _length(4)]
+NonNegativeVector = Annotated[tuple[NonNegativeNumber, ...], AfterValidator(_non_empty)]
+
+
+def _square(value: tuple[tuple[float, ...], ...]) -> tuple[tuple[float, ...], ...]:
+    n = len(value)
+    if n == 0:
+        raise ValueError("expected a non-empty square matrix (a list of rows), got []")
+    for i, row in enumerate(value):
+        if len(row) != n:
+            raise ValueError(
+                f"expected a square matrix ({n} rows of {n} numbers), got row {i} of length "
+                f"{len(row)}"
+            )
+    return value
+
+
+Matrix = Annotated[tuple[tuple[Number, ...], ...], AfterValidator(_square)]
+
+
+def _as_tuple(value: Any) -> Any:
+    return (value,) if isinstance(value, str) else value
+
+
+def _freeze_any(value: Any) -> Any:
+    return freeze(value)
+
+
+class _Model(BaseModel):
+    """Base of every configuration model: immutable, unknown keys rejected, finite numbers."""
+
+    model_config = ConfigDict(
+        frozen=True,
+        extra="forbid",
+        allow_inf_nan=False,
+        validate_default=False,
+        protected_namespaces=(),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# system-wide sections
+
+
+class SystemConfig(_Model):
+    """The robot or system as a whole."""
+
+    name: Name = Field(
+        default="vind", description="Name of the robot/system; tools show it and prefix logs."
+    )
+    description: Text = Field(default="", description="Free text describing the system.")
+
+
+class DirectoryConfig(_Model):
+    """The directory service: who publishes what, where (soft state with a time-to-live)."""
+
+    endpoint: Text = Field(
+        default="tcp://127.0.0.1:5550",
+        description="ZeroMQ endpoint of the directory server (tcp://host:port, ipc://, inproc://).",
+    )
+    ttl_s: PositiveNumber = Field(
+        default=3.0, description="Time-to-live of a registration; expired entries are dropped."
+    )
+    refresh_s: PositiveNumber = Field(
+        default=1.0, description="Interval at which nodes refresh their registrations (< ttl_s)."
+    )
+    request_timeout_s: PositiveNumber = Field(
+        default=0.5, description="Timeout of one request to the directory."
+    )
+    retries: NonNegativeInt = Field(
+        default=3, description="Retries of a directory request before giving up."
+    )
+
+    @field_validator("endpoint")
+    @classmethod
+    def _check_endpoint(cls, value: str) -> str:
+        _check_endpoint(value)
+        return value
+
+    @model_validator(mode="after")
+    def _check_refresh(self) -> DirectoryConfig:
+        if self.refresh_s >= self.ttl_s:
+            raise ValueError(
+                f"expected refresh_s < ttl_s, got refresh_s {self.refresh_s!r} >= "
+                f"ttl_s {self.ttl_s!r}"
+            )
+        return self
+
+
+def _check_endpoint(value: str) -> None:
+    match = _ENDPOINT.match(value)
+    if match is None:
+        raise ValueError(
+            "expected a ZeroMQ endpoint like 'tcp://127.0.0.1:5550', 'ipc:///tmp/x' or "
+            f"'inproc://x', got {show(value)}"
+        )
+    port = match.group("port")
+    if port is not None and not 0 < int(port) <= 65535:
+        raise ValueError(f"expected a TCP port in 1..65535, got {port} in {show(value)}")
+
+
+class TransportConfig(_Model):
+    """How messages travel between nodes (ZeroMQ PUB/SUB, peer to peer)."""
+
+    kind: TransportKind = Field(
+        default="tcp",
+        description="Transport: tcp (across hosts), ipc (one host), inproc (one process).",
+    )
+    heartbeat_ivl_s: PositiveNumber = Field(
+        default=0.5, description="ZMTP heartbeat interval on every socket crossing hosts."
+    )
+    heartbeat_timeout_s: PositiveNumber = Field(
+        default=1.5, description="A peer silent this long is considered gone (>= heartbeat_ivl_s)."
+    )
+    heartbeat_ttl_s: PositiveNumber = Field(
+        default=3.0, description="Time-to-live the remote peer applies to our heartbeats."
+    )
+    reconnect_ivl_s: PositiveNumber = Field(
+        default=0.1, description="First reconnection interval after a lost connection."
+    )
+    reconnect_ivl_max_s: PositiveNumber = Field(
+        default=1.0, description="Upper bound of the reconnection back-off (>= reconnect_ivl_s)."
+    )
+    send_hwm: PositiveInt = Field(
+        default=1000, description="Send high-water mark (messages queued per peer before drops)."
+    )
+    recv_hwm: PositiveInt = Field(default=1000, description="Receive high-water mark (messages).")
+    linger_s: NonNegativeNumber = Field(
+        default=0.0, description="How long a closing socket keeps trying to send pending messages."
+    )
+    ipc_dir: Text = Field(
+        default="/tmp/vind", description="Directory of the socket files when kind is ipc."
+    )
+
+    @model_validator(mode="after")
+    def _check_intervals(self) -> TransportConfig:
+        problems = []
+        if self.heartbeat_timeout_s < self.heartbeat_ivl_s:
+            problems.append(
+                f"expected heartbeat_timeout_s >= heartbeat_ivl_s, got "
+                f"{self.heartbeat_timeout_s!r} < {self.heartbeat_ivl_s!r}"
+            )
+        if self.reconnect_ivl_max_s < self.reconnect_ivl_s:
+            problems.append(
+                f"expected reconnect_ivl_max_s >= reconnect_ivl_s, got "
+                f"{self.reconnect_ivl_max_s!r} < {self.reconnect_ivl_s!r}"
+            )
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+
+class SecurityConfig(_Model):
+    """Authentication (ZeroMQ CURVE) and per-topic publishing rights."""
+
+    enabled: Bool = Field(default=False, description="Encrypt and authenticate every connection.")
+    keys_dir: Text = Field(
+        default="keys",
+        description="Directory of the CURVE key pairs, relative to the configuration file.",
+    )
+    allow: FrozenDict[TopicName, tuple[Name, ...]] = Field(
+        default=FrozenDict(),
+        description="Topic -> nodes allowed to publish on it; topics not listed are open to all.",
+        json_schema_extra={"key": "topic", "example": {"imu0/gyro": ["imu0"]}},
+    )
+
+
+class HostConfig(_Model):
+    """A machine taking part in the system."""
+
+    address: HostName = Field(
+        description="Host name or IP address other hosts reach it at.",
+        json_schema_extra={"example": "192.168.1.10"},
+    )
+    description: Text = Field(default="", description="Free text describing the host.")
+
+
+# ---------------------------------------------------------------------------------------------
+# topology
+
+
+class SensorTopology(_Model):
+    """Where a sensor lives and who consumes its messages."""
+
+    message: MessageKind = Field(
+        description="Message type it publishes (imu = <topic>/gyro Twist3D + <topic>/accel "
+        "Accel3D).",
+        json_schema_extra={"example": "imu"},
+    )
+    topic: TopicName | None = Field(
+        default=None, description="Topic it publishes on; null = the sensor's name."
+    )
+    host: HostName = Field(
+        default=LOCALHOST,
+        description="Host its driver runs on (declared under hosts, or localhost).",
+    )
+    node: Name | None = Field(
+        default=None, description="Node (process) running its driver; null = the sensor's name."
+    )
+    consumers: FrozenDict[Name, Role] = Field(
+        default=FrozenDict(),
+        description="Filter name -> role: input (drives the prediction) or measurement (update).",
+        json_schema_extra={"key": "filter", "example": {"ekf": "input"}},
+    )
+    producer: ProducerKind = Field(
+        default="none",
+        description="Producer in the sensor node turning raw data into a pose: none, "
+        "trilateration (ranges to beacons), gnss (lat/lon/alt to local).",
+    )
+
+
+class FilterTopology(_Model):
+    """Where a filter lives."""
+
+    host: HostName = Field(default=LOCALHOST, description="Host the filter runs on.")
+    node: Name | None = Field(
+        default=None, description="Node (process) running the filter; null = the filter's name."
+    )
+    topic: TopicName | None = Field(
+        default=None, description="Topic its estimates are published on; null = the filter's name."
+    )
+
+
+class Topology(_Model):
+    """Part one of a configuration: the sensors, the filters and how they connect."""
+
+    sensors: FrozenDict[Name, SensorTopology] = Field(
+        description="Every sensor, by name.",
+        json_schema_extra={"key": "sensor", "example_key": "imu0"},
+    )
+    filters: FrozenDict[Name, FilterTopology] = Field(
+        default=FrozenDict(),
+        description="Every filter, by name.",
+        json_schema_extra={"key": "filter", "example_key": "ekf"},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# parameters
+
+
+class DriverConfig(_Model):
+    """The program that produces a sensor's data."""
+
+    kind: Name = Field(
+        description="Driver kind (sim_imu, sim_odometry, replay, ...); drivers register by kind.",
+        json_schema_extra={"example": "sim_imu"},
+    )
+    options: Annotated[FrozenDict[Text, Any], AfterValidator(_freeze_any)] = Field(
+        default=FrozenDict(),
+        description="Driver options, free-form; the driver validates them when it starts.",
+        json_schema_extra={"key": "option", "example": {"seed": 1}},
+    )
+
+
+class CovarianceSpec(_Model):
+    """A covariance matrix given in one of four forms (exactly one)."""
+
+    std: NonNegativeVector | None = Field(
+        default=None, description="Standard deviations; the matrix is diag(std²)."
+    )
+    diagonal: NonNegativeVector | None = Field(
+        default=None, description="Variances on the diagonal."
+    )
+    covariance: Matrix | None = Field(
+        default=None, description="Full symmetric positive semi-definite matrix (list of rows)."
+    )
+    scalar_identity: NonNegativeNumber | None = Field(
+        default=None, description="One variance for every component: the matrix is value·I."
+    )
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> CovarianceSpec:
+        given = [name for name in _COV_FORMS if getattr(self, name) is not None]
+        if len(given) != 1:
+            got = " and ".join(given) if given else "none"
+            raise ValueError(f"expected exactly one of {', '.join(_COV_FORMS)}, got {got}")
+        return self
+
+    @property
+    def form(self) -> str:
+        """Which form is given: std, diagonal, covariance or scalar_identity."""
+        return next(name for name in _COV_FORMS if getattr(self, name) is not None)
+
+    @property
+    def size(self) -> int | None:
+        """Matrix size, or ``None`` for ``scalar_identity`` (fits any size)."""
+        if self.std is not None:
+            return len(self.std)
+        if self.diagonal is not None:
+            return len(self.diagonal)
+        if self.covariance is not None:
+            return len(self.covariance)
+        return None
+
+    def matrix(self, n: int | None = None) -> NDArray[np.float64]:
+        """The ``n × n`` covariance matrix (``n`` needed only for ``scalar_identity``).
+
+        Raises:
+            ValueError: ``n`` disagrees with the given size, or is missing for scalar_identity.
+        """
+        size = self.size
+        if size is None:
+            if n is None:
+                raise ValueError("scalar_identity needs the matrix size n")
+            assert self.scalar_identity is not None
+            return np.eye(n) * self.scalar_identity
+        if n is not None and n != size:
+            raise ValueError(f"expected a {n}x{n} covariance, got {size}x{size}")
+        if self.std is not None:
+            return np.diag(np.square(np.asarray(self.std, dtype=np.float64)))
+        if self.diagonal is not None:
+            return np.diag(np.asarray(self.diagonal, dtype=np.float64))
+        return np.array(self.covariance, dtype=np.float64)
+
+
+_COV_FORMS = ("std", "diagonal", "covariance", "scalar_identity")
+
+
+def _check_quaternion(value: tuple[float, ...]) -> tuple[float, ...]:
+    norm = math.sqrt(sum(c * c for c in value))
+    if abs(norm - 1.0) > QUATERNION_REJECT_TOL:
+        raise ValueError(
+            f"expected a unit quaternion [w, x, y, z] (norm within {QUATERNION_REJECT_TOL:g} of "
+            f"1), got {show(list(value))} of norm {norm:.6g}"
+        )
+    if abs(norm - 1.0) > 1e-12:
+        value = tuple(c / norm for c in value)
+    return value
+
+
+class Extrinsic(_Model):
+    """Pose of the sensor frame in the body frame: p_body = R p_sensor + t."""
+
+    translation: Vector3 = Field(
+        default=(0.0, 0.0, 0.0), description="t: sensor origin in the body frame [x, y, z] (m)."
+    )
+    rotation_wxyz: Annotated[Vector4, AfterValidator(_check_quaternion)] | None = Field(
+        default=None,
+        description="R as a unit quaternion [w, x, y, z] (normalised if within 1e-3 of unit).",
+    )
+    rotation_euler_zyx_deg: Vector3 | None = Field(
+        default=None,
+        description="R as intrinsic z-y-x Euler angles [yaw, pitch, roll] (deg); null = identity.",
+    )
+
+    @model_validator(mode="after")
+    def _one_rotation(self) -> Extrinsic:
+        if self.rotation_wxyz is not None and self.rotation_euler_zyx_deg is not None:
+            raise ValueError(
+                "expected at most one of rotation_wxyz, rotation_euler_zyx_deg, got both"
+            )
+        return self
+
+    @property
+    def q_wxyz(self) -> tuple[float, float, float, float]:
+        """The rotation as a unit quaternion (w, x, y, z); identity by default."""
+        if self.rotation_wxyz is not None:
+            w, x, y, z = self.rotation_wxyz
+            return (w, x, y, z)
+        if self.rotation_euler_zyx_deg is not None:
+            yaw, pitch, roll = map(math.radians, self.rotation_euler_zyx_deg)
+            w, x, y, z = (float(c) for c in quat_from_euler_zyx(yaw, pitch, roll))
+            return (w, x, y, z)
+        return (1.0, 0.0, 0.0, 0.0)
+
+    def rotation_matrix(self) -> NDArray[np.float64]:
+        """R (3×3): rotates sensor-frame vectors into the body frame."""
+        return matrix_from_quat(self.q_wxyz)
+
+    def translation_vector(self) -> NDArray[np.float64]:
+        """t (3,): the sensor origin in the body frame (m)."""
+        return np.array(self.translation, dtype=np.float64)
+
+    def T_body_sensor(self) -> NDArray[np.float64]:
+        """The 4×4 homogeneous transform mapping sensor-frame points to the body frame."""
+        T = np.eye(4)
+        T[:3, :3] = self.rotation_matrix()
+        T[:3, 3] = self.translation
+        return T
+
+    @property
+    def is_identity(self) -> bool:
+        """True when the sensor frame is the body frame."""
+        return self.translation == (0.0, 0.0, 0.0) and self.q_wxyz == (1.0, 0.0, 0.0, 0.0)
+
+
+class ImuNoise(_Model):
+    """Continuous-time IMU noise (datasheet or Allan-variance values)."""
+
+    gyro_noise_density: PositiveNumber = Field(
+        description="Gyro white noise density (rad/s/√Hz); std per sample = value·√rate_hz.",
+        json_schema_extra={"example": 1.7e-4},
+    )
+    accel_noise_density: PositiveNumber = Field(
+        description="Accelerometer white noise density (m/s²/√Hz).",
+        json_schema_extra={"example": 2.0e-3},
+    )
+    gyro_random_walk: NonNegativeNumber = Field(
+        default=0.0, description="Gyro bias random walk (rad/s²/√Hz)."
+    )
+    accel_random_walk: NonNegativeNumber = Field(
+        default=0.0, description="Accelerometer bias random walk (m/s³/√Hz)."
+    )
+
+
+def _check_datum(value: tuple[float, ...]) -> tuple[float, ...]:
+    lat, lon, _alt = value
+    if not -90.0 <= lat <= 90.0 or not -180.0 <= lon <= 180.0:
+        raise ValueError(
+            "expected [latitude (deg, -90..90), longitude (deg, -180..180), altitude (m)], "
+            f"got {show(list(value))}"
+        )
+    return value
+
+
+class ProducerOptions(_Model):
+    """Options of the measurement producer running in the sensor node."""
+
+    beacons: FrozenDict[Name, Vector] | None = Field(
+        default=None,
+        description="trilateration: beacon name -> position [x, y] or [x, y, z] in the world "
+        "frame (m).",
+        json_schema_extra={"key": "beacon"},
+    )
+    datum: Annotated[Vector3, AfterValidator(_check_datum)] | None = Field(
+        default=None,
+        description="gnss: origin of the local frame [latitude deg, longitude deg, altitude m].",
+    )
+
+
+class SensorParams(_Model):
+    """Part two, per sensor: rate, driver, noise, geometry, timing and processing options."""
+
+    rate_hz: PositiveNumber = Field(
+        description="Nominal publishing rate (Hz).", json_schema_extra={"example": 100}
+    )
+    driver: DriverConfig = Field(description="Which driver produces the data.")
+    noise: CovarianceSpec | None = Field(
+        default=None,
+        description="Measurement noise in the covariance order of the message, or of the mask's "
+        "components; required unless message is imu and imu noise densities are given.",
+        json_schema_extra={"example": {"std": [0.01, 0.05, 0.05]}},
+    )
+    mask: tuple[Text, ...] | None = Field(
+        default=None,
+        description="Components used, by name (see the component tables); null = all.",
+        json_schema_extra={"example": ["yaw_rate", "ax", "ay"]},
+    )
+    extrinsic: Extrinsic = Field(
+        default=Extrinsic(), description="Pose of the sensor frame in the body frame."
+    )
+    time_offset_s: Number = Field(
+        default=0.0, description="Added to the sensor's stamps (s): t_true = t_stamp + offset."
+    )
+    timeout_s: PositiveNumber = Field(
+        default=1.0, description="Silence after which the sensor is reported stale (s)."
+    )
+    mahalanobis_threshold: PositiveNumber | None = Field(
+        default=None,
+        description="Reject updates whose normalised innovation squared exceeds this; null = "
+        "no gating.",
+    )
+    differential: Bool = Field(
+        default=False, description="Pose sensors: use differences of consecutive poses (velocity)."
+    )
+    relative: Bool = Field(
+        default=False, description="Pose sensors: use poses relative to the first reading."
+    )
+    remove_gravity: Bool = Field(
+        default=False, description="Accel/imu sensors: subtract gravity from the readings."
+    )
+    imu: ImuNoise | None = Field(
+        default=None, description="Noise densities of an imu sensor (message: imu only)."
+    )
+    producer_options: ProducerOptions | None = Field(
+        default=None, description="Options of the producer named in the topology."
+    )
+
+    @model_validator(mode="after")
+    def _differential_or_relative(self) -> SensorParams:
+        if self.differential and self.relative:
+            raise ValueError("expected at most one of differential, relative, got both true")
+        return self
+
+
+class Frames(_Model):
+    """Frame names of the estimate (as in REP 105)."""
+
+    world: FrameName = Field(default="odom", description="Fixed frame the pose is expressed in.")
+    body: FrameName = Field(default="base_link", description="Frame attached to the robot body.")
+
+    @model_validator(mode="after")
+    def _distinct(self) -> Frames:
+        if self.world == self.body:
+            raise ValueError(f"expected different world and body frames, got {self.world!r} twice")
+        return self
+
+
+class UkfParams(_Model):
+    """Unscented transform parameters (type ukf)."""
+
+    alpha: Annotated[float, Strict(), Gt(0), Le(1)] = Field(
+        default=1e-3, description="Spread of the sigma points, in (0, 1]."
+    )
+    beta: NonNegativeNumber = Field(
+        default=2.0, description="Prior knowledge of the distribution (2 is optimal for Gaussians)."
+    )
+    kappa: Number = Field(default=0.0, description="Secondary scaling parameter.")
+
+
+class FilterParams(_Model):
+    """Part two, per filter: the estimator, its motion model and its tuning."""
+
+    type: FilterKind = Field(
+        default="ekf", description="Filter: kf (linear models only), ekf or ukf."
+    )
+    motion_model: MotionModelKind = Field(
+        description="Motion model (see the state layouts).",
+        json_schema_extra={"example": "planar_imu"},
+    )
+    two_d: Bool = Field(
+        default=False,
+        description="Constrain a 3D motion model to the plane (z, roll, pitch fixed).",
+    )
+    process_noise: CovarianceSpec = Field(
+        description="Process noise Q per second, one entry per state of the motion model.",
+        json_schema_extra={"example": {"diagonal": [0.01, 0.01, 0.1, 0.1, 0.01, 1e-4, 1e-4, 1e-5]}},
+    )
+    initial_state: tuple[Number, ...] | FrozenDict[Text, Number] | None = Field(
+        default=None,
+        description="Initial state: a list (one value per state) or state name -> value "
+        "(others 0); null = zeros.",
+    )
+    initial_covariance: CovarianceSpec = Field(
+        default=CovarianceSpec(scalar_identity=1.0),
+        description="Initial state covariance P0, one entry per state.",
+    )
+    output_rate_hz: PositiveNumber = Field(
+        default=30.0, description="Rate at which estimates are published (Hz)."
+    )
+    predict_to_now: Bool = Field(
+        default=False,
+        description="Predict each published estimate to the publishing time instead of the last "
+        "measurement.",
+    )
+    lag_window_s: NonNegativeNumber = Field(
+        default=1.0,
+        description="How late a measurement may arrive and still be fused in order (s); 0 = none.",
+    )
+    frames: Frames = Field(default=Frames(), description="Frame names of the estimate.")
+    ukf: UkfParams = Field(
+        default=UkfParams(),
+        description="Sigma-point parameters (type ukf only).",
+        json_schema_extra={"example_commented": True},
+    )
+    gravity_m_s2: PositiveNumber = Field(
+        default=9.80665, description="Magnitude of gravity (m/s²) for IMU-driven models."
+    )
+
+
+class Parameters(_Model):
+    """Part two of a configuration: the parameters of every sensor and filter."""
+
+    sensors: FrozenDict[Name, SensorParams] = Field(
+        description="Parameters of every sensor of the topology, by name.",
+        json_schema_extra={"key": "sensor", "example_key": "imu0"},
+    )
+    filters: FrozenDict[Name, FilterParams] = Field(
+        default=FrozenDict(),
+        description="Parameters of every filter of the topology, by name.",
+        json_schema_extra={"key": "filter", "example_key": "ekf"},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# root
+
+
+class VindConfig(_Model):
+    """A whole, validated Vind configuration (topology + parameters + system-wide sections).
+
+    Build it with :func:`vind.config.load_config`; constructing it directly (``model_validate``)
+    runs the same cross-checks but cannot name file positions.
+    """
+
+    version: Literal[1] = Field(default=1, description="Schema version of the file (only 1).")
+    extends: Annotated[tuple[Text, ...], BeforeValidator(_as_tuple)] = Field(
+        default=(),
+        description="Base files (relative to this file) deep-merged under this one, in order; "
+        "later wins.",
+        json_schema_extra={"example": []},
+    )
+    system: SystemConfig = Field(default=SystemConfig(), description="The system as a whole.")
+    directory: DirectoryConfig = Field(default=DirectoryConfig(), description="Directory service.")
+    transport: TransportConfig = Field(
+        default=TransportConfig(), description="Message transport between nodes."
+    )
+    security: SecurityConfig = Field(
+        default=SecurityConfig(), description="Authentication and publishing rights."
+    )
+    hosts: FrozenDict[HostName, HostConfig] = Field(
+        default=FrozenDict(),
+        description="Machines by name; 'localhost' (127.0.0.1) always exists.",
+        json_schema_extra={"key": "host", "example_key": "lab-pc"},
+    )
+    topology: Topology = Field(description="Part one: sensors, filters and their connections.")
+    parameters: Parameters = Field(description="Part two: parameters of every sensor and filter.")
+
+    @model_validator(mode="after")
+    def _cross_check(self, info: ValidationInfo) -> VindConfig:
+        if info.context and info.context.get("vind.config.checked"):
+            return self  # the loader already ran the checks, with file positions
+        from vind.config.checks import Parts, cross_check
+
+        problems = cross_check(Parts.from_config(self))
+        if problems:
+            lines = [f"{dotted(p.path)}: {p.message}" for p in problems]
+            raise ValueError("; ".join(lines))
+        return self
+
+    # ---- accessors ---------------------------------------------------------------------------
+
+    @property
+    def sensor_names(self) -> tuple[str, ...]:
+        """Sensor names in file order."""
+        return tuple(self.topology.sensors)
+
+    @property
+    def filter_names(self) -> tuple[str, ...]:
+        """Filter names in file order."""
+        return tuple(self.topology.filters)
+
+    @property
+    def host_names(self) -> tuple[str, ...]:
+        """Declared hosts, with ``localhost`` first if not declared."""
+        names = tuple(self.hosts)
+        return names if LOCALHOST in names else (LOCALHOST, *names)
+
+    def host_address(self, host: str) -> str:
+        """The address of ``host`` (``127.0.0.1`` for an undeclared ``localhost``).
+
+        Raises:
+            KeyError: unknown host.
+        """
+        if host in self.hosts:
+            return self.hosts[host].address
+        if host == LOCALHOST:
+            return "127.0.0.1"
+        raise KeyError(f"no host named {host!r}; hosts: {', '.join(self.host_names)}")
+
+    def sensor(self, name: str) -> Sensor:
+        """The resolved view of sensor ``name`` (topology and parameters together).
+
+        Raises:
+            KeyError: unknown sensor.
+        """
+        from vind.config.views import make_sensor
+
+        if name not in self.topology.sensors:
+            raise KeyError(f"no sensor named {name!r}; sensors: {', '.join(self.sensor_names)}")
+        return make_sensor(name, self.topology.sensors[name], self.parameters.sensors[name])
+
+    def filter(self, name: str) -> Filter:
+        """The resolved view of filter ``name``, with the sensors it consumes.
+
+        Raises:
+            KeyError: unknown filter.
+        """
+        from vind.config.views import make_filter
+
+        if name not in self.topology.filters:
+            raise KeyError(f"no filter named {name!r}; filters: {', '.join(self.filter_names)}")
+        return make_filter(name, self)
+
+    def sensors(self) -> tuple[Sensor, ...]:
+        """Every sensor, in file order."""
+        return tuple(self.sensor(name) for name in self.topology.sensors)
+
+    def filters(self) -> tuple[Filter, ...]:
+        """Every filter, in file order."""
+        return tuple(self.filter(name) for name in self.topology.filters)
+
+    def sensors_for_filter(self, name: str, role: Role | None = None) -> tuple[Sensor, ...]:
+        """The sensors filter ``name`` consumes (only those of ``role`` if given), in file order.
+
+        Raises:
+            KeyError: unknown filter.
+        """
+        if name not in self.topology.filters:
+            raise KeyError(f"no filter named {name!r}; filters: {', '.join(self.filter_names)}")
+        return tuple(
+            self.sensor(sensor)
+            for sensor, topo in self.topology.sensors.items()
+            if name in topo.consumers and (role is None or topo.consumers[name] == role)
+        )
+
+    def sensors_on_host(self, host: str) -> tuple[Sensor, ...]:
+        """The sensors whose drivers run on ``host``."""
+        return tuple(s for s in self.sensors() if s.host == host)
+
+    def filters_on_host(self, host: str) -> tuple[Filter, ...]:
+        """The filters running on ``host``."""
+        return tuple(f for f in self.filters() if f.host == host)
+
+    def nodes(self) -> FrozenDict[str, Node]:
+        """Every node (process), by name, with its host and what runs in it."""
+        from vind.config.views import make_nodes
+
+        return make_nodes(self)
