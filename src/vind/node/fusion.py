@@ -1,0 +1,733 @@
+"""The fusion core: asynchronous, late and out-of-order sensor data into one filter's belief.
+
+Pure computation (no sockets, no clocks): the filter node feeds it live, ``vind replay`` feeds it
+a recording, and both get the same numbers for the same messages, because the result depends
+only on the *set* of messages received within the lag window, never on their arrival order.
+
+The scheme (the design's, plus a bounded history):
+
+* Inputs (IMU accelerometer and gyro streams of an IMU-driven motion model) are kept as they
+  arrive; the motion model is driven with the latest input (zero-order hold) between stamps.
+* A measurement is fused at its own stamp: the belief is predicted to it from the stored inputs,
+  then updated.
+* Every processed event leaves a checkpoint. An event older than the newest one processed
+  rewinds to the last checkpoint before it and re-applies everything after it; an event older
+  than the lag window is counted and dropped.
+* Events are ordered by (stamp, stream, sequence number), so ties are broken the same way live
+  and offline.
+* A sensor's time offset shifts its stamps (``t_ref = t_sensor + time_offset``) before all this.
+"""
+
+from __future__ import annotations
+
+import bisect
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.errors import EstimationError
+from vind.filters import BayesFilter, Belief
+from vind.geometry import (
+    matrix_from_quat,
+    quat_from_matrix,
+    rotvec_from_matrix,
+    wrap_angle,
+)
+from vind.models import MeasurementModel, MotionModel
+from vind.models import _kernels as _k
+from vind.msg import EstimateData, EstimateFlag, MessageKind, SensorMessage
+from vind.msg import sensor_message as _sensor_message
+
+__all__ = [
+    "FusionCore",
+    "InputPart",
+    "InputStream",
+    "MeasurementStream",
+    "Outcome",
+    "StreamStats",
+    "pose_view",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Variance put on a diagonal entry that a message reports as zero or negative when no noise is
+#: configured for the sensor (a zero variance would make the update singular). As in
+#: robot_localization, tiny but positive.
+MIN_VARIANCE = 1e-9
+
+
+class Outcome(enum.Enum):
+    """What became of one message pushed into the core."""
+
+    APPLIED = "applied"  # input stored / measurement fused
+    GATED = "gated"  # measurement rejected by its Mahalanobis gate
+    LATE = "late"  # older than the lag window: dropped
+    WAITING = "waiting"  # before the first complete input of an input-driven model: dropped
+    UNUSABLE = "unusable"  # nothing usable (all masked / NaN) or the update failed
+    DUPLICATE = "duplicate"  # same stream, stamp and sequence number as one already held
+
+
+class InputPart(enum.Enum):
+    """Which half of an IMU an input stream carries."""
+
+    ACCEL = "accel"  # Accel3D linear part: specific force [m/s²]
+    GYRO = "gyro"  # Twist3D angular part: angular rate [rad/s]
+
+
+@dataclass(frozen=True)
+class InputStream:
+    """An IMU stream that drives the time update.
+
+    Attributes:
+        name: stream name (unique in the core).
+        sensor: the sensor it belongs to (for timeouts and status).
+        part: accelerometer or gyro.
+        R_body_sensor: (3, 3) rotation of the sensor frame in the body frame; readings are
+            rotated into the body frame (the lever arm is not applied to inputs).
+        time_offset_ns: added to the stamps.
+        timeout_s: the sensor counts as missing after this long without data.
+    """
+
+    name: str
+    sensor: str
+    part: InputPart
+    R_body_sensor: FloatArray = field(default_factory=lambda: np.eye(3))
+    time_offset_ns: int = 0
+    timeout_s: float = 1.0
+
+
+@dataclass(frozen=True)
+class MeasurementStream:
+    """A sensor stream fused by measurement updates.
+
+    Attributes:
+        name: stream name (unique in the core).
+        sensor: sensor name.
+        model: the measurement model (its mask and extrinsic are the sensor's configuration).
+            For a differential sensor this is the *twist* model fed with the velocities derived
+            from consecutive poses.
+        noise: (dim, dim) covariance in the message layout replacing the message's own, or None
+            to use the message's (zero variances raised to :data:`MIN_VARIANCE`).
+        nis_gate: Mahalanobis (NIS) threshold; None = no gating.
+        time_offset_ns: added to the stamps.
+        timeout_s: missing after this long without data.
+        differential: pose messages are turned into the velocity between consecutive poses.
+        relative: pose messages are taken relative to the sensor's first reading.
+        observes: which of "position", "heading", "velocity" this sensor makes observable (for
+            the status); derived from the model's mask when empty.
+    """
+
+    name: str
+    sensor: str
+    model: MeasurementModel
+    noise: FloatArray | None = None
+    nis_gate: float | None = None
+    time_offset_ns: int = 0
+    timeout_s: float = 1.0
+    differential: bool = False
+    relative: bool = False
+    observes: frozenset[str] = frozenset()
+
+
+@dataclass
+class StreamStats:
+    """Per-stream counters, for diagnostics and the replay summary."""
+
+    received: int = 0
+    applied: int = 0
+    gated: int = 0
+    late: int = 0
+    waiting: int = 0
+    unusable: int = 0
+    duplicate: int = 0
+    last_stamp_ns: int | None = None
+    last_nis: float = math.nan
+    nis_sum: float = 0.0
+    nis_count: int = 0
+
+    @property
+    def mean_nis(self) -> float:
+        return self.nis_sum / self.nis_count if self.nis_count else math.nan
+
+
+@dataclass(frozen=True)
+class _Event:
+    key: tuple[int, int, int]  # (stamp_ns, stream index, seq)
+    stream: int
+    msg: SensorMessage  # stamps already shifted by the stream's offset
+
+
+@dataclass(frozen=True)
+class _State:
+    """Everything processing depends on, after one event."""
+
+    stamp_ns: int | None
+    belief: Belief
+    accel: FloatArray | None  # latest body-frame specific force
+    gyro: FloatArray | None  # latest body-frame angular rate
+    previous_pose: tuple[SensorMessage | None, ...]  # per stream: last pose (differential)
+    first_pose: tuple[SensorMessage | None, ...]  # per stream: first pose (relative)
+
+
+class FusionCore:
+    """One filter's belief fed by any number of asynchronous streams.
+
+    Args:
+        filter: a filter of the bank (KF, EKF, UKF).
+        motion_model: the motion model.
+        x0, P0: initial belief (P0 may be its diagonal).
+        inputs: IMU streams driving the time update (needed iff the model has inputs).
+        measurements: measurement streams.
+        lag_window_s: how far back a late message is still fused correctly.
+        max_dt_s: longest single prediction step (longer gaps are split into equal steps).
+    """
+
+    def __init__(
+        self,
+        filter: BayesFilter,
+        motion_model: MotionModel,
+        x0: Sequence[float] | FloatArray,
+        P0: Sequence[float] | FloatArray,
+        inputs: Sequence[InputStream] = (),
+        measurements: Sequence[MeasurementStream] = (),
+        *,
+        lag_window_s: float = 1.0,
+        max_dt_s: float = 0.1,
+    ) -> None:
+        from vind.filters import belief_from
+
+        self.filter = filter
+        self.motion_model = motion_model
+        self.inputs = tuple(inputs)
+        self.measurements = tuple(measurements)
+        names = [s.name for s in self.inputs] + [s.name for s in self.measurements]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise EstimationError(f"fusion: stream names must be unique, repeated: {dupes}")
+        self._index = {n: i for i, n in enumerate(names)}
+        self._n_inputs = len(self.inputs)
+        needs = set(motion_model.input_names)
+        self._needs_accel = bool(needs & {"a_x", "a_y", "a_z"})
+        self._needs_gyro = bool(needs & {"omega_x", "omega_y", "omega_z"})
+        if needs and not self.inputs:
+            raise EstimationError(
+                f"fusion: motion model {motion_model.name!r} is driven by an IMU "
+                f"(u = {', '.join(motion_model.input_names)}) but no input stream is configured"
+            )
+        if not needs and self.inputs:
+            raise EstimationError(
+                f"fusion: motion model {motion_model.name!r} takes no input; "
+                f"stream(s) {', '.join(s.name for s in self.inputs)} cannot drive it"
+            )
+        parts = {s.part for s in self.inputs}
+        if self._needs_accel and InputPart.ACCEL not in parts:
+            raise EstimationError(f"fusion: {motion_model.name!r} needs an accelerometer input")
+        if self._needs_gyro and InputPart.GYRO not in parts:
+            raise EstimationError(f"fusion: {motion_model.name!r} needs a gyro input")
+        for m in self.measurements:
+            if m.model.motion_model is not motion_model:
+                raise EstimationError(
+                    f"fusion: measurement stream {m.name!r} is bound to another motion model"
+                )
+        self.lag_window_ns = int(lag_window_s * 1e9)
+        self.max_dt_s = float(max_dt_s)
+        self._initial = _State(
+            None,
+            belief_from(motion_model, x0, P0),
+            None,
+            None,
+            tuple(None for _ in names),
+            tuple(None for _ in names),
+        )
+        self._events: list[_Event] = []
+        self._keys: list[tuple[int, int, int]] = []
+        self._states: list[_State] = []  # state after each event in _events
+        self._floor: _State = self._initial  # state before the oldest event kept
+        self._floor_key: tuple[int, int, int] | None = None
+        self.stats: dict[str, StreamStats] = {n: StreamStats() for n in names}
+        self._sensor_timeout: dict[str, float] = {}
+        timeouts = [(s.sensor, s.timeout_s) for s in self.inputs]
+        timeouts += [(m.sensor, m.timeout_s) for m in self.measurements]
+        for sensor, timeout_s in timeouts:
+            self._sensor_timeout[sensor] = max(self._sensor_timeout.get(sensor, 0.0), timeout_s)
+        self._sensor_last: dict[str, int] = {}
+        self._started_ns: int | None = None
+        self.fused = 0
+        self.rejected = 0
+
+    # -- state -------------------------------------------------------------------------------
+
+    @property
+    def _current(self) -> _State:
+        return self._states[-1] if self._states else self._floor
+
+    @property
+    def belief(self) -> Belief:
+        """The belief after the newest event."""
+        return self._current.belief
+
+    @property
+    def stamp_ns(self) -> int | None:
+        """Stamp of the belief (None before the first event)."""
+        return self._current.stamp_ns
+
+    def reset(self, x0: Sequence[float] | FloatArray, P0: Sequence[float] | FloatArray) -> None:
+        """Forget the history and restart from (x0, P0) at the next event."""
+        from vind.filters import belief_from
+
+        n = len(self._index)
+        self._initial = _State(
+            None,
+            belief_from(self.motion_model, x0, P0),
+            None,
+            None,
+            tuple(None for _ in range(n)),
+            tuple(None for _ in range(n)),
+        )
+        self._events.clear()
+        self._keys.clear()
+        self._states.clear()
+        self._floor = self._initial
+        self._floor_key = None
+
+    def set_state(self, x: Sequence[float] | FloatArray, P: Sequence[float] | FloatArray) -> None:
+        """Replace the current belief (set-pose): history before now is dropped."""
+        from vind.filters import belief_from
+
+        cur = self._current
+        self._floor = _State(
+            cur.stamp_ns,
+            belief_from(self.motion_model, x, P),
+            cur.accel,
+            cur.gyro,
+            cur.previous_pose,
+            cur.first_pose,
+        )
+        self._floor_key = self._keys[-1] if self._keys else self._floor_key
+        self._events.clear()
+        self._keys.clear()
+        self._states.clear()
+
+    # -- feeding ---------------------------------------------------------------------------
+
+    def push(self, stream: str, msg: SensorMessage) -> Outcome:
+        """Feed one message of a stream; returns what became of it."""
+        try:
+            idx = self._index[stream]
+        except KeyError:
+            raise EstimationError(
+                f"fusion: unknown stream {stream!r}; expected one of {', '.join(self._index)}"
+            ) from None
+        st = self.stats[stream]
+        st.received += 1
+        spec = self.inputs[idx] if idx < self._n_inputs else self.measurements[idx - self._n_inputs]
+        stamp = msg.stamp_ns + spec.time_offset_ns
+        if spec.time_offset_ns:
+            msg = SensorMessage(
+                msg.kind,
+                stamp,
+                msg.values,
+                msg.covariance,
+                msg.mask,
+                msg.frame_id,
+                msg.source_id,
+                msg.seq,
+                msg.clock,
+            )
+        key = (stamp, idx, msg.seq)
+        last = self._sensor_last.get(spec.sensor)
+        if last is None or stamp > last:
+            self._sensor_last[spec.sensor] = stamp
+        if self._started_ns is None:
+            self._started_ns = stamp
+        newest = self._keys[-1] if self._keys else self._floor_key
+        if newest is not None and stamp < newest[0] - self.lag_window_ns:
+            st.late += 1
+            return Outcome.LATE
+        if self._floor_key is not None and key <= self._floor_key:
+            st.late += 1
+            return Outcome.LATE
+        pos = bisect.bisect_left(self._keys, key)
+        if pos < len(self._keys) and self._keys[pos] == key:
+            st.duplicate += 1
+            return Outcome.DUPLICATE
+        event = _Event(key, idx, msg)
+        if pos == len(self._keys):
+            before = self._current
+            state, outcome = self._apply(before, event)
+            self._events.append(event)
+            self._keys.append(key)
+            self._states.append(state)
+        else:  # out of order: rewind and re-apply everything after it
+            before = self._states[pos - 1] if pos else self._floor
+            self._events.insert(pos, event)
+            self._keys.insert(pos, key)
+            del self._states[pos:]
+            state, outcome = self._apply(before, event)
+            self._states.append(state)
+            for later in self._events[pos + 1 :]:
+                state, _ = self._apply(state, later, replay=True)
+                self._states.append(state)
+        self._count(st, outcome)
+        self._trim()
+        return outcome
+
+    @staticmethod
+    def _count(st: StreamStats, outcome: Outcome) -> None:
+        if outcome is Outcome.APPLIED:
+            st.applied += 1
+        elif outcome is Outcome.GATED:
+            st.gated += 1
+        elif outcome is Outcome.WAITING:
+            st.waiting += 1
+        elif outcome is Outcome.UNUSABLE:
+            st.unusable += 1
+
+    def _trim(self) -> None:
+        """Drop events older than the lag window (keeping the state before the oldest kept)."""
+        if not self._keys:
+            return
+        horizon = self._keys[-1][0] - self.lag_window_ns
+        n = bisect.bisect_left(self._keys, (horizon, -1, -1))
+        if n > 0:
+            self._floor = self._states[n - 1]
+            self._floor_key = self._keys[n - 1]
+            del self._events[:n]
+            del self._keys[:n]
+            del self._states[:n]
+
+    # -- processing ------------------------------------------------------------------------
+
+    def _input_vector(self, accel: FloatArray | None, gyro: FloatArray | None) -> FloatArray:
+        a = accel if accel is not None else np.zeros(3)
+        w = gyro if gyro is not None else np.zeros(3)
+        lookup = {
+            "a_x": a[0],
+            "a_y": a[1],
+            "a_z": a[2],
+            "omega_x": w[0],
+            "omega_y": w[1],
+            "omega_z": w[2],
+        }
+        return np.array([lookup[n] for n in self.motion_model.input_names], dtype=np.float64)
+
+    def _ready(self, s: _State) -> bool:
+        """Can the model be predicted from this state (inputs complete)?"""
+        return (not self._needs_accel or s.accel is not None) and (
+            not self._needs_gyro or s.gyro is not None
+        )
+
+    def _predict(self, s: _State, stamp_ns: int) -> Belief:
+        """Belief of state s predicted to stamp_ns (stamp_ns ≥ s.stamp_ns)."""
+        if s.stamp_ns is None or stamp_ns <= s.stamp_ns:
+            return s.belief
+        dt = (stamp_ns - s.stamp_ns) * 1e-9
+        u = self._input_vector(s.accel, s.gyro) if self.motion_model.dim_u else None
+        steps = max(1, math.ceil(dt / self.max_dt_s - 1e-9))
+        b = s.belief
+        for _ in range(steps):
+            b = self.filter.predict(b, self.motion_model, u, dt / steps)
+        return b
+
+    def _apply(self, s: _State, e: _Event, replay: bool = False) -> tuple[_State, Outcome]:
+        if e.stream < self._n_inputs:
+            return self._apply_input(s, e)
+        return self._apply_measurement(s, e, replay)
+
+    def _apply_input(self, s: _State, e: _Event) -> tuple[_State, Outcome]:
+        spec = self.inputs[e.stream]
+        v = e.msg.values
+        if spec.part is InputPart.ACCEL:
+            vec = spec.R_body_sensor @ np.asarray(v[:3])
+        else:
+            vec = spec.R_body_sensor @ np.asarray(v[3:6])
+        if not np.all(np.isfinite(vec)):
+            return s, Outcome.UNUSABLE
+        ready = self._ready(s)
+        belief = self._predict(s, e.key[0]) if ready else s.belief
+        accel = vec if spec.part is InputPart.ACCEL else s.accel
+        gyro = vec if spec.part is InputPart.GYRO else s.gyro
+        stamp = e.key[0] if ready or self._ready_with(accel, gyro) else s.stamp_ns
+        return _State(stamp, belief, accel, gyro, s.previous_pose, s.first_pose), Outcome.APPLIED
+
+    def _ready_with(self, accel: FloatArray | None, gyro: FloatArray | None) -> bool:
+        return (not self._needs_accel or accel is not None) and (
+            not self._needs_gyro or gyro is not None
+        )
+
+    def _apply_measurement(self, s: _State, e: _Event, replay: bool) -> tuple[_State, Outcome]:
+        k = e.stream
+        spec = self.measurements[k - self._n_inputs]
+        if not self._ready(s):
+            return s, Outcome.WAITING
+        msg: SensorMessage | None = e.msg
+        assert msg is not None
+        previous_pose, first_pose = s.previous_pose, s.first_pose
+        if spec.relative:
+            first = first_pose[k]
+            if first is None:
+                first = msg
+                first_pose = (*first_pose[:k], msg, *first_pose[k + 1 :])
+            msg = _relative_pose(first, msg)
+        if spec.differential:
+            prev = previous_pose[k]
+            previous_pose = (*previous_pose[:k], msg, *previous_pose[k + 1 :])
+            held = _State(s.stamp_ns, s.belief, s.accel, s.gyro, previous_pose, first_pose)
+            if prev is None:  # the first pose only starts the differences
+                return held, Outcome.APPLIED
+            msg = _velocity_between(prev, msg)
+            if msg is None:
+                return held, Outcome.UNUSABLE
+        prior = self._predict(s, e.key[0])
+        stamp = e.key[0] if s.stamp_ns is None or e.key[0] > s.stamp_ns else s.stamp_ns
+        unchanged = _State(stamp, prior, s.accel, s.gyro, previous_pose, first_pose)
+        R = spec.noise if spec.noise is not None else _floored(msg.covariance)
+        try:
+            res = self.filter.update(
+                prior, spec.model, msg.values, R, mask=msg.mask, nis_gate=spec.nis_gate
+            )
+        except EstimationError:
+            return unchanged, Outcome.UNUSABLE
+        if res.used.size == 0:
+            return unchanged, Outcome.UNUSABLE
+        st = self.stats[spec.name]
+        if not replay:  # counters count first applications only, not re-applications
+            st.last_nis = res.nis
+            st.nis_sum += res.nis
+            st.nis_count += 1
+        if res.gated:
+            if not replay:
+                self.rejected += 1
+            return unchanged, Outcome.GATED
+        if not replay:
+            self.fused += 1
+        return _State(
+            stamp, res.belief, s.accel, s.gyro, previous_pose, first_pose
+        ), Outcome.APPLIED
+
+    # -- output ----------------------------------------------------------------------------
+
+    def belief_at(self, stamp_ns: int) -> Belief:
+        """The newest belief predicted to ``stamp_ns`` (not stored). Earlier stamps return the
+        newest belief unchanged: the core never predicts backwards."""
+        s = self._current
+        if not self._ready(s):
+            return s.belief
+        return self._predict(s, stamp_ns)
+
+    def missing_sensors(self, now_ns: int) -> list[str]:
+        """Sensors whose newest data is older than their timeout at ``now_ns``."""
+        out: list[str] = []
+        for sensor, timeout in sorted(self._sensor_timeout.items()):
+            last = self._sensor_last.get(sensor, self._started_ns)
+            if last is None or now_ns - last > timeout * 1e9:
+                out.append(sensor)
+        return out
+
+    def unobservable(self, missing: Sequence[str]) -> list[str]:
+        """Quantities no live measurement sensor observes (position, heading, velocity)."""
+        seen: set[str] = set()
+        for m in self.measurements:
+            if m.sensor in missing:
+                continue
+            seen |= m.observes or _observes(m.model, m.differential)
+        needed = {"position", "heading"}
+        return sorted(needed - seen)
+
+    def estimate(self, stamp_ns: int | None = None, **meta: str) -> EstimateData:
+        """The belief as an :class:`EstimateData` at ``stamp_ns`` (predicted) or its own stamp.
+
+        ``meta`` may give frame_id, child_frame_id, filter (names for the message).
+        """
+        own = self.stamp_ns if self.stamp_ns is not None else 0
+        when = own if stamp_ns is None else max(stamp_ns, own)
+        b = self.belief_at(when) if when > own else self.belief
+        mm = self.motion_model
+        missing = self.missing_sensors(when)
+        flags = EstimateFlag.NONE
+        if self.fused:
+            flags |= EstimateFlag.INITIALISED
+        if when > own:
+            flags |= EstimateFlag.PREDICTED
+        if missing:
+            flags |= EstimateFlag.SENSOR_MISSING
+        if self.unobservable(missing):
+            flags |= EstimateFlag.UNOBSERVABLE
+        if not (np.all(np.isfinite(b.x)) and np.all(np.isfinite(b.P))):
+            flags |= EstimateFlag.DIVERGED
+        frame = meta.get("frame_id", "odom")
+        child = meta.get("child_frame_id", "base_link")
+        pose, twist = pose_view(mm, b, when, frame, child)
+        return EstimateData.build(
+            when,
+            mm.state_names,
+            b.x,
+            mm.error_names,
+            b.P,
+            frame_id=frame,
+            child_frame_id=child,
+            filter=meta.get("filter", ""),
+            motion_model=mm.name,
+            pose=pose,
+            twist=twist,
+            status=flags,
+            missing_sensors=tuple(missing),
+            measurements_fused=self.fused,
+            measurements_rejected=self.rejected,
+        )
+
+
+# --- helpers -------------------------------------------------------------------------------
+
+
+def _floored(cov: FloatArray) -> FloatArray:
+    d = np.diagonal(cov)
+    if np.all(d > 0.0):
+        return cov
+    out = np.array(cov, dtype=np.float64)
+    idx = np.flatnonzero(d <= 0.0)
+    out[idx, :] = 0.0
+    out[:, idx] = 0.0
+    out[idx, idx] = MIN_VARIANCE
+    return out
+
+
+def _observes(model: MeasurementModel, differential: bool) -> frozenset[str]:
+    names = {c for i, c in enumerate(model.components) if model.mask >> i & 1}
+    out: set[str] = set()
+    if differential:
+        return frozenset({"velocity"} if names else set())
+    if {"x", "y"} <= names or "range" in names:
+        out.add("position")
+    if "yaw" in names:
+        out.add("heading")
+    if names & {"vx", "vy", "vz", "yaw_rate"}:
+        out.add("velocity")
+    return frozenset(out)
+
+
+def _yaw_of(m: SensorMessage) -> float:
+    return float(m.values[2])
+
+
+def _relative_pose(first: SensorMessage, msg: SensorMessage) -> SensorMessage:
+    """``msg`` expressed relative to ``first``: T_first⁻¹ T_msg (2D or 3D)."""
+    if msg.kind is MessageKind.POSE2D:
+        c, s = math.cos(_yaw_of(first)), math.sin(_yaw_of(first))
+        dx = msg.values[0] - first.values[0]
+        dy = msg.values[1] - first.values[1]
+        vals = [
+            c * dx + s * dy,
+            -s * dx + c * dy,
+            float(wrap_angle(msg.values[2] - first.values[2])),
+        ]
+        Rz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        cov = Rz @ msg.covariance @ Rz.T
+    elif msg.kind is MessageKind.POSE3D:
+        R0 = matrix_from_quat(first.values[3:])
+        R1 = matrix_from_quat(msg.values[3:]) if np.all(np.isfinite(msg.values[3:])) else None
+        p = R0.T @ (msg.values[:3] - first.values[:3])
+        q = quat_from_matrix(R0.T @ R1) if R1 is not None else np.full(4, np.nan)
+        vals = [*p.tolist(), *np.asarray(q).tolist()]
+        B = np.zeros((6, 6))
+        B[:3, :3] = R0.T
+        B[3:, 3:] = np.eye(3)  # orientation error is in the sensor frame: unchanged
+        cov = B @ msg.covariance @ B.T
+    else:
+        return msg
+    return _sensor_message(
+        msg.kind,
+        msg.stamp_ns,
+        vals,
+        0.5 * (cov + cov.T),
+        mask=msg.mask,
+        frame_id=msg.frame_id,
+        source_id=msg.source_id,
+        seq=msg.seq,
+    )
+
+
+def _velocity_between(a: SensorMessage, b: SensorMessage) -> SensorMessage | None:
+    """The sensor-frame twist that takes pose a to pose b (differential mode); covariance
+    (C_a + C_b) / dt² mapped into the sensor frame. None if dt ≤ 0."""
+    dt = (b.stamp_ns - a.stamp_ns) * 1e-9
+    if dt <= 0:
+        return None
+    mask = a.mask & b.mask
+    if b.kind is MessageKind.POSE2D:
+        c, s = math.cos(_yaw_of(a)), math.sin(_yaw_of(a))
+        dx, dy = b.values[0] - a.values[0], b.values[1] - a.values[1]
+        vals = [
+            (c * dx + s * dy) / dt,
+            (-s * dx + c * dy) / dt,
+            float(wrap_angle(b.values[2] - a.values[2])) / dt,
+        ]
+        Rz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        cov = Rz @ (a.covariance + b.covariance) @ Rz.T / dt**2
+        kind = MessageKind.TWIST2D
+    else:
+        Ra = matrix_from_quat(a.values[3:])
+        Rb = matrix_from_quat(b.values[3:])
+        v = Ra.T @ (b.values[:3] - a.values[:3]) / dt
+        w = rotvec_from_matrix(Ra.T @ Rb) / dt
+        vals = [*v.tolist(), *np.asarray(w).tolist()]
+        B = np.zeros((6, 6))
+        B[:3, :3] = Ra.T
+        B[3:, 3:] = np.eye(3)
+        cov = B @ (a.covariance + b.covariance) @ B.T / dt**2
+        kind = MessageKind.TWIST3D
+    return _sensor_message(
+        kind,
+        b.stamp_ns,
+        vals,
+        0.5 * (cov + cov.T),
+        mask=mask,
+        frame_id=b.frame_id,
+        source_id=b.source_id,
+        seq=b.seq,
+    )
+
+
+def pose_view(
+    motion_model: MotionModel, belief: Belief, stamp_ns: int, frame_id: str, child_frame_id: str
+) -> tuple[SensorMessage, SensorMessage]:
+    """Pose3D (world) and Twist3D (body) views of a belief, with covariances propagated through
+    the model's kinematics Jacobian; components the model does not hold are masked out."""
+    p, R, vb, wb, _ab, J = _k.kinematics(motion_model.kernel_id, belief.x, motion_model.dim_dx)
+    kin = motion_model.kinematics
+    Jp = J[_k.K_P : _k.K_P + 3]
+    Jth = J[_k.K_TH : _k.K_TH + 3]
+    Jv = J[_k.K_V : _k.K_V + 3]
+    Jw = J[_k.K_W : _k.K_W + 3]
+    Jpose = np.vstack([Jp, Jth])
+    Jtw = np.vstack([Jv, Jw])
+    cov_pose = Jpose @ belief.P @ Jpose.T
+    cov_tw = Jtw @ belief.P @ Jtw.T
+    pose_mask = (0b000111 if "position" in kin else 0) | (0b111000 if "orientation" in kin else 0)
+    tw_mask = (0b000111 if "linear_velocity" in kin else 0) | (
+        0b111000 if "angular_velocity" in kin else 0
+    )
+    q = np.asarray(quat_from_matrix(R))
+    pose = _sensor_message(
+        MessageKind.POSE3D,
+        stamp_ns,
+        [*p.tolist(), *q.tolist()],
+        0.5 * (cov_pose + cov_pose.T),
+        mask=pose_mask,
+        frame_id=frame_id,
+        source_id=child_frame_id,
+    )
+    twist = _sensor_message(
+        MessageKind.TWIST3D,
+        stamp_ns,
+        [*vb.tolist(), *wb.tolist()],
+        0.5 * (cov_tw + cov_tw.T),
+        mask=tw_mask,
+        frame_id=child_frame_id,
+        source_id=child_frame_id,
+    )
+    return pose, twist
