@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vind.geometry.angles import _wrap
 from vind.geometry.checks import (
     ROTATION_ATOL,
     FloatArray,
@@ -56,8 +57,8 @@ __all__ = [
 _SMALL_ANGLE = 1e-4
 """Below this angle (rad) the half-angle ratios use their Taylor series (error < 1e-20)."""
 
-_GIMBAL_COS = 1e-8
-"""Below this cos(pitch) the ZYX decomposition treats the attitude as gimbal-locked (roll = 0)."""
+_GIMBAL_LOCK = 1e-12
+"""Below this |cos(pitch/2) ∓ sin(pitch/2)| the ZYX decomposition sets roll = 0 (gimbal lock)."""
 
 
 def quat_identity(shape: tuple[int, ...] = ()) -> FloatArray:
@@ -347,14 +348,51 @@ def matrix_from_euler_zyx(
     return R.reshape((*yaw.shape, 3, 3))
 
 
+def euler_zyx_from_quat(q_wxyz: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Intrinsic ZYX Euler angles (yaw, pitch, roll) of a quaternion.
+
+    Ranges: yaw and roll in [-π, π), pitch in [-π/2, π/2]. Computed from half-angle sums and
+    differences (Bernardes & Viollet, PLoS ONE 17(11), 2022), so that the angles reproduce the
+    rotation to rounding even next to gimbal lock. At gimbal lock (``|pitch| = π/2``) only
+    ``yaw ∓ roll`` is defined: roll is set to 0 and yaw carries the rotation about the
+    vertical (as scipy does).
+
+    With half angles ``(a, b, c) = (yaw, pitch, roll)/2``:
+    ``w + y = (cos b + sin b) cos(a - c)``, ``z - x = (cos b + sin b) sin(a - c)``,
+    ``w - y = (cos b - sin b) cos(a + c)``, ``z + x = (cos b - sin b) sin(a + c)``.
+
+    Args:
+        q_wxyz: Quaternion(s), shape ``(..., 4)``; normalised internally.
+
+    Returns:
+        ``(yaw_rad, pitch_rad, roll_rad)``, each of shape ``(...)``.
+
+    Raises:
+        GeometryError: Wrong shape, non-finite values or a zero quaternion.
+    """
+    q = quat_normalize(q_wxyz)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    plus = np.hypot(w + y, z - x)  # |cos b + sin b| = √2 cos(b - π/4)
+    minus = np.hypot(w - y, z + x)  # |cos b - sin b| = √2 cos(b + π/4)
+    pitch = np.arctan2(0.5 * (plus * plus - minus * minus), plus * minus)
+    half_diff = np.arctan2(z - x, w + y)  # a - c
+    half_sum = np.arctan2(z + x, w - y)  # a + c
+    lock_up = minus < _GIMBAL_LOCK  # pitch = +π/2: only a - c defined
+    lock_down = plus < _GIMBAL_LOCK  # pitch = -π/2: only a + c defined
+    yaw = np.where(
+        lock_up, 2.0 * half_diff, np.where(lock_down, 2.0 * half_sum, half_sum + half_diff)
+    )
+    roll = np.where(lock_up | lock_down, 0.0, half_sum - half_diff)
+    return _wrap(yaw), pitch, _wrap(roll)
+
+
 def euler_zyx_from_matrix(
     R: ArrayLike, atol: float | None = ROTATION_ATOL
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Intrinsic ZYX Euler angles (yaw, pitch, roll) of a rotation matrix.
+    """Intrinsic ZYX Euler angles (yaw, pitch, roll) of a rotation matrix, ``R = Rz Ry Rx``.
 
-    Ranges: yaw and roll in [-π, π], pitch in [-π/2, π/2]. At gimbal lock (``|pitch| = π/2``,
-    ``cos(pitch) < 1e-8``) only ``yaw ∓ roll`` is defined: roll is set to 0 and yaw carries the
-    rotation about the vertical.
+    Goes through :func:`quat_from_matrix`; see :func:`euler_zyx_from_quat` for the ranges and
+    the gimbal-lock rule.
 
     Args:
         R: Rotation matrix(ces), shape ``(..., 3, 3)``.
@@ -366,34 +404,7 @@ def euler_zyx_from_matrix(
     Raises:
         GeometryError: Wrong shape, non-finite values, or (with ``atol``) not a rotation.
     """
-    M = as_rotation_matrix(R, "R", atol)
-    cos_pitch = np.hypot(M[..., 0, 0], M[..., 1, 0])
-    pitch = np.arctan2(-M[..., 2, 0], cos_pitch)
-    locked = cos_pitch < _GIMBAL_COS
-    yaw = np.where(
-        locked,
-        np.arctan2(-M[..., 0, 1], M[..., 1, 1]),
-        np.arctan2(M[..., 1, 0], M[..., 0, 0]),
-    )
-    roll = np.where(locked, 0.0, np.arctan2(M[..., 2, 1], M[..., 2, 2]))
-    return yaw, pitch, roll
-
-
-def euler_zyx_from_quat(q_wxyz: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Intrinsic ZYX Euler angles (yaw, pitch, roll) of a quaternion.
-
-    See :func:`euler_zyx_from_matrix` for ranges and the gimbal-lock rule.
-
-    Args:
-        q_wxyz: Quaternion(s), shape ``(..., 4)``; normalised internally.
-
-    Returns:
-        ``(yaw_rad, pitch_rad, roll_rad)``, each of shape ``(...)``.
-
-    Raises:
-        GeometryError: Wrong shape, non-finite values or a zero quaternion.
-    """
-    return euler_zyx_from_matrix(matrix_from_quat(q_wxyz), atol=None)
+    return euler_zyx_from_quat(quat_from_matrix(R, atol))
 
 
 def quat_from_rotvec(rotvec_rad: ArrayLike) -> FloatArray:

@@ -241,6 +241,16 @@ def test_gimbal_lock(pitch: float) -> None:
         )
 
 
+def test_next_to_gimbal_lock_reproduces_the_rotation() -> None:
+    # pitch = π/2 - 2e-8: a matrix-based decomposition loses ~1e-8 here
+    q = quat_normalize([1.0, 0.0, 1.0, 1e-8])
+    yaw, pitch, roll = euler_zyx_from_quat(q)
+    same_rotation(quat_from_euler_zyx(yaw, pitch, roll), q, atol=1e-15)
+    for sign in (1.0, -1.0):
+        q = quat_from_euler_zyx(0.3, sign * (math.pi / 2 - 1e-10), -1.1)
+        same_rotation(quat_from_euler_zyx(*euler_zyx_from_quat(q)), q, atol=1e-15)
+
+
 def test_canonical_sign() -> None:
     np.testing.assert_array_equal(quat_canonical([-1.0, 0.0, 0.0, 0.0]), [1.0, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(quat_canonical([0.0, -1.0, 0.0, 0.0]), [0.0, 1.0, 0.0, 0.0])
