@@ -94,8 +94,11 @@ def build_messages(
         if (np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE).any():
             i = int(np.argmax(np.abs(norm - 1.0)))
             raise MessageError(f"{kind.value}[{i}].orientation: expected a unit quaternion")
-        v = v.copy()
-        v[:, 3:] /= norm[:, None]
+        # as the data layer: leave already-normalised quaternions bit-exact
+        renorm = np.abs(norm - 1.0) > 1e-12
+        if renorm.any():
+            v = v.copy()
+            v[renorm, 3:] /= norm[renorm, None]
     if not shared:
         scale = np.maximum(1.0, np.abs(c).max(axis=(1, 2)))
         asym = np.abs(c - np.swapaxes(c, 1, 2)).max(axis=(1, 2)) > SYMMETRY_TOLERANCE * scale

@@ -1,18 +1,18 @@
-"""Rotation helpers of the simulator, on top of :class:`scipy.spatial.transform.Rotation`.
+"""The rotation functions the simulator uses, from :mod:`vind.geometry`.
 
-Private: ``vind.geometry`` is the home of rotation functions, but it had no committed API when
-``vind.sim`` was written. These thin wrappers are the only place in ``vind.sim`` that touches
-scipy's (x, y, z, w) order; swapping them for ``vind.geometry`` is a change to this file only.
-Every function takes and returns (w, x, y, z) quaternions and is vectorised over a leading axis.
+A thin private adapter: it fixes the sign of every returned quaternion to ``w ≥ 0`` (the
+conventions' canonical form, which the recordings rely on for bit-reproducible values) and
+adds the planar ``yaw_from_quat``. Quaternions are (w, x, y, z); all functions are vectorised
+over leading axes.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from vind import geometry as geo
+from vind.geometry import FloatArray
 
 __all__ = [
     "matrix_from_quat",
@@ -20,56 +20,35 @@ __all__ = [
     "quat_from_matrix",
     "quat_from_rotvec",
     "quat_multiply",
-    "rotvec_from_quat",
     "yaw_from_quat",
 ]
-
-
-def _rotation(q_wxyz: ArrayLike) -> Rotation:
-    q = np.asarray(q_wxyz, dtype=np.float64)
-    return Rotation.from_quat(q[..., [1, 2, 3, 0]])
-
-
-def _wxyz(r: Rotation) -> FloatArray:
-    q = np.asarray(r.as_quat(), dtype=np.float64)[..., [3, 0, 1, 2]]
-    # w ≥ 0, the canonical sign of the conventions
-    return np.where(q[..., :1] < 0.0, -q, q)
 
 
 def quat_from_euler_zyx(
     yaw_rad: ArrayLike, pitch_rad: ArrayLike, roll_rad: ArrayLike
 ) -> FloatArray:
-    """q for ``R = Rz(yaw) Ry(pitch) Rx(roll)``, shape (..., 4)."""
-    angles = np.stack(np.broadcast_arrays(yaw_rad, pitch_rad, roll_rad), axis=-1)
-    return _wxyz(Rotation.from_euler("ZYX", angles.astype(np.float64)))
+    """q for ``R = Rz(yaw) Ry(pitch) Rx(roll)``, shape (..., 4), w ≥ 0."""
+    return geo.quat_canonical(geo.quat_from_euler_zyx(yaw_rad, pitch_rad, roll_rad))
 
 
 def matrix_from_quat(q_wxyz: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3) of unit quaternions (..., 4)."""
-    return np.asarray(_rotation(q_wxyz).as_matrix(), dtype=np.float64)
+    return geo.matrix_from_quat(q_wxyz)
 
 
 def quat_from_matrix(R: ArrayLike) -> FloatArray:
     """Unit quaternions (..., 4), w ≥ 0, of rotation matrices (..., 3, 3)."""
-    return _wxyz(Rotation.from_matrix(np.asarray(R, dtype=np.float64)))
+    return geo.quat_canonical(geo.quat_from_matrix(R))
 
 
 def quat_multiply(p_wxyz: ArrayLike, q_wxyz: ArrayLike) -> FloatArray:
     """Hamilton product ``p ⊗ q`` (``R(p) R(q)``), broadcasting, w ≥ 0."""
-    p = np.asarray(p_wxyz, dtype=np.float64)
-    q = np.asarray(q_wxyz, dtype=np.float64)
-    p, q = np.broadcast_arrays(p, q)
-    return _wxyz(_rotation(p) * _rotation(q))
+    return geo.quat_canonical(geo.quat_multiply(p_wxyz, q_wxyz))
 
 
 def quat_from_rotvec(rotvec_rad: ArrayLike) -> FloatArray:
-    """Unit quaternions of rotation vectors (..., 3) [rad]."""
-    return _wxyz(Rotation.from_rotvec(np.asarray(rotvec_rad, dtype=np.float64)))
-
-
-def rotvec_from_quat(q_wxyz: ArrayLike) -> FloatArray:
-    """Rotation vectors (..., 3) [rad], angle in [0, π]."""
-    return np.asarray(_rotation(q_wxyz).as_rotvec(), dtype=np.float64)
+    """Unit quaternions (w ≥ 0) of rotation vectors (..., 3) [rad]."""
+    return geo.quat_canonical(geo.quat_from_rotvec(rotvec_rad))
 
 
 def yaw_from_quat(q_wxyz: ArrayLike) -> FloatArray:

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vind.errors import ConfigError
 from vind.msg import MessageKind, SensorMessage
@@ -144,7 +145,7 @@ class ImuSensor(SensorBase):
         """Per-sample accelerometer noise σ = density·√rate [m/s²]."""
         return self.accel_noise_density * float(np.sqrt(self.rate_hz))
 
-    def ideal(self, trajectory: Trajectory, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def ideal(self, trajectory: Trajectory, t_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Noise- and bias-free (gyro [rad/s], specific force [m/s²]) in the sensor frame at
         reference times ``t_s``, each (N, 3)."""
         st = trajectory.evaluate(t_s)

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vind.errors import ConfigError
 from vind.msg import MessageKind, SensorMessage
@@ -82,7 +83,7 @@ class PoseSensor(SensorBase):
     def kinds(self) -> tuple[MessageKind, ...]:
         return (MessageKind.POSE2D,) if self.planar else (MessageKind.POSE3D,)
 
-    def ideal(self, trajectory: Trajectory, t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def ideal(self, trajectory: Trajectory, t_s: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Noise-free (position [m] (N, 3), q_reference_sensor (N, 4)) at reference times."""
         st = trajectory.evaluate(t_s)
         R_wb = st.R_world_body
