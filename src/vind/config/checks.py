@@ -27,6 +27,7 @@ from vind.config.layouts import (
     is_pose,
     position_components,
 )
+from vind.config.schema import UkfParams
 from vind.config.views import used_components
 
 if TYPE_CHECKING:
@@ -204,8 +205,7 @@ def _check_sensor_topology(parts: Parts, out: list[Finding]) -> None:
         base: KeyPath = ("topology", "sensors", name)
         if parts.ok("sensor_topology", name, "host"):
             _check_host(parts, (*base, "host"), topo.host, out)
-        has_message = parts.ok("sensor_topology", name, "message")
-        if not has_message or not parts.ok("sensor_topology", name, "consumers", "producer"):
+        if not parts.ok("sensor_topology", name, "message", "consumers", "producer"):
             continue
         if topo.producer != "none" and not is_pose(topo.message):
             out.append(
@@ -509,11 +509,11 @@ def _check_filters(parts: Parts, out: list[Finding]) -> None:
     inputs: dict[str, list[str]] = {}
     consumed: set[str] = set()
     for sensor, stopo in parts.sensor_topology.items():
-        if not parts.ok("sensor_topology", sensor, "consumers"):
+        if not parts.ok("sensor_topology", sensor, "consumers", "message"):
             continue
         for filt, role in stopo.consumers.items():
             consumed.add(filt)
-            if role == "input":
+            if role == "input" and stopo.message in _INPUT_MESSAGES:
                 inputs.setdefault(filt, []).append(sensor)
     for name in parts.topology_filter_names:
         if name not in consumed and parts.topology_complete:
@@ -577,7 +577,7 @@ def _check_filters(parts: Parts, out: list[Finding]) -> None:
                     f"(kf needs a linear one: {', '.join(linear)}), got 'kf'",
                 )
             )
-        if ok("type", "ukf") and "ukf" in params.model_fields_set and params.type != "ukf":
+        if ok("type", "ukf") and params.type != "ukf" and params.ukf != UkfParams():
             out.append(
                 Finding(
                     (*base, "ukf"),

@@ -33,7 +33,7 @@ from vind.config.schema import (
     TransportConfig,
     VindConfig,
 )
-from vind.config.source import Document, Problem, child, load_document
+from vind.config.source import Document, Mark, Problem, child, load_document
 from vind.errors import ConfigError
 
 __all__ = [
@@ -127,10 +127,10 @@ def _read(path: str | Path) -> tuple[Document, list[Problem]]:
     try:
         text = file.read_text(encoding="utf-8")
     except FileNotFoundError:
-        doc, _ = load_document("", name, file.parent)
+        doc = Document({}, root=Mark(name, 1, 1), files=[name], broken=True)
         return doc, [doc.problem((), f"expected an existing configuration file, got {name!r}")]
     except (OSError, UnicodeDecodeError) as err:
-        doc, _ = load_document("", name, file.parent)
+        doc = Document({}, root=Mark(name, 1, 1), files=[name], broken=True)
         return doc, [doc.problem((), f"expected a readable configuration file: {err}")]
     return load_document(text, name, file.parent, path=file.resolve())
 
@@ -154,10 +154,14 @@ def _sorted(doc: Document, problems: list[Problem]) -> list[Problem]:
 def validate_document(doc: Document) -> tuple[VindConfig | None, list[Problem]]:
     """Validate merged data: schema problems, then cross-check problems, all of them.
 
-    Quaternions normalised on the way are logged as warnings on ``vind.config``.
+    A broken document (a file that could not be read or parsed) is not validated: the reading
+    problems are the ones to fix first. Quaternions normalised on the way are logged as warnings
+    on ``vind.config``.
     """
     problems: list[Problem] = []
     config: VindConfig | None = None
+    if doc.broken:
+        return None, problems
     try:
         config = VindConfig.model_validate(doc.data, context=_CHECKED)
     except ValidationError as err:
@@ -334,14 +338,17 @@ def _from_validation(err: ValidationError, doc: Document, prefix: KeyPath) -> li
     entries = []
     for e in err.errors(include_url=False):
         path, tags, at_key = _split((*prefix, *e["loc"]), doc.data, e["type"])
-        entries.append((e, path, tags, at_key))
+        if doc.is_invalid(path):
+            continue  # the value could not be read: already reported
+        entries.append((e, path, tags, at_key or e["type"] == "extra_forbidden"))
 
     # union branches: keep the branch that got furthest, or merge into one "expected a or b"
     out: list[Problem] = []
     groups: dict[KeyPath, list[tuple[Any, KeyPath, str]]] = {}
     for e, path, tags, at_key in entries:
         if not tags:
-            out.append(doc.problem(path, _message(e, path, at_key), at_key=at_key))
+            key_problem = at_key and e["type"] != "extra_forbidden"
+            out.append(doc.problem(path, _message(e, path, key_problem), at_key=at_key))
             continue
         where, tag = tags[0]
         groups.setdefault(path[:where], []).append((e, path, tag))
@@ -413,20 +420,19 @@ def _message(e: Any, path: KeyPath, at_key: bool) -> str:
             hint = f", did you mean {best!r}?" if best is not None else ""
         return f"expected one of {one_of(values)}, got {got}{hint}"
     number = "integer" if _is_int(path) else "number"
+    bound = {k: f"{v:g}" if isinstance(v, float) else str(v) for k, v in ctx.items()}
     if kind == "greater_than":
-        gt = ctx.get("gt")
-        if gt == 0:
+        if ctx.get("gt") == 0:
             return f"expected a positive {number}, got {got}"
-        return f"expected a {number} > {gt}, got {got}"
+        return f"expected a {number} > {bound['gt']}, got {got}"
     if kind == "greater_than_equal":
-        ge = ctx.get("ge")
-        if ge == 0:
+        if ctx.get("ge") == 0:
             return f"expected a non-negative {number}, got {got}"
-        return f"expected a {number} >= {ge}, got {got}"
+        return f"expected a {number} >= {bound['ge']}, got {got}"
     if kind == "less_than":
-        return f"expected a {number} < {ctx.get('lt')}, got {got}"
+        return f"expected a {number} < {bound['lt']}, got {got}"
     if kind == "less_than_equal":
-        return f"expected a {number} <= {ctx.get('le')}, got {got}"
+        return f"expected a {number} <= {bound['le']}, got {got}"
     if kind == "string_pattern_mismatch":
         wanted = PATTERN_TEXT.get(ctx.get("pattern", ""), "a valid name")
         return f"expected {wanted}, got {got}"

@@ -66,6 +66,8 @@ class Document:
         keys: key path -> position of the mapping key (absent for sequence items and the root).
         root: position of the start of the (top) file.
         files: the files read, top file first, then bases in the order they were read.
+        broken: some file (or base) could not be read or parsed: the data is incomplete, and
+            validating it would only add misleading problems.
     """
 
     data: Any
@@ -73,6 +75,12 @@ class Document:
     keys: dict[KeyPath, Mark] = field(default_factory=dict)
     root: Mark = Mark("<string>", 1, 1)
     files: list[str] = field(default_factory=list)
+    broken: bool = False
+    invalid: set[KeyPath] = field(default_factory=set)
+
+    def is_invalid(self, path: KeyPath) -> bool:
+        """True if ``path`` is at or below a value that could not be read (already reported)."""
+        return any(path[: len(p)] == p for p in self.invalid)
 
     def get(self, path: Iterable[str | int], default: Any = None) -> Any:
         """The value at ``path``, or ``default`` if there is none."""
@@ -94,7 +102,8 @@ class Document:
             sub = path[:end]
             if sub not in self.values:
                 continue
-            if end < len(path) or at_key or isinstance(self.get(sub), dict | list):
+            value = self.get(sub)
+            if end < len(path) or at_key or value is None or isinstance(value, dict | list):
                 return self.keys.get(sub, self.values[sub])
             return self.values[sub]
         return self.root
@@ -109,6 +118,7 @@ class Document:
         for table in (self.values, self.keys):
             for path in [p for p in table if p[:n] == prefix]:
                 del table[path]
+        self.invalid = {p for p in self.invalid if p[:n] != prefix}
 
 
 def child(node: Any, part: str | int) -> tuple[bool, Any]:
@@ -134,12 +144,19 @@ def parse_text(text: str, name: str) -> tuple[Document, list[Problem]]:
         mark = err.problem_mark or err.context_mark
         where = Mark(name, mark.line + 1, mark.column + 1) if mark is not None else root
         problem = err.problem or err.context or "cannot parse"
-        context = f" ({err.context})" if err.context and err.problem else ""
-        return Document({}, root=root, files=[name]), [
+        context = ""
+        if err.context and err.problem:
+            context = f" ({err.context}"
+            if err.context_mark is not None:
+                context += f" started at {err.context_mark.line + 1}:{err.context_mark.column + 1}"
+            context += ")"
+        return Document({}, root=root, files=[name], broken=True), [
             Problem(where, (), f"invalid YAML: {problem}{context}")
         ]
     except YAMLError as err:  # pragma: no cover - every ruamel parse error is marked
-        return Document({}, root=root, files=[name]), [Problem(root, (), f"invalid YAML: {err}")]
+        return Document({}, root=root, files=[name], broken=True), [
+            Problem(root, (), f"invalid YAML: {err}")
+        ]
     doc = Document({}, root=root, files=[name])
     problems: list[Problem] = []
     if node is None:
@@ -147,6 +164,7 @@ def parse_text(text: str, name: str) -> tuple[Document, list[Problem]]:
     builder = _Builder(yaml, name, doc, problems)
     data = builder.build(node, ())
     if not isinstance(data, dict):
+        doc.broken = True
         problems.append(
             Problem(
                 _mark(name, node),
@@ -183,6 +201,7 @@ class _Builder:
             self.problems.append(
                 Problem(_mark(self.file, node), path, "expected data, got a recursive alias")
             )
+            self.doc.invalid.add(path)
             return None
         self.active.add(id(node))
         try:
@@ -207,6 +226,7 @@ class _Builder:
                         _mark(self.file, node), path, f"invalid YAML scalar {node.value!r}: {err}"
                     )
                 )
+                self.doc.invalid.add(path)
                 return None
             if value is None or isinstance(value, bool):
                 return value
@@ -218,6 +238,7 @@ class _Builder:
                 f"expected a plain value, got unsupported YAML tag {tag}",
             )
         )
+        self.doc.invalid.add(path)
         return None
 
     def mapping(self, node: MappingNode, path: KeyPath) -> dict[str, Any]:
@@ -297,6 +318,7 @@ def _merge_into(
             for p, m in table_over.items():
                 if p[:n] == path:
                     table_target[p] = m
+        target.invalid.update(p for p in over.invalid if p[:n] == path)
         dst[key] = copy.deepcopy(value)
 
 
@@ -308,6 +330,8 @@ def merge(base: Document, over: Document) -> Document:
         dict(base.keys),
         over.root,
         [*over.files, *[f for f in base.files if f not in over.files]],
+        base.broken or over.broken,
+        set(base.invalid),
     )
     if isinstance(over.data, dict):
         _merge_into(out, over, (), over.data, out.data)
@@ -340,8 +364,9 @@ def load_document(
         keep_extends: keep this file's ``extends`` entry (as written) in the merged data.
     """
     doc, problems = parse_text(text, name)
-    raw = doc.data.pop("extends", None)
+    raw = doc.data.get("extends")
     if raw is None:
+        doc.data.pop("extends", None)
         return doc, problems
     entries: list[tuple[str, KeyPath]] = []
     if isinstance(raw, str):
@@ -355,11 +380,14 @@ def load_document(
             )
         )
         raw = None
+    marks = {p: doc.mark(p) for _, p in entries}
+    del doc.data["extends"]
     lineage = (*ancestors, (path, name)) if path is not None else ancestors
     lineage_paths = [p for p, _ in lineage]
     merged = Document({}, root=doc.root, files=[])
+    broken = False
     for entry, where_path in entries:
-        where = doc.mark(where_path)
+        where = marks[where_path]
         target = (base_dir / entry).resolve()
         shown = _display(name, entry)
         if target in lineage_paths:
@@ -379,11 +407,13 @@ def load_document(
                     f"expected an existing file, got {entry!r} (no file {target})",
                 )
             )
+            broken = True
             continue
         except (OSError, UnicodeDecodeError) as err:
             problems.append(
                 Problem(where, where_path, f"expected a readable file, got {entry!r}: {err}")
             )
+            broken = True
             continue
         base_doc, base_problems = load_document(
             base_text, shown, target.parent, path=target, ancestors=lineage, keep_extends=False
@@ -392,6 +422,7 @@ def load_document(
         merged = merge(merged, base_doc)
     result = merge(merged, doc)
     result.files = [name, *[f for f in merged.files if f != name]]
+    result.broken = result.broken or broken
     if keep_extends and raw is not None:
         # the top file's own ``extends`` stays in the data, as written, for the record
         result.data["extends"] = raw

@@ -19,6 +19,7 @@ from vind.config.layouts import (
     IMU_STREAMS,
     MESSAGE_COMPONENTS,
     MotionModelLayout,
+    is_pose,
     mask_from_names,
     position_components,
     state_layout,
@@ -50,7 +51,7 @@ __all__ = [
 
 def default_components(message: str, producer: str) -> tuple[str, ...]:
     """Components a sensor uses when its mask is not given: all, or the position for producers."""
-    if producer in {"trilateration", "gnss"}:
+    if producer in {"trilateration", "gnss"} and is_pose(message):
         return position_components(message)
     return MESSAGE_COMPONENTS[message]
 
