@@ -37,7 +37,7 @@ from vind.sim.sensors import (
     optitrack,
     optitrack_degraded,
     pioneer_odometry,
-    trilaterate,
+    trilaterate_batch,
     xsens_mti30,
 )
 from vind.sim.trajectory import (
@@ -100,6 +100,6 @@ __all__ = [
     "pioneer_paper_scenario",
     "sensor_rng",
     "simulate",
-    "trilaterate",
+    "trilaterate_batch",
     "xsens_mti30",
 ]

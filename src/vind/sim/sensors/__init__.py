@@ -13,7 +13,7 @@ from vind.sim.sensors.beacons import (
     TrilaterationResult,
     UltrasoundBeacons,
     hexamite_hx19r,
-    trilaterate,
+    trilaterate_batch,
 )
 from vind.sim.sensors.imu import (
     ImuSamples,
@@ -55,6 +55,6 @@ __all__ = [
     "optitrack",
     "optitrack_degraded",
     "pioneer_odometry",
-    "trilaterate",
+    "trilaterate_batch",
     "xsens_mti30",
 ]

@@ -9,9 +9,12 @@ where ``p_e = p + R r`` is the emitter's world position. Outliers are positive (
 travels a longer path); a range is missing (NaN) with probability ``range_dropout_probability``.
 
 :meth:`UltrasoundBeacons.messages` turns the ranges into ``Pose2D`` messages (x, y of the
-emitter in the world, mask x, y) with :func:`trilaterate`, a weighted Gauss-Newton solve with a
-χ² gate and leave-one-out rejection of one outlier. (``vind.observers`` is meant to hold the
-production trilateration; it did not exist when this was written.)
+emitter in the world, mask x, y) with :func:`trilaterate_batch`: a weighted Gauss-Newton solve
+vectorised over all samples, with a χ² gate and leave-one-out rejection of one outlier. For a
+single fix (range bias/scale models, GDOP checks) use :func:`vind.observers.trilaterate`, which
+solves the same least-squares problem one sample at a time (the tests check they agree); the
+batch version exists because the simulator needs hundreds of fixes per call and outlier
+rejection.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ __all__ = [
     "TrilaterationResult",
     "UltrasoundBeacons",
     "hexamite_hx19r",
-    "trilaterate",
+    "trilaterate_batch",
 ]
 
 #: Four receivers at the ceiling corners of an 8 m x 6 m lab, 2.8 m high (world frame) [m].
@@ -70,7 +73,7 @@ class BeaconRanges(Samples):
 
 @dataclass(frozen=True, eq=False)
 class TrilaterationResult:
-    """Output of :func:`trilaterate` for N range sets.
+    """Output of :func:`trilaterate_batch` for N range sets.
 
     Attributes:
         position_m: solved position [m], (N, 3) (z = the given height in 2D mode).
@@ -117,7 +120,7 @@ def _gauss_newton(
     return p, A, chi2
 
 
-def trilaterate(
+def trilaterate_batch(
     ranges_m: ArrayLike,
     receivers_m: ArrayLike,
     *,
@@ -146,10 +149,10 @@ def trilaterate(
     b = np.asarray(receivers_m, dtype=np.float64).reshape(-1, 3)
     if rho.shape[1] != b.shape[0]:
         raise ValueError(
-            f"trilaterate: expected ranges of shape (N, {b.shape[0]}), got {rho.shape}"
+            f"trilaterate_batch: expected ranges of shape (N, {b.shape[0]}), got {rho.shape}"
         )
     if not range_sigma_m > 0.0:
-        raise ValueError(f"trilaterate: range_sigma_m expected > 0 m, got {range_sigma_m}")
+        raise ValueError(f"trilaterate_batch: range_sigma_m expected > 0 m, got {range_sigma_m}")
     n, k = rho.shape
     d = 3 if height_m is None else 2
     valid = np.isfinite(rho)
@@ -277,8 +280,8 @@ class UltrasoundBeacons(SensorBase):
         )
 
     def trilaterate(self, samples: BeaconRanges) -> TrilaterationResult:
-        """:func:`trilaterate` with this sensor's σ and height."""
-        return trilaterate(
+        """:func:`trilaterate_batch` with this sensor's σ and height."""
+        return trilaterate_batch(
             samples.ranges_m,
             samples.receivers_m,
             range_sigma_m=self.range_sigma_m,

@@ -9,13 +9,14 @@ import pytest
 
 from vind.errors import ConfigError
 from vind.msg import MessageKind, to_proto, validate_proto
+from vind.observers.trilateration import trilaterate as observers_trilaterate
 from vind.sim import (
     LAB_RECEIVERS_M,
     Mounting,
     UltrasoundBeacons,
     hexamite_hx19r,
     pioneer_lab_path,
-    trilaterate,
+    trilaterate_batch,
 )
 
 B = np.array(LAB_RECEIVERS_M)
@@ -28,10 +29,10 @@ def _ranges(p: np.ndarray) -> np.ndarray:
 def test_exact_ranges_give_the_exact_position_in_2d_and_3d() -> None:
     rng = np.random.default_rng(0)
     p = np.column_stack([rng.uniform(-3, 3, 50), rng.uniform(-2, 2, 50), np.full(50, 0.45)])
-    r2 = trilaterate(_ranges(p), B, range_sigma_m=0.01, height_m=0.45)
+    r2 = trilaterate_batch(_ranges(p), B, range_sigma_m=0.01, height_m=0.45)
     assert r2.ok.all() and r2.covariance.shape == (50, 2, 2)
     np.testing.assert_allclose(r2.position_m, p, atol=1e-9)
-    r3 = trilaterate(_ranges(p), B, range_sigma_m=0.01)
+    r3 = trilaterate_batch(_ranges(p), B, range_sigma_m=0.01)
     assert r3.ok.all() and r3.covariance.shape == (50, 3, 3)
     np.testing.assert_allclose(r3.position_m, p, atol=1e-8)
 
@@ -40,7 +41,7 @@ def test_noisy_ranges_recover_the_position_within_centimetres() -> None:
     rng = np.random.default_rng(1)
     n = 2000
     p = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), np.full(n, 0.45)])
-    r = trilaterate(
+    r = trilaterate_batch(
         _ranges(p) + rng.normal(0, 0.015, (n, 4)), B, range_sigma_m=0.015, height_m=0.45
     )
     err = np.linalg.norm(r.position_m[:, :2] - p[:, :2], axis=1)
@@ -56,24 +57,39 @@ def test_one_outlier_is_rejected_and_too_few_ranges_fail() -> None:
     p = np.array([[1.0, -0.5, 0.45]])
     rho = _ranges(p)
     rho[0, 2] += 0.5  # a reflection
-    r = trilaterate(rho, B, range_sigma_m=0.015, height_m=0.45)
+    r = trilaterate_batch(rho, B, range_sigma_m=0.015, height_m=0.45)
     assert r.ok[0] and not r.used[0, 2] and r.used[0, [0, 1, 3]].all()
     np.testing.assert_allclose(r.position_m[0], p[0], atol=1e-8)
     two = _ranges(p)
     two[0, :2] = np.nan
-    assert not trilaterate(two, B, range_sigma_m=0.015, height_m=0.45).ok[0]
+    assert not trilaterate_batch(two, B, range_sigma_m=0.015, height_m=0.45).ok[0]
     with pytest.raises(ValueError, match=r"expected ranges of shape \(N, 4\)"):
-        trilaterate(np.ones((3, 3)), B, range_sigma_m=0.015)
+        trilaterate_batch(np.ones((3, 3)), B, range_sigma_m=0.015)
 
 
-def test_agrees_with_vind_observers_when_available() -> None:
-    obs = pytest.importorskip("vind.observers.trilateration")
+@pytest.mark.parametrize("height_m", [0.45, None], ids=["2d", "3d"])
+def test_agrees_with_vind_observers_trilaterate(height_m: float | None) -> None:
     rng = np.random.default_rng(3)
-    p = np.array([0.7, 1.1, 0.45])
-    rho = _ranges(p)[0] + rng.normal(0, 0.015, 4)
-    ours = trilaterate(rho[None], B, range_sigma_m=0.015, height_m=0.45)
-    theirs = obs.trilaterate(B, rho, sigma_m=0.015, known_z_m=0.45)
-    np.testing.assert_allclose(ours.position_m[0, :2], np.asarray(theirs.position_m)[:2], atol=1e-6)
+    n = 20
+    p = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), np.full(n, 0.45)])
+    rho = _ranges(p) + rng.normal(0, 0.015, (n, 4))
+    ours = trilaterate_batch(rho, B, range_sigma_m=0.015, height_m=height_m, iterations=20)
+    d = 2 if height_m is not None else 3
+    for i in range(n):
+        # coplanar receivers: in 3D the observer needs a start below them to pick the side
+        theirs = observers_trilaterate(
+            B,
+            rho[i],
+            sigma_m=0.015,
+            known_z_m=height_m,
+            initial_guess_m=None if height_m is not None else (0.0, 0.0, 1.3),
+            covariance_scaling="formal",
+        )
+        assert theirs.ok and ours.ok[i]
+        np.testing.assert_allclose(ours.position_m[i], theirs.position_m, atol=1e-7)
+        np.testing.assert_allclose(
+            ours.covariance[i], theirs.covariance_m2[:d, :d], rtol=1e-5, atol=1e-12
+        )
 
 
 def test_simulated_ranges_statistics() -> None:
