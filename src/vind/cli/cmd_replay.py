@@ -1,0 +1,44 @@
+"""``vind replay CONFIG RECORDING --output OUT``: the configuration's filters over a recording."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    p: argparse.ArgumentParser = sub.add_parser(
+        "replay",
+        help="run the configuration's filters over a recording, as fast as possible",
+        description="Run the configuration's filters over a recording (ROS 1/2 bag or ASL/EuRoC "
+        "folder) and write, per filter, the trajectory (TUM), the full state with standard "
+        "deviations (CSV) and a per-sensor summary.",
+    )
+    p.add_argument("config", type=Path, help="configuration file")
+    p.add_argument("recording", type=Path, help="ROS 1 .bag, ROS 2 bag folder or ASL folder")
+    p.add_argument("--output", "-o", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--filter", action="append", dest="filters", metavar="NAME", help="only this filter"
+    )
+    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vind.config import load_config
+    from vind.interop import open_recording
+    from vind.node.replay import replay, write_outputs
+
+    t0 = time.perf_counter()
+    config = load_config(args.config)
+    recording = open_recording(args.recording)
+    result = replay(config, recording, args.filters)
+    files = write_outputs(result, args.output)
+    if not args.quiet:
+        print((args.output / "summary.txt").read_text(encoding="utf-8"), end="")
+        print(f"wrote {len(files)} files to {args.output} in {time.perf_counter() - t0:.2f} s")
+    return 0

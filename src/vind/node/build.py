@@ -1,0 +1,299 @@
+"""From a configuration to a running fusion core: filters, models and streams.
+
+``build_fusion(config, "ekf0")`` turns the configuration's view of one filter (its motion model,
+tuning, and the sensors it consumes in which role) into a :class:`FusionCore` plus the bindings
+of each core stream to its transport topic and to a recording's stream, so that the live filter
+node and ``vind replay`` are configured by the same code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.config import Filter, Sensor, Stream, VindConfig
+from vind.config.layouts import MESSAGE_COMPONENTS
+from vind.errors import ConfigError, EstimationError
+from vind.filters import (
+    BayesFilter,
+    ExtendedKalmanFilter,
+    KalmanFilter,
+    UnscentedKalmanFilter,
+)
+from vind.geometry import quat_from_rotvec
+from vind.models import (
+    Accel2DMeasurement,
+    Accel3DMeasurement,
+    Imu3D,
+    MeasurementModel,
+    MotionModel,
+    Pose2DMeasurement,
+    Pose3DMeasurement,
+    Twist2DMeasurement,
+    Twist3DMeasurement,
+    motion_model_from_name,
+)
+from vind.msg import MessageKind, kind_from_name
+from vind.node.fusion import FusionCore, InputPart, InputStream, MeasurementStream
+
+__all__ = ["FusionPlan", "StreamBinding", "build_filter", "build_fusion", "build_motion_model"]
+
+FloatArray = NDArray[np.float64]
+
+_MEASUREMENT_CLASSES: dict[MessageKind, type[MeasurementModel]] = {
+    MessageKind.POSE2D: Pose2DMeasurement,
+    MessageKind.POSE3D: Pose3DMeasurement,
+    MessageKind.TWIST2D: Twist2DMeasurement,
+    MessageKind.TWIST3D: Twist3DMeasurement,
+    MessageKind.ACCEL2D: Accel2DMeasurement,
+    MessageKind.ACCEL3D: Accel3DMeasurement,
+}
+#: the twist a differential pose sensor becomes, component by component
+_DIFFERENTIAL = {
+    MessageKind.POSE2D: (MessageKind.TWIST2D, {"x": "vx", "y": "vy", "yaw": "yaw_rate"}),
+    MessageKind.POSE3D: (
+        MessageKind.TWIST3D,
+        {
+            "x": "vx",
+            "y": "vy",
+            "z": "vz",
+            "roll": "roll_rate",
+            "pitch": "pitch_rate",
+            "yaw": "yaw_rate",
+        },
+    ),
+}
+
+
+@dataclass(frozen=True)
+class StreamBinding:
+    """Where one stream of the core comes from.
+
+    Attributes:
+        stream: the core's stream name (equal to the transport topic).
+        sensor: the sensor's name.
+        kind: message kind on the wire.
+        topic: transport topic.
+        role: ``input`` or ``measurement``.
+        recording_topic: the recording topic/folder the sensor is bound to for replay
+            (``driver.options.topic``, default the sensor's topic), or None.
+        recording_part: which part of that recorded topic: ``gyro``, ``accel``, ``orientation``,
+            ``pose``, ``twist`` (``driver.options.part``, default from the message type).
+    """
+
+    stream: str
+    sensor: str
+    kind: MessageKind
+    topic: str
+    role: str
+    recording_topic: str | None
+    recording_part: str
+
+
+@dataclass(frozen=True)
+class FusionPlan:
+    """A filter ready to run: its core, its stream bindings and its output settings."""
+
+    name: str
+    core: FusionCore
+    bindings: tuple[StreamBinding, ...]
+    output_rate_hz: float
+    predict_to_now: bool
+    world_frame: str
+    body_frame: str
+    topic: str
+
+
+def build_filter(f: Filter) -> BayesFilter:
+    """The filter object of a configured filter (KF, EKF or UKF)."""
+    kind = f.params.type
+    if kind == "ekf":
+        return ExtendedKalmanFilter()
+    if kind == "ukf":
+        u = f.params.ukf
+        return UnscentedKalmanFilter(alpha=u.alpha, beta=u.beta, kappa=u.kappa)
+    return KalmanFilter()
+
+
+def build_motion_model(f: Filter, config: VindConfig) -> MotionModel:
+    """The motion model of a configured filter, with its process noise."""
+    p = f.params
+    name = p.motion_model
+    if name == "imu3d":
+        if not f.inputs:
+            raise _problem(f, "imu3d needs an imu sensor with role input")
+        imu = config.sensor(f.inputs[0]).params.imu
+        if imu is None:
+            raise _problem(
+                f,
+                f"imu3d builds its process noise from the IMU noise densities: give "
+                f"parameters.sensors.{f.inputs[0]}.imu",
+            )
+        return Imu3D(
+            accel_noise_density=imu.accel_noise_density,
+            gyro_noise_density=imu.gyro_noise_density,
+            accel_bias_random_walk=imu.accel_random_walk,
+            gyro_bias_random_walk=imu.gyro_random_walk,
+            gravity_m_s2=p.gravity_m_s2,
+        )
+    kwargs: dict[str, Any] = {"Qc": f.process_noise()}
+    if name == "omni3d":
+        kwargs["two_d"] = p.two_d
+    return motion_model_from_name(name, **kwargs)
+
+
+def _problem(f: Filter, text: str) -> ConfigError:
+    return ConfigError(f"filters.{f.name}: {text}")
+
+
+def _initial_belief(f: Filter, mm: MotionModel) -> tuple[FloatArray, FloatArray]:
+    x0 = f.initial_state()
+    P0 = f.initial_covariance()
+    if mm.dim_x != mm.dim_dx:  # imu3d: rotation vector in the configuration, quaternion in x
+        p, v, th, rest = x0[0:3], x0[3:6], x0[6:9], x0[9:]
+        x0 = np.concatenate([p, v, np.asarray(quat_from_rotvec(th)), rest])
+    return x0, P0
+
+
+def _full_noise(stream: Stream) -> FloatArray:
+    """The stream's configured covariance in the full layout of its message."""
+    comps = MESSAGE_COMPONENTS[stream.message]
+    full = np.zeros((len(comps), len(comps)))
+    idx = [comps.index(c) for c in stream.components]
+    full[np.ix_(idx, idx)] = stream.covariance()
+    return full
+
+
+def _default_part(kind: MessageKind) -> str:
+    return {
+        MessageKind.POSE2D: "pose",
+        MessageKind.POSE3D: "pose",
+        MessageKind.TWIST2D: "twist",
+        MessageKind.TWIST3D: "twist",
+        MessageKind.ACCEL2D: "accel",
+        MessageKind.ACCEL3D: "accel",
+    }[kind]
+
+
+def _recording_binding(sensor: Sensor, stream: Stream) -> tuple[str | None, str]:
+    opts: Mapping[str, Any] = sensor.params.driver.options
+    topic = opts.get("topic", sensor.topic)
+    kind = kind_from_name(stream.message)
+    if sensor.message == "imu":
+        part = "gyro" if stream.topic.endswith("/gyro") else "accel"
+    else:
+        part = str(opts.get("part", _default_part(kind)))
+    return (str(topic) if topic is not None else None), part
+
+
+def _measurement_model(
+    mm: MotionModel, sensor: Sensor, stream: Stream, kind: MessageKind
+) -> MeasurementModel:
+    comps = MESSAGE_COMPONENTS[stream.message]
+    used = set(stream.components)
+    model_kind = kind
+    if sensor.params.differential:
+        if kind not in _DIFFERENTIAL:
+            raise ConfigError(
+                f"sensors.{sensor.name}.differential: only pose sensors can be differential, "
+                f"this one publishes {stream.message}"
+            )
+        model_kind, rename = _DIFFERENTIAL[kind]
+        used = {rename[c] for c in used}
+        comps = MESSAGE_COMPONENTS[model_kind.value]
+    mask = [c in used for c in comps]
+    cls = _MEASUREMENT_CLASSES[model_kind]
+    kwargs: dict[str, Any] = {
+        "mask": mask,
+        "R_body_sensor": sensor.rotation_matrix(),
+        "t_body_sensor": sensor.translation(),
+    }
+    if model_kind in (MessageKind.ACCEL2D, MessageKind.ACCEL3D):
+        # remove_gravity (as robot_localization's): the reading holds gravity and the filter
+        # removes it, i.e. the model predicts the specific force.
+        kwargs["gravity_removed"] = not sensor.params.remove_gravity
+    try:
+        return cls(mm, **kwargs)
+    except EstimationError as err:
+        raise ConfigError(f"sensors.{sensor.name}: {err}") from err
+
+
+def build_fusion(config: VindConfig, filter_name: str) -> FusionPlan:
+    """Build the fusion core of one configured filter.
+
+    Raises:
+        ConfigError: the configuration asks for something the models cannot do (e.g. a mask
+            component the motion model cannot predict), naming the sensor.
+    """
+    f = config.filter(filter_name)
+    mm = build_motion_model(f, config)
+    flt = build_filter(f)
+    inputs: list[InputStream] = []
+    measurements: list[MeasurementStream] = []
+    bindings: list[StreamBinding] = []
+    for role, names in (("input", f.inputs), ("measurement", f.measurements)):
+        for sensor_name in names:
+            sensor = config.sensor(sensor_name)
+            p = sensor.params
+            offset_ns = round(p.time_offset_s * 1e9)
+            for stream in sensor.streams:
+                kind = kind_from_name(stream.message)
+                rec_topic, part = _recording_binding(sensor, stream)
+                bindings.append(
+                    StreamBinding(
+                        stream.topic, sensor.name, kind, stream.topic, role, rec_topic, part
+                    )
+                )
+                if role == "input":
+                    inputs.append(
+                        InputStream(
+                            stream.topic,
+                            sensor.name,
+                            InputPart.GYRO if kind is MessageKind.TWIST3D else InputPart.ACCEL,
+                            sensor.rotation_matrix(),
+                            offset_ns,
+                            p.timeout_s,
+                        )
+                    )
+                    continue
+                model = _measurement_model(mm, sensor, stream, kind)
+                measurements.append(
+                    MeasurementStream(
+                        stream.topic,
+                        sensor.name,
+                        model,
+                        noise=_full_noise(stream) if p.noise is not None or p.imu else None,
+                        nis_gate=p.mahalanobis_threshold,
+                        time_offset_ns=offset_ns,
+                        timeout_s=p.timeout_s,
+                        differential=p.differential,
+                        relative=p.relative,
+                    )
+                )
+    x0, P0 = _initial_belief(f, mm)
+    try:
+        core = FusionCore(
+            flt,
+            mm,
+            x0,
+            P0,
+            inputs,
+            measurements,
+            lag_window_s=f.params.lag_window_s,
+        )
+    except EstimationError as err:
+        raise ConfigError(f"filters.{f.name}: {err}") from err
+    return FusionPlan(
+        f.name,
+        core,
+        tuple(bindings),
+        f.params.output_rate_hz,
+        f.params.predict_to_now,
+        f.params.frames.world,
+        f.params.frames.body,
+        f.topic,
+    )
