@@ -109,3 +109,16 @@ def test_every_sensor_satisfies_the_protocol_and_reports_its_truth() -> None:
     assert sensors[0].truth().time_offset_s == -0.02
     msgs = sensors[0].generate(drone_path_3d(2.0, 0), 0.0, 1.0, np.random.default_rng(0))
     assert msgs[0].clock == ClockBase.SIM
+
+
+def test_empty_window_gives_no_messages() -> None:
+    traj = drone_path_3d(5.0, 0)
+    sensors: list[SimulatedSensor[Any]] = [
+        ImuSensor(name="a", rate_hz=100.0),
+        PoseSensor(name="b", rate_hz=100.0, planar=True),
+        TwistSensor(name="c", rate_hz=100.0),
+        WheelOdometry(name="d", rate_hz=100.0),
+        UltrasoundBeacons(name="e", rate_hz=10.0),
+    ]
+    for s in sensors:
+        assert s.generate(traj, 2.0, 2.0, np.random.default_rng(0)) == []

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from vind.errors import ConfigError
 from vind.geometry import matrix_from_quat, so3_exp, so3_log
@@ -22,6 +23,8 @@ from vind.sim import (
 )
 from vind.sim.sensors.imu import DEG, MICRO_G
 from vind.sim.trajectory import GRAVITY_M_S2, GRAVITY_W_M_S2
+
+F = NDArray[np.float64]
 
 
 def _ideal_imu(rate_hz: float = 1000.0, mounting: Mounting | None = None) -> ImuSensor:
@@ -52,7 +55,7 @@ def test_lever_arm_and_rotated_mounting_known_answer() -> None:
     np.testing.assert_allclose(accel, [[0.0, w * w * 0.5, GRAVITY_M_S2]], atol=1e-12)
 
 
-def _strapdown(gyro: np.ndarray, accel: np.ndarray, dt: float, R0, v0, p0):  # type: ignore[no-untyped-def]
+def _strapdown(gyro: F, accel: F, dt: float, R0: F, v0: F, p0: F) -> tuple[F, F, F]:
     """Integrate sensor-frame rate and specific force (trapezoid + coning term)."""
     R, v, p = R0.copy(), v0.copy(), p0.copy()
     a_prev = R @ accel[0] + GRAVITY_W_M_S2
