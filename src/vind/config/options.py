@@ -266,7 +266,8 @@ def _walk(model: type[BaseModel], prefix: str) -> Iterator[OptionDoc]:
         if info.is_required():
             default = "required"
         elif sub is not None and not nullable:
-            default = "{...}"
+            given = _plain(info.get_default(call_default_factory=True))
+            default = inline_yaml(given) if given else "{...}"
         else:
             default = inline_yaml(thaw(_plain(info.get_default(call_default_factory=True))))
         yield OptionDoc(
@@ -406,18 +407,15 @@ def _example(model: type[BaseModel], indent: int, lines: list[str], *, commented
         sub = _model(base)
         value = _mapping_value(base)
         value_model = _model(_unwrap(value)[0]) if value is not None else None
-        if "example" in extra:
-            shown = inline_yaml(extra["example"])
-            if sub is CovarianceSpec:
-                lines.append(
-                    f"{pad}#   (a covariance: one of std, diagonal, covariance, scalar_identity)"
-                )
+        if sub is CovarianceSpec:
+            lines.append(f"{pad}#   a covariance, given in one of four forms:")
+            for form, form_info in CovarianceSpec.model_fields.items():
+                form_type = type_text(form_info.annotation).removesuffix(" or null")
+                lines.append(f"{pad}#     {form}: {form_info.description}  [{form_type}]")
+            shown = inline_yaml(extra.get("example", _plain(info.get_default())))
             lines.append(f"{pad}{hash_}{name}: {shown}")
-        elif sub is CovarianceSpec:
-            lines.append(
-                f"{pad}#   (a covariance: one of std, diagonal, covariance, scalar_identity)"
-            )
-            lines.append(f"{pad}{hash_}{name}: {inline_yaml(_plain(info.get_default()))}")
+        elif "example" in extra:
+            lines.append(f"{pad}{hash_}{name}: {inline_yaml(extra['example'])}")
         elif sub is not None:
             off = commented or nullable or bool(extra.get("example_commented"))
             lines.append(f"{pad}{'# ' if off else ''}{name}:")

@@ -1,0 +1,168 @@
+"""`vind config check` and `vind config show`: output, exit codes, error lines."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from vind.cli.main import main
+from vind.config import load_config, load_config_text
+
+EXAMPLES = Path(__file__).resolve().parents[3] / "examples" / "config"
+
+VALID = """\
+topology:
+  sensors:
+    odom: {message: Twist2D, consumers: {ekf: measurement}}
+  filters:
+    ekf: {}
+parameters:
+  sensors:
+    odom: {rate_hz: 50, driver: {kind: sim_odometry}, noise: {std: [0.1, 0.1, 0.05]}}
+  filters:
+    ekf: {motion_model: cv2d, type: kf, process_noise: {scalar_identity: 0.01}}
+"""
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_check_valid_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, "robot.yaml", VALID)
+    base = EXAMPLES / "robot_base.yaml"
+    assert main(["config", "check", str(path), str(base)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.splitlines() == [
+        f"{path}: ok (1 sensor, 1 filter)",
+        f"{base}: ok (3 sensors, 2 filters)",
+    ]
+    assert captured.err == ""
+
+
+def test_check_one_problem(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, "robot.yaml", VALID.replace("rate_hz: 50", "rate_hz: -100"))
+    assert main(["config", "check", str(path)]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (
+        f"vind: error: {path}:8:21: parameters.sensors.odom.rate_hz: expected a positive "
+        "number, got -100\n"
+    )
+
+
+def test_check_every_problem_of_every_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = _write(
+        tmp_path,
+        "bad.yaml",
+        VALID.replace("rate_hz: 50", "rate_hx: 50").replace("type: kf", "type: kff"),
+    )
+    good = _write(tmp_path, "good.yaml", VALID)
+    syntax = _write(tmp_path, "syntax.yaml", "topology: [\n")
+    assert main(["config", "check", str(bad), str(good), str(syntax)]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == f"{good}: ok (1 sensor, 1 filter)\n"
+    assert captured.err.splitlines() == [
+        f"vind: error: {bad}:8:5: parameters.sensors.odom.rate_hz: missing required option "
+        "(expected: number > 0)",
+        f"vind: error: {bad}:8:12: parameters.sensors.odom.rate_hx: unknown option, did you "
+        "mean 'rate_hz'?",
+        f"vind: error: {bad}:10:37: parameters.filters.ekf.type: expected one of 'kf', 'ekf' or "
+        "'ukf', got 'kff', did you mean 'kf'?",
+        f"vind: error: {syntax}:2:1: invalid YAML: expected the node content, but found "
+        "'<stream end>' (while parsing a flow node started at 2:1)",
+        "vind: 4 problems found",
+    ]
+    assert "Traceback" not in captured.err
+
+
+def test_check_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    missing = tmp_path / "nope.yaml"
+    assert main(["config", "check", str(missing)]) == 1
+    assert capsys.readouterr().err == (
+        f"vind: error: {missing}:1:1: expected an existing configuration file, got '{missing}'\n"
+    )
+
+
+def test_show_lists_every_option(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "show"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("version  (one of: 1; default 1)\n    Schema version")
+    assert "parameters.sensors.<sensor>.rate_hz  (number > 0; required)\n" in out
+    assert "transport.kind  (one of: tcp, ipc, inproc; default tcp)\n" in out
+
+
+def test_show_yaml_prints_a_valid_commented_example(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "show", "--format", "yaml"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("# Vind configuration")
+    assert "  # Nominal publishing rate (Hz).  [number > 0; required]\n" in out
+    assert load_config_text(out).sensor_names == ("imu0",)
+
+
+def test_show_markdown(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "show", "--format", "markdown"]) == 0
+    assert capsys.readouterr().out.startswith("| option | type | default | description |\n")
+
+
+def test_show_file_prints_the_resolved_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    deploy = EXAMPLES / "deployment_lab.yaml"
+    assert main(["config", "show", str(deploy)]) == 0
+    out = capsys.readouterr().out
+    first, rest = out.split("\n", 1)
+    assert first == (
+        f"# {deploy} resolved: defaults filled in, merged over {EXAMPLES / 'robot_base.yaml'}"
+    )
+    resolved = _write(tmp_path, "resolved.yaml", out)
+    assert "extends" not in rest
+    assert load_config(resolved).model_dump(exclude={"extends"}) == load_config(deploy).model_dump(
+        exclude={"extends"}
+    )
+
+
+def test_show_file_as_text(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config", "show", str(EXAMPLES / "robot_base.yaml"), "--format", "text"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "system.name: pioneer" in lines
+    assert "parameters.sensors.wheels.mask: [vx, yaw_rate]" in lines
+
+
+def test_show_invalid_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _write(tmp_path, "robot.yaml", VALID.replace("ekf: {}", "ekf: {hots: x}"))
+    assert main(["config", "show", str(path)]) == 1
+    assert capsys.readouterr().err == (
+        f"vind: error: {path}:5:11: topology.filters.ekf.hots: unknown option, did you mean "
+        "'host'?\n"
+    )
+
+
+def test_show_markdown_of_a_file_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    path = str(EXAMPLES / "rl_3d.yaml")
+    assert main(["config", "show", path, "--format", "markdown"]) == 1
+    assert capsys.readouterr().err == (
+        "vind: error: --format markdown applies to the option list (without FILE)\n"
+    )
+
+
+def test_config_alone_prints_help(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["config"]) == 0
+    assert "usage: vind config" in capsys.readouterr().out
+
+
+def test_command_module_is_light_at_import() -> None:
+    import subprocess
+    import sys
+
+    heavy = "('vind.config', 'pydantic', 'numpy', 'ruamel')"
+    code = (
+        f"import sys, vind.cli.cmd_config; print(any(m.startswith({heavy}) for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
