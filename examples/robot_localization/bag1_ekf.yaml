@@ -16,15 +16,15 @@ topology:
   sensors:
     odom:
       message: Twist3D
-      consumers: {ekf: measurement}
+      consumers: {husky: measurement}
     imu:
       message: imu
-      consumers: {ekf: measurement}
+      consumers: {husky: measurement}
     imu_orientation:
       message: Pose3D
-      consumers: {ekf: measurement}
+      consumers: {husky: measurement}
   filters:
-    ekf: {}
+    husky: {}
 
 parameters:
   sensors:
@@ -49,7 +49,7 @@ parameters:
       noise: {diagonal: [1.225e-3, 1.225e-3, 1.225e-3]}
       extrinsic: *imu_mount
   filters:
-    ekf:
+    husky:
       type: ekf
       motion_model: omni3d
       two_d: false

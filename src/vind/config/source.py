@@ -301,9 +301,22 @@ class _Builder:
 # extends
 
 
+#: Keys that are alternatives of one option (exactly one may be given): an overriding file that
+#: sets one of them replaces the others instead of merging next to them.
+ONE_OF_GROUPS: tuple[frozenset[str], ...] = (
+    frozenset({"std", "diagonal", "covariance", "scalar_identity"}),
+    frozenset({"rotation_wxyz", "rotation_euler_zyx_deg"}),
+)
+
+
 def _merge_into(
     target: Document, over: Document, base: KeyPath, src: Any, dst: dict[str, Any]
 ) -> None:
+    for group in ONE_OF_GROUPS:
+        given = group & src.keys()
+        for other in (group - given) & dst.keys() if given else ():
+            target.drop((*base, other))
+            del dst[other]
     for key, value in src.items():
         path = (*base, key)
         if isinstance(value, dict) and isinstance(dst.get(key), dict):
