@@ -138,6 +138,8 @@ class DirectoryServer:
         if self._error is not None:
             self._thread.join(timeout_s)
             self._thread = None
+            if self._own_context and not self._context.closed:
+                self._context.term()
             err = self._error
             if isinstance(err, VindError):
                 raise err
