@@ -1,0 +1,299 @@
+"""The objective: whitened, per-sensor weighted residuals of every series, and its linearisation.
+
+``F = Σ_s w_s Σ_n ‖W_{s,n} r_{s,n}‖²`` with ``W`` the square-root information of the sample
+(``Wᵀ W = Σ⁻¹`` on the used components, zero rows for masked ones) and ``w_s = 1 / N_s`` (each
+sensor counts equally whatever its rate), or ``w_s = 1`` for the Fisher information.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.calibration.models import Linearization, ModelInput, evaluate_model
+from vind.calibration.normal import NormalEquations
+from vind.calibration.series import Modality, SensorSeries
+from vind.calibration.trajectory import SplineTrajectory
+from vind.errors import CalibrationError
+from vind.geometry import matrix_from_quat, so3_exp
+
+__all__ = ["CalState", "Engine", "ParamLayout", "PreparedSeries", "prepare_series"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+ROT, TRANS, OFFSET, BIAS, GRAVITY = "rot", "trans", "offset", "bias", "gravity"
+
+
+@dataclass(frozen=True, eq=False)
+class CalState:
+    """Calibration values.
+
+    Attributes:
+        rot: group → R_body_sensor (3, 3).
+        trans: group → lever arm t_body_sensor (3,) m.
+        offset: group → time offset τ (s).
+        bias: series → additive bias.
+        R_g: gravity direction, ``g = R_g (0, 0, -|g|)``.
+    """
+
+    rot: dict[str, FloatArray]
+    trans: dict[str, FloatArray]
+    offset: dict[str, float]
+    bias: dict[str, FloatArray]
+    R_g: FloatArray
+
+    def copy(self) -> CalState:
+        return CalState(
+            {k: v.copy() for k, v in self.rot.items()},
+            {k: v.copy() for k, v in self.trans.items()},
+            dict(self.offset),
+            {k: v.copy() for k, v in self.bias.items()},
+            self.R_g.copy(),
+        )
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """Where each free calibration parameter lives in the calibration vector.
+
+    Attributes:
+        blocks: (kind, key) → (start, size); kind is rot/trans/offset (key: group),
+            bias (key: series) or gravity (key: "").
+    """
+
+    blocks: dict[tuple[str, str], tuple[int, int]]
+
+    @staticmethod
+    def build(entries: Sequence[tuple[str, str, int]]) -> ParamLayout:
+        blocks: dict[tuple[str, str], tuple[int, int]] = {}
+        pos = 0
+        for kind, key, size in entries:
+            blocks[(kind, key)] = (pos, size)
+            pos += size
+        return ParamLayout(blocks)
+
+    @property
+    def size(self) -> int:
+        return sum(s for _, s in self.blocks.values())
+
+    def index(self, kind: str, key: str) -> IntArray | None:
+        b = self.blocks.get((kind, key))
+        return None if b is None else np.arange(b[0], b[0] + b[1])
+
+    def without(self, kinds: set[str]) -> ParamLayout:
+        return ParamLayout.build(
+            [(k, key, s) for (k, key), (_, s) in self.blocks.items() if k not in kinds]
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedSeries:
+    """One series ready for the objective.
+
+    Attributes:
+        name: sensor name; group: the sensor whose extrinsic/clock it uses.
+        t_s: (N,) stamps on the sensor clock relative to the problem's origin (s).
+        inp: measurements for the model.
+        W: (N, d, d) square-root information (masked components have zero rows).
+        index: (N,) indices of these samples in the original series.
+    """
+
+    name: str
+    group: str
+    t_s: FloatArray
+    inp: ModelInput
+    W: FloatArray
+    index: IntArray
+
+    @property
+    def modality(self) -> Modality:
+        return self.inp.modality
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    def subset(self, keep: NDArray[np.bool_] | IntArray) -> PreparedSeries:
+        sel = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep)
+        inp = ModelInput(
+            self.inp.modality,
+            self.inp.z[sel],
+            None if self.inp.Rz is None else self.inp.Rz[sel],
+        )
+        return replace(self, t_s=self.t_s[sel], inp=inp, W=self.W[sel], index=self.index[sel])
+
+
+def _sqrt_information(
+    cov: FloatArray, mask: NDArray[np.bool_], name: str, noise_std: tuple[float, ...] | None
+) -> FloatArray:
+    """(N, d, d) W with Wᵀ W = Σ_used⁻¹ embedded, zero rows for masked components."""
+    N, d, _ = cov.shape
+    if noise_std is not None:
+        cov = np.broadcast_to(np.diag(np.square(noise_std)), (N, d, d))
+    C = np.array(cov, dtype=np.float64)
+    unused = ~mask
+    # decouple the masked components (identity there), then invert
+    C[unused[:, :, None] | unused[:, None, :]] = 0.0
+    diag = np.einsum("nii->ni", C)
+    diag[unused] = 1.0
+    bad = mask & ~(diag > 0)
+    if bad.any():
+        n, c = np.argwhere(bad)[0]
+        raise CalibrationError(
+            f"sensor {name!r}: sample {n}: variance of component {c} is {diag[n, c]:g}; "
+            "expected a positive variance on every used component (give SensorSpec.noise_std "
+            "when the data carry no covariance)"
+        )
+    try:
+        info = np.linalg.inv(C)
+        L = np.linalg.cholesky(0.5 * (info + np.swapaxes(info, 1, 2)))
+    except np.linalg.LinAlgError as err:
+        raise CalibrationError(f"sensor {name!r}: a covariance is not positive definite") from err
+    W = np.swapaxes(L, 1, 2).copy()  # upper: Wᵀ W = info
+    W[unused] = 0.0
+    return W
+
+
+def prepare_series(
+    name: str,
+    group: str,
+    modality: Modality,
+    series: SensorSeries,
+    t0_ns: int,
+    noise_std: tuple[float, ...] | None,
+) -> PreparedSeries:
+    """Times relative to ``t0_ns`` in seconds, measurements in model form, whitening.
+
+    Raises:
+        CalibrationError: shapes, covariances or masks are invalid.
+    """
+    series.check(modality, name)
+    n = len(series)
+    t = (series.stamps_ns - np.int64(t0_ns)).astype(np.float64) * 1e-9
+    d = modality.dim
+    cov = series.covariance
+    if cov.ndim == 2:
+        cov = np.broadcast_to(cov, (n, d, d))
+    mask = np.ones((n, d), dtype=bool) if series.mask is None else series.mask.astype(bool)
+    v = series.values
+    finite = np.isfinite(v[:, : (3 if modality is Modality.POSE3D else v.shape[1])])
+    if modality is Modality.POSE3D:
+        qok = np.isfinite(v[:, 3:]).all(axis=1) & (
+            np.linalg.norm(np.nan_to_num(v[:, 3:]), axis=1) > 0.5
+        )
+        mask = mask & np.concatenate([finite, np.repeat(qok[:, None], 3, axis=1)], axis=1)
+        q = np.where(qok[:, None], np.nan_to_num(v[:, 3:]), np.array([1.0, 0, 0, 0]))
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        inp = ModelInput(modality, np.nan_to_num(v[:, :3]), matrix_from_quat(q))
+    else:
+        mask = mask & finite
+        inp = ModelInput(modality, np.nan_to_num(v))
+    W = _sqrt_information(cov, mask, name, noise_std)
+    keep = np.asarray(mask.any(axis=1), dtype=bool)
+    ps = PreparedSeries(name, group, t, inp, W, np.arange(n))
+    return ps if keep.all() else ps.subset(keep)
+
+
+@dataclass(frozen=True)
+class Engine:
+    """The objective over a set of series, for one parameter layout.
+
+    Attributes:
+        series: prepared series (each sorted by time).
+        layout: free calibration parameters.
+        gravity_m_s2: gravity magnitude.
+        unit_weights: w_s = 1 (Fisher information) instead of 1 / N_s.
+    """
+
+    series: tuple[PreparedSeries, ...]
+    layout: ParamLayout
+    gravity_m_s2: float
+    unit_weights: bool = False
+
+    def weight(self, s: PreparedSeries) -> float:
+        return 1.0 if self.unit_weights else 1.0 / max(len(s), 1)
+
+    def _model(
+        self, s: PreparedSeries, traj: SplineTrajectory, cal: CalState, jac: bool
+    ) -> Linearization:
+        g = s.group
+        bias = cal.bias.get(s.name)
+        return evaluate_model(
+            s.inp,
+            traj,
+            s.t_s + cal.offset[g],
+            cal.rot[g],
+            cal.trans[g],
+            bias,
+            cal.R_g,
+            self.gravity_m_s2,
+            jac,
+        )
+
+    def whitened(
+        self, s: PreparedSeries, traj: SplineTrajectory, cal: CalState
+    ) -> tuple[FloatArray, FloatArray]:
+        """Raw residuals (N, d) and whitened residuals (N, d) of one series (no weight)."""
+        lin = self._model(s, traj, cal, jac=False)
+        return lin.r, np.einsum("nij,nj->ni", s.W, lin.r)
+
+    def cost(self, traj: SplineTrajectory, cal: CalState) -> float:
+        total = 0.0
+        for s in self.series:
+            if len(s):
+                _, rw = self.whitened(s, traj, cal)
+                total += self.weight(s) * float(np.sum(rw * rw))
+        return total
+
+    def linearize(self, traj: SplineTrajectory, cal: CalState) -> NormalEquations:
+        neq = NormalEquations(traj.grid.n_control, traj.order, self.layout.size)
+        for s in self.series:
+            if not len(s):
+                continue
+            lin = self._model(s, traj, cal, jac=True)
+            assert lin.J_spline is not None
+            sw = np.sqrt(self.weight(s))
+            W = s.W * sw
+            blocks: list[FloatArray] = []
+            idx: list[IntArray] = []
+            g = s.group
+            for kind, key, J in (
+                (ROT, g, lin.J_rot),
+                (TRANS, g, lin.J_trans),
+                (OFFSET, g, lin.J_offset),
+                (BIAS, s.name, lin.J_bias),
+                (GRAVITY, "", lin.J_gravity),
+            ):
+                ix = self.layout.index(kind, key)
+                if ix is not None and J is not None:
+                    blocks.append(J)
+                    idx.append(ix)
+            J_cal = W @ np.concatenate(blocks, axis=2) if blocks else None
+            cal_index = np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
+            neq.add(
+                lin.seg,
+                W @ lin.J_spline,
+                J_cal,
+                cal_index,
+                np.einsum("nij,nj->ni", W, lin.r),
+            )
+        return neq
+
+    def retract(self, cal: CalState, d_c: FloatArray) -> CalState:
+        out = cal.copy()
+        for (kind, key), (start, size) in self.layout.blocks.items():
+            d = d_c[start : start + size]
+            if kind == ROT:
+                out.rot[key] = out.rot[key] @ so3_exp(d)
+            elif kind == TRANS:
+                out.trans[key] = out.trans[key] + d
+            elif kind == OFFSET:
+                out.offset[key] = out.offset[key] + float(d[0])
+            elif kind == BIAS:
+                out.bias[key] = out.bias[key] + d
+            elif kind == GRAVITY:
+                out = replace(out, R_g=out.R_g @ so3_exp(np.array([d[0], d[1], 0.0])))
+        return out

@@ -1,0 +1,217 @@
+"""What to calibrate: sensors, what to estimate or fix, initial guesses and solver options.
+
+Plain frozen dataclasses; the YAML configuration is mapped onto them elsewhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vind.calibration.series import Modality
+from vind.errors import CalibrationError
+
+__all__ = ["CalibrationOptions", "CalibrationProblem", "InitialGuess", "SensorSpec"]
+
+
+@dataclass(frozen=True)
+class InitialGuess:
+    """Known or guessed calibration of one sensor; ``None`` = unknown (initialised from data).
+
+    Attributes:
+        translation: lever arm t of T_body_sensor (m), body frame.
+        rotation_wxyz: rotation R of T_body_sensor, (w, x, y, z).
+        time_offset_s: added to the sensor's stamps to put them on the reference clock (s).
+        bias: additive bias in the sensor's value units (gyro/accel: 3, twist: 6).
+    """
+
+    translation: tuple[float, float, float] | None = None
+    rotation_wxyz: tuple[float, float, float, float] | None = None
+    time_offset_s: float | None = None
+    bias: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """One sensor of the problem.
+
+    Attributes:
+        modality: what the series measures.
+        rigid_with: name of another sensor whose frame and clock this one shares (the
+            accelerometer of an IMU with its gyro): it then uses that sensor's extrinsic and
+            time offset, and its own ``estimate_*`` flags for them are ignored.
+        estimate_rotation, estimate_translation, estimate_time_offset: estimate (True) or keep
+            fixed at the initial guess (False). Quantities the modality cannot observe
+            (a gyro's lever arm, a position sensor's rotation) are never estimated.
+        estimate_bias: estimate a constant additive bias (gyro, accel, twist). None = yes for
+            gyro and accel, no for twist.
+        initial: initial guess; unknown parts are initialised from the data.
+        noise_std: per-component noise standard deviation replacing the series' covariance
+            (for data whose covariance is missing or wrong), in residual order.
+    """
+
+    modality: Modality
+    rigid_with: str | None = None
+    estimate_rotation: bool = True
+    estimate_translation: bool = True
+    estimate_time_offset: bool = True
+    estimate_bias: bool | None = None
+    initial: InitialGuess = field(default_factory=InitialGuess)
+    noise_std: tuple[float, ...] | None = None
+
+    @property
+    def bias_size(self) -> int:
+        return {Modality.GYRO: 3, Modality.ACCEL: 3, Modality.TWIST: 6}.get(self.modality, 0)
+
+    @property
+    def has_bias(self) -> bool:
+        if self.bias_size == 0:
+            return False
+        if self.estimate_bias is None:
+            return self.modality in (Modality.GYRO, Modality.ACCEL)
+        return self.estimate_bias
+
+
+@dataclass(frozen=True)
+class CalibrationOptions:
+    """Solver, initialisation and model-selection options.
+
+    Attributes:
+        spline_order: B-spline order k (4 = cubic; 3 … 6).
+        knot_spacings_s: candidate knot spacings Δt (s) for cross-validation, any order; a
+            single value skips the cross-validation.
+        cv_block_s: length of the interleaved cross-validation time blocks (s); None = half
+            the finest candidate spacing, so that every control point keeps identification
+            data around it and the validation scores prediction between samples, not
+            extrapolation over gaps.
+        cv_rel_tol: a finer spacing must lower the validation cost by more than this fraction
+            to be preferred.
+        cv_exhaustive: evaluate every candidate (True) or stop at the first that does not
+            improve (False, faster).
+        max_iterations: LM iterations per fit.
+        cv_max_iterations: LM iterations per cross-validation fit.
+        rel_tolerance: stop when the relative cost decrease of an accepted step is below this.
+        gravity_m_s2: gravity magnitude (m/s²); its direction is estimated when an
+            accelerometer is present.
+        estimate_gravity: estimate the 2-DoF gravity direction (else fixed to -z of the world).
+        max_time_offset_s: search range of the cross-correlation (s).
+        init_time_offsets: find unknown time offsets by cross-correlating angular-rate
+            magnitudes (or speeds / specific-force magnitudes for sensors without rotation).
+        xcorr_dt_s: grid step of the cross-correlation (s).
+        warn_rotation_std_deg, warn_translation_std_m, warn_time_offset_std_s: warn when the
+            standard deviation of an estimate along its worst direction exceeds these.
+        warn_rotation_rate_rad_s: warn when the RMS body rotation rate about some axis is
+            below this (the lever arms and rotations are then poorly excited).
+    """
+
+    spline_order: int = 4
+    knot_spacings_s: tuple[float, ...] = (0.2, 0.1, 0.05, 0.025)
+    cv_block_s: float | None = None
+    cv_rel_tol: float = 0.02
+    cv_exhaustive: bool = False
+    max_iterations: int = 30
+    cv_max_iterations: int = 12
+    rel_tolerance: float = 1e-7
+    gravity_m_s2: float = 9.80665
+    estimate_gravity: bool = True
+    max_time_offset_s: float = 5.0
+    init_time_offsets: bool = True
+    xcorr_dt_s: float = 0.005
+    warn_rotation_std_deg: float = 0.5
+    warn_translation_std_m: float = 0.01
+    warn_time_offset_std_s: float = 0.002
+    warn_rotation_rate_rad_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        if not 3 <= self.spline_order <= 6:
+            raise CalibrationError(
+                f"spline_order: expected 3 … 6 (4 = cubic), got {self.spline_order}"
+            )
+        if not self.knot_spacings_s or any(not s > 0 for s in self.knot_spacings_s):
+            raise CalibrationError(
+                f"knot_spacings_s: expected positive spacings (s), got {self.knot_spacings_s}"
+            )
+        if self.cv_block_s is not None and not self.cv_block_s > 0:
+            raise CalibrationError(f"cv_block_s: expected a positive time, got {self.cv_block_s}")
+        if self.max_iterations < 1 or self.cv_max_iterations < 1:
+            raise CalibrationError("max_iterations, cv_max_iterations: expected ≥ 1")
+
+
+@dataclass(frozen=True)
+class CalibrationProblem:
+    """A calibration problem: sensors, the reference, and options.
+
+    Attributes:
+        reference: the sensor that defines the body frame and the reference clock: its
+            extrinsic is fixed at its initial guess (identity by default) and its time offset at
+            its initial guess (0 by default). Must see rotation (pose3d, twist, gyro, or be
+            rigid with such a sensor).
+        sensors: name → spec; the names match the series passed to ``calibrate``.
+        options: solver options.
+    """
+
+    reference: str
+    sensors: Mapping[str, SensorSpec]
+    options: CalibrationOptions = field(default_factory=CalibrationOptions)
+
+    def group_of(self, name: str) -> str:
+        """Name of the sensor whose extrinsic and clock ``name`` uses (itself by default)."""
+        seen = {name}
+        g = name
+        while (nxt := self.sensors[g].rigid_with) is not None:
+            if nxt not in self.sensors:
+                raise CalibrationError(
+                    f"sensor {g!r}: rigid_with names {nxt!r}, which is not a sensor of the problem"
+                )
+            if nxt in seen:
+                raise CalibrationError(f"sensor {name!r}: rigid_with forms a cycle")
+            seen.add(nxt)
+            g = nxt
+        return g
+
+    def validate(self) -> None:
+        """Check names, references and the problem's structure.
+
+        Raises:
+            CalibrationError: one line naming the sensor and the problem.
+        """
+        if self.reference not in self.sensors:
+            raise CalibrationError(
+                f"reference: expected one of the sensors ({', '.join(sorted(self.sensors))}), "
+                f"got {self.reference!r}"
+            )
+        for name, spec in self.sensors.items():
+            self.group_of(name)
+            g = spec.initial
+            if g.rotation_wxyz is not None and abs(np.linalg.norm(g.rotation_wxyz) - 1) > 1e-3:
+                raise CalibrationError(
+                    f"sensor {name!r}: initial.rotation_wxyz: expected a unit quaternion, got "
+                    f"{g.rotation_wxyz}"
+                )
+            if g.bias is not None and len(g.bias) != spec.bias_size:
+                raise CalibrationError(
+                    f"sensor {name!r}: initial.bias: expected {spec.bias_size} values, "
+                    f"got {len(g.bias)}"
+                )
+            if spec.noise_std is not None and (
+                len(spec.noise_std) != spec.modality.dim or min(spec.noise_std) <= 0
+            ):
+                raise CalibrationError(
+                    f"sensor {name!r}: noise_std: expected {spec.modality.dim} positive values, "
+                    f"got {spec.noise_std}"
+                )
+        ref_group = self.group_of(self.reference)
+        members = [n for n in self.sensors if self.group_of(n) == ref_group]
+        if not any(self.sensors[n].modality.senses_rotation_rate for n in members):
+            raise CalibrationError(
+                f"reference {self.reference!r}: expected a sensor that sees rotation (pose3d, "
+                "twist, gyro, or rigid_with one), got "
+                + ", ".join(self.sensors[n].modality.value for n in members)
+            )
+        if not any(s.modality is Modality.POSE3D for s in self.sensors.values()):
+            raise CalibrationError(
+                "expected at least one pose3d sensor (it anchors the trajectory in the world and "
+                "initialises the spline), got none"
+            )

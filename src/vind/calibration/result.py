@@ -1,0 +1,167 @@
+"""What a calibration returns: per-sensor estimates with standard deviations, the model-selection
+curve, residual statistics and warnings; and the configuration fragment of the filter."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.calibration.series import Modality
+from vind.calibration.trajectory import SplineTrajectory
+
+__all__ = [
+    "CalibrationResult",
+    "CrossValidationPoint",
+    "ResidualStats",
+    "SensorCalibration",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ResidualStats:
+    """Residual statistics of one sensor (prediction - measurement).
+
+    Attributes:
+        count: number of samples.
+        rms: per component RMS in the measurement's units (pose3d: m then rad).
+        mean: per component mean.
+        whitened_rms: sqrt(mean ‖W r‖² / d): about 1 when the noise model is right.
+    """
+
+    count: int
+    rms: tuple[float, ...]
+    mean: tuple[float, ...]
+    whitened_rms: float
+
+
+@dataclass(frozen=True)
+class SensorCalibration:
+    """Estimated calibration of one sensor.
+
+    Standard deviations come from the inverse of the Fisher information of the calibration
+    parameters with the trajectory marginalised out (Schur complement), assuming the given
+    noise covariances; 0 for fixed quantities.
+
+    Attributes:
+        name, modality: the sensor.
+        group: the sensor whose extrinsic and clock this one shares (itself if none).
+        translation: t of T_body_sensor (m); translation_std: (m).
+        rotation_wxyz: R of T_body_sensor; rotation_std_rad: std of δ in R = R̂ exp(δ) (sensor
+            frame, rad).
+        time_offset_s, time_offset_std_s: added to the sensor's stamps (s).
+        bias, bias_std: additive bias (empty if none).
+        estimated: which of "rotation", "translation", "time_offset", "bias" were estimated.
+        residuals_before: after initialisation, before optimisation; residuals_after: final.
+    """
+
+    name: str
+    modality: Modality
+    group: str
+    translation: tuple[float, float, float]
+    translation_std: tuple[float, float, float]
+    rotation_wxyz: tuple[float, float, float, float]
+    rotation_std_rad: tuple[float, float, float]
+    time_offset_s: float
+    time_offset_std_s: float
+    bias: tuple[float, ...]
+    bias_std: tuple[float, ...]
+    estimated: tuple[str, ...]
+    residuals_before: ResidualStats
+    residuals_after: ResidualStats
+
+    def bias_dict(self) -> dict[str, list[float]]:
+        """Bias by name and unit, as the filter configuration takes it."""
+        b = list(self.bias)
+        if not b:
+            return {}
+        if self.modality is Modality.GYRO:
+            return {"gyro_rad_s": b}
+        if self.modality is Modality.ACCEL:
+            return {"accel_m_s2": b}
+        return {"linear_m_s": b[:3], "angular_rad_s": b[3:]}
+
+
+@dataclass(frozen=True)
+class CrossValidationPoint:
+    """One knot spacing of the cross-validation.
+
+    Attributes:
+        knot_spacing_s: Δt (s).
+        n_parameters: spline parameters (6 per control point): the model size.
+        identification_cost: objective on the identification blocks (Σ_s mean ‖W r‖²).
+        validation_cost: the same on the held-out blocks.
+        iterations: LM iterations of the fit.
+        calibration: sensor → {translation, rotation_wxyz, time_offset_s, bias} of this fit
+            (to plot calibration error against model size when the truth is known).
+    """
+
+    knot_spacing_s: float
+    n_parameters: int
+    identification_cost: float
+    validation_cost: float
+    iterations: int
+    calibration: dict[str, dict[str, Any]]
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """Everything a calibration found.
+
+    Attributes:
+        sensors: name → :class:`SensorCalibration`.
+        reference: the reference sensor.
+        gravity_m_s2: (3,) gravity in the world frame of the pose sensors (None without accel).
+        gravity_std_rad: std of the gravity direction's two tilt angles (rad).
+        knot_spacing_s: the chosen Δt.
+        cross_validation: the curve, coarse to fine (empty when a single spacing was given).
+        cost_before, cost_after: objective before/after the final fit.
+        iterations: LM iterations, all fits together.
+        elapsed_s: wall time.
+        warnings: observability and convergence warnings, one line each.
+        trajectory: the fitted body trajectory (times relative to ``t0_ns``, seconds).
+        t0_ns: time origin of ``trajectory`` (reference clock).
+    """
+
+    sensors: dict[str, SensorCalibration]
+    reference: str
+    gravity_m_s2: tuple[float, float, float] | None
+    gravity_std_rad: tuple[float, float] | None
+    knot_spacing_s: float
+    cross_validation: tuple[CrossValidationPoint, ...]
+    cost_before: float
+    cost_after: float
+    iterations: int
+    elapsed_s: float
+    warnings: tuple[str, ...]
+    trajectory: SplineTrajectory = field(repr=False)
+    t0_ns: int = 0
+
+    def to_config_fragment(self) -> dict[str, Any]:
+        """The estimates shaped as the filter configuration takes them (a plain dict)::
+
+        {"sensors": {name: {"extrinsic": {"translation": [...], "rotation_wxyz": [...]},
+                            "time_offset_s": ..., "biases": {...}}},
+         "knot_spacing_s": ..., "gravity_m_s2": [...]}
+        """
+        sensors: dict[str, Any] = {}
+        for name, s in self.sensors.items():
+            entry: dict[str, Any] = {
+                "extrinsic": {
+                    "translation": [float(x) for x in s.translation],
+                    "rotation_wxyz": [float(x) for x in s.rotation_wxyz],
+                },
+                "time_offset_s": float(s.time_offset_s),
+            }
+            biases = s.bias_dict()
+            if biases:
+                entry["biases"] = biases
+            sensors[name] = entry
+        out: dict[str, Any] = {"sensors": sensors, "knot_spacing_s": float(self.knot_spacing_s)}
+        if self.gravity_m_s2 is not None:
+            out["gravity_m_s2"] = [float(x) for x in self.gravity_m_s2]
+        return out
