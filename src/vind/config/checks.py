@@ -27,7 +27,7 @@ from vind.config.layouts import (
     is_pose,
     position_components,
 )
-from vind.config.schema import UkfParams
+from vind.config.schema import LOCALHOST, UkfParams
 from vind.config.views import used_components
 
 if TYPE_CHECKING:
@@ -46,7 +46,6 @@ __all__ = ["Finding", "Parts", "cross_check"]
 
 #: Relative tolerance of the symmetry check and of the eigenvalue sign checks.
 MATRIX_TOL = 1e-9
-LOCALHOST = "localhost"
 _INPUT_MESSAGES = ("imu", "Accel2D", "Accel3D")
 _IMU_MODELS = tuple(name for name, layout in MOTION_MODELS.items() if layout.imu_driven)
 
@@ -290,10 +289,10 @@ def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
             pass
         elif params.noise is None:
             if params.imu is None:
-                wanted = (
-                    "noise or imu (noise densities)" if message == "imu" else "a covariance spec"
+                wanted = "mapping" if message != "imu" else "mapping, or imu noise densities"
+                out.append(
+                    Finding((*base, "noise"), f"missing required option (expected: {wanted})")
                 )
-                out.append(Finding((*base, "noise"), f"missing required option, expected {wanted}"))
         elif mask_ok:
             used = used_components(message, producer, params.mask)
             size = params.noise.size
@@ -452,8 +451,8 @@ def _check_producer(
             out.append(
                 Finding(
                     (*base, "producer_options", "beacons"),
-                    "missing required option for producer trilateration, expected beacon name "
-                    "-> position",
+                    "missing required option for producer trilateration (expected: mapping "
+                    "<beacon> -> position)",
                 )
             )
         else:
@@ -488,8 +487,8 @@ def _check_producer(
             out.append(
                 Finding(
                     (*base, "producer_options", "datum"),
-                    "missing required option for producer gnss, expected [latitude, longitude, "
-                    "altitude]",
+                    "missing required option for producer gnss (expected: [latitude, "
+                    "longitude, altitude])",
                 )
             )
         if options is not None and options.beacons is not None:

@@ -20,7 +20,7 @@ from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from vind.config._text import KeyPath, one_of, show, suggest, suggestion
 from vind.config.checks import Parts, cross_check
-from vind.config.options import _unwrap, annotation_at, type_text
+from vind.config.options import annotation_at, type_text, unwrap_annotation
 from vind.config.schema import (
     PATTERN_TEXT,
     QUATERNION_NORMALISE_TOL,
@@ -166,11 +166,24 @@ def validate_document(doc: Document) -> tuple[VindConfig | None, list[Problem]]:
         config = VindConfig.model_validate(doc.data, context=_CHECKED)
     except ValidationError as err:
         problems.extend(_from_validation(err, doc, ()))
-    for finding in cross_check(_parts(doc)):
-        problems.append(doc.problem(finding.path, finding.message, at_key=finding.at_key))
+    if _skeleton_ok(doc):
+        for finding in cross_check(_parts(doc)):
+            problems.append(doc.problem(finding.path, finding.message, at_key=finding.at_key))
     if not problems:
         _warn_quaternions(doc)
     return (config if not problems else None), problems
+
+
+def _skeleton_ok(doc: Document) -> bool:
+    """Both parts are mappings of mappings: cross-checking them makes sense."""
+    for part in ("topology", "parameters"):
+        if not isinstance(doc.get((part,)), dict):
+            return False
+        for kind in ("sensors", "filters"):
+            value = doc.get((part, kind), {})
+            if not isinstance(value, dict):
+                return False
+    return True
 
 
 def _section(doc: Document, path: KeyPath) -> dict[str, Any]:
@@ -375,7 +388,7 @@ def _from_validation(err: ValidationError, doc: Document, prefix: KeyPath) -> li
 
 def _is_int(path: KeyPath) -> bool:
     annotation = annotation_at(path)
-    return annotation is not None and _unwrap(annotation)[0] is int
+    return annotation is not None and unwrap_annotation(annotation)[0] is int
 
 
 def _message(e: Any, path: KeyPath, at_key: bool) -> str:
@@ -397,7 +410,7 @@ def _message(e: Any, path: KeyPath, at_key: bool) -> str:
         parent = annotation_at(path[:-1])
         names: list[str] = []
         if parent is not None:
-            base = _unwrap(parent)[0]
+            base = unwrap_annotation(parent)[0]
             if isinstance(base, type) and issubclass(base, BaseModel):
                 names = list(base.model_fields)
         key = str(path[-1])
@@ -409,7 +422,7 @@ def _message(e: Any, path: KeyPath, at_key: bool) -> str:
         annotation = annotation_at(path)
         values: tuple[Any, ...] = ()
         if annotation is not None:
-            base = _unwrap(annotation)[0]
+            base = unwrap_annotation(annotation)[0]
             if get_origin(base) is Literal:
                 values = get_args(base)
         if not values:

@@ -29,11 +29,11 @@ __all__ = [
     "describe_options",
     "dump_yaml",
     "example_yaml",
-    "field_at",
     "flat_lines",
     "format_options",
     "inline_yaml",
     "type_text",
+    "unwrap_annotation",
 ]
 
 
@@ -62,7 +62,7 @@ class OptionDoc:
 # annotations
 
 
-def _unwrap(annotation: Any) -> tuple[Any, list[Any], bool]:
+def unwrap_annotation(annotation: Any) -> tuple[Any, list[Any], bool]:
     """(base type, constraint metadata, nullable) of an annotation."""
     metadata: list[Any] = []
     nullable = False
@@ -97,38 +97,11 @@ def _mapping_value(annotation: Any) -> Any | None:
     return None
 
 
-def field_at(path: KeyPath) -> FieldInfo | None:
-    """The schema field that option ``path`` (a key path of a file) is validated by."""
-    current: Any = VindConfig
-    info: FieldInfo | None = None
-    for part in path:
-        base, _, _ = _unwrap(current)
-        model = _model(base)
-        if model is not None:
-            if not isinstance(part, str) or part not in model.model_fields:
-                return None
-            info = model.model_fields[part]
-            current = info.annotation
-            continue
-        value = _mapping_value(base)
-        if value is not None:
-            current = value
-            info = None
-            continue
-        if get_origin(base) is tuple:
-            args = get_args(base)
-            current = args[0] if len(args) == 2 and args[1] is Ellipsis else Any
-            info = None
-            continue
-        return None
-    return info
-
-
 def annotation_at(path: KeyPath) -> Any | None:
     """The annotation that validates the value at ``path``, or ``None`` if unknown."""
     current: Any = VindConfig
     for part in path:
-        base, _, _ = _unwrap(current)
+        base, _, _ = unwrap_annotation(current)
         model = _model(base)
         if model is not None:
             if not isinstance(part, str) or part not in model.model_fields:
@@ -182,7 +155,7 @@ def _pattern_of(metadata: list[Any]) -> str | None:
 
 def type_text(annotation: Any, key: str | None = None) -> str:
     """Human-readable text of a field annotation (``number > 0``, ``list of 3 numbers``, ...)."""
-    base, metadata, nullable = _unwrap(annotation)
+    base, metadata, nullable = unwrap_annotation(annotation)
     text = _base_text(base, metadata, key)
     return f"{text} or null" if nullable else text
 
@@ -220,13 +193,13 @@ def _base_text(base: Any, metadata: list[Any], key: str | None) -> str:
     value = _mapping_value(base)
     if value is not None:
         name = key or "name"
-        vbase, _, _ = _unwrap(value)
+        vbase, _, _ = unwrap_annotation(value)
         inner = "{...}" if _model(vbase) is not None else type_text(value)
         return f"mapping <{name}> -> {inner}"
     if get_origin(base) is tuple:
         args = get_args(base)
         item = type_text(args[0]) if len(args) == 2 and args[1] is Ellipsis else "value"
-        if get_origin(_unwrap(args[0])[0]) is tuple:
+        if get_origin(unwrap_annotation(args[0])[0]) is tuple:
             return "matrix (list of rows of numbers)"
         n = _length_of(metadata)
         return f"list of {n} {_plural(item)}" if n is not None else f"list of {_plural(item)}"
@@ -250,7 +223,7 @@ def describe_options() -> list[OptionDoc]:
 def _walk(model: type[BaseModel], prefix: str) -> Iterator[OptionDoc]:
     for name, info in model.model_fields.items():
         path = f"{prefix}{name}"
-        base, _, nullable = _unwrap(info.annotation)
+        base, _, nullable = unwrap_annotation(info.annotation)
         extra = _extra(info)
         key = extra.get("key")
         key = key if isinstance(key, str) else None
@@ -261,7 +234,7 @@ def _walk(model: type[BaseModel], prefix: str) -> Iterator[OptionDoc]:
         value_model = None
         value = _mapping_value(base)
         if value is not None:
-            value_model = _model(_unwrap(value)[0])
+            value_model = _model(unwrap_annotation(value)[0])
         section = sub is not None or value_model is not None
         if info.is_required():
             default = "required"
@@ -393,7 +366,7 @@ def _example(model: type[BaseModel], indent: int, lines: list[str], *, commented
     pad = " " * indent
     hash_ = "# " if commented else ""
     for name, info in model.model_fields.items():
-        base, _, nullable = _unwrap(info.annotation)
+        base, _, nullable = unwrap_annotation(info.annotation)
         extra = _extra(info)
         annotation = (
             Annotated[info.annotation, *info.metadata] if info.metadata else info.annotation
@@ -406,7 +379,7 @@ def _example(model: type[BaseModel], indent: int, lines: list[str], *, commented
         lines.append(f"{pad}# {info.description}  [{note}]")
         sub = _model(base)
         value = _mapping_value(base)
-        value_model = _model(_unwrap(value)[0]) if value is not None else None
+        value_model = _model(unwrap_annotation(value)[0]) if value is not None else None
         if sub is CovarianceSpec:
             lines.append(f"{pad}#   a covariance, given in one of four forms:")
             for form, form_info in CovarianceSpec.model_fields.items():

@@ -220,10 +220,13 @@ class _Builder:
         if tag in (_TAG + "null", _TAG + "bool", _TAG + "int", _TAG + "float"):
             try:
                 value = self.yaml.constructor.construct_object(node, deep=True)
-            except (YAMLError, ValueError) as err:
+            except (YAMLError, ValueError):
+                short = tag.replace(_TAG, "!!")
                 self.problems.append(
                     Problem(
-                        _mark(self.file, node), path, f"invalid YAML scalar {node.value!r}: {err}"
+                        _mark(self.file, node),
+                        path,
+                        f"expected a value of YAML type {short}, got {node.value!r}",
                     )
                 )
                 self.doc.invalid.add(path)

@@ -124,6 +124,12 @@ CASES: list[tuple[str, list[Change], str, str]] = [
         r"expected refresh_s < ttl_s, got refresh_s 2.0 >= ttl_s 1.0",
     ),
     (
+        "explicit YAML tag that does not fit",
+        [(_IMU_RATE, "      rate_hz: @@!!int fast\n")],
+        "parameters.sensors.imu0.rate_hz",
+        r"expected a value of YAML type !!int, got 'fast'",
+    ),
+    (
         "unsupported YAML tag",
         [(_IMU_RATE, "      rate_hz: @@!fast 100\n")],
         "parameters.sensors.imu0.rate_hz",
@@ -176,7 +182,7 @@ CASES: list[tuple[str, list[Change], str, str]] = [
         "imu sensor without noise or densities",
         [("    imu0:\n" + _IMU_RATE, "    @@imu0:\n" + _IMU_RATE), (_IMU_NOISE, "")],
         "parameters.sensors.imu0.noise",
-        r"missing required option, expected noise or imu \(noise densities\)",
+        r"missing required option \(expected: mapping, or imu noise densities\)",
     ),
     # ---- topology against parameters
     (
@@ -318,7 +324,8 @@ CASES: list[tuple[str, list[Change], str, str]] = [
             ("    odom:\n" + _ODOM_RATE, "    @@odom:\n" + _ODOM_RATE),
         ],
         "parameters.sensors.odom.producer_options.datum",
-        r"missing required option for producer gnss, expected \[latitude, longitude, altitude\]",
+        r"missing required option for producer gnss \(expected: \[latitude, longitude, "
+        r"altitude\]\)",
     ),
     (
         "trilateration with too few beacons",
