@@ -30,10 +30,10 @@ topology:
 
 parameters:
   sensors:
-    xsens:
-      driver: {kind: xsens_serial, options: {port: /dev/ttyUSB0, baud: 921600}}
+    xsens:                            # !replace: the simulator's options do not carry over
+      driver: !replace {kind: xsens_serial, options: {port: /dev/ttyUSB0, baud: 921600}}
     wheels:
-      driver: {kind: replay, options: {file: recordings/lab-2024-05-14.mcap}}
+      driver: !replace {kind: replay, options: {file: recordings/lab-2024-05-14.mcap}}
     uwb:
       driver: {kind: uwb_serial, options: {port: /dev/ttyACM0}}
       noise: {std: [0.15, 0.15]}      # the lab's walls reflect more than the simulation

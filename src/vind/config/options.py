@@ -320,10 +320,23 @@ def _is_matrix(value: Any) -> bool:
     )
 
 
+def _flat(value: Mapping[str, Any]) -> bool:
+    """A mapping of scalars and lists of scalars, short enough for one line."""
+    for item in value.values():
+        if isinstance(item, Mapping) or (
+            isinstance(item, list | tuple)
+            and any(isinstance(v, Mapping | list | tuple) for v in item)
+        ):
+            return False
+    return len(inline_yaml(value)) <= 72
+
+
 def _emit(value: Mapping[str, Any], indent: int, lines: list[str]) -> None:
     pad = " " * indent
     for key, item in value.items():
-        if isinstance(item, Mapping) and item:
+        if isinstance(item, Mapping) and item and indent >= 6 and _flat(item):
+            lines.append(f"{pad}{_scalar(key)}: {inline_yaml(item)}")
+        elif isinstance(item, Mapping) and item:
             lines.append(f"{pad}{_scalar(key)}:")
             _emit(item, indent + 2, lines)
         elif _is_matrix(item):

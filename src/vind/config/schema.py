@@ -29,10 +29,12 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    SerializerFunctionWrapHandler,
     Strict,
     StringConstraints,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -417,6 +419,13 @@ class CovarianceSpec(_Model):
             got = " and ".join(given) if given else "none"
             raise ValueError(f"expected exactly one of {', '.join(_COV_FORMS)}, got {got}")
         return self
+
+    @model_serializer(mode="wrap")
+    def _only_the_given_form(self, handler: SerializerFunctionWrapHandler) -> Any:
+        data = handler(self)
+        if isinstance(data, dict):
+            return {k: v for k, v in data.items() if v is not None}
+        return data  # pragma: no cover - models always serialise to a dict
 
     @property
     def form(self) -> str:

@@ -6,8 +6,9 @@ value is recorded by key path. Doing the construction ourselves (instead of ruam
 lets every duplicate key be reported, not just the first, and keeps positions for scalars too.
 
 ``extends`` names base files relative to the file naming them; they are parsed the same way and
-deep-merged (mappings merge key by key, anything else is replaced; later wins). The positions
-follow the values: a value that came from a base file points into that file.
+deep-merged (mappings merge key by key, anything else is replaced; later wins; a mapping tagged
+``!replace`` replaces instead of merging). The positions follow the values: a value that came
+from a base file points into that file.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ __all__ = ["Document", "Mark", "Problem", "child", "load_document", "merge", "pa
 
 _TAG = "tag:yaml.org,2002:"
 _MERGE = _TAG + "merge"
+#: Tag of a mapping that replaces the base's mapping under ``extends`` instead of merging.
+REPLACE = "!replace"
 
 
 @dataclass(frozen=True, slots=True, order=True)
@@ -68,6 +71,9 @@ class Document:
         files: the files read, top file first, then bases in the order they were read.
         broken: some file (or base) could not be read or parsed: the data is incomplete, and
             validating it would only add misleading problems.
+        invalid: paths of values that could not be read (their problem is already reported).
+        replace: paths of mappings tagged ``!replace``: under ``extends`` they replace the
+            base's mapping instead of merging into it.
     """
 
     data: Any
@@ -77,6 +83,7 @@ class Document:
     files: list[str] = field(default_factory=list)
     broken: bool = False
     invalid: set[KeyPath] = field(default_factory=set)
+    replace: set[KeyPath] = field(default_factory=set)
 
     def is_invalid(self, path: KeyPath) -> bool:
         """True if ``path`` is at or below a value that could not be read (already reported)."""
@@ -203,6 +210,20 @@ class _Builder:
             )
             self.doc.invalid.add(path)
             return None
+        tag = node.tag or ""
+        if tag == REPLACE:
+            self.doc.replace.add(path)
+        elif tag not in (_TAG + "seq", _TAG + "map", "!"):
+            self.problems.append(
+                Problem(
+                    _mark(self.file, node),
+                    path,
+                    f"expected a plain mapping or list (or one tagged {REPLACE}), got "
+                    f"unsupported YAML tag {tag}",
+                )
+            )
+            self.doc.invalid.add(path)
+            return None
         self.active.add(id(node))
         try:
             if isinstance(node, SequenceNode):
@@ -322,7 +343,7 @@ def _merge_into(
             del dst[other]
     for key, value in src.items():
         path = (*base, key)
-        if isinstance(value, dict) and isinstance(dst.get(key), dict):
+        if isinstance(value, dict) and isinstance(dst.get(key), dict) and path not in over.replace:
             if path in over.keys:
                 target.keys[path] = over.keys[path]
                 target.values[path] = over.values[path]

@@ -52,6 +52,10 @@ def test_deployment_extends_the_base() -> None:
     assert dict(uwb.params.driver.options) == {"seed": 3, "port": "/dev/ttyACM0"}  # merged
     np.testing.assert_allclose(np.sqrt(np.diag(uwb.covariance())), [0.15, 0.15])
     assert uwb.params.mahalanobis_threshold == 9.21  # kept from the base
+    xsens = config.sensor("xsens").params.driver  # !replace: no options of the base
+    assert (xsens.kind, dict(xsens.options)) == (
+        "xsens_serial", {"port": "/dev/ttyUSB0", "baud": 921600},
+    )  # fmt: skip
 
 
 def test_robot_localization_style_3d() -> None:

@@ -256,6 +256,33 @@ def test_extends_deep_merges_later_wins(tmp_path: Path) -> None:
     assert imu.rate_hz == 100.0
 
 
+def test_replace_tag_replaces_a_base_mapping(tmp_path: Path) -> None:
+    (tmp_path / "base.yaml").write_text(
+        BASE.replace("{kind: sim_imu}", "{kind: sim_imu, options: {seed: 1, noise: true}}"),
+        encoding="utf-8",
+    )
+    top = tmp_path / "top.yaml"
+    top.write_text(
+        "extends: base.yaml\n"
+        "parameters:\n"
+        "  sensors:\n"
+        "    imu0:\n"
+        "      driver: !replace {kind: xsens_serial, options: {port: /dev/ttyUSB0}}\n",
+        encoding="utf-8",
+    )
+    driver = load_config(top).parameters.sensors["imu0"].driver
+    assert driver.kind == "xsens_serial"
+    assert dict(driver.options) == {"port": "/dev/ttyUSB0"}
+
+
+def test_unknown_tag_on_a_mapping_is_a_problem() -> None:
+    text = BASE.replace("driver: {kind: sim_imu}", "driver: !merge {kind: sim_imu}")
+    assert problems_of_text(text) == [
+        "robot.yaml:16:15: parameters.sensors.imu0.driver: expected a plain mapping or list (or "
+        "one tagged !replace), got unsupported YAML tag !merge"
+    ]
+
+
 def test_diamond_extends_is_not_a_cycle(tmp_path: Path) -> None:
     (tmp_path / "root.yaml").write_text(BASE, encoding="utf-8")
     (tmp_path / "left.yaml").write_text("extends: root.yaml\n", encoding="utf-8")

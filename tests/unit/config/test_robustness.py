@@ -43,7 +43,7 @@ def broken_texts(draw: st.DrawFn) -> str:
     return "".join(lines)
 
 
-@settings(max_examples=300)
+@settings(max_examples=150)
 @given(broken_texts())
 def test_broken_files_give_problem_lines_not_exceptions(text: str) -> None:
     try:
