@@ -10,15 +10,9 @@ from collections.abc import Iterator
 import pytest
 
 from vind.transport import DirectoryClient
-from vind.transport._testproc import Proc
+from vind.transport._testproc import Proc, start_directory
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
-
-
-def start_directory(endpoint: str = "tcp://127.0.0.1:*", ttl_s: float = 1.5) -> tuple[Proc, str]:
-    proc = Proc(["directory", "--endpoint", endpoint, "--ttl-s", str(ttl_s)], module="vind")
-    line = proc.wait_for(lambda ln: ln.get("text", "").startswith("vind directory:"), 10)
-    return proc, line["text"].split()[2]
 
 
 @pytest.fixture

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Proc", "main"]
+__all__ = ["Proc", "main", "start_directory"]
 
 Line = dict[str, Any]
 
@@ -137,6 +137,19 @@ class Proc:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def start_directory(
+    endpoint: str = "tcp://127.0.0.1:*", ttl_s: float = 1.5, extra: Sequence[str] = ()
+) -> tuple[Proc, str]:
+    """``vind directory`` in a child process; returns it and the endpoint it listens on."""
+    proc = Proc(["directory", "--endpoint", endpoint, "--ttl-s", str(ttl_s), *extra], module="vind")
+    try:
+        line = proc.wait_for(lambda ln: ln.get("text", "").startswith("vind directory:"), 10)
+    except BaseException:
+        proc.close()
+        raise
+    return proc, str(line["text"].split()[2])
 
 
 # --- the processes ----------------------------------------------------------------------------
