@@ -1,0 +1,86 @@
+"""Evaluation and plotting tools: trajectories against a reference, figures of the results.
+
+- :mod:`vind.tools.evaluate` — association by time, SE(3)/SE(2)/origin alignment, ATE, RPE,
+  mean squared error, heading error, NEES (pure numpy);
+- :mod:`vind.tools.io` — TUM files, ASL/EuRoC pose CSVs and ``vind replay`` outputs as
+  :class:`Trajectory`;
+- :mod:`vind.tools.plot` — matplotlib figures (the optional ``plot`` extra, imported only by
+  that module's functions): trajectories, errors over time, covariance ellipses.
+
+The metric definitions are in ``docs/tools.md``.
+"""
+
+from vind.tools.errors import EvaluationError, PlotUnavailable
+from vind.tools.evaluate import (
+    Alignment,
+    AlignMethod,
+    Association,
+    AssociationMethod,
+    AteResult,
+    ErrorStats,
+    Evaluation,
+    HeadingResult,
+    NeesResult,
+    RpeResult,
+    RpeUnit,
+    absolute_trajectory_error,
+    align_trajectory,
+    associate,
+    covariance_from_sigmas,
+    evaluate,
+    fit_alignment,
+    heading_error,
+    mean_squared_error,
+    nees,
+    nees_test,
+    relative_pose_error,
+    squared_position_errors,
+    umeyama,
+)
+from vind.tools.io import (
+    StateTable,
+    read_asl_poses,
+    read_state_csv,
+    read_trajectories,
+    read_trajectory,
+    state_csv_for,
+    trajectory_files,
+)
+from vind.tools.trajectory import Trajectory
+
+__all__ = [
+    "AlignMethod",
+    "Alignment",
+    "Association",
+    "AssociationMethod",
+    "AteResult",
+    "ErrorStats",
+    "Evaluation",
+    "EvaluationError",
+    "HeadingResult",
+    "NeesResult",
+    "PlotUnavailable",
+    "RpeResult",
+    "RpeUnit",
+    "StateTable",
+    "Trajectory",
+    "absolute_trajectory_error",
+    "align_trajectory",
+    "associate",
+    "covariance_from_sigmas",
+    "evaluate",
+    "fit_alignment",
+    "heading_error",
+    "mean_squared_error",
+    "nees",
+    "nees_test",
+    "read_asl_poses",
+    "read_state_csv",
+    "read_trajectories",
+    "read_trajectory",
+    "relative_pose_error",
+    "squared_position_errors",
+    "state_csv_for",
+    "trajectory_files",
+    "umeyama",
+]
