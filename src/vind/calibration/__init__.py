@@ -13,7 +13,7 @@ deviations, the cross-validation curve, residual statistics, warnings and
 """
 
 from vind.calibration.bspline import UniformGrid, basis_matrix, cumulative_basis_matrix
-from vind.calibration.calibrate import calibrate
+from vind.calibration.pipeline import calibrate
 from vind.calibration.problem import (
     CalibrationOptions,
     CalibrationProblem,

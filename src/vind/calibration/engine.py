@@ -100,6 +100,7 @@ class PreparedSeries:
         inp: measurements for the model.
         W: (N, d, d) square-root information (masked components have zero rows).
         index: (N,) indices of these samples in the original series.
+        w_diag: (N, d) the diagonal of W when every W is diagonal (a faster path), else None.
     """
 
     name: str
@@ -108,6 +109,27 @@ class PreparedSeries:
     inp: ModelInput
     W: FloatArray
     index: IntArray
+    w_diag: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        if self.w_diag is None:
+            diag = np.einsum("nii->ni", self.W)
+            off = self.W.copy()
+            off[:, np.arange(off.shape[1]), np.arange(off.shape[1])] = 0.0
+            if not np.any(off):
+                object.__setattr__(self, "w_diag", np.ascontiguousarray(diag))
+
+    def whiten(self, x: FloatArray, scale: float = 1.0) -> FloatArray:
+        """``scale · W x`` for x of shape (N, d) or (N, d, m)."""
+        if self.w_diag is not None:
+            w = self.w_diag * scale
+            out: FloatArray = x * (w if x.ndim == 2 else w[:, :, None])
+            return out
+        if x.ndim == 2:
+            out = np.einsum("nij,nj->ni", self.W, x) * scale
+            return out
+        out = (self.W * scale) @ x
+        return out
 
     @property
     def modality(self) -> Modality:
@@ -123,7 +145,14 @@ class PreparedSeries:
             self.inp.z[sel],
             None if self.inp.Rz is None else self.inp.Rz[sel],
         )
-        return replace(self, t_s=self.t_s[sel], inp=inp, W=self.W[sel], index=self.index[sel])
+        return replace(
+            self,
+            t_s=self.t_s[sel],
+            inp=inp,
+            W=self.W[sel],
+            index=self.index[sel],
+            w_diag=None if self.w_diag is None else self.w_diag[sel],
+        )
 
 
 def _sqrt_information(
@@ -238,7 +267,7 @@ class Engine:
     ) -> tuple[FloatArray, FloatArray]:
         """Raw residuals (N, d) and whitened residuals (N, d) of one series (no weight)."""
         lin = self._model(s, traj, cal, jac=False)
-        return lin.r, np.einsum("nij,nj->ni", s.W, lin.r)
+        return lin.r, s.whiten(lin.r)
 
     def cost(self, traj: SplineTrajectory, cal: CalState) -> float:
         total = 0.0
@@ -256,7 +285,6 @@ class Engine:
             lin = self._model(s, traj, cal, jac=True)
             assert lin.J_spline is not None
             sw = np.sqrt(self.weight(s))
-            W = s.W * sw
             blocks: list[FloatArray] = []
             idx: list[IntArray] = []
             g = s.group
@@ -271,14 +299,14 @@ class Engine:
                 if ix is not None and J is not None:
                     blocks.append(J)
                     idx.append(ix)
-            J_cal = W @ np.concatenate(blocks, axis=2) if blocks else None
+            J_cal = s.whiten(np.concatenate(blocks, axis=2), sw) if blocks else None
             cal_index = np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
             neq.add(
                 lin.seg,
-                W @ lin.J_spline,
+                s.whiten(lin.J_spline, sw),
                 J_cal,
                 cal_index,
-                np.einsum("nij,nj->ni", W, lin.r),
+                s.whiten(lin.r, sw),
             )
         return neq
 

@@ -207,19 +207,34 @@ def series_from_batch(batch: MessageBatch, modality: Modality | str) -> SensorSe
     )
 
 
+_KINDS_OF: dict[Modality, tuple[MessageKind, ...]] = {
+    Modality.POSE3D: (MessageKind.POSE3D,),
+    Modality.POSITION: (MessageKind.POSE3D,),
+    Modality.TWIST: (MessageKind.TWIST3D, MessageKind.TWIST2D),
+    Modality.GYRO: (MessageKind.TWIST3D,),
+    Modality.ACCEL: (MessageKind.ACCEL3D,),
+}
+
+
 def series_from_messages(
     messages: Sequence[SensorMessage], modality: Modality | str
 ) -> SensorSeries:
-    """A series from a list of messages of one kind (see :func:`series_from_batch`).
+    """A series from a list of messages (see :func:`series_from_batch`).
+
+    A stream that mixes kinds (an IMU's interleaved Twist3D and Accel3D) gives the messages
+    of the kind the modality needs: ``gyro`` takes the Twist3D ones, ``accel`` the Accel3D.
 
     Raises:
-        CalibrationError: empty list, mixed kinds, or a kind that cannot give the modality.
+        CalibrationError: no message of a usable kind, or more than one usable kind.
     """
-    if not messages:
-        raise CalibrationError("expected at least one message, got none")
+    mod = Modality(modality)
     kinds = {m.kind for m in messages}
-    if len(kinds) != 1:
+    usable = [k for k in _KINDS_OF[mod] if k in kinds]
+    if len(usable) != 1:
+        got = ", ".join(sorted(k.value for k in kinds)) or "no messages"
         raise CalibrationError(
-            "expected messages of one kind, got " + ", ".join(sorted(k.value for k in kinds))
+            f"a {mod.value} series needs messages of one of "
+            f"{', '.join(k.value for k in _KINDS_OF[mod])}; got {got}"
         )
-    return series_from_batch(MessageBatch.from_messages(messages), modality)
+    chosen = [m for m in messages if m.kind is usable[0]]
+    return series_from_batch(MessageBatch.from_messages(chosen), mod)

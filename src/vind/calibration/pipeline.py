@@ -282,7 +282,14 @@ def calibrate(
             if i > 0:
                 grid = UniformGrid.covering(t_lo, t_hi, dt, opts.spline_order)
                 state = (_resample_spline(state[0], grid), state[1])
-            out = _fit(ctx, engine_id, state, opts.cv_max_iterations, f"cv dt={dt:.3f}s")
+            out = _fit(
+                ctx,
+                engine_id,
+                state,
+                opts.cv_max_iterations,
+                f"cv dt={dt:.3f}s",
+                opts.cv_rel_tolerance,
+            )
             state = out.x
             fits.append(state)
             val = _mean_cost(engine_val, *state)
@@ -516,7 +523,7 @@ def _init_spline(ctx: _Context, cal: CalState, grid: UniformGrid) -> SplineTraje
     pc = np.stack([np.interp(tc, t, pb[:, c]) for c in range(3)], axis=1)
     traj = SplineTrajectory(grid, Rc, pc)
     engine = Engine((ps,), ParamLayout.build([]), ctx.problem.options.gravity_m_s2)
-    out = _fit(ctx, engine, (traj, cal), 10, "init")
+    out = _fit(ctx, engine, (traj, cal), 10, "init", 1e-6)
     return out.x[0]
 
 
@@ -606,7 +613,12 @@ def _init_gravity_and_rest(ctx: _Context, traj: SplineTrajectory, cal: CalState)
 
 
 def _fit(
-    ctx: _Context, engine: Engine, state: State, max_iterations: int, stage: str
+    ctx: _Context,
+    engine: Engine,
+    state: State,
+    max_iterations: int,
+    stage: str,
+    rel_tolerance: float | None = None,
 ) -> LMOutcome[State]:
     def linearize(x: State) -> Any:
         return engine.linearize(*x)
@@ -623,7 +635,7 @@ def _fit(
         cost,
         retract,
         max_iterations=max_iterations,
-        rel_tolerance=ctx.problem.options.rel_tolerance,
+        rel_tolerance=ctx.problem.options.rel_tolerance if rel_tolerance is None else rel_tolerance,
         stage=stage,
         progress=ctx.progress,
     )
