@@ -30,7 +30,13 @@ from vind.config.layouts import (
     names_from_mask,
     state_layout,
 )
-from vind.config.loader import check_config, load_config, load_config_text
+from vind.config.loader import (
+    check_config,
+    load_config,
+    load_config_text,
+    resolve_config,
+    try_load_config,
+)
 from vind.config.options import OptionDoc, describe_options, dump_yaml, example_yaml
 from vind.config.schema import (
     CovarianceSpec,
@@ -94,5 +100,7 @@ __all__ = [
     "load_config_text",
     "mask_from_names",
     "names_from_mask",
+    "resolve_config",
     "state_layout",
+    "try_load_config",
 ]
