@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from vind.calibration._kernels import so3_spline
 from vind.calibration.bspline import (
@@ -142,7 +142,7 @@ class SplineTrajectory:
             object.__setattr__(self, "_dadb", cached)
         return cached
 
-    def evaluate(self, t_s: FloatArray, deriv: int = 0, jac: int = -1) -> TrajectoryEval:
+    def evaluate(self, t_s: ArrayLike, deriv: int = 0, jac: int = -1) -> TrajectoryEval:
         """Trajectory at times ``t_s`` (reference clock, s); the compiled form of
         :meth:`evaluate_reference` (same arguments and results).
         """
@@ -193,7 +193,7 @@ class SplineTrajectory:
             Ba=B[2] if jac >= 2 else None,
         )
 
-    def evaluate_reference(self, t_s: FloatArray, deriv: int = 0, jac: int = -1) -> TrajectoryEval:
+    def evaluate_reference(self, t_s: ArrayLike, deriv: int = 0, jac: int = -1) -> TrajectoryEval:
         """Trajectory at times ``t_s`` (reference clock, s), in plain numpy.
 
         Args:
