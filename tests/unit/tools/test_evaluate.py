@@ -167,7 +167,9 @@ def test_tolerance_drops_samples_across_gaps_and_outside_the_reference() -> None
 def test_no_overlap_says_why() -> None:
     ref = _line(10, 10.0, 1.0, t0_ns=1_000 * S, name="vicon")
     est = _line(10, 10.0, 1.0, t0_ns=3 * S, name="ekf")
-    with pytest.raises(EvaluationError, match=r"no sample of ekf .*vicon spans 1000.000..1000.900 s.* same base"):
+    with pytest.raises(
+        EvaluationError, match=r"no sample of ekf .*vicon spans 1000.000..1000.900 s.* same base"
+    ):
         associate(est, ref)
     with pytest.raises(EvaluationError, match="association method: expected one of"):
         associate(est, ref, method="cubic")  # type: ignore[arg-type]
@@ -246,7 +248,8 @@ def test_alignment_on_the_first_samples_only() -> None:
     )
     ev = evaluate(drifted, ref, n_align=50)
     assert ev.alignment.samples == 50
-    assert ev.ate.errors_m[:50].max() < 1e-3 < 0.5 < ev.ate.errors_m[-1]
+    assert ev.ate.errors_m[:50].max() < 1e-3
+    assert ev.ate.errors_m[-1] > 0.5
 
 
 def test_alignment_errors() -> None:
