@@ -11,9 +11,9 @@ $(BIN)/activate:
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --upgrade pip
 
-# the runtime install (re-done when the project metadata changes)
+# the runtime install with plotting (re-done when the project metadata changes)
 $(VENV)/.installed: pyproject.toml | $(BIN)/activate
-	$(PIP) install -e .
+	$(PIP) install -e '.[plot]'
 	touch $@
 
 # the development install: linters, type checker, test tools, reference libraries

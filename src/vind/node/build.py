@@ -222,8 +222,13 @@ def _measurement_model(
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
 
 
-def build_fusion(config: VindConfig, filter_name: str) -> FusionPlan:
+def build_fusion(
+    config: VindConfig, filter_name: str, initial_state: Mapping[str, float] | None = None
+) -> FusionPlan:
     """Build the fusion core of one configured filter.
+
+    ``initial_state`` overrides entries of the configured initial state by state name (e.g. a
+    surveyed start pose known only at run time).
 
     Raises:
         ConfigError: the configuration asks for something the models cannot do (e.g. a mask
@@ -275,6 +280,13 @@ def build_fusion(config: VindConfig, filter_name: str) -> FusionPlan:
                     )
                 )
     x0, P0 = _initial_belief(f, mm)
+    for key, value in (initial_state or {}).items():
+        if key not in mm.state_names:
+            raise ConfigError(
+                f"filters.{f.name}: no state {key!r} to initialise; {mm.name} has "
+                + ", ".join(mm.state_names)
+            )
+        x0[mm.state_names.index(key)] = value
     try:
         core = FusionCore(
             flt,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -242,9 +242,15 @@ def _run_plan(plan: FusionPlan, streams: list[tuple[str, MessageBatch]]) -> Filt
 
 
 def replay(
-    config: VindConfig, recording: Recording, filters: Sequence[str] | None = None
+    config: VindConfig,
+    recording: Recording,
+    filters: Sequence[str] | None = None,
+    initial_state: Mapping[str, float] | None = None,
 ) -> ReplayResult:
-    """Run the configuration's filters (all, or ``filters``) over a recording."""
+    """Run the configuration's filters (all, or ``filters``) over a recording.
+
+    ``initial_state`` overrides initial state entries by name for every filter run.
+    """
     names = [f.name for f in config.filters()] if filters is None else list(filters)
     known = {f.name for f in config.filters()}
     unknown = [n for n in names if n not in known]
@@ -255,7 +261,7 @@ def replay(
         )
     tracks: dict[str, FilterTrack] = {}
     for name in names:
-        plan = build_fusion(config, name)
+        plan = build_fusion(config, name, initial_state)
         tracks[name] = _run_plan(plan, bind_streams(plan, config, recording))
     return ReplayResult(recording.source, recording.duration_s, tracks)
 

@@ -1,0 +1,13 @@
+# ArduIMU driving the EKF, fused with: optitrack_noisy, hexamite.
+# Q = diag([1, 1]·10⁻², [1, 1], 1, [1, 1], 1)·10⁻² for this IMU (the paper's Table 1).
+extends: base.yaml
+system: {name: pioneer-arduimu-both}
+topology:
+  sensors:
+    arduimu: {consumers: {ekf: input}}
+    optitrack_noisy: {consumers: {ekf: measurement}}
+    hexamite: {consumers: {ekf: measurement}}
+parameters:
+  filters:
+    ekf:
+      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2]}

@@ -1,0 +1,12 @@
+# Xsens driving the EKF, fused with: hexamite.
+# Q = diag(1, …, 1)·10⁻² for this IMU (the paper's Table 1).
+extends: base.yaml
+system: {name: pioneer-xsens-hexamite}
+topology:
+  sensors:
+    xsens: {consumers: {ekf: input}}
+    hexamite: {consumers: {ekf: measurement}}
+parameters:
+  filters:
+    ekf:
+      process_noise: {diagonal: [1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2]}
