@@ -64,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         Alignment,
         AlignMethod,
         EvaluationError,
+        StateTable,
         Trajectory,
         align_trajectory,
         evaluate,
@@ -87,6 +88,21 @@ def run(args: argparse.Namespace) -> int:
     if args.ellipses is not None and args.ellipses < 1:
         raise EvaluationError(f"--ellipses: expected a number of samples ≥ 1, got {args.ellipses}")
     inputs = load_estimates(list(args.trajectories))
+    if args.ellipses is not None and all(state_csv_for(p) is None for p, _ in inputs):
+        raise EvaluationError(
+            "--ellipses: no <name>_state.csv beside any trajectory (vind replay writes one "
+            "beside each <name>.tum)"
+        )
+    tables: list[StateTable | None] = []
+    for path, traj in inputs:
+        csv = state_csv_for(path) if args.ellipses is not None else None
+        table = read_state_csv(csv) if csv is not None else None
+        if table is not None and len(table) != len(traj):
+            raise EvaluationError(
+                f"{csv}: {len(table)} rows for the {len(traj)} poses of {path}; expected "
+                "one row per pose"
+            )
+        tables.append(table)
     options: dict[str, Any] = {
         "with_scale": args.scale,
         "association": args.association,
@@ -111,39 +127,24 @@ def run(args: argparse.Namespace) -> int:
     if args.errors is not None and reference is not None:
         evals = [evaluate(t, reference, align=align, **options) for _, t in inputs]
         written.append(save_figure(plot_errors(evals, title=args.title), args.errors, dpi=args.dpi))
-    if args.ellipses is not None:
-        found = 0
-        for (path, traj), moved, al in zip(inputs, shown, alignments, strict=True):
-            csv = state_csv_for(path)
-            if csv is None:
-                continue
-            table = read_state_csv(csv)
-            if len(table) != len(traj):
-                raise EvaluationError(
-                    f"{csv}: {len(table)} rows for the {len(traj)} poses of {path}; expected "
-                    "one row per pose"
-                )
-            P = table.position_covariance()
-            d = P.shape[-1]
-            P3 = np.zeros((len(table), 3, 3))
-            P3[:, :d, :d] = P
-            fig = plot_covariance_ellipses(
-                moved,
-                al.apply_covariance(P3),
-                every=args.ellipses,
-                n_sigma=args.n_sigma,
-                reference=reference,
-                title=args.title,
-            )
-            safe = moved.name.replace("/", "_")
-            out = args.output.with_name(f"{args.output.stem}_{safe}_cov{args.output.suffix}")
-            written.append(save_figure(fig, out, dpi=args.dpi))
-            found += 1
-        if not found:
-            raise EvaluationError(
-                "--ellipses: no <name>_state.csv beside any trajectory (vind replay writes one "
-                "beside each <name>.tum)"
-            )
+    for table, moved, al in zip(tables, shown, alignments, strict=True):
+        if table is None:
+            continue
+        P = table.position_covariance()
+        d = P.shape[-1]
+        P3 = np.zeros((len(table), 3, 3))
+        P3[:, :d, :d] = P
+        fig = plot_covariance_ellipses(
+            moved,
+            al.apply_covariance(P3),
+            every=args.ellipses,
+            n_sigma=args.n_sigma,
+            reference=reference,
+            title=args.title,
+        )
+        safe = moved.name.replace("/", "_")
+        out = args.output.with_name(f"{args.output.stem}_{safe}_cov{args.output.suffix}")
+        written.append(save_figure(fig, out, dpi=args.dpi))
     for f in written:
         print(f"wrote {f}")
     return 0
