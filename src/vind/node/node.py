@@ -179,6 +179,11 @@ class Node:
         context: a ``zmq.Context`` to share (single-process mode); None → the node makes one.
         clock: :class:`WallClock` (default) or a :class:`ReplayClock`.
 
+    The node's loop must run (:meth:`spin`, :meth:`spin_once` regularly, :meth:`start` or
+    :meth:`run_until_signal`) for it to stay registered: refreshes, lookups and status are
+    done by the loop. Publishing from another thread while the loop runs in the background is
+    fine (one thread per publisher).
+
     Raises:
         SecurityError: security enabled and the keys are missing or unreadable.
     """
