@@ -7,8 +7,7 @@
 #
 # The IMU is mounted rotated: base_link -> imu_link is translation (0, -0.3, 0.52) m, then
 # yaw -90°, pitch 0, roll +90° (the robot's static transform, x y z yaw pitch roll).
-# Noise: the variances the bag's messages carry (robot_localization uses the message
-# covariances).
+# Noise: each message's own covariance, as robot_localization uses it.
 version: 1
 system: {name: husky-bag1, description: robot_localization test1 with its own fusion set}
 
@@ -32,12 +31,12 @@ parameters:
       rate_hz: 10
       driver: {kind: replay, options: {topic: /husky_velocity_controller/odom, part: twist}}
       mask: [vx, vy, vz]
-      noise: {diagonal: [1.0e-3, 1.0e-3, 1.0e-3]}
+      use_message_covariance: true
     imu:
       rate_hz: 30
       driver: {kind: replay, options: {topic: /imu/data}}
       mask: [roll_rate, pitch_rate, ax, ay, az]
-      noise: {diagonal: [4.0e-4, 4.0e-4, 9.604e-3, 9.604e-3, 9.604e-3]}
+      use_message_covariance: true
       extrinsic: &imu_mount
         translation: [0.0, -0.3, 0.52]
         rotation_euler_zyx_deg: [-90.0, 0.0, 90.0]
@@ -46,7 +45,7 @@ parameters:
       rate_hz: 30
       driver: {kind: replay, options: {topic: /imu/data, part: orientation}}
       mask: [roll, pitch, yaw]
-      noise: {diagonal: [1.225e-3, 1.225e-3, 1.225e-3]}
+      use_message_covariance: true
       extrinsic: *imu_mount
   filters:
     husky:

@@ -22,10 +22,8 @@ parameters:
       producer_options: {datum: [42.375812, -71.14739467, 7.3]}   # the first fix
     imu:
       mask: [roll_rate, pitch_rate, yaw_rate, ax, ay, az]
-      noise: {diagonal: [4.0e-4, 4.0e-4, 4.0e-4, 9.604e-3, 9.604e-3, 9.604e-3]}
     imu_orientation:
       mask: [roll, pitch]
-      noise: {diagonal: [1.225e-3, 1.225e-3]}
   filters:
     husky:
       frames: {world: enu, body: base_link}

@@ -5,8 +5,8 @@
 #   vind replay examples/robot_localization/bag2_ekf.yaml \
 #       ../shared/data/robot_localization/test2_jackal_imu_odom.bag --output out/bag2_ekf
 #
-# Noise: the variances the bag's messages carry, except the IMU's roll and pitch, whose
-# variances in the bag are exactly 0 (a simulated sensor): 1e-6 rad² is used for them.
+# Noise: each message's own covariance, as robot_localization uses it. Some are exactly 0
+# (the IMU's roll and pitch: a simulated sensor) and are raised to 1e-9.
 version: 1
 system: {name: jackal-bag2, description: robot_localization test2 with its own fusion set}
 
@@ -30,18 +30,18 @@ parameters:
       rate_hz: 50
       driver: {kind: replay, options: {topic: /jackal_velocity_controller/odom, part: twist}}
       mask: [vx, vy, vz, yaw_rate]
-      noise: {diagonal: [1.0e-3, 1.0e-3, 1.0e-3, 3.0e-2]}
+      use_message_covariance: true
     imu:
       rate_hz: 50
       driver: {kind: replay, options: {topic: /imu/data}}
       mask: [roll_rate, pitch_rate, yaw_rate, ax, ay, az]
-      noise: {diagonal: [2.5e-5, 2.5e-5, 2.5e-5, 2.5e-5, 2.5e-5, 2.5e-5]}
+      use_message_covariance: true
       remove_gravity: true
     imu_orientation:
       rate_hz: 50
       driver: {kind: replay, options: {topic: /imu/data, part: orientation}}
       mask: [roll, pitch, yaw]
-      noise: {diagonal: [1.0e-6, 1.0e-6, 2.5e-5]}
+      use_message_covariance: true
   filters:
     jackal:
       type: ekf

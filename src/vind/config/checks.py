@@ -285,10 +285,19 @@ def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
         mask_ok = ok("mask") and _check_mask(base, message, producer, params.mask, out)
 
         # noise
-        if not ok("noise", "imu"):
+        if not ok("noise", "imu", "use_message_covariance"):
             pass
+        elif params.use_message_covariance and params.noise is not None:
+            out.append(
+                Finding(
+                    (*base, "noise"),
+                    "expected no noise: use_message_covariance is true, so each message's own "
+                    "covariance is used",
+                    at_key=True,
+                )
+            )
         elif params.noise is None:
-            if params.imu is None:
+            if params.imu is None and not params.use_message_covariance:
                 wanted = "mapping" if message != "imu" else "mapping, or imu noise densities"
                 out.append(
                     Finding((*base, "noise"), f"missing required option (expected: {wanted})")

@@ -589,7 +589,8 @@ class SensorParams(_Model):
     noise: CovarianceSpec | None = Field(
         default=None,
         description="Measurement noise in the covariance order of the message, or of the mask's "
-        "components; required unless message is imu and imu noise densities are given.",
+        "components; required unless message is imu and imu noise densities are given, or "
+        "use_message_covariance is true.",
         json_schema_extra={"example": {"std": [0.01, 0.05, 0.05]}},
     )
     mask: tuple[Text, ...] | None = Field(
@@ -619,6 +620,11 @@ class SensorParams(_Model):
     )
     remove_gravity: Bool = Field(
         default=False, description="Accel/imu sensors: subtract gravity from the readings."
+    )
+    use_message_covariance: Bool = Field(
+        default=False,
+        description="Fuse each message with its own covariance instead of `noise` (as "
+        "robot_localization does); zero variances are raised to 1e-9.",
     )
     imu: ImuNoise | None = Field(
         default=None, description="Noise densities of an imu sensor (message: imu only)."

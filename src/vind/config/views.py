@@ -67,6 +67,8 @@ def sensor_covariance(message: str, producer: str, params: SensorParams) -> NDAr
     """Measurement covariance over the used components (k × k, covariance order)."""
     comps = MESSAGE_COMPONENTS[message]
     used = used_components(message, producer, params.mask)
+    if params.noise is None and params.use_message_covariance:
+        return np.zeros((len(used), len(used)))  # taken from each message at run time
     if params.noise is None:
         if params.imu is None:
             raise ValueError("sensor has neither noise nor imu noise densities")

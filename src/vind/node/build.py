@@ -271,7 +271,7 @@ def build_fusion(
                         stream.topic,
                         sensor.name,
                         model,
-                        noise=_full_noise(stream) if p.noise is not None or p.imu else None,
+                        noise=None if p.use_message_covariance else _full_noise(stream),
                         nis_gate=p.mahalanobis_threshold,
                         time_offset_ns=offset_ns,
                         timeout_s=p.timeout_s,
