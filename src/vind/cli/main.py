@@ -38,6 +38,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "keys",
     "msg",
     "plot",
+    "evaluate",
     "export",
 )
 

@@ -288,7 +288,7 @@ def write_outputs(result: ReplayResult, out_dir: str | Path) -> list[Path]:
             delimiter=",",
             header=",".join(header),
             comments="",
-            fmt="%.9g",
+            fmt=["%.9f"] + ["%.9g"] * (len(header) - 1),  # t_s: ns resolution on epoch stamps
         )
         written += [tum, csv]
         summary[name] = {
