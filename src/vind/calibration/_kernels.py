@@ -20,7 +20,7 @@ __all__ = ["banded_cholesky", "banded_solve", "so3_spline"]
 FloatArray = NDArray[np.float64]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _exp_and_jr(phi: FloatArray, E: FloatArray, Jr: FloatArray, want_jr: bool) -> None:
     x, y, z = phi[0], phi[1], phi[2]
     t2 = x * x + y * y + z * z
@@ -45,7 +45,7 @@ def _exp_and_jr(phi: FloatArray, E: FloatArray, Jr: FloatArray, want_jr: bool) -
                 Jr[i, j] = eye - B * K[i][j] + C * k2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mm(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
     """out = A @ B for (3, 3) @ (3, m)."""
     m = B.shape[1]
@@ -54,7 +54,7 @@ def _mm(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mtm(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
     """out = Aᵀ @ B for (3, 3) @ (3, m)."""
     m = B.shape[1]
@@ -63,7 +63,7 @@ def _mtm(A: FloatArray, B: FloatArray, out: FloatArray) -> None:
             out[i, j] = A[0, i] * B[0, j] + A[1, i] * B[1, j] + A[2, i] * B[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _skew_mm_add(v: FloatArray, B: FloatArray, scale: float, out: FloatArray, c0: int) -> None:
     """out[:, c0:c0+m] += scale · [v]× B for B (3, m)."""
     m = B.shape[1]
@@ -74,14 +74,14 @@ def _skew_mm_add(v: FloatArray, B: FloatArray, scale: float, out: FloatArray, c0
         out[2, c0 + j] += scale * (v[0] * b1 - v[1] * b0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cross(a: FloatArray, b: FloatArray, out: FloatArray) -> None:
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def so3_spline(
     R_ctrl: FloatArray,
     d: FloatArray,
@@ -263,7 +263,7 @@ def so3_spline(
                     Ja[n, i, j] = Ja_c[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def banded_cholesky(lb: FloatArray) -> int:
     """In-place Cholesky ``A = L Lᵀ`` of a symmetric band matrix in lower form
     (``lb[i - j, j] = A[i, j]``, shape (u+1, n)); returns 0, or j+1 if the leading minor of
@@ -288,7 +288,7 @@ def banded_cholesky(lb: FloatArray) -> int:
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def banded_solve(lb: FloatArray, B: FloatArray) -> None:
     """In-place solution of ``L Lᵀ X = B`` for B (n, m) with the factor of
     :func:`banded_cholesky`."""

@@ -7,14 +7,16 @@ sensor counts equally whatever its rate), or ``w_s = 1`` for the Fisher informat
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vind.calibration.models import Linearization, ModelInput, evaluate_model
-from vind.calibration.normal import NormalEquations
+from vind.calibration.normal import NormalEquations, SegmentProducts, segment_products
 from vind.calibration.series import Modality, SensorSeries
 from vind.calibration.trajectory import SplineTrajectory
 from vind.errors import CalibrationError
@@ -26,6 +28,17 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 ROT, TRANS, OFFSET, BIAS, GRAVITY = "rot", "trans", "offset", "bias", "gravity"
+
+T = TypeVar("T")
+_EXECUTORS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _executor(threads: int) -> ThreadPoolExecutor:
+    """A shared pool per thread count, created on first use (nothing starts at import)."""
+    ex = _EXECUTORS.get(threads)
+    if ex is None:
+        ex = _EXECUTORS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="vind-calib")
+    return ex
 
 
 @dataclass(frozen=True, eq=False)
@@ -235,12 +248,14 @@ class Engine:
         layout: free calibration parameters.
         gravity_m_s2: gravity magnitude.
         unit_weights: w_s = 1 (Fisher information) instead of 1 / N_s.
+        threads: evaluate the sensors on this many threads.
     """
 
     series: tuple[PreparedSeries, ...]
     layout: ParamLayout
     gravity_m_s2: float
     unit_weights: bool = False
+    threads: int = 1
 
     def weight(self, s: PreparedSeries) -> float:
         return 1.0 if self.unit_weights else 1.0 / max(len(s), 1)
@@ -269,22 +284,27 @@ class Engine:
         lin = self._model(s, traj, cal, jac=False)
         return lin.r, s.whiten(lin.r)
 
+    def _map(self, f: Callable[[PreparedSeries], T], items: Sequence[PreparedSeries]) -> list[T]:
+        """``[f(x) for x in items]``, on ``threads`` threads (numpy's products and the
+        compiled kernels release the GIL)."""
+        if self.threads <= 1 or len(items) < 2:
+            return [f(x) for x in items]
+        return list(_executor(self.threads).map(f, items))
+
     def cost(self, traj: SplineTrajectory, cal: CalState) -> float:
-        total = 0.0
-        for s in self.series:
-            if len(s):
-                _, rw = self.whitened(s, traj, cal)
-                total += self.weight(s) * float(np.sum(rw * rw))
-        return total
+        def one(s: PreparedSeries) -> float:
+            _, rw = self.whitened(s, traj, cal)
+            return self.weight(s) * float(np.sum(rw * rw))
+
+        return float(sum(self._map(one, [s for s in self.series if len(s)])))
 
     def linearize(self, traj: SplineTrajectory, cal: CalState) -> NormalEquations:
         neq = NormalEquations(traj.grid.n_control, traj.order, self.layout.size)
-        for s in self.series:
-            if not len(s):
-                continue
+
+        def one(s: PreparedSeries) -> tuple[SegmentProducts | None, IntArray]:
             lin = self._model(s, traj, cal, jac=True)
             assert lin.J_spline is not None
-            sw = np.sqrt(self.weight(s))
+            sw = float(np.sqrt(self.weight(s)))
             blocks: list[FloatArray] = []
             idx: list[IntArray] = []
             g = s.group
@@ -301,13 +321,15 @@ class Engine:
                     idx.append(ix)
             J_cal = s.whiten(np.concatenate(blocks, axis=2), sw) if blocks else None
             cal_index = np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
-            neq.add(
-                lin.seg,
-                s.whiten(lin.J_spline, sw),
-                J_cal,
-                cal_index,
-                s.whiten(lin.r, sw),
+            products = segment_products(
+                neq.n_seg, lin.seg, s.whiten(lin.J_spline, sw), J_cal, s.whiten(lin.r, sw)
             )
+            return products, cal_index
+
+        # the costliest first, so that two threads finish together
+        work = sorted((s for s in self.series if len(s)), key=lambda s: -len(s) * s.W.shape[1])
+        for products, cal_index in self._map(one, work):
+            neq.accumulate(products, cal_index)
         return neq
 
     def retract(self, cal: CalState, d_c: FloatArray) -> CalState:

@@ -21,6 +21,8 @@ Solution with damping ``D`` (Levenberg–Marquardt) by the Schur complement::
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import cho_factor, cho_solve
@@ -28,7 +30,7 @@ from scipy.linalg import cho_factor, cho_solve
 from vind.calibration._kernels import banded_cholesky, banded_solve
 from vind.calibration.trajectory import PARAMS_PER_CONTROL
 
-__all__ = ["NormalEquations", "SolveFailed"]
+__all__ = ["NormalEquations", "SegmentProducts", "SolveFailed", "segment_products"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -36,6 +38,52 @@ IntArray = NDArray[np.intp]
 
 class SolveFailed(ArithmeticError):
     """The damped system was not positive definite (raise the damping)."""
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentProducts:
+    """Per-segment Gram matrices ``Σ [J_spline | J_cal | r]ᵀ [J_spline | J_cal | r]``.
+
+    Attributes:
+        used: (S,) segments that hold at least one row.
+        G: (S, w + m + 1, w + m + 1) their products.
+        w: number of spline columns (6k).
+    """
+
+    used: IntArray
+    G: FloatArray
+    w: int
+
+
+def segment_products(
+    n_seg: int,
+    seg: IntArray,
+    J_spline: FloatArray,
+    J_cal: FloatArray | None,
+    r: FloatArray,
+) -> SegmentProducts | None:
+    """The expensive, side-effect-free half of :meth:`NormalEquations.add` (thread-safe).
+
+    Rows are laid out per segment in a padded array and multiplied once per segment (one
+    batched product), which gives every block of the segment at once.
+    """
+    N, d, w = J_spline.shape
+    if N == 0:
+        return None
+    m = 0 if J_cal is None else J_cal.shape[2]
+    cols = [J_spline] + ([J_cal] if J_cal is not None and m else []) + [r[..., None]]
+    aug = np.concatenate(cols, axis=2).reshape(N * d, w + m + 1)
+    rows_seg = np.repeat(seg, d)
+    counts = np.bincount(rows_seg, minlength=n_seg)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pos = np.arange(N * d) - starts[rows_seg]
+    used = np.flatnonzero(counts)
+    slot = np.zeros(n_seg, dtype=np.intp)
+    slot[used] = np.arange(used.size)
+    padded = np.zeros((used.size, w + m + 1, int(counts.max())))
+    padded[slot[rows_seg], :, pos] = aug
+    G = padded @ np.swapaxes(padded, 1, 2)  # (n_used, w+m+1, w+m+1)
+    return SegmentProducts(used, G, w)
 
 
 class NormalEquations:
@@ -81,22 +129,14 @@ class NormalEquations:
             cal_index: (m,) indices of those parameters in the calibration vector.
             r: (N, d) residuals.
         """
-        N, d, w = J_spline.shape
-        if N == 0:
+        self.accumulate(segment_products(self.n_seg, seg, J_spline, J_cal, r), cal_index)
+
+    def accumulate(self, products: SegmentProducts | None, cal_index: IntArray) -> None:
+        """Scatter the products of :func:`segment_products` into the blocks."""
+        if products is None:
             return
-        m = 0 if J_cal is None else J_cal.shape[2]
-        cols = [J_spline] + ([J_cal] if J_cal is not None and m else []) + [r[..., None]]
-        aug = np.concatenate(cols, axis=2).reshape(N * d, w + m + 1)
-        rows_seg = np.repeat(seg, d)
-        counts = np.bincount(rows_seg, minlength=self.n_seg)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        pos = np.arange(N * d) - starts[rows_seg]
-        used = np.flatnonzero(counts)
-        slot = np.zeros(self.n_seg, dtype=np.intp)
-        slot[used] = np.arange(used.size)
-        padded = np.zeros((used.size, int(counts.max()), w + m + 1))
-        padded[slot[rows_seg], pos] = aug
-        G = np.swapaxes(padded, 1, 2) @ padded  # (n_used, w+m+1, w+m+1)
+        used, G, w = products.used, products.G, products.w
+        m = G.shape[1] - w - 1
         self.G_spline[used] += G[:, :w, :w]
         self.g_seg[used] += G[:, :w, -1]
         self.cost += float(G[:, -1, -1].sum())

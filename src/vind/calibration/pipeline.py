@@ -263,7 +263,7 @@ def calibrate(
     traj = _init_spline(ctx, cal, grid0)
     cal = _init_gravity_and_rest(ctx, traj, cal)
     all_series = tuple(trimmed[n] for n in names)
-    engine_all = Engine(all_series, layout, opts.gravity_m_s2)
+    engine_all = Engine(all_series, layout, opts.gravity_m_s2, threads=opts.threads)
     before = {n: _stats(engine_all, trimmed[n], traj, cal) for n in names}
     cost_before = engine_all.cost(traj, cal)
 
@@ -274,8 +274,8 @@ def calibrate(
     if len(cands) > 1:
         block = opts.cv_block_s if opts.cv_block_s is not None else 0.5 * cands[-1]
         ident, valid = _split(ctx, cal, t_lo, block)
-        engine_id = Engine(ident, layout, opts.gravity_m_s2)
-        engine_val = Engine(valid, layout, opts.gravity_m_s2)
+        engine_id = Engine(ident, layout, opts.gravity_m_s2, threads=opts.threads)
+        engine_val = Engine(valid, layout, opts.gravity_m_s2, threads=opts.threads)
         best_val = math.inf
         state: State = (traj, cal)
         for i, dt in enumerate(cands):
@@ -319,7 +319,9 @@ def calibrate(
             f"the final fit stopped at the iteration limit ({opts.max_iterations}) before "
             "converging; raise max_iterations or check the initial guesses"
         )
-    cov = _calibration_covariance(Engine(all_series, layout, opts.gravity_m_s2, True), traj, cal)
+    cov = _calibration_covariance(
+        Engine(all_series, layout, opts.gravity_m_s2, True, opts.threads), traj, cal
+    )
     _observability_warnings(ctx, traj, cov)
     after = {n: _stats(engine_all, trimmed[n], traj, cal) for n in names}
 

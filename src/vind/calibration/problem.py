@@ -105,6 +105,7 @@ class CalibrationOptions:
             standard deviation of an estimate along its worst direction exceeds these.
         warn_rotation_rate_rad_s: warn when the RMS body rotation rate about some axis is
             below this (the lever arms and rotations are then poorly excited).
+        threads: evaluate the sensors' residuals and Jacobians on this many threads.
     """
 
     spline_order: int = 4
@@ -125,6 +126,7 @@ class CalibrationOptions:
     warn_translation_std_m: float = 0.01
     warn_time_offset_std_s: float = 0.002
     warn_rotation_rate_rad_s: float = 0.1
+    threads: int = 2
 
     def __post_init__(self) -> None:
         if not 3 <= self.spline_order <= 6:
@@ -137,6 +139,8 @@ class CalibrationOptions:
             )
         if self.cv_block_s is not None and not self.cv_block_s > 0:
             raise CalibrationError(f"cv_block_s: expected a positive time, got {self.cv_block_s}")
+        if self.threads < 1:
+            raise CalibrationError(f"threads: expected ≥ 1, got {self.threads}")
         if self.max_iterations < 1 or self.cv_max_iterations < 1:
             raise CalibrationError("max_iterations, cv_max_iterations: expected ≥ 1")
 
