@@ -28,7 +28,14 @@ from vind.msg.sensor import (
     to_proto,
     validate_proto,
 )
-from vind.v1.estimate_pb2 import Estimate, Health, NodeStatus, StreamCounters
+from vind.v1.estimate_pb2 import (
+    Estimate,
+    FilterDiagnostics,
+    Health,
+    NodeStatus,
+    SensorDiagnostics,
+    StreamCounters,
+)
 from vind.v1.header_pb2 import Header
 
 __all__ = [
@@ -38,6 +45,7 @@ __all__ = [
     "Estimate",
     "EstimateData",
     "EstimateFlag",
+    "FilterDiagnostics",
     "Header",
     "Health",
     "KindSpec",
@@ -45,6 +53,7 @@ __all__ = [
     "MessageKind",
     "NodeStatus",
     "Quantity",
+    "SensorDiagnostics",
     "SensorMessage",
     "StreamCounters",
     "decode",

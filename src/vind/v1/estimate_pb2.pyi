@@ -269,3 +269,99 @@ class NodeStatus(_message.Message):
     def WhichOneof(self, oneof_group: _Never) -> None: ...
 
 Global___NodeStatus: _TypeAlias = NodeStatus  # noqa: Y015
+
+@_typing.final
+class SensorDiagnostics(_message.Message):
+    """One sensor stream as a filter sees it (published with FilterDiagnostics)."""
+
+    DESCRIPTOR: _descriptor.Descriptor
+
+    SENSOR_FIELD_NUMBER: _builtins.int
+    STREAM_FIELD_NUMBER: _builtins.int
+    ROLE_FIELD_NUMBER: _builtins.int
+    RECEIVED_FIELD_NUMBER: _builtins.int
+    FUSED_FIELD_NUMBER: _builtins.int
+    REJECTED_FIELD_NUMBER: _builtins.int
+    LATE_FIELD_NUMBER: _builtins.int
+    DROPPED_FIELD_NUMBER: _builtins.int
+    RATE_HZ_FIELD_NUMBER: _builtins.int
+    MEAN_DELAY_S_FIELD_NUMBER: _builtins.int
+    LAST_NIS_FIELD_NUMBER: _builtins.int
+    MEAN_NIS_FIELD_NUMBER: _builtins.int
+    MISSING_FIELD_NUMBER: _builtins.int
+    sensor: _builtins.str
+    stream: _builtins.str
+    """the topic"""
+    role: _builtins.str
+    """"input" or "measurement" """
+    received: _builtins.int
+    fused: _builtins.int
+    """inputs applied / measurements fused"""
+    rejected: _builtins.int
+    """gated out by the Mahalanobis threshold"""
+    late: _builtins.int
+    """older than the lag window"""
+    dropped: _builtins.int
+    """unusable, duplicate, or before the first input"""
+    rate_hz: _builtins.float
+    """recent receive rate"""
+    mean_delay_s: _builtins.float
+    """mean (receive time − stamp) over the recent window"""
+    last_nis: _builtins.float
+    """normalised innovation squared of the last update (NaN: none)"""
+    mean_nis: _builtins.float
+    missing: _builtins.bool
+    """timed out"""
+    def __init__(
+        self,
+        *,
+        sensor: _builtins.str = ...,
+        stream: _builtins.str = ...,
+        role: _builtins.str = ...,
+        received: _builtins.int = ...,
+        fused: _builtins.int = ...,
+        rejected: _builtins.int = ...,
+        late: _builtins.int = ...,
+        dropped: _builtins.int = ...,
+        rate_hz: _builtins.float = ...,
+        mean_delay_s: _builtins.float = ...,
+        last_nis: _builtins.float = ...,
+        mean_nis: _builtins.float = ...,
+        missing: _builtins.bool = ...,
+    ) -> None: ...
+    _HasFieldArgType: _TypeAlias = _Never  # noqa: Y015
+    def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
+    _ClearFieldArgType: _TypeAlias = _typing.Literal["dropped", b"dropped", "fused", b"fused", "last_nis", b"last_nis", "late", b"late", "mean_delay_s", b"mean_delay_s", "mean_nis", b"mean_nis", "missing", b"missing", "rate_hz", b"rate_hz", "received", b"received", "rejected", b"rejected", "role", b"role", "sensor", b"sensor", "stream", b"stream"]  # noqa: Y015
+    def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
+    def WhichOneof(self, oneof_group: _Never) -> None: ...
+
+Global___SensorDiagnostics: _TypeAlias = SensorDiagnostics  # noqa: Y015
+
+@_typing.final
+class FilterDiagnostics(_message.Message):
+    """Published by a filter node beside its estimates, on "<estimate topic>/diagnostics"."""
+
+    DESCRIPTOR: _descriptor.Descriptor
+
+    HEADER_FIELD_NUMBER: _builtins.int
+    FILTER_FIELD_NUMBER: _builtins.int
+    SENSORS_FIELD_NUMBER: _builtins.int
+    filter: _builtins.str
+    @_builtins.property
+    def header(self) -> _header_pb2.Header: ...
+    @_builtins.property
+    def sensors(self) -> _containers.RepeatedCompositeFieldContainer[Global___SensorDiagnostics]: ...
+    def __init__(
+        self,
+        *,
+        header: _header_pb2.Header | None = ...,
+        filter: _builtins.str = ...,
+        sensors: _abc.Iterable[Global___SensorDiagnostics] | None = ...,
+    ) -> None: ...
+    _HasFieldArgType: _TypeAlias = _typing.Literal["header", b"header"]  # noqa: Y015
+    def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
+    _ClearFieldArgType: _TypeAlias = _typing.Literal["filter", b"filter", "header", b"header", "sensors", b"sensors"]  # noqa: Y015
+    def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
+    def WhichOneof(self, oneof_group: _Never) -> None: ...
+
+Global___FilterDiagnostics: _TypeAlias = FilterDiagnostics  # noqa: Y015
