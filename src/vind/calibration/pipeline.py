@@ -52,6 +52,7 @@ from vind.calibration.result import (
     SensorCalibration,
 )
 from vind.calibration.series import Modality, SensorSeries
+from vind.calibration.normal import SolveFailed
 from vind.calibration.solver import LMOutcome, ProgressCallback, levenberg_marquardt
 from vind.calibration.trajectory import SplineTrajectory
 from vind.errors import CalibrationError
@@ -713,7 +714,10 @@ def _calibration_covariance(engine: Engine, traj: SplineTrajectory, cal: CalStat
     if n_c == 0:
         return np.zeros((0, 0))
     neq = engine.linearize(traj, cal)
-    S = neq.marginal_information(eps=1e-12)
+    try:
+        S = neq.marginal_information(eps=1e-12)
+    except SolveFailed:
+        return np.full((n_c, n_c), np.inf)
     w, V = np.linalg.eigh(S)
     tiny = 1e-12 * max(float(w.max()), 1e-300)
     inv = np.where(w > tiny, 1.0 / np.maximum(w, tiny), np.inf)

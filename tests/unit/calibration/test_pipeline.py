@@ -217,3 +217,52 @@ def test_fixed_quantities_stay_fixed_and_errors_name_the_sensor() -> None:
     assert result.iterations >= len([x for x in steps if x.stage.startswith("final")])
     with pytest.raises(CalibrationError, match="missing: twist"):
         calibrate({"mocap": rec.series["mocap"]}, problem)
+
+
+def test_position_only_and_planar_odometry_like_twist() -> None:
+    """A 20 Hz position sensor (GNSS-like: no rotation, its clock found from speeds) and a
+    50 Hz twist that measures only vx, vy and the yaw rate (wheel odometry's components)."""
+    from ._simdata import extrinsic, stamps, twist_series
+
+    rng = np.random.default_rng(8)
+    motion = Motion.random(rng)
+    mocap = pose_series(
+        motion,
+        TrueSensor(np.zeros(3), np.eye(3), 0.0),
+        stamps(100.0, 0.5, 20.5, rng),
+        1e-3,
+        np.radians(0.1),
+        rng,
+    )
+    R, t = extrinsic((-30.0, 15.0, 160.0), (0.15, 0.22, -0.12))
+    gnss = TrueSensor(t, R, 0.08)
+    st = stamps(20.0, 0.5, 20.5, rng)
+    tt = (st * 1e-9 + gnss.time_offset_s).astype(np.float64)
+    p = motion.sensor_position(tt, gnss.translation) + rng.normal(0, 0.002, (tt.size, 3))
+    from vind.calibration import SensorSeries
+
+    odom_truth = TrueSensor(t, R, 0.03)
+    odom = twist_series(motion, odom_truth, stamps(50.0, 0.5, 20.5, rng), 0.01, 0.005, rng)
+    mask = np.zeros((len(odom), 6), dtype=bool)
+    mask[:, [0, 1, 5]] = True
+    series = {
+        "mocap": mocap,
+        "gnss": SensorSeries.build(st, p, np.eye(3) * 0.002**2),
+        "odom": SensorSeries.build(odom.stamps_ns, odom.values, odom.covariance, mask),
+    }
+    problem = CalibrationProblem(
+        "mocap",
+        {
+            "mocap": SensorSpec(Modality.POSE3D),
+            "gnss": SensorSpec(Modality.POSITION),
+            "odom": SensorSpec(Modality.TWIST),
+        },
+        CalibrationOptions(knot_spacings_s=(0.2, 0.1)),
+    )
+    result = calibrate(series, problem)
+    assert result.sensors["gnss"].estimated == ("translation", "time_offset")
+    d_tau, d_t, _ = _errors(result, "gnss", R, t, gnss.time_offset_s)
+    assert d_tau < MAX_DELAY_ERR_S and d_t < MAX_TRANSLATION_ERR_M
+    d_tau, d_t, d_R = _errors(result, "odom", R, t, odom_truth.time_offset_s)
+    assert d_tau < MAX_DELAY_ERR_S and d_t < MAX_TRANSLATION_ERR_M
+    assert d_R < MAX_ROTATION_ERR_DEG
