@@ -44,6 +44,7 @@ from vind.calibration.initialization import (
     kabsch,
     resample,
 )
+from vind.calibration.normal import SolveFailed
 from vind.calibration.problem import CalibrationProblem, SensorSpec
 from vind.calibration.result import (
     CalibrationResult,
@@ -52,7 +53,6 @@ from vind.calibration.result import (
     SensorCalibration,
 )
 from vind.calibration.series import Modality, SensorSeries
-from vind.calibration.normal import SolveFailed
 from vind.calibration.solver import LMOutcome, ProgressCallback, levenberg_marquardt
 from vind.calibration.trajectory import SplineTrajectory
 from vind.errors import CalibrationError
