@@ -1,0 +1,444 @@
+"""Numba kernels of the filters: one call per predict or update, end to end.
+
+Every Python call goes through the single entry :func:`run` (an ``op`` code selects what it
+does). numba compiles each top-level entry point as one self-contained object with all its
+callees, so four separate entries (EKF/UKF × predict/update) plus the models' helpers cost the
+code generation of the whole model tree each time: ~70 s cold. One entry compiles it once.
+
+Boolean flags are passed to the model kernels as ``bool(1)``/``bool(0)``, not as the literals
+``True``/``False``: numba compiles a separate specialisation for every literal argument value.
+
+Each kernel takes the model's id and parameter arrays (see :mod:`vind.models._kernels`) and
+returns a status code first (``OK``, ``P_NOT_PD``, ``S_NOT_PD``) so that the Python layer can
+raise :class:`vind.errors.EstimationError` with a message.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from vind.models._kernels import (
+    IP_DIM,
+    OK,
+    P_NOT_PD,
+    S_NOT_PD,
+    _linear_matrices,
+    boxminus,
+    boxplus,
+    lin2,
+    meas_noise,
+    meas_residual,
+    meas_select,
+    mlin2,
+    motion_f,
+    motion_Q,
+    unflatten,
+    vscale,
+)
+
+# ---------------------------------------------------------------------------------------------
+# small dense linear algebra
+
+
+@njit(cache=True)
+def chol(A: np.ndarray) -> tuple[bool, np.ndarray]:
+    """Lower Cholesky factor L (A = L Lᵀ); False if A is not positive definite."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False, L
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    return True, L
+
+
+@njit(cache=True)
+def chol_solve(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with (L Lᵀ) X = B, B of shape (n, k)."""
+    n, k = B.shape
+    X = B.copy()
+    for c in range(k):
+        for i in range(n):  # forward: L w = b
+            s = X[i, c]
+            for j in range(i):
+                s -= L[i, j] * X[j, c]
+            X[i, c] = s / L[i, i]
+        for i in range(n - 1, -1, -1):  # back: Lᵀ x = w
+            s = X[i, c]
+            for j in range(i + 1, n):
+                s -= L[j, i] * X[j, c]
+            X[i, c] = s / L[i, i]
+    return X
+
+
+@njit(cache=True)
+def chol_solve_vec(L: np.ndarray, b: np.ndarray) -> np.ndarray:
+    n = b.size
+    x = b.copy()
+    for i in range(n):  # forward: L w = b
+        s = x[i]
+        for j in range(i):
+            s -= L[i, j] * x[j]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):  # back: Lᵀ x = w
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= L[j, i] * x[j]
+        x[i] = s / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def weighted_cov(A: np.ndarray, w: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Σᵢ wᵢ Aᵢ Bᵢᵀ over the rows Aᵢ, Bᵢ."""
+    N, n = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for k in range(N):
+        wk = w[k]
+        for i in range(n):
+            a = wk * A[k, i]
+            for j in range(m):
+                out[i, j] += a * B[k, j]
+    return out
+
+
+@njit(cache=True)
+def symmetrize(P: np.ndarray) -> np.ndarray:
+    return mlin2(P, 0.5, P.T, 0.5)
+
+
+# ---------------------------------------------------------------------------------------------
+# linear Kalman filter (matrices given)
+
+
+@njit(cache=True)
+def kf_predict(
+    F: np.ndarray, B: np.ndarray, Q: np.ndarray, x: np.ndarray, P: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    xn = F @ x  # x = F x + B u
+    if B.shape[1] > 0:
+        xn = lin2(xn, 1.0, B @ u, 1.0)
+    Pn = mlin2(F @ P @ F.T, 1.0, Q, 1.0)  # P = F P Fᵀ + Q
+    return xn, symmetrize(Pn)
+
+
+@njit(cache=True)
+def kf_update(
+    H: np.ndarray, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, gate: float
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool]:
+    y = lin2(z, 1.0, H @ x, -1.0)  # y = z − H x
+    S = symmetrize(mlin2(H @ P @ H.T, 1.0, R, 1.0))  # S = H P Hᵀ + R
+    ok, L = chol(S)
+    if not ok:
+        return S_NOT_PD, x.copy(), P.copy(), y, S, math.nan, False
+    Si = chol_solve(L, np.eye(S.shape[0]))  # S⁻¹
+    K = P @ H.T @ Si  # K = P Hᵀ S⁻¹
+    nis = y @ (Si @ y)  # NIS = yᵀ S⁻¹ y
+    if nis > gate:
+        return OK, x.copy(), P.copy(), y, S, nis, True
+    xn = lin2(x, 1.0, K @ y, 1.0)  # x = x + K y
+    IKH = mlin2(np.eye(x.size), 1.0, K @ H, -1.0)
+    Pn = mlin2(IKH @ P @ IKH.T, 1.0, K @ R @ K.T, 1.0)  # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
+    return OK, xn, symmetrize(Pn), y, S, nis, False
+
+
+# ---------------------------------------------------------------------------------------------
+# extended Kalman filter
+
+
+@njit(cache=True)
+def ekf_predict(
+    mid: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    xn, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
+    Q = motion_Q(mid, prm, Qc, x, u, dt)
+    Pn = mlin2(F @ P @ F.T, 1.0, Q, 1.0)  # P = F P Fᵀ + Q
+    return xn, symmetrize(Pn)
+
+
+@njit(cache=True)
+def _gain_update(
+    mid: int,
+    x: np.ndarray,
+    P: np.ndarray,
+    y: np.ndarray,
+    S: np.ndarray,
+    Pxz: np.ndarray,
+    HPHt_or_R: np.ndarray,
+    H: np.ndarray,
+    gate: float,
+) -> tuple[int, np.ndarray, np.ndarray, float, bool]:
+    """Shared tail of the EKF and UKF updates (Joseph form)."""
+    ok, L = chol(S)
+    if not ok:
+        return S_NOT_PD, x.copy(), P.copy(), math.nan, False
+    w = chol_solve_vec(L, y)
+    nis = y @ w  # NIS = yᵀ S⁻¹ y
+    if nis > gate:
+        return OK, x.copy(), P.copy(), nis, True
+    K = chol_solve(L, Pxz.T.copy()).T.copy()  # K = P Hᵀ S⁻¹ (S Kᵀ = H P)
+    xn = boxplus(mid, x, K @ y)  # x = x ⊞ K y
+    IKH = mlin2(np.eye(P.shape[0]), 1.0, K @ H, -1.0)
+    # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
+    Pn = mlin2(IKH @ P @ IKH.T, 1.0, K @ HPHt_or_R @ K.T, 1.0)
+    return OK, xn, symmetrize(Pn), nis, False
+
+
+@njit(cache=True)
+def ekf_update(
+    mid: int,
+    ndx: int,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
+    used = meas_select(iprm, z, R, mask)
+    Ru = meas_noise(R, used)
+    y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
+    if used.size == 0:
+        return OK, x.copy(), P.copy(), y, Ru, 0.0, False, used
+    PHt = P @ H.T
+    S = symmetrize(mlin2(H @ PHt, 1.0, Ru, 1.0))  # S = H P Hᵀ + R
+    st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, PHt, Ru, H, gate)
+    return st, xn, Pn, y, S, nis, gated, used
+
+
+# ---------------------------------------------------------------------------------------------
+# unscented Kalman filter (Van der Merwe scaled sigma points)
+
+
+@njit(cache=True)
+def merwe_weights(
+    n: int, alpha: float, beta: float, kappa: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Wm, Wc and the scale γ = √(n + λ), λ = α² (n + κ) − n."""
+    lam = alpha * alpha * (n + kappa) - n
+    Wm = np.full(2 * n + 1, 0.5 / (n + lam))
+    Wc = Wm.copy()
+    Wm[0] = lam / (n + lam)
+    Wc[0] = lam / (n + lam) + (1.0 - alpha * alpha + beta)
+    return Wm, Wc, math.sqrt(n + lam)
+
+
+@njit(cache=True)
+def sigma_points(mid: int, x: np.ndarray, P: np.ndarray, gamma: float) -> tuple[bool, np.ndarray]:
+    """χ₀ = x, χ_k = x ⊞ γ Lₖ, χ_{n+k} = x ⊞ (−γ Lₖ), L Lᵀ = P (Lₖ: column k)."""
+    n = P.shape[0]
+    ok, L = chol(P)
+    X = np.empty((2 * n + 1, x.size))
+    X[0] = x
+    if not ok:
+        return False, X
+    d = np.empty(n)
+    for k in range(n):
+        for i in range(n):
+            d[i] = gamma * L[i, k]
+        X[1 + k] = boxplus(mid, x, d)
+        X[1 + n + k] = boxplus(mid, x, vscale(d, -1.0))
+    return True, X
+
+
+@njit(cache=True)
+def manifold_mean(mid: int, Y: np.ndarray, Wm: np.ndarray, ndx: int, iters: int) -> np.ndarray:
+    """Weighted mean in the chart at Y₀: x̄ = Y₀ ⊞ Σ Wmᵢ (Yᵢ ⊟ Y₀), iterated ``iters`` times."""
+    xm: np.ndarray = Y[0].copy()
+    for _ in range(iters):
+        acc = np.zeros(ndx)
+        for i in range(Y.shape[0]):
+            acc = lin2(acc, 1.0, boxminus(mid, Y[i], xm), Wm[i])
+        xm = boxplus(mid, xm, acc)
+    return xm
+
+
+@njit(cache=True)
+def ukf_predict(
+    mid: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    alpha: float,
+    beta: float,
+    kappa: float,
+    mean_iters: int,
+) -> tuple[int, np.ndarray, np.ndarray]:
+    n = P.shape[0]
+    Wm, Wc, gamma = merwe_weights(n, alpha, beta, kappa)
+    ok, X = sigma_points(mid, x, P, gamma)
+    if not ok:
+        return P_NOT_PD, x.copy(), P.copy()
+    Y = np.empty_like(X)
+    for i in range(X.shape[0]):
+        Y[i], _ = motion_f(mid, prm, X[i], u, dt, bool(0))  # 𝒴ᵢ = f(χᵢ, u, dt)
+    xm = manifold_mean(mid, Y, Wm, n, mean_iters)  # x = Σ Wmᵢ 𝒴ᵢ (on the manifold)
+    D = np.empty((Y.shape[0], n))
+    for i in range(Y.shape[0]):
+        D[i] = boxminus(mid, Y[i], xm)
+    Pn = mlin2(
+        weighted_cov(D, Wc, D), 1.0, motion_Q(mid, prm, Qc, x, u, dt), 1.0
+    )  # P = Σ Wcᵢ (𝒴ᵢ ⊟ x)(𝒴ᵢ ⊟ x)ᵀ + Q
+    return OK, xm, symmetrize(Pn)
+
+
+@njit(cache=True)
+def ukf_update(
+    mid: int,
+    ndx: int,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    alpha: float,
+    beta: float,
+    kappa: float,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
+    used = meas_select(iprm, z, R, mask)
+    Ru = meas_noise(R, used)
+    m = used.size
+    if m == 0:
+        return OK, x.copy(), P.copy(), np.zeros(0), Ru, 0.0, False, used
+    n = P.shape[0]
+    Wm, Wc, gamma = merwe_weights(n, alpha, beta, kappa)
+    ok, X = sigma_points(mid, x, P, gamma)
+    if not ok:
+        return P_NOT_PD, x.copy(), P.copy(), np.zeros(m), Ru, math.nan, False, used
+    N = X.shape[0]
+    # Each sigma point's innovation eᵢ = z ⊟ h(χᵢ): the measurement in the chart at z, so
+    # that angles and rotations are averaged where they are linear.
+    E = np.empty((N, m))
+    for i in range(N):
+        E[i], _ = meas_residual(mid, ndx, iprm, fprm, X[i], z, used, bool(0))
+    y = Wm @ E  # y = z − Σ Wmᵢ h(χᵢ)
+    Dz = np.empty((N, m))  # −(h(χᵢ) − ẑ)
+    Dx = np.empty((N, n))
+    for i in range(N):
+        Dx[i] = boxminus(mid, X[i], x)
+    for i in range(N):
+        for j in range(m):
+            Dz[i, j] = E[i, j] - y[j]
+    Pzz = weighted_cov(Dz, Wc, Dz)  # Σ Wcᵢ (hᵢ − ẑ)(hᵢ − ẑ)ᵀ
+    S = symmetrize(mlin2(Pzz, 1.0, Ru, 1.0))  # S = P_zz + R
+    Pxz = weighted_cov(Dx, vscale(Wc, -1.0), Dz)  # P_xz = Σ Wcᵢ (χᵢ ⊟ x)(hᵢ − ẑ)ᵀ
+    # Statistical linearisation H = P_xzᵀ P⁻¹ lets the covariance update take the Joseph form
+    # P = (I − K H) P (I − K H)ᵀ + K (S − H P Hᵀ) Kᵀ, which equals P − K S Kᵀ exactly and is a
+    # sum of PSD terms (S − H P Hᵀ = R + P_zz − P_zx P⁻¹ P_xz ⪰ R).
+    okp, LP = chol(P)
+    if not okp:
+        return P_NOT_PD, x.copy(), P.copy(), y, S, math.nan, False, used
+    H = chol_solve(LP, Pxz).T.copy()
+    Reff = symmetrize(mlin2(S, 1.0, H @ Pxz, -1.0))
+    st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, Pxz, Reff, H, gate)
+    return st, xn, Pn, y, S, nis, gated, used
+
+
+# ---------------------------------------------------------------------------------------------
+# the single entry point
+
+OP_KF_PREDICT = 1
+OP_KF_UPDATE = 2
+OP_EKF_PREDICT = 3
+OP_EKF_UPDATE = 4
+OP_UKF_PREDICT = 5
+OP_UKF_UPDATE = 6
+OP_TRANSITION = 10  # x' = f(x, u, dt) → x; F → P; Q → S
+OP_BOXPLUS = 11  # x ⊞ u → x
+OP_BOXMINUS = 12  # x ⊟ z → y
+OP_LINEARIZE = 13  # y = z ⊟ h(x) → y; H → P; R of the used components → S; used
+
+
+@njit(cache=True)
+def run(
+    op: int,
+    mid: int,
+    ndx: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    alpha: float,
+    beta: float,
+    kappa: float,
+    iters: int,
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
+    """Dispatch on ``op``; returns (status, x, P, y, S, nis, gated, used), unused slots empty."""
+    e1 = np.zeros(0)
+    e2 = np.zeros((0, 0))
+    ei = np.zeros(0, dtype=np.int64)
+    if op == OP_EKF_PREDICT:
+        xn, Pn = ekf_predict(mid, prm, Qc, x, P, u, dt)
+        return OK, xn, Pn, e1, e2, 0.0, False, ei
+    if op == OP_EKF_UPDATE:
+        return ekf_update(mid, ndx, iprm, fprm, x, P, z, R, mask, gate)
+    if op == OP_UKF_PREDICT:
+        st, xn, Pn = ukf_predict(mid, prm, Qc, x, P, u, dt, alpha, beta, kappa, iters)
+        return st, xn, Pn, e1, e2, 0.0, False, ei
+    if op == OP_UKF_UPDATE:
+        return ukf_update(mid, ndx, iprm, fprm, x, P, z, R, mask, gate, alpha, beta, kappa)
+    if op == OP_KF_PREDICT:
+        F, B = _linear_matrices(prm)
+        xn, Pn = kf_predict(F, B, Qc, x, P, u)
+        return OK, xn, Pn, e1, e2, 0.0, False, ei
+    if op == OP_KF_UPDATE:
+        used = meas_select(iprm, z, R, mask)
+        Ru = meas_noise(R, used)
+        if used.size == 0:
+            return OK, x.copy(), P.copy(), e1, Ru, 0.0, False, used
+        Hl = unflatten(fprm, 0, iprm[IP_DIM], x.size)
+        H = np.empty((used.size, x.size))
+        zu = np.empty(used.size)
+        for r in range(used.size):
+            H[r, :] = Hl[used[r], :]
+            zu[r] = z[used[r]]
+        st, xn, Pn, y, S, nis, gated = kf_update(H, x, P, zu, Ru, gate)
+        return st, xn, Pn, y, S, nis, gated, used
+    if op == OP_TRANSITION:
+        xn, F = motion_f(mid, prm, x, u, dt, bool(1))
+        Q = motion_Q(mid, prm, Qc, x, u, dt)
+        return OK, xn, F, e1, Q, 0.0, False, ei
+    if op == OP_BOXPLUS:
+        return OK, boxplus(mid, x, u), e2, e1, e2, 0.0, False, ei
+    if op == OP_BOXMINUS:
+        return OK, e1, e2, boxminus(mid, x, z), e2, 0.0, False, ei
+    if op == OP_LINEARIZE:
+        used = meas_select(iprm, z, R, mask)
+        y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))
+        return OK, e1, H, y, meas_noise(R, used), 0.0, False, used
+    return -1, e1, e2, e1, e2, 0.0, False, ei

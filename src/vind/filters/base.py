@@ -1,0 +1,149 @@
+"""The filter contract: a belief in, a belief out; the caller owns the belief.
+
+Every filter implements :class:`BayesFilter`::
+
+    belief = flt.predict(belief, motion_model, u, dt_s)
+    result = flt.update(belief, measurement_model, z, R, mask=msg.mask, nis_gate=11.3)
+    belief = result.belief
+
+Filters hold configuration only (sigma-point parameters, nothing that changes per step), so one
+filter object serves any number of beliefs and threads.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vind.errors import EstimationError
+from vind.models._kernels import OK, P_NOT_PD, S_NOT_PD
+from vind.models.measurement import MaskLike, MeasurementModel
+from vind.models.motion import MotionModel
+
+__all__ = ["BayesFilter", "Belief", "UpdateResult", "belief_from"]
+
+FloatArray = NDArray[np.float64]
+
+
+class Belief(NamedTuple):
+    """A Gaussian belief: mean x and covariance P (a value: never modified in place).
+
+    Attributes:
+        x: state vector, shape (dim_x,), layout ``motion_model.state_names``.
+        P: covariance of the error state, shape (dim_dx, dim_dx), layout
+            ``motion_model.error_names`` (smaller than x for a manifold state).
+    """
+
+    x: FloatArray
+    P: FloatArray
+
+
+class UpdateResult(NamedTuple):
+    """Outcome of one measurement update.
+
+    Attributes:
+        belief: the posterior (the prior itself if gated out or nothing was usable).
+        y: innovation y = z ⊟ h(x) on the used components, shape (m,).
+        S: innovation covariance, shape (m, m).
+        nis: normalised innovation squared yᵀ S⁻¹ y (χ²(m) when consistent).
+        gated: True if rejected because nis exceeded the gate.
+        used: indices (message covariance order) of the components used, shape (m,).
+    """
+
+    belief: Belief
+    y: FloatArray
+    S: FloatArray
+    nis: float
+    gated: bool
+    used: NDArray[np.int64]
+
+
+@runtime_checkable
+class BayesFilter(Protocol):
+    """What a filter of the bank provides; implement these two methods to add one."""
+
+    def predict(
+        self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
+    ) -> Belief:
+        """Time update over dt_s seconds with input u (None for models without input)."""
+        ...
+
+    def update(
+        self,
+        belief: Belief,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """Measurement update with z, its covariance R (message layout) and mask."""
+        ...
+
+
+def belief_from(motion_model: MotionModel, x: ArrayLike, P: ArrayLike) -> Belief:
+    """A validated :class:`Belief` for a motion model (shapes, finiteness, symmetric PD)."""
+    xa = np.array(x, dtype=np.float64).reshape(-1)
+    Pa = np.array(P, dtype=np.float64)
+    if Pa.ndim == 1 and Pa.size == motion_model.dim_dx:
+        Pa = np.diag(Pa)
+    if xa.size != motion_model.dim_x:
+        raise EstimationError(
+            f"belief for {motion_model.name}: expected x with {motion_model.dim_x} values "
+            f"({', '.join(motion_model.state_names)}), got {xa.size}"
+        )
+    if Pa.shape != (motion_model.dim_dx, motion_model.dim_dx):
+        raise EstimationError(
+            f"belief for {motion_model.name}: expected P of shape "
+            f"({motion_model.dim_dx}, {motion_model.dim_dx}), got {Pa.shape}"
+        )
+    if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(Pa))):
+        raise EstimationError(f"belief for {motion_model.name}: x and P must be finite")
+    if not np.allclose(Pa, Pa.T, rtol=1e-9, atol=1e-12):
+        raise EstimationError(f"belief for {motion_model.name}: P is not symmetric")
+    try:
+        np.linalg.cholesky(Pa)
+    except np.linalg.LinAlgError:
+        raise EstimationError(
+            f"belief for {motion_model.name}: P is not positive definite"
+        ) from None
+    if motion_model.dim_x != motion_model.dim_dx:  # manifold state: normalise the quaternion
+        xa = motion_model.boxplus(xa, np.zeros(motion_model.dim_dx))
+    return Belief(xa, 0.5 * (Pa + Pa.T))
+
+
+def check_status(status: int, where: str) -> None:
+    """Raise the EstimationError a kernel status code stands for."""
+    if status == OK:
+        return
+    if status == P_NOT_PD:
+        raise EstimationError(f"{where}: covariance P is not positive definite")
+    if status == S_NOT_PD:
+        raise EstimationError(f"{where}: innovation covariance S is not positive definite")
+    raise EstimationError(f"{where}: kernel failed with status {status}")
+
+
+def as_vector(a: ArrayLike) -> FloatArray:
+    """A fresh float64 C-contiguous 1-D copy (inputs may be read-only message views)."""
+    return np.array(a, dtype=np.float64).reshape(-1)
+
+
+def check_belief(belief: Belief, motion_model: MotionModel, where: str) -> None:
+    x, P = belief
+    if x.shape != (motion_model.dim_x,) or P.shape != (motion_model.dim_dx, motion_model.dim_dx):
+        raise EstimationError(
+            f"{where}: belief has x {x.shape}, P {P.shape}; {motion_model.name} needs "
+            f"x ({motion_model.dim_x},), P ({motion_model.dim_dx}, {motion_model.dim_dx})"
+        )
+
+
+def gate_value(nis_gate: float | None) -> float:
+    if nis_gate is None:
+        return float("inf")
+    g = float(nis_gate)
+    if not g > 0.0:
+        raise EstimationError(f"nis_gate: expected a positive threshold, got {nis_gate}")
+    return g

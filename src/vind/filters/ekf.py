@@ -1,0 +1,111 @@
+"""Extended Kalman filter (error-state on manifold models), one numba kernel call per step."""
+
+from __future__ import annotations
+
+from numpy.typing import ArrayLike
+
+from vind.filters._common import E1, E2, EF, EI, state_array
+from vind.filters._kernels import OP_EKF_PREDICT, OP_EKF_UPDATE, run
+from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
+from vind.models.motion import MotionModel
+
+__all__ = ["ExtendedKalmanFilter"]
+
+
+class ExtendedKalmanFilter:
+    """EKF on the model's error state.
+
+    predict:  x = f(x, u, dt),  F = ∂f/∂δx,  P = F P Fᵀ + Q
+    update:   y = z ⊟ h(x),  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹,  x = x ⊞ K y,
+              P = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form)
+
+    For a manifold state (``imu3d``) δx lives in the tangent space and ⊞ injects the rotation
+    error into the quaternion; the covariance reset Jacobian (≈ I − ½[δθ×]) is taken as I.
+    The filter holds no state: the caller passes and keeps the belief.
+    """
+
+    name = "ekf"
+
+    def predict(
+        self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
+    ) -> Belief:
+        """Time update over ``dt_s`` seconds with the input ``u`` (see the model's input_names)."""
+        x = state_array(belief[0])
+        P = state_array(belief[1])
+        if x.shape[0] != motion_model.dim_x or P.shape[0] != motion_model.dim_dx:
+            check_belief(belief, motion_model, "ExtendedKalmanFilter.predict")
+        r = run(
+            OP_EKF_PREDICT,
+            motion_model.kernel_id,
+            motion_model.dim_dx,
+            motion_model.params,
+            motion_model.Qc,
+            EI,
+            EF,
+            x,
+            P,
+            motion_model.input_array(u),
+            float(dt_s),
+            E1,
+            E2,
+            -1,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            1,
+        )
+        return Belief(r[1], r[2])
+
+    def update(
+        self,
+        belief: Belief,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """Measurement update.
+
+        Args:
+            belief: prior.
+            measurement_model: bound to the motion model of the belief.
+            z: the message's values (e.g. Pose3D: x, y, z, qw, qx, qy, qz).
+            R: the message's covariance in its component order (or its diagonal).
+            mask: the message's mask (bitfield or booleans), combined with the model's.
+            nis_gate: reject the update if NIS = yᵀ S⁻¹ y exceeds this (a χ² quantile for the
+                number of used components; the squared Mahalanobis distance).
+        """
+        mm = measurement_model.motion_model
+        x = state_array(belief[0])
+        P = state_array(belief[1])
+        if x.shape[0] != mm.dim_x or P.shape[0] != mm.dim_dx:
+            check_belief(belief, mm, "ExtendedKalmanFilter.update")
+        za, Ra = measurement_model.prepare(z, R)
+        st, xn, Pn, y, S, nis, gated, used = run(
+            OP_EKF_UPDATE,
+            mm.kernel_id,
+            mm.dim_dx,
+            mm.params,
+            mm.Qc,
+            measurement_model.iparams,
+            measurement_model.fparams,
+            x,
+            P,
+            E1,
+            0.0,
+            za,
+            Ra,
+            -1 if mask is None else mask_bits(mask, measurement_model.dim),
+            gate_value(nis_gate),
+            0.0,
+            0.0,
+            0.0,
+            1,
+        )
+        if st:
+            check_status(st, "ExtendedKalmanFilter.update")
+        return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)

@@ -1,0 +1,102 @@
+"""Linear Kalman filter: the textbook equations on a model's matrices."""
+
+from __future__ import annotations
+
+from numpy.typing import ArrayLike
+
+from vind.errors import EstimationError
+from vind.filters._common import E1, E2, EF, EI, state_array
+from vind.filters._kernels import OP_KF_PREDICT, OP_KF_UPDATE, run
+from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.models.measurement import LinearMeasurement, MaskLike, MeasurementModel, mask_bits
+from vind.models.motion import LinearMotionModel, MotionModel
+
+__all__ = ["KalmanFilter"]
+
+
+class KalmanFilter:
+    """Linear KF for :class:`LinearMotionModel` and :class:`LinearMeasurement`.
+
+    predict:  x = F x + B u,  P = F P Fᵀ + Q
+    update:   y = z − H x,  S = H P Hᵀ + R,  K = P Hᵀ S⁻¹ (S⁻¹ from its Cholesky factor),
+              x = x + K y,
+              P = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form)
+    """
+
+    name = "kf"
+
+    def predict(
+        self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
+    ) -> Belief:
+        """Time update with the model's F, B, Q (``dt_s`` is not used: they are per step)."""
+        if not isinstance(motion_model, LinearMotionModel):
+            raise EstimationError(
+                f"KalmanFilter needs a LinearMotionModel, got {motion_model.name!r}; "
+                "use ExtendedKalmanFilter or UnscentedKalmanFilter for nonlinear models"
+            )
+        check_belief(belief, motion_model, "KalmanFilter.predict")
+        r = run(
+            OP_KF_PREDICT,
+            motion_model.kernel_id,
+            motion_model.dim_dx,
+            motion_model.params,
+            motion_model.Qc,
+            EI,
+            EF,
+            state_array(belief[0]),
+            state_array(belief[1]),
+            motion_model.input_array(u),
+            float(dt_s),
+            E1,
+            E2,
+            -1,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            1,
+        )
+        return Belief(r[1], r[2])
+
+    def update(
+        self,
+        belief: Belief,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """Measurement update; components masked out or non-finite are dropped."""
+        if not isinstance(measurement_model, LinearMeasurement):
+            raise EstimationError(
+                f"KalmanFilter needs a LinearMeasurement, got {type(measurement_model).__name__}"
+            )
+        mm = measurement_model.motion_model
+        check_belief(belief, mm, "KalmanFilter.update")
+        za, Ra = measurement_model.prepare(z, R)
+        st, xn, Pn, y, S, nis, gated, used = run(
+            OP_KF_UPDATE,
+            mm.kernel_id,
+            mm.dim_dx,
+            mm.params,
+            mm.Qc,
+            measurement_model.iparams,
+            measurement_model.fparams,
+            state_array(belief[0]),
+            state_array(belief[1]),
+            E1,
+            0.0,
+            za,
+            Ra,
+            -1 if mask is None else mask_bits(mask, measurement_model.dim),
+            gate_value(nis_gate),
+            0.0,
+            0.0,
+            0.0,
+            1,
+        )
+        if st:
+            check_status(st, "KalmanFilter.update")
+        return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)

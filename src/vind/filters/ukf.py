@@ -1,0 +1,127 @@
+"""Unscented Kalman filter with Van der Merwe's scaled sigma points, on manifold models."""
+
+from __future__ import annotations
+
+from numpy.typing import ArrayLike
+
+from vind.errors import EstimationError
+from vind.filters._common import E1, E2, EF, EI, state_array
+from vind.filters._kernels import OP_UKF_PREDICT, OP_UKF_UPDATE, run
+from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
+from vind.models.motion import MotionModel
+
+__all__ = ["UnscentedKalmanFilter"]
+
+
+class UnscentedKalmanFilter:
+    """UKF with scaled sigma points χ = x ⊞ (0, ±√(n+λ) columns of chol(P)), λ = α²(n+κ) − n.
+
+    Weights: Wm₀ = λ/(n+λ), Wc₀ = Wm₀ + 1 − α² + β, Wmᵢ = Wcᵢ = 1/(2(n+λ)); n = dim of δx.
+
+    predict:  𝒴ᵢ = f(χᵢ, u, dt),  x = mean of 𝒴 in the chart at 𝒴₀ (``mean_iterations``
+              Gauss-Newton steps on a manifold), P = Σ Wcᵢ (𝒴ᵢ ⊟ x)(𝒴ᵢ ⊟ x)ᵀ + Q
+    update:   sigma points are drawn again from the prior (x, P); eᵢ = z ⊟ h(χᵢ),
+              y = Σ Wmᵢ eᵢ, S = Σ Wcᵢ (eᵢ − y)(eᵢ − y)ᵀ + R, P_xz = −Σ Wcᵢ (χᵢ ⊟ x)(eᵢ − y)ᵀ,
+              K = P_xz S⁻¹, x = x ⊞ K y and P in Joseph form with H = P_xzᵀ P⁻¹ (equal to
+              P − K S Kᵀ, FilterPy's form, up to rounding).
+
+    Args:
+        alpha, beta, kappa: sigma-point spread and prior-knowledge parameters.
+        mean_iterations: Gauss-Newton iterations of the predicted mean (1 is exact for vector
+            states; used ≥ 1).
+    """
+
+    name = "ukf"
+
+    def __init__(
+        self, alpha: float = 1e-3, beta: float = 2.0, kappa: float = 0.0, mean_iterations: int = 2
+    ) -> None:
+        if not alpha > 0.0:
+            raise EstimationError(f"UnscentedKalmanFilter.alpha: expected > 0, got {alpha}")
+        if mean_iterations < 1:
+            raise EstimationError(
+                f"UnscentedKalmanFilter.mean_iterations: expected ≥ 1, got {mean_iterations}"
+            )
+        self.alpha = float(alpha)
+        self.beta = float(beta)
+        self.kappa = float(kappa)
+        self.mean_iterations = int(mean_iterations)
+
+    def __repr__(self) -> str:
+        return f"UnscentedKalmanFilter(alpha={self.alpha}, beta={self.beta}, kappa={self.kappa})"
+
+    def predict(
+        self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
+    ) -> Belief:
+        """Time update over ``dt_s`` seconds with the input ``u``."""
+        x = state_array(belief[0])
+        P = state_array(belief[1])
+        if x.shape[0] != motion_model.dim_x or P.shape[0] != motion_model.dim_dx:
+            check_belief(belief, motion_model, "UnscentedKalmanFilter.predict")
+        st, xn, Pn, _, _, _, _, _ = run(
+            OP_UKF_PREDICT,
+            motion_model.kernel_id,
+            motion_model.dim_dx,
+            motion_model.params,
+            motion_model.Qc,
+            EI,
+            EF,
+            x,
+            P,
+            motion_model.input_array(u),
+            float(dt_s),
+            E1,
+            E2,
+            -1,
+            0.0,
+            self.alpha,
+            self.beta,
+            self.kappa,
+            self.mean_iterations if motion_model.dim_x != motion_model.dim_dx else 1,
+        )
+        if st:
+            check_status(st, "UnscentedKalmanFilter.predict")
+        return Belief(xn, Pn)
+
+    def update(
+        self,
+        belief: Belief,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """Measurement update (arguments as :meth:`ExtendedKalmanFilter.update`)."""
+        mm = measurement_model.motion_model
+        x = state_array(belief[0])
+        P = state_array(belief[1])
+        if x.shape[0] != mm.dim_x or P.shape[0] != mm.dim_dx:
+            check_belief(belief, mm, "UnscentedKalmanFilter.update")
+        za, Ra = measurement_model.prepare(z, R)
+        st, xn, Pn, y, S, nis, gated, used = run(
+            OP_UKF_UPDATE,
+            mm.kernel_id,
+            mm.dim_dx,
+            mm.params,
+            mm.Qc,
+            measurement_model.iparams,
+            measurement_model.fparams,
+            x,
+            P,
+            E1,
+            0.0,
+            za,
+            Ra,
+            -1 if mask is None else mask_bits(mask, measurement_model.dim),
+            gate_value(nis_gate),
+            self.alpha,
+            self.beta,
+            self.kappa,
+            1,
+        )
+        if st:
+            check_status(st, "UnscentedKalmanFilter.update")
+        return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)

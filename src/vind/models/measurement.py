@@ -1,0 +1,423 @@
+"""Measurement models: h(x) and H for a motion model's state layout, per sensor message type.
+
+A measurement model is bound to the motion model whose state it observes, and carries the
+sensor's mask (which components to use, in covariance order), its extrinsic transform to the
+body frame (``R_body_sensor``, ``t_body_sensor``: a point in the sensor frame p_s maps to
+R_bs p_s + t_bs in the body frame) and, for accelerometers, whether gravity is removed.
+
+What each rigid-body model predicts (k = the motion model's body kinematics, see
+:func:`vind.models._kernels.kinematics`; ω × t is the lever-arm effect):
+
+* Pose: p_s = p + R_wb t_bs; orientation R_ws = R_wb R_bs. 3D: z = [x y z qw qx qy qz] as in
+  ``vind.msg``'s Pose3D values and the orientation residual is the rotation vector
+  Log(R_wsᵀ R_z) in the sensor frame (its covariance is the message's rotation-error block);
+  2D: z = [x, y, yaw], residual wrap(z_yaw − yaw(R_ws)).
+* Twist: v_s = R_bsᵀ (v_b + ω × t_bs), ω_s = R_bsᵀ ω.
+* Accel: a_s = R_bsᵀ (a_b + ω × (ω × t_bs)) with gravity removed, or the specific force
+  f_s = R_bsᵀ (a_b + ω × (ω × t_bs) − R_wbᵀ g_w) (g_w = (0, 0, −g)) as an accelerometer reads it.
+  No motion model holds angular acceleration, so the angular components cannot be used.
+* Range: ‖p + R_wb t_bs − b‖ to a beacon b known in the world frame.
+* Linear: z = H x.
+
+At each update the components used are those in both the model's mask and the message's mask
+whose value and covariance row are finite; the rest are dropped (NaN/inf components reduce the
+measurement instead of poisoning it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vind.errors import EstimationError
+from vind.models import _kernels as _k
+from vind.models.motion import MotionModel
+
+__all__ = [
+    "MEASUREMENT_MODELS",
+    "Accel2DMeasurement",
+    "Accel3DMeasurement",
+    "LinearMeasurement",
+    "MaskLike",
+    "MeasurementModel",
+    "Pose2DMeasurement",
+    "Pose3DMeasurement",
+    "RangeMeasurement",
+    "Twist2DMeasurement",
+    "Twist3DMeasurement",
+    "mask_bits",
+    "measurement_model_from_name",
+]
+
+FloatArray = NDArray[np.float64]
+#: A mask: a bitfield (bit i = component i, as in ``vind.msg``) or one boolean per component.
+MaskLike = int | Sequence[bool] | NDArray[np.bool_]
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+def mask_bits(mask: MaskLike | None, dim: int, what: str = "mask") -> int:
+    """A mask as a bitfield of ``dim`` bits (None: every component)."""
+    if mask is None:
+        return (1 << dim) - 1
+    if isinstance(mask, int | np.integer):
+        bits = int(mask)
+        if bits < 0 or bits >> dim:
+            raise EstimationError(f"{what}: expected a bitfield of {dim} bits, got {bits:#x}")
+        return bits
+    flags = np.asarray(mask, dtype=bool).reshape(-1)
+    if flags.size != dim:
+        raise EstimationError(f"{what}: expected {dim} booleans, got {flags.size}")
+    return int(sum(1 << i for i, f in enumerate(flags) if f))
+
+
+class MeasurementModel:
+    """Base of every measurement model (configuration of the measurement kernels).
+
+    Attributes:
+        motion_model: the motion model whose state is observed.
+        components: names of the message's components, in covariance (and mask) order.
+        value_size: number of entries of z (7 for Pose3D: position and q_wxyz).
+        mask: configured mask as a bitfield.
+        iparams / fparams: kernel parameters (layout in :mod:`vind.models._kernels`).
+    """
+
+    kind: ClassVar[int] = -1
+    components: tuple[str, ...] = ()
+    value_size: int = 0
+    #: kinematic quantity needed by each component (``None``: component never available)
+    needs: tuple[str | None, ...] = ()
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+        *,
+        is3d: bool = True,
+        gravity_removed: bool = True,
+        gravity_m_s2: float = STANDARD_GRAVITY_M_S2,
+        extra: Sequence[float] = (),
+    ) -> None:
+        self.motion_model = motion_model
+        dim = len(self.components)
+        bits = mask_bits(mask, dim, f"{type(self).__name__}.mask")
+        available = self._available_bits(motion_model)
+        if mask is None:
+            bits &= available
+        elif bits & ~available:
+            missing = [c for i, c in enumerate(self.components) if (bits & ~available) >> i & 1]
+            raise EstimationError(
+                f"{type(self).__name__}: motion model {motion_model.name!r} cannot predict "
+                f"{', '.join(missing)} (it exposes {', '.join(sorted(motion_model.kinematics))})"
+            )
+        self.mask = bits
+        R = np.eye(3) if R_body_sensor is None else np.array(R_body_sensor, dtype=np.float64)
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6):
+            raise EstimationError(
+                f"{type(self).__name__}.R_body_sensor: expected a 3x3 rotation matrix, "
+                f"got {R.tolist()}"
+            )
+        if np.linalg.det(R) < 0:
+            raise EstimationError(f"{type(self).__name__}.R_body_sensor: determinant is -1")
+        t = np.zeros(3) if t_body_sensor is None else np.array(t_body_sensor, dtype=np.float64)
+        if t.shape != (3,) or not np.all(np.isfinite(t)):
+            raise EstimationError(
+                f"{type(self).__name__}.t_body_sensor: expected 3 finite values [m], got {t!r}"
+            )
+        self.R_body_sensor: FloatArray = R
+        self.t_body_sensor: FloatArray = t
+        self.gravity_removed = bool(gravity_removed)
+        fprm = np.zeros(_k.FP_SIZE)
+        fprm[_k.FP_R_BS : _k.FP_R_BS + 9] = R.reshape(-1)
+        fprm[_k.FP_T_BS : _k.FP_T_BS + 3] = t
+        fprm[_k.FP_GRAVITY] = gravity_m_s2
+        fprm[_k.FP_BEACON : _k.FP_BEACON + len(extra)] = extra
+        self.fparams: FloatArray = fprm
+        iprm = np.zeros(_k.IP_SIZE, dtype=np.int64)
+        iprm[_k.IP_KIND] = self.kind
+        iprm[_k.IP_IS3D] = 1 if is3d else 0
+        iprm[_k.IP_DIM] = dim
+        iprm[_k.IP_MASK] = bits
+        iprm[_k.IP_GRAVITY_REMOVED] = 1 if gravity_removed else 0
+        iprm[_k.IP_NX] = motion_model.dim_x
+        self.iparams: NDArray[np.int64] = iprm
+
+    def _available_bits(self, motion_model: MotionModel) -> int:
+        bits = 0
+        for i, need in enumerate(self.needs):
+            if need is not None and need in motion_model.kinematics:
+                bits |= 1 << i
+        return bits
+
+    @property
+    def dim(self) -> int:
+        """Number of covariance components of the message."""
+        return len(self.components)
+
+    # -- single evaluations (the filters call the kernels directly) --------------------------
+
+    def prepare(self, z: ArrayLike, R: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """z and R as the float64 arrays the kernels take (checking their sizes)."""
+        za = np.array(z, dtype=np.float64).reshape(-1)
+        Ra = np.array(R, dtype=np.float64)
+        if za.size != self.value_size:
+            raise EstimationError(
+                f"{type(self).__name__}: expected z with {self.value_size} values, got {za.size}"
+            )
+        if Ra.ndim == 1 and Ra.size == self.dim:
+            Ra = np.diag(Ra)
+        if Ra.shape != (self.dim, self.dim):
+            raise EstimationError(
+                f"{type(self).__name__}: expected R of shape ({self.dim}, {self.dim}), "
+                f"got {Ra.shape}"
+            )
+        return za, Ra
+
+    def linearize(
+        self, x: ArrayLike, z: ArrayLike, R: ArrayLike, mask: MaskLike | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+        """Innovation y = z ⊟ h(x), H = −∂y/∂δx, R of the used components, used indices."""
+        from vind.filters._common import E1
+        from vind.filters._kernels import OP_LINEARIZE, run
+
+        mm = self.motion_model
+        xa = np.array(x, dtype=np.float64).reshape(-1)
+        if xa.size != mm.dim_x:
+            raise EstimationError(f"{type(self).__name__}: expected x with {mm.dim_x} values")
+        za, Ra = self.prepare(z, R)
+        bits = -1 if mask is None else mask_bits(mask, self.dim)
+        r = run(
+            OP_LINEARIZE, mm.kernel_id, mm.dim_dx, mm.params, mm.Qc, self.iparams, self.fparams,
+            xa, np.zeros((0, 0)), E1, 0.0, za, Ra, bits, 0.0, 0.0, 0.0, 0.0, 1,
+        )  # fmt: skip
+        return r[3], r[2], r[4], r[7]
+
+    def used_components(
+        self, z: ArrayLike, R: ArrayLike, mask: MaskLike | None = None
+    ) -> NDArray[np.int64]:
+        """Indices (covariance order) of the components an update would use."""
+        return self.linearize(self.motion_model.initial_state(), z, R, mask)[3]
+
+    def __repr__(self) -> str:
+        names = [c for i, c in enumerate(self.components) if self.mask >> i & 1]
+        return f"{type(self).__name__}(motion={self.motion_model.name!r}, mask={names})"
+
+
+class Pose3DMeasurement(MeasurementModel):
+    """Pose3D: z = [x, y, z, qw, qx, qy, qz]; covariance (x, y, z, rotation error x, y, z)."""
+
+    kind = _k.MEAS_POSE
+    components = ("x", "y", "z", "roll", "pitch", "yaw")
+    value_size = 7
+    needs = ("position",) * 3 + ("orientation",) * 3
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+    ) -> None:
+        super().__init__(motion_model, mask, R_body_sensor, t_body_sensor, is3d=True)
+
+
+class Pose2DMeasurement(MeasurementModel):
+    """Pose2D: z = [x, y, yaw]."""
+
+    kind = _k.MEAS_POSE
+    components = ("x", "y", "yaw")
+    value_size = 3
+    needs = ("position", "position", "orientation")
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+    ) -> None:
+        super().__init__(motion_model, mask, R_body_sensor, t_body_sensor, is3d=False)
+
+
+class Twist3DMeasurement(MeasurementModel):
+    """Twist3D: z = [vx, vy, vz, roll_rate, pitch_rate, yaw_rate] in the sensor frame."""
+
+    kind = _k.MEAS_TWIST
+    components: tuple[str, ...] = ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate")
+    value_size = 6
+    needs: tuple[str | None, ...] = ("linear_velocity",) * 3 + ("angular_velocity",) * 3
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+    ) -> None:
+        super().__init__(motion_model, mask, R_body_sensor, t_body_sensor, is3d=True)
+        self._check_lever_arm()
+
+    def _check_lever_arm(self) -> None:
+        # with a lever arm the sensor's velocity depends on ω: the model must hold it
+        lin = any(self.mask >> i & 1 for i in range(2 if self.dim == 3 else 3))
+        if (
+            lin
+            and np.any(self.t_body_sensor)
+            and "angular_velocity" not in self.motion_model.kinematics
+        ):
+            raise EstimationError(
+                f"{type(self).__name__}: a lever arm t_body_sensor needs the angular velocity, "
+                f"which motion model {self.motion_model.name!r} does not hold"
+            )
+
+
+class Twist2DMeasurement(Twist3DMeasurement):
+    """Twist2D: z = [vx, vy, yaw_rate] in the sensor frame."""
+
+    components: tuple[str, ...] = ("vx", "vy", "yaw_rate")
+    value_size = 3
+    needs: tuple[str | None, ...] = ("linear_velocity", "linear_velocity", "angular_velocity")
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+    ) -> None:
+        MeasurementModel.__init__(
+            self, motion_model, mask, R_body_sensor, t_body_sensor, is3d=False
+        )
+        self._check_lever_arm()
+
+
+class Accel3DMeasurement(MeasurementModel):
+    """Accel3D: z = [ax, ay, az, ·, ·, ·] in the sensor frame; angular components unsupported.
+
+    Args:
+        gravity_removed: True if the message has gravity removed; False if it is the specific
+            force an accelerometer reads (then h adds −R_wsᵀ g_w).
+    """
+
+    kind = _k.MEAS_ACCEL
+    components: tuple[str, ...] = ("ax", "ay", "az", "roll_accel", "pitch_accel", "yaw_accel")
+    value_size = 6
+    needs: tuple[str | None, ...] = ("linear_acceleration",) * 3 + (None,) * 3
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        mask: MaskLike | None = None,
+        R_body_sensor: ArrayLike | None = None,
+        t_body_sensor: ArrayLike | None = None,
+        *,
+        gravity_removed: bool = True,
+        gravity_m_s2: float = STANDARD_GRAVITY_M_S2,
+    ) -> None:
+        super().__init__(
+            motion_model,
+            mask,
+            R_body_sensor,
+            t_body_sensor,
+            is3d=self.value_size == 6,
+            gravity_removed=gravity_removed,
+            gravity_m_s2=gravity_m_s2,
+        )
+
+
+class Accel2DMeasurement(Accel3DMeasurement):
+    """Accel2D: z = [ax, ay, ·] in the sensor frame (yaw acceleration unsupported)."""
+
+    components: tuple[str, ...] = ("ax", "ay", "yaw_accel")
+    value_size = 3
+    needs: tuple[str | None, ...] = ("linear_acceleration", "linear_acceleration", None)
+
+
+class RangeMeasurement(MeasurementModel):
+    """Range [m] from the sensor (at t_body_sensor) to a beacon at a known world position."""
+
+    kind = _k.MEAS_RANGE
+    components = ("range",)
+    value_size = 1
+    needs = ("position",)
+
+    def __init__(
+        self,
+        motion_model: MotionModel,
+        beacon_world: ArrayLike,
+        t_body_sensor: ArrayLike | None = None,
+    ) -> None:
+        b = np.array(beacon_world, dtype=np.float64).reshape(-1)
+        if b.size != 3 or not np.all(np.isfinite(b)):
+            raise EstimationError(
+                f"RangeMeasurement.beacon_world: expected 3 finite values, got {b}"
+            )
+        if (
+            t_body_sensor is not None
+            and np.any(t_body_sensor)
+            and "orientation" not in motion_model.kinematics
+        ):
+            raise EstimationError("RangeMeasurement: a lever arm needs the orientation")
+        super().__init__(motion_model, None, None, t_body_sensor, extra=b.tolist())
+        self.beacon_world = b
+
+
+class LinearMeasurement(MeasurementModel):
+    """z = H x with H of shape (m, dim_x); for a vector state (dim_x = dim_dx)."""
+
+    kind = _k.MEAS_LINEAR
+
+    def __init__(
+        self, motion_model: MotionModel, H: ArrayLike, mask: MaskLike | None = None
+    ) -> None:
+        Hm = np.array(H, dtype=np.float64)
+        if Hm.ndim != 2 or Hm.shape[1] != motion_model.dim_x:
+            raise EstimationError(
+                f"LinearMeasurement: expected H of shape (m, {motion_model.dim_x}), got {Hm.shape}"
+            )
+        if motion_model.dim_x != motion_model.dim_dx:
+            raise EstimationError("LinearMeasurement: needs a vector state (no manifold part)")
+        m = Hm.shape[0]
+        self.components = tuple(f"z{i}" for i in range(m))
+        self.value_size = m
+        self.H_matrix: FloatArray = np.ascontiguousarray(Hm)
+        super().__init__(motion_model, mask)
+        self.fparams = np.ascontiguousarray(Hm.reshape(-1))
+
+    def _available_bits(self, motion_model: MotionModel) -> int:
+        return (1 << len(self.components)) - 1
+
+
+MEASUREMENT_MODELS: dict[str, Callable[..., MeasurementModel]] = {
+    "pose3d": Pose3DMeasurement,
+    "pose2d": Pose2DMeasurement,
+    "twist3d": Twist3DMeasurement,
+    "twist2d": Twist2DMeasurement,
+    "accel3d": Accel3DMeasurement,
+    "accel2d": Accel2DMeasurement,
+    "range": RangeMeasurement,
+    "linear": LinearMeasurement,
+}
+
+
+def measurement_model_from_name(
+    name: str, motion_model: MotionModel, **params: Any
+) -> MeasurementModel:
+    """A measurement model by name (``pose3d``, ``Pose3D`` or ``vind.v1.Pose3D`` alike)."""
+    key = name.removeprefix("vind.v1.").lower()
+    try:
+        cls = MEASUREMENT_MODELS[key]
+    except KeyError:
+        raise EstimationError(
+            f"unknown measurement model {name!r}; expected one of "
+            + ", ".join(sorted(MEASUREMENT_MODELS))
+        ) from None
+    try:
+        return cls(motion_model, **params)
+    except TypeError as err:
+        raise EstimationError(f"measurement model {name!r}: {err}") from err

@@ -1,0 +1,443 @@
+"""Motion models: the time update x' = f(x, u, dt) with its Jacobian F and process noise Q.
+
+A motion model is configuration: a kernel id, parameter arrays and names. The mathematics is in
+:mod:`vind.models._kernels` (numba), shared by every filter; the methods here (``f``, ``F``,
+``Q``, ``boxplus``, ``boxminus``) call the same kernels and exist for tests, diagnostics and
+callers that need a single evaluation.
+
+State layouts (``state_names``; ``error_names`` when the covariance is smaller than the state):
+
+* ``planar_imu``: [x, y, vx, vy, yaw, b_accx, b_accy, b_r]; u = [a_x, a_y, ω_z] (body IMU).
+* ``imu3d``: [px py pz, vx vy vz (world), qw qx qy qz, b_a xyz, b_g xyz]; 15-dim error state
+  [δp, δv, δθ (body), δb_a, δb_g]; u = [a_x, a_y, a_z, ω_x, ω_y, ω_z] (body IMU).
+* ``omni3d``: robot_localization's [x y z, roll pitch yaw, vx vy vz, vroll vpitch vyaw,
+  ax ay az] (velocities, rates and accelerations in the body frame); no input.
+* ``cv2d``: [x, y, yaw, vx, vy, yaw_rate] (velocity in the body frame); no input.
+* ``unicycle2d``: [x, y, yaw, v, yaw_rate]; no input.
+* ``linear``: x' = F x + B u with fixed per-step F, B, Q.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from vind.errors import EstimationError
+from vind.models import _kernels as _k
+
+__all__ = [
+    "KINEMATIC_QUANTITIES",
+    "MOTION_MODELS",
+    "Cv2D",
+    "Imu3D",
+    "LinearMotionModel",
+    "MotionModel",
+    "Omni3D",
+    "PlanarImu",
+    "Unicycle2D",
+    "motion_model_from_name",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Names of the body quantities a motion model can expose to rigid-body measurement models.
+KINEMATIC_QUANTITIES = (
+    "position",
+    "orientation",
+    "linear_velocity",
+    "angular_velocity",
+    "linear_acceleration",
+)
+
+_EMPTY = np.zeros(0)
+
+
+def _vector(value: ArrayLike, size: int, what: str) -> FloatArray:
+    a = np.array(value, dtype=np.float64).reshape(-1)
+    if a.size != size:
+        raise EstimationError(f"{what}: expected {size} values, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise EstimationError(f"{what}: expected finite values, got {a.tolist()}")
+    return a
+
+
+def _noise_matrix(value: ArrayLike | None, default: Sequence[float], what: str) -> FloatArray:
+    n = len(default)
+    if value is None:
+        return np.diag(np.asarray(default, dtype=np.float64))
+    a = np.array(value, dtype=np.float64)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    if a.ndim == 1:
+        if a.size != n:
+            raise EstimationError(f"{what}: expected {n} diagonal values, got {a.size}")
+        a = np.diag(a)
+    if a.shape != (n, n):
+        raise EstimationError(f"{what}: expected shape ({n}, {n}), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise EstimationError(f"{what}: expected finite values")
+    a = 0.5 * (a + a.T)
+    if np.linalg.eigvalsh(a).min() < 0.0:
+        raise EstimationError(f"{what}: expected a positive semi-definite matrix")
+    return np.ascontiguousarray(a)
+
+
+class MotionModel:
+    """Base of every motion model: configuration of one kernel of :mod:`vind.models._kernels`.
+
+    Attributes:
+        name: registry name.
+        kernel_id: ``MOTION_*`` id dispatched inside the numba kernels.
+        state_names: names of the entries of x, shape (dim_x,).
+        error_names: names of the covariance components, shape (dim_dx,); equal to
+            ``state_names`` except for a manifold state (quaternion → 3 rotation errors).
+        angle_indices: indices in x (and δx) of the wrapped angle components.
+        input_names: names of the entries of u (empty: the model takes no input).
+        kinematics: which of :data:`KINEMATIC_QUANTITIES` a measurement model can read.
+        params: float parameters of the kernel.
+        Qc: process noise: continuous-time density (Q = Q_c dt) for the vector models, per-step
+            Q for ``linear``, unused by ``imu3d`` (which builds Q from its noise densities).
+    """
+
+    name: ClassVar[str] = ""
+    kernel_id: ClassVar[int] = -1
+    state_names: tuple[str, ...] = ()
+    error_names: tuple[str, ...] = ()
+    angle_indices: tuple[int, ...] = ()
+    input_names: tuple[str, ...] = ()
+    kinematics: frozenset[str] = frozenset()
+
+    def __init__(self, params: FloatArray, Qc: FloatArray) -> None:
+        self.params: FloatArray = np.ascontiguousarray(params, dtype=np.float64)
+        self.Qc: FloatArray = np.ascontiguousarray(Qc, dtype=np.float64)
+        self._u0 = np.zeros(max(len(self.input_names), 1))
+
+    @property
+    def dim_x(self) -> int:
+        """Size of the state vector x."""
+        return len(self.state_names)
+
+    @property
+    def dim_dx(self) -> int:
+        """Size of the error state δx (and of P)."""
+        return len(self.error_names)
+
+    @property
+    def dim_u(self) -> int:
+        return len(self.input_names)
+
+    def index(self, name: str) -> int:
+        """Index of a state component by name (``EstimationError`` naming the choices)."""
+        try:
+            return self.state_names.index(name)
+        except ValueError:
+            raise EstimationError(
+                f"{self.name}: no state named {name!r}; states are {', '.join(self.state_names)}"
+            ) from None
+
+    # -- argument coercion shared with the filters -------------------------------------------
+
+    def input_array(self, u: ArrayLike | None) -> FloatArray:
+        """u as the float64 vector the kernels take (zeros if the model has no input)."""
+        if u is None:
+            if self.dim_u:
+                raise EstimationError(
+                    f"{self.name}: needs an input u = [{', '.join(self.input_names)}]"
+                )
+            return self._u0
+        a = np.array(u, dtype=np.float64).reshape(-1)
+        if a.size != self.dim_u:
+            if self.dim_u == 0:
+                return self._u0
+            raise EstimationError(
+                f"{self.name}: expected u with {self.dim_u} entries "
+                f"[{', '.join(self.input_names)}], got {a.size}"
+            )
+        return a
+
+    # -- single evaluations (the filters call the kernels directly) --------------------------
+
+    def _run(self, op: int, x: FloatArray, u: FloatArray, dt_s: float, z: FloatArray) -> Any:
+        # the single kernel entry lives with the filters (it holds the filter math too)
+        from vind.filters._common import E2, EF, EI
+        from vind.filters._kernels import run
+
+        return run(
+            op, self.kernel_id, self.dim_dx, self.params, self.Qc, EI, EF, x, E2, u, dt_s,
+            z, E2, -1, 0.0, 0.0, 0.0, 0.0, 1,
+        )  # fmt: skip
+
+    def transition(
+        self, x: ArrayLike, u: ArrayLike | None, dt_s: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """x' = f(x, u, dt), F = ∂(f(x ⊞ δx) ⊟ f(x))/∂δx and the discrete Q of the step."""
+        from vind.filters._kernels import OP_TRANSITION
+
+        r = self._run(
+            OP_TRANSITION, _vector(x, self.dim_x, "x"), self.input_array(u), float(dt_s), _EMPTY
+        )
+        return r[1], r[2], r[4]
+
+    def f(self, x: ArrayLike, u: ArrayLike | None, dt_s: float) -> FloatArray:
+        """x' = f(x, u, dt), shape (dim_x,)."""
+        return self.transition(x, u, dt_s)[0]
+
+    def F(self, x: ArrayLike, u: ArrayLike | None, dt_s: float) -> FloatArray:
+        """F = ∂(f(x ⊞ δx) ⊟ f(x))/∂δx, shape (dim_dx, dim_dx)."""
+        return self.transition(x, u, dt_s)[1]
+
+    def Q(self, x: ArrayLike, u: ArrayLike | None, dt_s: float) -> FloatArray:
+        """Discrete process noise of one step, shape (dim_dx, dim_dx)."""
+        return self.transition(x, u, dt_s)[2]
+
+    def boxplus(self, x: ArrayLike, dx: ArrayLike) -> FloatArray:
+        """x ⊞ δx (angles wrapped, quaternion q ⊗ Exp(δθ))."""
+        from vind.filters._kernels import OP_BOXPLUS
+
+        xa = _vector(x, self.dim_x, "x")
+        r = self._run(OP_BOXPLUS, xa, _vector(dx, self.dim_dx, "dx"), 0.0, _EMPTY)
+        return r[1]  # type: ignore[no-any-return]
+
+    def boxminus(self, x1: ArrayLike, x2: ArrayLike) -> FloatArray:
+        """x1 ⊟ x2, shape (dim_dx,)."""
+        from vind.filters._kernels import OP_BOXMINUS
+
+        r = self._run(
+            OP_BOXMINUS, _vector(x1, self.dim_x, "x1"), _EMPTY, 0.0, _vector(x2, self.dim_x, "x2")
+        )
+        return r[3]  # type: ignore[no-any-return]
+
+    def initial_state(self) -> FloatArray:
+        """A neutral state: zeros (identity quaternion for ``imu3d``)."""
+        return np.zeros(self.dim_x)
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(name={self.name!r}, dim_x={self.dim_x}, dim_dx={self.dim_dx})"
+        )
+
+
+class PlanarImu(MotionModel):
+    """Planar IMU-driven model (x, y, velocity and heading driven by a body-frame IMU).
+
+    Time update for one step with inputs held constant, heading taken at mid-interval
+    (second-order accurate in dt):
+
+        ψ̇ = ω_z − b_r,   ψ_m = ψ + ½ ψ̇ dt,   a_w = R(ψ_m) (a − b_acc)
+        p' = p + v dt + ½ a_w dt²,   v' = v + a_w dt,   ψ' = wrap(ψ + ψ̇ dt),   b' = b
+
+    Process noise Q = Q_c dt with Q_c diagonal (8) [units²/s of each state], default 10⁻² I.
+    """
+
+    name = "planar_imu"
+    kernel_id = _k.MOTION_PLANAR_IMU
+    state_names = ("x", "y", "vx", "vy", "yaw", "b_accx", "b_accy", "b_r")
+    error_names = state_names
+    angle_indices = (4,)
+    input_names = ("a_x", "a_y", "omega_z")
+    kinematics = frozenset({"position", "orientation", "linear_velocity"})
+
+    def __init__(self, Qc: ArrayLike | None = None) -> None:
+        super().__init__(np.zeros(1), _noise_matrix(Qc, [1e-2] * 8, "planar_imu.Qc"))
+
+
+class Imu3D(MotionModel):
+    """3D IMU-driven strapdown model with a quaternion and a 15-dim error state.
+
+    x = [p (3), v_world (3), q_wxyz (4), b_a (3), b_g (3)], δx = [δp, δv, δθ, δb_a, δb_g] with the
+    orientation error in the body frame (q_true = q ⊗ Exp(δθ)): no gimbal lock.
+    u = [a_m (3), ω_m (3)] accelerometer (specific force) and gyro readings, body frame.
+
+        a = a_m − b_a,   ω = ω_m − b_g,   a_w = R(q) a + g_w,   g_w = (0, 0, −g)
+        p' = p + v dt + ½ a_w dt²,   v' = v + a_w dt,   q' = q ⊗ Exp(ω dt),   b' = b
+
+    Process noise from the noise densities (continuous white noise integrated over dt):
+    Q_pp = σ_a² dt³/3, Q_pv = σ_a² dt²/2, Q_vv = σ_a² dt, Q_θθ = σ_g² dt, Q_ba = σ_ba² dt,
+    Q_bg = σ_bg² dt (each times I₃).
+
+    Args:
+        accel_noise_density: σ_a [m/s²/√Hz].
+        gyro_noise_density: σ_g [rad/s/√Hz].
+        accel_bias_random_walk: σ_ba [m/s³/√Hz].
+        gyro_bias_random_walk: σ_bg [rad/s²/√Hz].
+        gravity_m_s2: g [m/s²].
+    """
+
+    name = "imu3d"
+    kernel_id = _k.MOTION_IMU3D
+    state_names = (
+        "px", "py", "pz", "vx", "vy", "vz", "qw", "qx", "qy", "qz",
+        "b_ax", "b_ay", "b_az", "b_gx", "b_gy", "b_gz",
+    )  # fmt: skip
+    error_names = (
+        "px", "py", "pz", "vx", "vy", "vz", "rx", "ry", "rz",
+        "b_ax", "b_ay", "b_az", "b_gx", "b_gy", "b_gz",
+    )  # fmt: skip
+    input_names = ("a_x", "a_y", "a_z", "omega_x", "omega_y", "omega_z")
+    kinematics = frozenset({"position", "orientation", "linear_velocity"})
+
+    def __init__(
+        self,
+        accel_noise_density: float = 2e-3,
+        gyro_noise_density: float = 2e-4,
+        accel_bias_random_walk: float = 3e-4,
+        gyro_bias_random_walk: float = 2e-5,
+        gravity_m_s2: float = 9.80665,
+    ) -> None:
+        prm = _vector(
+            [
+                gravity_m_s2,
+                accel_noise_density,
+                gyro_noise_density,
+                accel_bias_random_walk,
+                gyro_bias_random_walk,
+            ],
+            5,
+            "imu3d parameters",
+        )
+        if np.any(prm < 0.0):
+            raise EstimationError(f"imu3d: noise densities and gravity must be ≥ 0, got {prm}")
+        super().__init__(prm, np.zeros((15, 15)))
+
+    @property
+    def gravity_m_s2(self) -> float:
+        return float(self.params[0])
+
+    def initial_state(self) -> FloatArray:
+        x = np.zeros(16)
+        x[6] = 1.0
+        return x
+
+
+_OMNI_DEFAULT_Q = (
+    0.05, 0.05, 0.06, 0.03, 0.03, 0.06, 0.025, 0.025, 0.04, 0.01, 0.01, 0.02, 0.01, 0.01, 0.015,
+)  # fmt: skip
+
+
+class Omni3D(MotionModel):
+    """robot_localization's omnidirectional 15-state model (constant body acceleration).
+
+    x = [x y z, roll pitch yaw, vx vy vz, vroll vpitch vyaw, ax ay az]; velocities, angular rates
+    and accelerations in the body frame, R = Rz(yaw) Ry(pitch) Rx(roll):
+
+        p' = p + R (v dt + ½ a dt²),   rpy' = wrap(rpy + T(roll, pitch) ω dt),   v' = v + a dt
+
+    with T the body-rate → Euler-rate matrix. Process noise Q = Q_c dt (robot_localization's
+    default Q_c if not given). ``two_d`` holds z, roll, pitch, vz, vroll, vpitch and az at zero
+    (their F rows are zero and their variance is held at 10⁻⁹, so P stays definite), as
+    robot_localization's two_d_mode.
+    """
+
+    name = "omni3d"
+    kernel_id = _k.MOTION_OMNI3D
+    state_names = (
+        "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
+        "vroll", "vpitch", "vyaw", "ax", "ay", "az",
+    )  # fmt: skip
+    error_names = state_names
+    angle_indices = (3, 4, 5)
+    kinematics = frozenset(KINEMATIC_QUANTITIES)
+
+    def __init__(self, Qc: ArrayLike | None = None, two_d: bool = False) -> None:
+        super().__init__(
+            np.array([1.0 if two_d else 0.0]), _noise_matrix(Qc, _OMNI_DEFAULT_Q, "omni3d.Qc")
+        )
+        self.two_d = bool(two_d)
+
+
+class Cv2D(MotionModel):
+    """Planar constant velocity with the velocity in the body frame (omni model in 2D).
+
+    p' = p + R(ψ) v_b dt,   ψ' = wrap(ψ + ψ̇ dt),   v_b' = v_b,   ψ̇' = ψ̇;   Q = Q_c dt
+    """
+
+    name = "cv2d"
+    kernel_id = _k.MOTION_CV2D
+    state_names = ("x", "y", "yaw", "vx", "vy", "yaw_rate")
+    error_names = state_names
+    angle_indices = (2,)
+    kinematics = frozenset({"position", "orientation", "linear_velocity", "angular_velocity"})
+
+    def __init__(self, Qc: ArrayLike | None = None) -> None:
+        super().__init__(
+            np.zeros(1), _noise_matrix(Qc, (0.05, 0.05, 0.06, 0.025, 0.025, 0.02), "cv2d.Qc")
+        )
+
+
+class Unicycle2D(MotionModel):
+    """Unicycle: forward speed v and yaw rate, heading at mid-interval.
+
+    x' = x + v cos(ψ + ½ψ̇dt) dt,   y' = y + v sin(ψ + ½ψ̇dt) dt,   ψ' = wrap(ψ + ψ̇ dt)
+    """
+
+    name = "unicycle2d"
+    kernel_id = _k.MOTION_UNICYCLE2D
+    state_names = ("x", "y", "yaw", "v", "yaw_rate")
+    error_names = state_names
+    angle_indices = (2,)
+    kinematics = frozenset({"position", "orientation", "linear_velocity", "angular_velocity"})
+
+    def __init__(self, Qc: ArrayLike | None = None) -> None:
+        super().__init__(
+            np.zeros(1), _noise_matrix(Qc, (0.05, 0.05, 0.06, 0.05, 0.02), "unicycle2d.Qc")
+        )
+
+
+class LinearMotionModel(MotionModel):
+    """Linear discrete-time model x' = F x + B u with per-step noise Q (dt_s is not used)."""
+
+    name = "linear"
+    kernel_id = _k.MOTION_LINEAR
+
+    def __init__(
+        self,
+        F: ArrayLike,
+        Q: ArrayLike,
+        B: ArrayLike | None = None,
+        state_names: Sequence[str] | None = None,
+    ) -> None:
+        Fm = np.array(F, dtype=np.float64)
+        if Fm.ndim != 2 or Fm.shape[0] != Fm.shape[1]:
+            raise EstimationError(f"linear: F must be square, got shape {Fm.shape}")
+        n = Fm.shape[0]
+        Bm = np.zeros((n, 0)) if B is None else np.array(B, dtype=np.float64).reshape(n, -1)
+        self.state_names = tuple(state_names) if state_names else tuple(f"x{i}" for i in range(n))
+        if len(self.state_names) != n:
+            raise EstimationError(f"linear: {len(self.state_names)} state names for {n} states")
+        self.error_names = self.state_names
+        self.input_names = tuple(f"u{i}" for i in range(Bm.shape[1]))
+        self.F_matrix: FloatArray = np.ascontiguousarray(Fm)
+        self.B_matrix: FloatArray = np.ascontiguousarray(Bm)
+        prm = np.concatenate([[n, Bm.shape[1]], Fm.reshape(-1), Bm.reshape(-1)])
+        super().__init__(prm, _noise_matrix(Q, [0.0] * n, "linear.Q"))
+
+
+MOTION_MODELS: dict[str, Callable[..., MotionModel]] = {
+    "planar_imu": PlanarImu,
+    "imu3d": Imu3D,
+    "omni3d": Omni3D,
+    "cv2d": Cv2D,
+    "unicycle2d": Unicycle2D,
+    "linear": LinearMotionModel,
+}
+
+
+def motion_model_from_name(name: str, **params: Any) -> MotionModel:
+    """A motion model by registry name, e.g. ``motion_model_from_name("omni3d", two_d=True)``.
+
+    Raises:
+        EstimationError: unknown name or parameters the model does not take.
+    """
+    try:
+        cls = MOTION_MODELS[name]
+    except KeyError:
+        raise EstimationError(
+            f"unknown motion model {name!r}; expected one of {', '.join(sorted(MOTION_MODELS))}"
+        ) from None
+    try:
+        return cls(**params)
+    except TypeError as err:
+        raise EstimationError(f"motion model {name!r}: {err}") from err
