@@ -14,6 +14,9 @@ from vind.calibration.bspline import (
 )
 from vind.errors import CalibrationError
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 
 @pytest.mark.parametrize("order", [2, 3, 4, 5, 6])
 def test_basis_matches_scipy_bspline(order: int) -> None:

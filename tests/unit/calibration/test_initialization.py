@@ -14,6 +14,9 @@ from vind.calibration.initialization import (
 from vind.errors import CalibrationError
 from vind.geometry import so3_exp
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 
 def _signal(t: np.ndarray) -> np.ndarray:
     out: np.ndarray = np.abs(np.sin(1.3 * t) + 0.6 * np.sin(3.1 * t + 1.0) + 0.3 * np.sin(7.7 * t))

@@ -11,6 +11,9 @@ from vind.calibration.series import Modality
 from vind.calibration.trajectory import SplineTrajectory
 from vind.geometry import so3_exp
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 FloatArray = np.ndarray
 
 

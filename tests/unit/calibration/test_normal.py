@@ -16,6 +16,9 @@ from vind.calibration.solver import StepInfo, levenberg_marquardt
 from vind.calibration.trajectory import SplineTrajectory
 from vind.geometry import so3_exp
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 
 def _random_normal_equations(
     rng: np.random.Generator, n_cal: int

@@ -25,6 +25,9 @@ from vind.sim.scenarios import calibration_imu_two_pose
 
 from ._simdata import Motion, Recording, TrueSensor, imu_two_pose, pose_and, pose_series
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 #: Accuracy the brief asks for on the 30 s IMU + two pose sensors recording.
 MAX_DELAY_ERR_S = 0.5e-3
 MAX_TRANSLATION_ERR_M = 3e-3

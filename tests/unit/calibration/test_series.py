@@ -19,6 +19,9 @@ from vind.errors import CalibrationError
 from vind.msg import MessageKind, sensor_message
 from vind.msg.batch import MessageBatch
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 
 def test_build_sorts_and_drops_duplicate_stamps() -> None:
     s = SensorSeries.build(np.array([3, 1, 2, 2]), np.arange(12.0).reshape(4, 3), np.eye(3))

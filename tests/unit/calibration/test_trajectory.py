@@ -11,6 +11,9 @@ from vind.calibration.trajectory import SplineTrajectory
 from vind.errors import CalibrationError
 from vind.geometry import so3_exp, so3_log
 
+# the compiled kernels compile once per machine: keep these tests on one xdist worker
+pytestmark = pytest.mark.xdist_group("calibration")
+
 
 def _trajectory(order: int, seed: int = 0) -> SplineTrajectory:
     rng = np.random.default_rng(seed)
