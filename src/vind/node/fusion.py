@@ -21,6 +21,7 @@ The scheme (the design's, plus a bounded history):
 from __future__ import annotations
 
 import bisect
+import contextlib
 import enum
 import math
 from collections.abc import Sequence
@@ -508,6 +509,23 @@ class FusionCore:
         return _State(
             stamp, res.belief, s.accel, s.gyro, previous_pose, first_pose
         ), Outcome.APPLIED
+
+    def warm_up(self) -> None:
+        """Run one throwaway prediction and one update per measurement stream on a copy of the
+        belief, with the array types live messages bring, so that the numba kernels compile
+        (or load from their cache) now rather than inside the first callback of a live node."""
+        b = self.belief
+        u = np.zeros(self.motion_model.dim_u) if self.motion_model.dim_u else None
+        self.filter.predict(b, self.motion_model, u, 0.01)
+        for m in self.measurements:
+            z = np.zeros(m.model.value_size)
+            if m.model.value_size == 7:
+                z[3] = 1.0  # identity quaternion
+            R = np.eye(m.model.dim)
+            for arr in (z, R):
+                arr.flags.writeable = False  # as SensorMessage arrays are
+            with contextlib.suppress(EstimationError):  # a degenerate dummy still compiled
+                self.filter.update(b, m.model, z, R, mask=m.model.mask, nis_gate=m.nis_gate)
 
     # -- output ----------------------------------------------------------------------------
 
