@@ -1,0 +1,399 @@
+"""``vind topic``: look at the topics of a running system through the directory.
+
+* ``vind topic list`` — every topic: type, publishers, subscribers.
+* ``vind topic info TOPIC`` — type, publishers (host, pid, endpoint), subscribers, the fields of
+  the type (from the schema the directory keeps).
+* ``vind topic echo TOPIC [-n N] [--json]`` — decoded messages as text or JSON lines.
+* ``vind topic hz TOPIC [--window N] [--duration-s S]`` — rate, interval min/max/std (jitter)
+  and messages lost (sequence gaps), once per second.
+* ``vind topic bw TOPIC`` — bytes/s and message sizes, once per second.
+
+Common options (also used by ``vind node`` and ``vind graph``): ``--directory`` (default
+``$VIND_DIRECTORY``, else the default endpoint of ``DirectoryOptions``), ``--timeout-s``,
+``--keys-dir`` / ``--key-name`` (secure mode; default ``$VIND_KEYS_DIR``). Without keys the tools
+run in plain mode and say so on stderr. The work is done by :mod:`vind.transport.tools`; this
+module only parses and prints, and stays light at import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from vind.transport.tools import BandwidthReport, RateReport, ToolSession
+
+__all__ = ["add_common_options", "open_session", "print_table", "register"]
+
+_KEYS_ENV = "VIND_KEYS_DIR"
+
+
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    """``--directory``, ``--timeout-s``, ``--keys-dir``, ``--key-name`` of every tool."""
+    g = parser.add_argument_group("directory and security")
+    g.add_argument(
+        "--directory",
+        metavar="ENDPOINT",
+        default=None,
+        help="the directory, tcp://host:port (default: $VIND_DIRECTORY, else the "
+        "DirectoryOptions default, tcp://127.0.0.1:5550)",
+    )
+    g.add_argument(
+        "--timeout-s",
+        type=float,
+        default=2.0,
+        help="how long to wait for the directory's answer [s] (default: %(default)s)",
+    )
+    g.add_argument(
+        "--keys-dir",
+        type=Path,
+        default=None,
+        help="CURVE keys folder: secure mode (default: $VIND_KEYS_DIR; none: plain mode)",
+    )
+    g.add_argument(
+        "--key-name",
+        default="vind-tool",
+        help="the tool's key pair in the keys folder (default: %(default)s)",
+    )
+
+
+def open_session(args: argparse.Namespace) -> ToolSession:
+    """A :class:`~vind.transport.tools.ToolSession` from the common options; says when it runs
+    in plain mode (one line on stderr) and checks that the directory answers."""
+    from vind.errors import ConfigError
+    from vind.transport import SecurityOptions
+    from vind.transport.tools import ToolSession
+
+    if not args.timeout_s > 0:
+        raise ConfigError(
+            f"--timeout-s: expected a positive number of seconds, got {args.timeout_s}"
+        )
+    keys_dir = args.keys_dir or (Path(os.environ[_KEYS_ENV]) if os.environ.get(_KEYS_ENV) else None)
+    security = None
+    if keys_dir is not None:
+        security = SecurityOptions(enabled=True, keys_dir=keys_dir, key_name=args.key_name)
+    else:
+        print(
+            "vind: plain mode (no CURVE keys: --keys-dir or $VIND_KEYS_DIR): traffic is "
+            "neither encrypted nor authenticated",
+            file=sys.stderr,
+        )
+    session = ToolSession(
+        args.directory, timeout_s=args.timeout_s, security=security, name=args.key_name
+    )
+    try:
+        session.ping()
+    except BaseException:
+        session.close()
+        raise
+    return session
+
+
+def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    """Columns aligned on the widest cell; the last column is not padded."""
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    for r in [header, *rows]:
+        cells = [str(c).ljust(w) for c, w in zip(r, widths, strict=True)]
+        print("  ".join(cells).rstrip())
+
+
+def _positive(name: str, value: float | None, *, integer: bool = False) -> None:
+    from vind.errors import ConfigError
+
+    if value is None:
+        return
+    if not value > 0 or not math.isfinite(value):
+        what = "a positive integer" if integer else "a positive number"
+        raise ConfigError(f"{name}: expected {what}, got {value}")
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``topic`` subcommand to ``vind``'s subparsers."""
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        "topic",
+        help="list, inspect, echo and measure topics",
+        description="Look at the topics of a running system: who publishes and subscribes "
+        "what, the messages (decoded with the directory's schemas), their rate, jitter, loss "
+        "and bandwidth.",
+    )
+    actions = parser.add_subparsers(dest="topic_action", metavar="ACTION")
+
+    p = actions.add_parser("list", help="every topic: type, publishers, subscribers")
+    p.add_argument("--json", action="store_true", help="one JSON document")
+    add_common_options(p)
+    p.set_defaults(func=_list)
+
+    p = actions.add_parser(
+        "info", help="type, publishers with endpoints, subscribers, fields of a topic"
+    )
+    p.add_argument("topic", metavar="TOPIC")
+    p.add_argument("--json", action="store_true", help="one JSON document")
+    add_common_options(p)
+    p.set_defaults(func=_info)
+
+    p = actions.add_parser(
+        "echo",
+        help="print the messages of a topic",
+        description="Print the messages of a topic, decoded with the schema the directory "
+        "keeps, until -n messages, --duration-s or Ctrl-C.",
+    )
+    p.add_argument("topic", metavar="TOPIC")
+    p.add_argument("-n", "--count", type=int, default=0, help="stop after N messages")
+    p.add_argument("--json", action="store_true", help="one JSON object per message and line")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after S seconds")
+    add_common_options(p)
+    p.set_defaults(func=_echo)
+
+    p = actions.add_parser(
+        "hz",
+        help="rate, jitter and loss of a topic",
+        description="Measure a topic's rate, the min/max/std of its arrival intervals "
+        "(jitter) over the last --window intervals, and the messages lost (gaps in the "
+        "publishers' sequence numbers); prints once per second until --duration-s or Ctrl-C.",
+    )
+    p.add_argument("topic", metavar="TOPIC")
+    p.add_argument("--window", type=int, default=1000, help="intervals (default: %(default)s)")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after S seconds")
+    p.add_argument("--json", action="store_true", help="one JSON object per report")
+    add_common_options(p)
+    p.set_defaults(func=_hz)
+
+    p = actions.add_parser(
+        "bw",
+        help="bandwidth of a topic",
+        description="Measure a topic's bytes/s and message sizes (all four frames) over the "
+        "last --window messages; prints once per second until --duration-s or Ctrl-C.",
+    )
+    p.add_argument("topic", metavar="TOPIC")
+    p.add_argument("--window", type=int, default=1000, help="messages (default: %(default)s)")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after S seconds")
+    p.add_argument("--json", action="store_true", help="one JSON object per report")
+    add_common_options(p)
+    p.set_defaults(func=_bw)
+
+    def _help(_: argparse.Namespace) -> int:
+        parser.print_help()
+        return 0
+
+    parser.set_defaults(func=_help)
+
+
+# --- list and info ----------------------------------------------------------------------------
+
+
+def _list(args: argparse.Namespace) -> int:
+    with open_session(args) as session:
+        topics = session.topics()
+    if args.json:
+        doc = [
+            {
+                "topic": t.topic,
+                "type": t.message_type,
+                "publishers": [p.node for p in t.publishers],
+                "subscribers": list(t.subscribers),
+            }
+            for t in topics
+        ]
+        print(json.dumps(doc, indent=2))
+        return 0
+    if not topics:
+        print("no topics")
+        return 0
+    rows = [
+        (
+            t.topic,
+            t.message_type or "?",
+            ", ".join(sorted({p.node for p in t.publishers})) or "-",
+            ", ".join(t.subscribers) or "-",
+        )
+        for t in topics
+    ]
+    print_table(("TOPIC", "TYPE", "PUBLISHERS", "SUBSCRIBERS"), rows)
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    with open_session(args) as session:
+        info = session.topic_info(args.topic)
+    if args.json:
+        print(json.dumps(info.as_dict(), indent=2))
+        return 0
+    print(f"topic: {info.topic}")
+    print(f"type: {info.message_type or '? (no publisher)'}")
+    print(f"publishers: {len(info.publishers)}")
+    for p in info.publishers:
+        mode = "CURVE" if p.secure else "plain"
+        print(f"  {p.node}  host {p.host}  pid {p.pid}  {p.endpoint}  {mode}")
+    print(f"subscribers: {len(info.subscribers)}")
+    for s in info.subscribers:
+        print(f"  {s}")
+    if info.fields:
+        print(f"fields of {info.message_type}:")
+        for f in info.fields:
+            print(f"  {f}")
+    elif info.message_type:
+        print("fields: ? (the directory holds no schema of this type)")
+    return 0
+
+
+# --- streaming tools --------------------------------------------------------------------------
+
+
+class _Deadline:
+    def __init__(self, duration_s: float | None) -> None:
+        self.end = math.inf if duration_s is None else time.monotonic() + duration_s
+
+    def left(self) -> float:
+        return self.end - time.monotonic()
+
+
+def _warn_waiting(topic: str, n: int) -> None:
+    if n == 0:
+        print(f"vind: waiting for publishers of {topic!r}", file=sys.stderr)
+
+
+def _echo(args: argparse.Namespace) -> int:
+    from vind.errors import MessageError, ReceiveTimeout
+    from vind.transport.tools import format_message, message_to_dict
+
+    _positive("--duration-s", args.duration_s)
+    if args.count < 0:
+        from vind.errors import ConfigError
+
+        raise ConfigError(f"-n: expected a number of messages ≥ 0, got {args.count}")
+    shown = 0
+    last_warning = -math.inf
+    with open_session(args) as session, session.tap(args.topic) as tap:
+        _warn_waiting(args.topic, tap.refresh())
+        deadline = _Deadline(args.duration_s)
+        try:
+            while not (args.count and shown >= args.count):
+                left = deadline.left()
+                if left <= 0:
+                    break
+                for r in tap.poll(min(left, 0.2)):
+                    raw = r.message
+                    try:
+                        msg = session.decode(raw)
+                    except MessageError as err:
+                        now = time.monotonic()
+                        if now - last_warning > 5.0:
+                            last_warning = now
+                            print(f"vind: warning: {args.topic}: {err}", file=sys.stderr)
+                        continue
+                    if args.json:
+                        line = {
+                            "topic": raw.topic,
+                            "type": raw.type_name,
+                            "publisher": raw.publisher,
+                            "seq": raw.seq,
+                            "received_ns": r.received_ns,
+                            "message": message_to_dict(msg),
+                        }
+                        print(json.dumps(line), flush=True)
+                    else:
+                        print(format_message(msg))
+                        print("---", flush=True)
+                    shown += 1
+                    if args.count and shown >= args.count:
+                        break
+        except KeyboardInterrupt:
+            return 0
+    if args.count and shown < args.count:
+        raise ReceiveTimeout(
+            f"topic {args.topic!r}: {shown} of {args.count} messages within {args.duration_s:g} s"
+        )
+    return 0
+
+
+def _format_rate(topic: str, r: RateReport) -> str:
+    ms = 1e3
+    pct = 100.0 * r.loss_ratio
+    return (
+        f"{topic}: rate {r.rate_hz:.2f} Hz  interval min {r.min_s * ms:.2f} ms  "
+        f"max {r.max_s * ms:.2f} ms  std {r.std_s * ms:.2f} ms  (window {r.intervals})  "
+        f"lost {r.lost} of {r.received + r.lost} ({pct:.1f}%)"
+    )
+
+
+def _human_bytes(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if abs(n) < 1000 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.2f} {unit}"
+        n /= 1000.0
+    return f"{n:.2f} GB"  # pragma: no cover
+
+
+def _format_bw(topic: str, b: BandwidthReport) -> str:
+    return (
+        f"{topic}: {_human_bytes(b.bytes_per_s)}/s  mean {_human_bytes(b.mean_bytes)}  "
+        f"min {_human_bytes(b.min_bytes)}  max {_human_bytes(b.max_bytes)}  "
+        f"(window {b.messages} messages)"
+    )
+
+
+def _measure(args: argparse.Namespace, *, bandwidth: bool) -> int:
+    from vind.transport.tools import BandwidthMonitor, RateMonitor
+
+    _positive("--duration-s", args.duration_s)
+    _positive("--window", args.window, integer=True)
+    rate = RateMonitor(args.window)
+    bw = BandwidthMonitor(args.window)
+    with open_session(args) as session, session.tap(args.topic) as tap:
+        _warn_waiting(args.topic, tap.refresh())
+        deadline = _Deadline(args.duration_s)
+        next_report = time.monotonic() + 1.0
+
+        def report(final: bool = False) -> None:
+            rep: Any = bw.report() if bandwidth else rate.report()
+            if final:  # the last partial second, if anything arrived in it
+                if rep is not None and rep.new > 0:
+                    report_line(rep)
+                return
+            if rep is None:
+                print(f"{args.topic}: no messages yet", flush=True)
+            elif rep.new == 0:
+                print(f"{args.topic}: no new messages", flush=True)
+            else:
+                report_line(rep)
+
+        def report_line(rep: Any) -> None:
+            if args.json:
+                doc = {"topic": args.topic, **rep.as_dict()}
+                print(json.dumps(doc), flush=True)
+            elif bandwidth:
+                print(_format_bw(args.topic, rep), flush=True)
+            else:
+                print(_format_rate(args.topic, rep), flush=True)
+
+        try:
+            while True:
+                now = time.monotonic()
+                if deadline.left() <= 0:
+                    break
+                if now >= next_report:
+                    report()
+                    next_report = max(next_report + 1.0, now + 0.5)
+                wait = min(next_report - now, deadline.left())
+                for r in tap.poll(max(0.0, wait)):
+                    rate.add_raw(r.received_ns, r.message)
+                    bw.add(r.received_ns, r.size_bytes)
+        except KeyboardInterrupt:
+            pass
+        report(final=True)
+    return 0
+
+
+def _hz(args: argparse.Namespace) -> int:
+    return _measure(args, bandwidth=False)
+
+
+def _bw(args: argparse.Namespace) -> int:
+    return _measure(args, bandwidth=True)
