@@ -1,0 +1,165 @@
+"""``vind run CONFIG``: the directory, sensor nodes and filter nodes of this host, supervised."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register"]
+
+
+def register(sub: Any) -> None:
+    p: argparse.ArgumentParser = sub.add_parser(
+        "run",
+        help="start the directory and the nodes the configuration places on this host",
+        description="Start the directory (or join the configured one) and every sensor and "
+        "filter node of this host, each as its own supervised process (a crashed node is "
+        "restarted with back-off), or all in this process with inproc transport. Ctrl-C stops "
+        "everything.",
+    )
+    p.add_argument("config", type=Path, help="configuration file")
+    p.add_argument("--host", help="run only this host's nodes (default: every node)")
+    p.add_argument(
+        "--join", action="store_true", help="join the configured directory instead of running one"
+    )
+    p.add_argument(
+        "--single-process", action="store_true", help="every node in this process (inproc)"
+    )
+    p.add_argument("--duration-s", type=float, help="stop after this long")
+    p.add_argument("--log-dir", type=Path, help="write each node's output to DIR/<node>.log")
+    p.add_argument("--quiet", "-q", action="store_true", help="no live view")
+    p.set_defaults(func=run)
+
+
+class _Monitor:
+    """A node in the launcher that watches status, estimates and diagnostics for the view."""
+
+    def __init__(self, endpoint: str, filters: list[tuple[str, str]]) -> None:
+        from vind.msg import Estimate, FilterDiagnostics, NodeStatus
+        from vind.node.node import Node, NodeOptions
+        from vind.transport.options import DirectoryOptions
+
+        self.status: dict[str, Any] = {}
+        self.estimates: dict[str, Any] = {}
+        self.diagnostics: dict[str, Any] = {}
+        opts = NodeOptions(directory=DirectoryOptions(endpoint=endpoint), status_period_s=0)
+        self.node = Node(f"vind-run-monitor-{time.time_ns() % 10**6}", opts)
+        self.node.subscribe("/vind/status", self._on_status, NodeStatus)
+        for name, topic in filters:
+            self.node.subscribe(
+                topic, self._store(self.estimates, name), Estimate, latest_only=True
+            )
+            self.node.subscribe(
+                f"{topic}/diagnostics", self._store(self.diagnostics, name), FilterDiagnostics
+            )
+        self.node.start()
+
+    def _on_status(self, msg: Any) -> None:
+        self.status[msg.node] = msg
+
+    @staticmethod
+    def _store(table: dict[str, Any], key: str) -> Any:
+        def put(msg: Any) -> None:
+            table[key] = msg
+
+        return put
+
+    def close(self) -> None:
+        self.node.close()
+
+
+def _render(launcher: Any, monitor: _Monitor) -> Any:
+    from rich.console import Group
+    from rich.table import Table
+
+    from vind.node.status import health_name
+
+    nodes = Table(title="nodes", expand=True)
+    for col in ("node", "pid", "health", "restarts", "streams (rate Hz / lost)", "last error"):
+        nodes.add_column(col)
+    for name, p in launcher.processes.items():
+        st = monitor.status.get(name)
+        streams = ""
+        if st is not None:
+            streams = ", ".join(
+                f"{s.topic} {s.rate_hz:.0f}/{s.lost}"
+                for s in st.streams
+                if s.topic != "/vind/status"
+            )
+        nodes.add_row(
+            name,
+            str(p.pid or "-"),
+            health_name(st.health) if st is not None else "starting",
+            str(p.restarts),
+            streams,
+            (st.last_error if st is not None else "")[:40],
+        )
+    filt = Table(title="filters", expand=True)
+    for col in ("filter", "stamp", "position [m]", "status", "missing", "fused / rejected"):
+        filt.add_column(col)
+    for name, est in monitor.estimates.items():
+        pos = est.pose.values[:3] if est.pose is not None else []
+        filt.add_row(
+            name,
+            f"{est.stamp_ns * 1e-9:.2f}",
+            " ".join(f"{v:8.3f}" for v in pos),
+            str(est.status),
+            ", ".join(est.missing_sensors) or "-",
+            f"{est.measurements_fused} / {est.measurements_rejected}",
+        )
+    events = Table(title="supervisor", expand=True)
+    events.add_column("t [s]")
+    events.add_column("node")
+    events.add_column("event")
+    for ev in launcher.events[-6:]:
+        events.add_row(f"{ev.t_s:7.1f}", ev.node, f"{ev.what} {ev.detail}")
+    return Group(nodes, filt, events)
+
+
+def run(args: argparse.Namespace) -> int:
+    from vind.config import load_config
+    from vind.node.launcher import Launcher, run_single_process
+
+    if args.single_process:
+        config = load_config(args.config)
+        nodes = run_single_process(config, args.duration_s)
+        if not args.quiet:
+            for name, f in nodes.items():
+                est = f.last_estimate
+                where = (
+                    est.pose.values[:3].round(3).tolist() if est is not None and est.pose else "-"
+                )
+                print(f"{name}: {f.estimates_published} estimates, last position {where}")
+        return 0
+
+    def report(ev: Any) -> None:
+        if args.quiet:
+            return
+        if ev.what in ("exited", "restarting") and live is None:
+            print(f"vind run: {ev.node} {ev.what} {ev.detail}", flush=True)
+
+    live: Any = None
+    launcher = Launcher(
+        args.config, host=args.host, directory=not args.join, on_event=report, log_dir=args.log_dir
+    )
+    launcher.start()
+    if args.quiet:
+        launcher.run(args.duration_s)
+        return 0
+    from rich.live import Live
+
+    filters = [(f.name, f.topic) for f in launcher.config.filters()]
+    monitor = _Monitor(launcher.directory_endpoint, filters)
+    try:
+        with Live(_render(launcher, monitor), refresh_per_second=2, transient=False) as live_view:
+            live = live_view
+
+            def tick() -> None:
+                live_view.update(_render(launcher, monitor))
+
+            launcher.run(args.duration_s, tick=tick)
+    finally:
+        monitor.close()
+    return 0
