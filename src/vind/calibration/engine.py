@@ -20,9 +20,16 @@ from vind.calibration.normal import NormalEquations, SegmentProducts, segment_pr
 from vind.calibration.series import Modality, SensorSeries
 from vind.calibration.trajectory import SplineTrajectory
 from vind.errors import CalibrationError
-from vind.geometry import matrix_from_quat, so3_exp
+from vind.geometry import matrix_from_quat, so3_exp, so3_log, so3_right_jacobian_inverse
 
-__all__ = ["CalState", "Engine", "ParamLayout", "PreparedSeries", "prepare_series"]
+__all__ = [
+    "CalState",
+    "ControlPrior",
+    "Engine",
+    "ParamLayout",
+    "PreparedSeries",
+    "prepare_series",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
@@ -239,6 +246,31 @@ def prepare_series(
     return ps if keep.all() else ps.subset(keep)
 
 
+@dataclass(frozen=True, eq=False)
+class ControlPrior:
+    """A Gaussian prior on one control point, to fix the gauge when no sensor sees the
+    absolute position or heading: ``r = (1/σ) (p_j - p₀)`` or ``(1/σ) log(R₀ᵀ R_j)``.
+
+    Attributes:
+        index: control point (< order, so that it lies in the first segment's block).
+        rotation: a rotation prior (True) or a position prior (False).
+        target: R₀ (3, 3) or p₀ (3,).
+        sigma: standard deviation (rad or m).
+    """
+
+    index: int
+    rotation: bool
+    target: FloatArray
+    sigma: float
+
+    def residual(self, traj: SplineTrajectory) -> tuple[FloatArray, FloatArray]:
+        """Whitened residual (3,) and its Jacobian (3, 3) w.r.t. the control point's δ."""
+        if self.rotation:
+            r = so3_log(self.target.T @ traj.R_ctrl[self.index], atol=None)
+            return r / self.sigma, so3_right_jacobian_inverse(r) / self.sigma
+        return (traj.p_ctrl[self.index] - self.target) / self.sigma, np.eye(3) / self.sigma
+
+
 @dataclass(frozen=True)
 class Engine:
     """The objective over a set of series, for one parameter layout.
@@ -249,6 +281,7 @@ class Engine:
         gravity_m_s2: gravity magnitude.
         unit_weights: w_s = 1 (Fisher information) instead of 1 / N_s.
         threads: evaluate the sensors on this many threads.
+        priors: gauge priors on control points (weight 1, like one sample of a sensor).
     """
 
     series: tuple[PreparedSeries, ...]
@@ -256,6 +289,7 @@ class Engine:
     gravity_m_s2: float
     unit_weights: bool = False
     threads: int = 1
+    priors: tuple[ControlPrior, ...] = ()
 
     def weight(self, s: PreparedSeries) -> float:
         return 1.0 if self.unit_weights else 1.0 / max(len(s), 1)
@@ -296,7 +330,11 @@ class Engine:
             _, rw = self.whitened(s, traj, cal)
             return self.weight(s) * float(np.sum(rw * rw))
 
-        return float(sum(self._map(one, [s for s in self.series if len(s)])))
+        total = float(sum(self._map(one, [s for s in self.series if len(s)])))
+        for prior in self.priors:
+            r, _ = prior.residual(traj)
+            total += float(r @ r)
+        return total
 
     def linearize(self, traj: SplineTrajectory, cal: CalState) -> NormalEquations:
         neq = NormalEquations(traj.grid.n_control, traj.order, self.layout.size)
@@ -330,6 +368,9 @@ class Engine:
         work = sorted((s for s in self.series if len(s)), key=lambda s: -len(s) * s.W.shape[1])
         for products, cal_index in self._map(one, work):
             neq.accumulate(products, cal_index)
+        for prior in self.priors:
+            r, J = prior.residual(traj)
+            neq.add_control_prior(prior.index, 0 if prior.rotation else 3, J, r)
         return neq
 
     def retract(self, cal: CalState, d_c: FloatArray) -> CalState:

@@ -152,6 +152,16 @@ class NormalEquations:
         self._ab = None
         self._g_s = None
 
+    def add_control_prior(self, index: int, offset: int, J: FloatArray, r: FloatArray) -> None:
+        """Add a residual r (d,) on 3 parameters of control point ``index`` (< order):
+        rotation (offset 0) or translation (offset 3), Jacobian J (d, 3)."""
+        sl = slice(PARAMS_PER_CONTROL * index + offset, PARAMS_PER_CONTROL * index + offset + 3)
+        self.G_spline[0, sl, sl] += J.T @ J
+        self.g_seg[0, sl] += J.T @ r
+        self.cost += float(r @ r)
+        self._ab = None
+        self._g_s = None
+
     def add_cal_prior(self, cal_index: IntArray, J: FloatArray, r: FloatArray) -> None:
         """Add a residual on calibration parameters only: rows J (d, m), residual r (d,)."""
         self.C[np.ix_(cal_index, cal_index)] += J.T @ J

@@ -19,7 +19,7 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from vind.calibration.engine import (
     ROT,
     TRANS,
     CalState,
+    ControlPrior,
     Engine,
     ParamLayout,
     PreparedSeries,
@@ -82,6 +83,8 @@ class _Context:
     warnings: list[str]
     progress: ProgressCallback | None
     iterations: int = 0
+    gauge: bool = False
+    has_velocity: bool = False
 
     def spec(self, name: str) -> SensorSpec:
         return self.problem.sensors[name]
@@ -210,12 +213,30 @@ def calibrate(
             entries.append((OFFSET, g, 1))
             if spec.initial.time_offset_s is None and opts.init_time_offsets:
                 unknown_offset.add(g)
+    has_accel = any(problem.sensors[n].modality is Modality.ACCEL for n in names)
+    has_pose = any(problem.sensors[n].modality is Modality.POSE3D for n in names)
+    has_absolute = has_pose or any(problem.sensors[n].modality is Modality.POSITION for n in names)
+    has_velocity = any(
+        prepared[n].modality is Modality.TWIST and _sees_translation(prepared[n]) for n in names
+    )
+    early_warnings: list[str] = []
     for n in names:
         spec = problem.sensors[n]
-        if spec.has_bias:
-            entries.append((BIAS, n, spec.bias_size))
-    has_accel = any(problem.sensors[n].modality is Modality.ACCEL for n in names)
-    if has_accel and opts.estimate_gravity:
+        if not spec.has_bias:
+            continue
+        if groups[n] == ref_group and not (has_absolute or has_velocity):
+            # nothing constrains the body's acceleration or attitude but the reference IMU:
+            # its biases would only move the trajectory, so they stay at the initial guess
+            early_warnings.append(
+                f"sensor {n!r}: its bias is not observable without a pose, position or velocity "
+                "sensor (the trajectory absorbs it) and stays at the initial guess; the other "
+                "sensors' biases are relative to it"
+            )
+            continue
+        entries.append((BIAS, n, spec.bias_size))
+    # without any pose or position sensor the world frame is the gravity-aligned frame of the
+    # initial IMU attitude: gravity is then -z by definition, and priors fix the gauge
+    if has_accel and opts.estimate_gravity and has_absolute:
         entries.append((GRAVITY, "", 2))
     layout = ParamLayout.build(entries)
 
@@ -229,7 +250,7 @@ def calibrate(
         layout,
         unknown_rotation,
         unknown_offset,
-        [],
+        early_warnings,
         progress,
     )
 
@@ -261,7 +282,14 @@ def calibrate(
 
     # --- 3. the spline from a pose sensor, gravity, biases -----------------------------------
     grid0 = UniformGrid.covering(t_lo, t_hi, cands[0], opts.spline_order)
-    traj = _init_spline(ctx, cal, grid0)
+    ctx.gauge = not has_absolute
+    ctx.has_velocity = has_velocity
+    if has_pose:
+        traj = _init_spline(ctx, cal, grid0)
+    else:
+        traj = _init_spline_from_imu(ctx, cal, grid0)
+        if has_absolute:
+            traj = _align_to_positions(ctx, cal, traj)
     cal = _init_gravity_and_rest(ctx, traj, cal)
     all_series = tuple(trimmed[n] for n in names)
     engine_all = Engine(all_series, layout, opts.gravity_m_s2, threads=opts.threads)
@@ -320,9 +348,8 @@ def calibrate(
             f"the final fit stopped at the iteration limit ({opts.max_iterations}) before "
             "converging; raise max_iterations or check the initial guesses"
         )
-    cov = _calibration_covariance(
-        Engine(all_series, layout, opts.gravity_m_s2, True, opts.threads), traj, cal
-    )
+    fisher = Engine(all_series, layout, opts.gravity_m_s2, True, opts.threads)
+    cov = _calibration_covariance(replace(fisher, priors=_gauge_priors(ctx, traj)), traj, cal)
     _observability_warnings(ctx, traj, cov)
     after = {n: _stats(engine_all, trimmed[n], traj, cal) for n in names}
 
@@ -530,6 +557,75 @@ def _init_spline(ctx: _Context, cal: CalState, grid: UniformGrid) -> SplineTraje
     return out.x[0]
 
 
+def _init_spline_from_imu(ctx: _Context, cal: CalState, grid: UniformGrid) -> SplineTrajectory:
+    """No pose sensor: orientation by integrating the reference gyro from a gravity-aligned
+    start (the mean specific force of the first second points up), position zero, then a
+    spline-only fit to the reference IMU under the gauge priors."""
+    g_ref = ctx.ref_group
+    gyro = next(n for n in ctx.members(g_ref) if ctx.prepared[n].modality is Modality.GYRO)
+    acc = next(n for n in ctx.members(g_ref) if ctx.prepared[n].modality is Modality.ACCEL)
+    pg, pa = ctx.prepared[gyro], ctx.prepared[acc]
+    R_e = cal.rot[g_ref]
+    t = pg.t_s + cal.offset[g_ref]
+    w = (pg.inp.z - cal.bias.get(gyro, np.zeros(3))) @ R_e.T
+    first = pa.t_s + cal.offset[g_ref] < pa.t_s[0] + cal.offset[g_ref] + 1.0
+    f_up = (pa.inp.z[first] - cal.bias.get(acc, np.zeros(3))) @ R_e.T
+    R = np.empty((t.shape[0], 3, 3))
+    R[0] = _rotation_between(f_up.mean(axis=0), np.array([0.0, 0.0, 1.0]))
+    steps = so3_exp(w[:-1] * np.diff(t)[:, None])
+    for n in range(t.shape[0] - 1):
+        R[n + 1] = R[n] @ steps[n]
+    tc = np.clip(grid.control_times_s(), t[0], t[-1])
+    i = np.clip(np.searchsorted(t, tc) - 1, 0, t.shape[0] - 2)
+    frac = np.clip((tc - t[i]) / (t[i + 1] - t[i]), 0.0, 1.0)
+    q = quat_from_matrix(R, atol=None)
+    traj = SplineTrajectory(
+        grid, matrix_from_quat(quat_slerp(q[i], q[i + 1], frac)), np.zeros((grid.n_control, 3))
+    )
+    engine = Engine((pg, pa), ParamLayout.build([]), ctx.problem.options.gravity_m_s2)
+    gauge, ctx.gauge = ctx.gauge, True
+    out = _fit(ctx, engine, (traj, cal), 15, "init", 1e-6)
+    ctx.gauge = gauge
+    return out.x[0]
+
+
+def _align_to_positions(ctx: _Context, cal: CalState, traj: SplineTrajectory) -> SplineTrajectory:
+    """Rotate (about the vertical) and shift an IMU-integrated trajectory onto the position
+    sensors' frame (2D Kabsch on the horizontal components, mean for the offset)."""
+    src: list[FloatArray] = []
+    dst: list[FloatArray] = []
+    for n in ctx.names:
+        ps = ctx.prepared[n]
+        if ps.modality is not Modality.POSITION:
+            continue
+        g = ctx.groups[n]
+        ev = traj.evaluate(ps.t_s + cal.offset[g])
+        src.append(ev.p + ev.R @ cal.trans[g])
+        dst.append(ps.inp.z)
+    a, b = np.concatenate(src), np.concatenate(dst)
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    M = (b - cb)[:, :2].T @ (a - ca)[:, :2]
+    yaw = math.atan2(M[1, 0] - M[0, 1], M[0, 0] + M[1, 1])
+    Rz = so3_exp(np.array([0.0, 0.0, yaw]))
+    t = cb - Rz @ ca
+    return SplineTrajectory(traj.grid, Rz @ traj.R_ctrl, traj.p_ctrl @ Rz.T + t)
+
+
+def _gauge_priors(ctx: _Context, traj: SplineTrajectory) -> tuple[ControlPrior, ...]:
+    """Without pose or position sensors: the first control point's orientation (1 rad; only
+    its heading lacks other information) and position (1 m), and the second's position
+    (fixing the velocity) unless a twist measures it."""
+    if not ctx.gauge:
+        return ()
+    priors = [
+        ControlPrior(0, True, traj.R_ctrl[0].copy(), 1.0),
+        ControlPrior(0, False, traj.p_ctrl[0].copy(), 1.0),
+    ]
+    if not ctx.has_velocity:
+        priors.append(ControlPrior(1, False, traj.p_ctrl[1].copy(), 1.0))
+    return tuple(priors)
+
+
 def _resample_spline(traj: SplineTrajectory, grid: UniformGrid) -> SplineTrajectory:
     tc = np.clip(grid.control_times_s(), traj.grid.t0_s, traj.grid.t_end_s)
     ev = traj.evaluate(tc)
@@ -628,6 +724,9 @@ def _fit(
 
     def cost(x: State) -> float:
         return engine.cost(*x)
+
+    if ctx.gauge:
+        engine = replace(engine, priors=_gauge_priors(ctx, state[0]))
 
     def retract(x: State, d_s: FloatArray, d_c: FloatArray) -> State:
         return x[0].retract(d_s), engine.retract(x[1], d_c)
@@ -758,6 +857,20 @@ def _observability_warnings(ctx: _Context, traj: SplineTrajectory, cov: FloatArr
             if sd > opts.warn_time_offset_std_s:
                 ctx.warnings.append(
                     f"sensor {key!r}: time offset poorly observable: std {sd:.3g} s"
+                )
+        elif kind == BIAS:
+            sds = np.sqrt(np.diag(block)) if np.all(np.isfinite(block)) else np.full(size, np.inf)
+            mod = ctx.spec(key).modality
+            gyro_lim, acc_lim = opts.warn_gyro_bias_std_rad_s, opts.warn_accel_bias_std_m_s2
+            limits = {Modality.GYRO: [gyro_lim] * 3, Modality.ACCEL: [acc_lim] * 3}.get(
+                mod, [acc_lim] * 3 + [gyro_lim] * 3
+            )
+            bad = [i for i in range(size) if sds[i] > limits[i]]
+            if bad:
+                ctx.warnings.append(
+                    f"sensor {key!r}: bias poorly observable: std "
+                    + ", ".join(f"{sds[i]:.3g}" for i in bad)
+                    + f" on component(s) {bad}"
                 )
     # excitation of the body rotation
     t = np.linspace(

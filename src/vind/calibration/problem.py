@@ -105,6 +105,9 @@ class CalibrationOptions:
             standard deviation of an estimate along its worst direction exceeds these.
         warn_rotation_rate_rad_s: warn when the RMS body rotation rate about some axis is
             below this (the lever arms and rotations are then poorly excited).
+        warn_gyro_bias_std_rad_s, warn_accel_bias_std_m_s2: warn when a bias component's std
+            exceeds these (twists: the accel limit for the linear, the gyro limit for the
+            angular components).
         threads: evaluate the sensors' residuals and Jacobians on this many threads.
     """
 
@@ -126,6 +129,8 @@ class CalibrationOptions:
     warn_translation_std_m: float = 0.01
     warn_time_offset_std_s: float = 0.002
     warn_rotation_rate_rad_s: float = 0.1
+    warn_gyro_bias_std_rad_s: float = 0.005
+    warn_accel_bias_std_m_s2: float = 0.05
     threads: int = 2
 
     def __post_init__(self) -> None:
@@ -216,8 +221,10 @@ class CalibrationProblem:
                 "twist, gyro, or rigid_with one), got "
                 + ", ".join(self.sensors[n].modality.value for n in members)
             )
-        if not any(s.modality is Modality.POSE3D for s in self.sensors.values()):
+        has_pose = any(s.modality is Modality.POSE3D for s in self.sensors.values())
+        ref_mods = {self.sensors[n].modality for n in members}
+        if not has_pose and not {Modality.GYRO, Modality.ACCEL} <= ref_mods:
             raise CalibrationError(
-                "expected at least one pose3d sensor (it anchors the trajectory in the world and "
-                "initialises the spline), got none"
+                "expected a pose3d sensor, or an IMU (a gyro and an accel rigid_with it) as the "
+                "reference, to initialise the trajectory; got neither"
             )

@@ -269,3 +269,45 @@ def test_position_only_and_planar_odometry_like_twist() -> None:
     d_tau, d_t, d_R = _errors(result, "odom", R, t, odom_truth.time_offset_s)
     assert d_tau < MAX_DELAY_ERR_S and d_t < MAX_TRANSLATION_ERR_M
     assert d_R < MAX_ROTATION_ERR_DEG
+
+
+@pytest.mark.slow
+def test_sim_two_imus_without_any_pose_sensor() -> None:
+    """vind.sim's calibration_two_imus: an Xsens (200 Hz, the body frame and clock) and an
+    ArduIMU (100 Hz) 15 cm away, rotated (yaw 90°, roll 180°) and 12 ms late; no pose sensor.
+    The trajectory comes from integrating the reference IMU; the reference's own biases are not
+    observable then (it is said, and they stay fixed), the other IMU's biases are relative."""
+    from vind.sim.scenarios import calibration_two_imus
+
+    rec = simulate(calibration_two_imus(20.0), seed=1)
+    series = {
+        "g0": series_from_messages(rec.streams["imu0"], "gyro"),
+        "a0": series_from_messages(rec.streams["imu0"], "accel"),
+        "g1": series_from_messages(rec.streams["imu1"], "gyro"),
+        "a1": series_from_messages(rec.streams["imu1"], "accel"),
+    }
+    problem = CalibrationProblem(
+        "g0",
+        {
+            "g0": SensorSpec(Modality.GYRO),
+            "a0": SensorSpec(Modality.ACCEL, rigid_with="g0"),
+            "g1": SensorSpec(Modality.GYRO),
+            "a1": SensorSpec(Modality.ACCEL, rigid_with="g1"),
+        },
+        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+    )
+    result = calibrate(series, problem)
+    truth = rec.sensors["imu1"]
+    d_tau, d_t, d_R = _errors(
+        result,
+        "g1",
+        matrix_from_quat(truth.mounting.rotation_wxyz),
+        np.array(truth.mounting.translation_m),
+        truth.time_offset_s,
+    )
+    assert d_tau < MAX_DELAY_ERR_S and d_t < MAX_TRANSLATION_ERR_M, (d_tau, d_t)
+    assert d_R < MAX_ROTATION_ERR_DEG
+    assert result.sensors["a1"].translation == result.sensors["g1"].translation
+    assert result.sensors["g0"].estimated == () and result.sensors["g0"].bias == (0.0, 0.0, 0.0)
+    assert sum("its bias is not observable" in w for w in result.warnings) == 2
+    assert result.gravity_m_s2 == (0.0, 0.0, -9.80665)  # the world is gravity-aligned

@@ -83,8 +83,9 @@ def test_problem_validation_messages() -> None:
         problem(mocap=SensorSpec(Modality.POSE3D)).validate()
     with pytest.raises(CalibrationError, match="expected a sensor that sees rotation"):
         problem(ref=SensorSpec(Modality.POSITION), m=SensorSpec(Modality.POSE3D)).validate()
-    with pytest.raises(CalibrationError, match="at least one pose3d"):
-        problem(ref=SensorSpec(Modality.GYRO)).validate()
+    with pytest.raises(CalibrationError, match="expected a pose3d sensor, or an IMU"):
+        problem(ref=SensorSpec(Modality.GYRO), t=SensorSpec(Modality.TWIST)).validate()
+    problem(ref=SensorSpec(Modality.GYRO), a=SensorSpec(Modality.ACCEL, rigid_with="ref"))
     with pytest.raises(CalibrationError, match="not a sensor of the problem"):
         problem(
             ref=SensorSpec(Modality.POSE3D), a=SensorSpec(Modality.ACCEL, rigid_with="imu")
