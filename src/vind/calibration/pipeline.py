@@ -418,6 +418,15 @@ def _linear_signal(ctx: _Context, name: str, cal: CalState) -> tuple[FloatArray,
     return None
 
 
+def _specific_force_norm(ctx: _Context, name: str) -> tuple[FloatArray, FloatArray]:
+    """(t on the sensor's clock, |a - g| - |g|) of a pose/position sensor (z-up world)."""
+    g = ctx.problem.options.gravity_m_s2
+    ps = ctx.prepared[name]
+    t, v = _differentiate(ps.t_s, ps.inp.z, 0.05)
+    t2, a = _differentiate(t, v, 0.05)
+    return t2, np.linalg.norm(a + np.array([0.0, 0.0, g]), axis=1) - g
+
+
 def _anchor_linear(
     ctx: _Context, cal: CalState, accel: bool, known: set[str]
 ) -> tuple[FloatArray, FloatArray] | None:
@@ -470,6 +479,22 @@ def _init_time_offsets(ctx: _Context, cal: CalState) -> None:
         )
         sig = _linear_signal(ctx, n, cal)
         anchor = _anchor_linear(ctx, cal, is_accel, known)
+        if anchor is None and not is_accel:
+            # a position sensor and no pose/position sensor on a known clock: compare its
+            # twice-differentiated |a - g| with the specific force of the reference's accel
+            pos = [
+                m for m in mem if ctx.prepared[m].modality in (Modality.POSE3D, Modality.POSITION)
+            ]
+            ref_acc = [
+                m for m in ctx.members(ctx.ref_group) if ctx.prepared[m].modality is Modality.ACCEL
+            ]
+            if pos and ref_acc:
+                sig = _specific_force_norm(ctx, pos[0])
+                ps = ctx.prepared[ref_acc[0]]
+                anchor = (
+                    ps.t_s + cal.offset[ctx.ref_group],
+                    np.linalg.norm(ps.inp.z, axis=1) - opts.gravity_m_s2,
+                )
         if sig is None or anchor is None:
             ctx.warnings.append(
                 f"sensor {g!r}: no signal to cross-correlate its clock with; time offset starts "

@@ -311,3 +311,36 @@ def test_sim_two_imus_without_any_pose_sensor() -> None:
     assert result.sensors["g0"].estimated == () and result.sensors["g0"].bias == (0.0, 0.0, 0.0)
     assert sum("its bias is not observable" in w for w in result.warnings) == 2
     assert result.gravity_m_s2 == (0.0, 0.0, -9.80665)  # the world is gravity-aligned
+
+
+def test_imu_and_a_position_sensor_only() -> None:
+    """An IMU (the body frame) and a GNSS-like position sensor 0.2 s late: no pose sensor, so
+    the trajectory comes from the IMU and is turned onto the position frame; the clock from
+    the position's twice-differentiated |a - g| against the accelerometer's |f|."""
+    from vind.calibration import SensorSeries
+
+    rec = imu_two_pose(15.0, seed=3, mocap_offset_s=0.2)
+    m = rec.series["mocap"]
+    series = {
+        "imu_gyro": rec.series["imu_gyro"],
+        "imu_accel": rec.series["imu_accel"],
+        "gnss": SensorSeries.build(m.stamps_ns, m.values[:, :3], m.covariance[:, :3, :3]),
+    }
+    problem = CalibrationProblem(
+        "imu_gyro",
+        {
+            "imu_gyro": SensorSpec(Modality.GYRO),
+            "imu_accel": SensorSpec(Modality.ACCEL, rigid_with="imu_gyro"),
+            "gnss": SensorSpec(Modality.POSITION),
+        },
+        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+    )
+    result = calibrate(series, problem)
+    tr = rec.truth["mocap"]
+    s = result.sensors["gnss"]
+    assert abs(s.time_offset_s - tr.time_offset_s) < MAX_DELAY_ERR_S
+    assert np.linalg.norm(np.array(s.translation) - tr.translation) < MAX_TRANSLATION_ERR_M
+    np.testing.assert_allclose(
+        result.sensors["imu_gyro"].bias, rec.truth["imu_gyro"].bias, atol=5e-4
+    )
+    assert result.warnings == ()
