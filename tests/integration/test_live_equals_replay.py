@@ -1,0 +1,57 @@
+"""The live filter node and the offline replay give bit-identical results on the same messages,
+even when the live messages arrive out of order (within the lag window)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vind.config import load_config
+from vind.node.build import build_fusion
+from vind.node.node import InprocSystem
+from vind.node.replay import bind_streams
+from vind.node.runtime import FilterNode
+from vind.sim.paper import config_dir, to_recording
+from vind.sim.recording import simulate
+from vind.sim.scenarios import pioneer_paper_scenario
+
+
+def _received(node: FilterNode) -> int:
+    return sum(s.received for s in node.core.stats.values())
+
+
+def test_live_filter_node_equals_replay() -> None:
+    cfg = load_config(config_dir() / "xsens_both.yaml")
+    rec = to_recording(simulate(pioneer_paper_scenario(8.0), seed=4))
+    offline = build_fusion(cfg, "ekf")
+    streams = bind_streams(offline, cfg, rec)
+    events = sorted(
+        ((int(b.stamps_ns[i]), name, b.message(i)) for name, b in streams for i in range(len(b))),
+        key=lambda e: (e[0], e[1]),
+    )
+    for _, name, msg in events:
+        offline.core.push(name, msg)
+
+    rng = np.random.default_rng(0)
+    arrival = [t + int(rng.uniform(0, 0.2e9)) for t, _, _ in events]  # up to 0.2 s late
+    with InprocSystem(status_period_s=0) as system:
+        fnode = system.node("ekf")
+        live = FilterNode(fnode, cfg, "ekf")
+        src = system.node("recorder")
+        pubs = {b.stream: src.publisher(b.topic, b.kind, hwm=100_000) for b in live.plan.bindings}
+        system.spin_until(
+            lambda: all(p.subscriber_count() > 0 for p in pubs.values()), timeout_s=10
+        )
+        order = np.argsort(arrival, kind="stable")
+        sent = 0
+        # deliver in arrival order: a flood would let one topic's socket run ahead of another's
+        # by seconds, which no paced live stream does
+        for start in range(0, len(order), 20):
+            for i in order[start : start + 20]:
+                _, name, msg = events[i]
+                pubs[name].publish(msg)
+                sent += 1
+            system.spin_until(lambda: _received(live) >= sent, timeout_s=30)
+    assert sum(s.late for s in live.core.stats.values()) == 0
+    assert np.array_equal(live.core.belief.x, offline.core.belief.x)
+    assert np.array_equal(live.core.belief.P, offline.core.belief.P)
+    assert live.core.stamp_ns == offline.core.stamp_ns
