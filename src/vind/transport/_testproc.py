@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Proc", "main", "start_directory"]
+__all__ = ["LiveSystem", "Proc", "main", "start_directory"]
 
 Line = dict[str, Any]
 
@@ -31,11 +31,20 @@ Line = dict[str, Any]
 class Proc:
     """A child process speaking JSON lines; a context manager that always kills it."""
 
-    def __init__(self, args: Sequence[str], *, module: str = "vind.transport._testproc") -> None:
+    def __init__(
+        self,
+        args: Sequence[str],
+        *,
+        module: str = "vind.transport._testproc",
+        prefix: Sequence[str] = (),
+    ) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.args = [sys.executable, "-m", module, *args]
+        #: what runs: ``prefix`` (e.g. ``ip netns exec NS``, which execs, so the pid stays the
+        #: Python process) then ``args``.
+        self.command = [*prefix, *self.args]
         self.popen = subprocess.Popen(
-            self.args,
+            self.command,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -152,6 +161,107 @@ def start_directory(
     return proc, str(line["text"].split()[2])
 
 
+class LiveSystem:
+    """A small running system inside this process, for the tools' tests.
+
+    A directory and two nodes over tcp loopback (random ports), each node's loop in its own
+    thread: ``cam`` publishes ``pose`` (Pose2D, stamped with the wall clock) at ``rate_hz`` from
+    a thread of its own, and, with ``gap_every``, ``gappy`` (Pose2D) whose sequence skips one
+    number after every ``gap_every`` messages (one message "lost" each time); ``ekf`` subscribes
+    to ``pose`` and ``imu0`` (which nobody publishes). Every node publishes its status every
+    ``status_period_s``. Returns once the directory lists them; :meth:`close` stops it all.
+    """
+
+    def __init__(
+        self, rate_hz: float = 200.0, *, gap_every: int = 0, status_period_s: float = 0.2
+    ) -> None:
+        import numpy as np
+
+        from vind.msg import MessageKind, encode, sensor_message
+        from vind.node import InprocSystem
+        from vind.transport import DirectoryClient, TransportOptions
+
+        transport = TransportOptions(
+            reconnect_ivl_s=0.05,
+            reconnect_ivl_max_s=0.2,
+            heartbeat_ivl_s=0.2,
+            heartbeat_timeout_s=0.6,
+            heartbeat_ttl_s=0.6,
+        )
+        self.system = InprocSystem(
+            kind="tcp",
+            ttl_s=1.5,
+            refresh_s=0.2,
+            status_period_s=status_period_s,
+            transport=transport,
+        )
+        self.rate_hz = rate_hz
+        self.sent = 0
+        self.gaps = 0
+        self._stop = threading.Event()
+        try:
+            cam, ekf = self.system.node("cam"), self.system.node("ekf")
+            self.pose = cam.publisher("pose", MessageKind.POSE2D)
+            self.gappy = cam.publisher("gappy", MessageKind.POSE2D) if gap_every else None
+            self.ekf_pose = ekf.subscribe("pose", lambda _m: None, MessageKind.POSE2D)
+            ekf.subscribe("imu0", lambda _m: None, MessageKind.ACCEL3D)
+            self.system.start()
+            self.endpoint = self.system.directory.endpoint
+            cov = np.eye(3) * 0.01
+
+            def publish() -> None:
+                seq = 0
+                period = 1.0 / rate_hz
+                next_t = time.monotonic()
+                while not self._stop.is_set():
+                    m = sensor_message(
+                        MessageKind.POSE2D,
+                        time.time_ns(),
+                        [1.0, 2.0, 0.5],
+                        cov,
+                        frame_id="odom",
+                        source_id="cam",
+                    )
+                    self.pose.publish(m)
+                    if self.gappy is not None:
+                        self.gappy.publish_payload(encode(m.with_seq(seq)), seq)
+                        seq += 1
+                        if self.sent % gap_every == gap_every - 1:
+                            seq += 1
+                            self.gaps += 1
+                    self.sent += 1
+                    next_t += period
+                    self._stop.wait(max(0.0, next_t - time.monotonic()))
+
+            self._thread = threading.Thread(target=publish, name="live-publisher", daemon=True)
+            self._thread.start()
+            with DirectoryClient(self.endpoint) as client:
+                deadline = time.monotonic() + 10.0
+                while True:
+                    nodes = {n.name: n for n in client.list_nodes()}
+                    if {"cam", "ekf"} <= nodes.keys() and nodes["ekf"].subscriptions:
+                        break
+                    if time.monotonic() > deadline:
+                        raise AssertionError(f"live system not registered: {sorted(nodes)}")
+                    time.sleep(0.02)
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        self._stop.set()
+        thread = getattr(self, "_thread", None)
+        if thread is not None:
+            thread.join(5.0)
+        self.system.close()
+
+    def __enter__(self) -> LiveSystem:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 # --- the processes ----------------------------------------------------------------------------
 
 
@@ -172,6 +282,7 @@ def _options(ns: argparse.Namespace) -> Any:
 
     transport = TransportOptions(
         hwm=ns.hwm,
+        bind_host=ns.bind_host,
         reconnect_ivl_s=0.05,
         reconnect_ivl_max_s=0.2,
         heartbeat_ivl_s=0.2,
@@ -200,6 +311,8 @@ def _options(ns: argparse.Namespace) -> Any:
 
 
 def _run_pub(ns: argparse.Namespace) -> int:
+    import dataclasses
+
     import numpy as np
 
     from vind.msg import MessageKind, NodeStatus, sensor_message
@@ -221,6 +334,8 @@ def _run_pub(ns: argparse.Namespace) -> int:
                 return
             if big:
                 pub.publish_raw(NodeStatus(node=ns.name, last_error=blob))
+            elif ns.stamp_now:  # CLOCK_MONOTONIC is one clock for the whole machine
+                pub.publish(dataclasses.replace(msg, stamp_ns=time.monotonic_ns(), clock=1))
             else:
                 pub.publish(msg)
             sent += 1
@@ -261,12 +376,17 @@ def _run_sub(ns: argparse.Namespace) -> int:
         if raw.instance not in instances:
             instances.append(raw.instance)
 
-    sub = node.subscribe(ns.topic, on_message, NodeStatus if big else MessageKind.POSE2D)
+    track = _Tracker() if ns.track else None
+    sink = track.on_message if track is not None else on_message
+    sub = node.subscribe(ns.topic, sink, NodeStatus if big else MessageKind.POSE2D)
     raw = node.subscribe(ns.topic, on_raw) if not slow else None
+    if track is not None:
+        node.timer(0.01, lambda: track.watch(sub.subscriber.sockets))
 
     def report() -> None:
         st = sub.stats
         _emit(
+            **(track.report() if track is not None else {}),
             event="stats",
             received=st.messages,
             lost=st.lost,
@@ -289,6 +409,92 @@ def _run_sub(ns: argparse.Namespace) -> int:
     return 0
 
 
+class _Tracker:
+    """``sub --track``: arrival gaps, latency of messages stamped by ``pub --stamp-now``, and
+    the connection events of the subscriber's sockets (ZeroMQ socket monitors)."""
+
+    GAP_S = 0.5  # an arrival gap longer than this is an outage
+    STALE_S = 0.5  # a message older than this on arrival is stale
+
+    def __init__(self) -> None:
+        self.last_ns = 0
+        self.last_seq = -1
+        self.max_gap_s = 0.0
+        self.gaps: list[dict[str, Any]] = []
+        self.stale = 0
+        self.latency_max_ms = 0.0  # since the previous report
+        self.events: list[list[Any]] = []
+        self._monitors: dict[Any, Any] = {}
+
+    def on_message(self, m: Any) -> None:
+        now = time.monotonic_ns()
+        latency_s = (now - m.stamp_ns) / 1e9
+        self.latency_max_ms = max(self.latency_max_ms, latency_s * 1e3)
+        if latency_s > self.STALE_S:
+            self.stale += 1
+        if self.last_ns:
+            gap_s = (now - self.last_ns) / 1e9
+            self.max_gap_s = max(self.max_gap_s, gap_s)
+            if gap_s > self.GAP_S:
+                self.gaps.append(
+                    {
+                        "start_ns": self.last_ns,
+                        "end_ns": now,
+                        "seq_before": self.last_seq,
+                        "seq_after": m.seq,
+                        "first_latency_ms": latency_s * 1e3,
+                        "after_max_latency_ms": latency_s * 1e3,
+                        "after_count": 1,
+                    }
+                )
+                del self.gaps[:-10]
+        if self.gaps and now - self.gaps[-1]["end_ns"] < 1_000_000_000:
+            g = self.gaps[-1]
+            if now != g["end_ns"]:
+                g["after_count"] += 1
+                g["after_max_latency_ms"] = max(g["after_max_latency_ms"], latency_s * 1e3)
+        self.last_ns = now
+        self.last_seq = m.seq
+
+    def watch(self, sockets: Sequence[Any]) -> None:
+        import zmq
+        from zmq.utils.monitor import recv_monitor_message
+
+        for sock in sockets:
+            if sock not in self._monitors:
+                self._monitors[sock] = sock.get_monitor_socket(
+                    zmq.EVENT_CONNECTED | zmq.EVENT_DISCONNECTED
+                )
+        for sock, mon in list(self._monitors.items()):
+            while True:
+                try:
+                    ev = recv_monitor_message(mon, zmq.NOBLOCK)
+                except zmq.Again:
+                    break
+                except zmq.ZMQError:
+                    mon.close(0)
+                    del self._monitors[sock]
+                    break
+                what = {zmq.EVENT_CONNECTED: "connected", zmq.EVENT_DISCONNECTED: "disconnected"}
+                name = what.get(ev["event"])
+                if name is not None:
+                    self.events.append([time.monotonic_ns(), name])
+                    del self.events[:-20]
+
+    def report(self) -> dict[str, Any]:
+        out = {
+            "now_ns": time.monotonic_ns(),
+            "last_arrival_ns": self.last_ns,
+            "max_gap_s": self.max_gap_s,
+            "gaps": self.gaps,
+            "stale": self.stale,
+            "latency_max_ms": self.latency_max_ms,
+            "conn_events": self.events,
+        }
+        self.latency_max_ms = 0.0
+        return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m vind.transport._testproc")
     parser.add_argument("role", choices=("pub", "sub"))
@@ -307,6 +513,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--keys-dir", default=None)
     parser.add_argument("--publishers", default="{}", help="JSON: topic -> allowed node names")
     parser.add_argument("--allow-subscribers", nargs="*", default=None)
+    parser.add_argument("--bind-host", default="127.0.0.1", help="publishers bind here")
+    parser.add_argument(
+        "--stamp-now", action="store_true", help="pub: stamp each message time.monotonic_ns()"
+    )
+    parser.add_argument(
+        "--track", action="store_true", help="sub: arrival gaps, latency, connection events"
+    )
     ns = parser.parse_args(argv)
     import logging
 
