@@ -3,6 +3,8 @@ even when the live messages arrive out of order (within the lag window)."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from vind.config import load_config
@@ -15,8 +17,8 @@ from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 
 
-def _received(node: FilterNode) -> int:
-    return sum(s.received for s in node.core.stats.values())
+def _caught_up(node: FilterNode, sent: int) -> bool:
+    return sum(s.received for s in node.core.stats.values()) >= sent
 
 
 def test_live_filter_node_equals_replay() -> None:
@@ -50,7 +52,7 @@ def test_live_filter_node_equals_replay() -> None:
                 _, name, msg = events[i]
                 pubs[name].publish(msg)
                 sent += 1
-            system.spin_until(lambda: _received(live) >= sent, timeout_s=30)
+            system.spin_until(functools.partial(_caught_up, live, sent), timeout_s=30)
     assert sum(s.late for s in live.core.stats.values()) == 0
     assert np.array_equal(live.core.belief.x, offline.core.belief.x)
     assert np.array_equal(live.core.belief.P, offline.core.belief.P)
