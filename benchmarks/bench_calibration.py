@@ -1,7 +1,8 @@
 """Autocalibration end to end: vind.sim's ``calibration_imu_two_pose`` (200 Hz IMU + two 100 Hz
 pose sensors) for 30, 60 and 120 s, cross-validation of the knot spacing included.
 
-Figures: wall time, LM iterations, chosen knot spacing and the worst delay / lever-arm /
+Figures: wall and CPU time (all threads; steadier than wall time on a shared machine), LM
+iterations, chosen knot spacing and the worst delay / lever-arm /
 rotation error of each run; the growth of the time with the duration (linear: 60 s ≈ 2×,
 120 s ≈ 4×); and, side by side, the banded-Cholesky + Schur solve of the normal equations
 against what a user would otherwise write — a dense Cholesky of the same matrix — at the size
@@ -121,16 +122,20 @@ def run(durations_s: tuple[float, ...] = (30.0, 60.0, 120.0), seed: int = 0) -> 
     calibrate(_series(warm), problem)
     figures["warmup_5s_recording_s"] = time.perf_counter() - t0
     times: dict[float, float] = {}
+    cpus: dict[float, float] = {}
     for d in durations_s:
         rec = simulate(calibration_imu_two_pose(d), seed)
         series = _series(rec)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         result = calibrate(series, problem)
         elapsed = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         times[d] = elapsed
+        cpus[d] = cpu
         key = f"{d:.0f}s"
         d_tau, d_t, d_R = _errors(result, rec)
         figures[f"calibrate_{key}_wall_s"] = elapsed
+        figures[f"calibrate_{key}_cpu_s"] = cpu
         figures[f"calibrate_{key}_iterations"] = float(result.iterations)
         figures[f"calibrate_{key}_knot_spacing_s"] = result.knot_spacing_s
         figures[f"calibrate_{key}_cv_candidates"] = float(len(result.cross_validation))
@@ -140,7 +145,8 @@ def run(durations_s: tuple[float, ...] = (30.0, 60.0, 120.0), seed: int = 0) -> 
         figures[f"calibrate_{key}_seconds_per_recorded_s"] = elapsed / d
     base = durations_s[0]
     for d in durations_s[1:]:
-        figures[f"growth_{d:.0f}s_over_{base:.0f}s"] = times[d] / times[base]
+        figures[f"growth_{d:.0f}s_over_{base:.0f}s_wall"] = times[d] / times[base]
+        figures[f"growth_{d:.0f}s_over_{base:.0f}s_cpu"] = cpus[d] / cpus[base]
     # side by side at the size of the 30 s problem (Δt = 0.05 s: ~600 control points)
     banded, dense = _solve_ratio(n_control=603, n_cal=26)
     figures["solve_banded_schur_s"] = banded
