@@ -3,6 +3,7 @@ curve, residual statistics and warnings; and the configuration fragment of the f
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -140,6 +141,48 @@ class CalibrationResult:
     warnings: tuple[str, ...]
     trajectory: SplineTrajectory = field(repr=False)
     t0_ns: int = 0
+
+    def report(self) -> str:
+        """A plain-text summary for people: estimates ± std per sensor, residuals before and
+        after, the cross-validation curve and the warnings."""
+        lines = [
+            f"calibration: reference {self.reference!r}, knot spacing {self.knot_spacing_s:g} s, "
+            f"{self.iterations} iterations, {self.elapsed_s:.1f} s",
+            f"objective {self.cost_before:.6g} -> {self.cost_after:.6g}",
+        ]
+        for name, s in self.sensors.items():
+            est = ", ".join(s.estimated) or "nothing"
+            lines.append(f"{name} ({s.modality.value}; estimated: {est}):")
+            if s.group != name:
+                lines.append(f"  frame and clock of {s.group!r}")
+            t = ", ".join(
+                f"{x:+.4f}±{e:.1g}" for x, e in zip(s.translation, s.translation_std, strict=True)
+            )
+            lines.append(f"  translation [m]      {t}")
+            q = ", ".join(f"{x:+.6f}" for x in s.rotation_wxyz)
+            rs = ", ".join(f"{math.degrees(e):.2g}" for e in s.rotation_std_rad)
+            lines.append(f"  rotation (w,x,y,z)   {q}  (std {rs} deg)")
+            lines.append(f"  time offset [s]      {s.time_offset_s:+.6f}±{s.time_offset_std_s:.1g}")
+            if s.bias:
+                b = ", ".join(f"{x:+.5f}±{e:.1g}" for x, e in zip(s.bias, s.bias_std, strict=True))
+                lines.append(f"  bias                 {b}")
+            lines.append(
+                f"  residuals            whitened RMS {s.residuals_before.whitened_rms:.3g} -> "
+                f"{s.residuals_after.whitened_rms:.3g} ({s.residuals_after.count} samples)"
+            )
+        if self.gravity_m_s2 is not None:
+            g = ", ".join(f"{x:+.4f}" for x in self.gravity_m_s2)
+            lines.append(f"gravity [m/s²]         {g}")
+        if self.cross_validation:
+            lines.append("cross-validation (Δt s, parameters, identification, validation):")
+            for p in self.cross_validation:
+                mark = "  <- chosen" if p.knot_spacing_s == self.knot_spacing_s else ""
+                lines.append(
+                    f"  {p.knot_spacing_s:8.4f} {p.n_parameters:7d} "
+                    f"{p.identification_cost:12.5g} {p.validation_cost:12.5g}{mark}"
+                )
+        lines.extend(f"warning: {w}" for w in self.warnings)
+        return "\n".join(lines)
 
     def to_config_fragment(self) -> dict[str, Any]:
         """The estimates shaped as the filter configuration takes them (a plain dict)::

@@ -217,6 +217,9 @@ def test_fixed_quantities_stay_fixed_and_errors_name_the_sensor() -> None:
     assert s.estimated == ("rotation", "time_offset")
     assert result.cross_validation == ()
     assert steps and all(np.isfinite(x.cost) for x in steps)
+    text = result.report()
+    assert "twist (twist; estimated: rotation, time_offset):" in text
+    assert "time offset [s]" in text and "whitened RMS" in text
     assert result.iterations >= len([x for x in steps if x.stage.startswith("final")])
     with pytest.raises(CalibrationError, match="missing: twist"):
         calibrate({"mocap": rec.series["mocap"]}, problem)
