@@ -24,6 +24,12 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--filter", action="append", dest="filters", metavar="NAME", help="only this filter"
     )
+    p.add_argument(
+        "--rate",
+        type=float,
+        help="publish the recording through the transport at RATE x real time into live filter "
+        "nodes (default: feed the filters directly, as fast as possible)",
+    )
     p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     p.set_defaults(func=run)
 
@@ -36,7 +42,12 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     config = load_config(args.config)
     recording = open_recording(args.recording)
-    result = replay(config, recording, args.filters)
+    if args.rate is not None:
+        from vind.node.paced import replay_paced
+
+        result = replay_paced(config, recording, args.rate, args.filters)
+    else:
+        result = replay(config, recording, args.filters)
     files = write_outputs(result, args.output)
     if not args.quiet:
         print((args.output / "summary.txt").read_text(encoding="utf-8"), end="")
