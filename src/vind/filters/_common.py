@@ -18,11 +18,11 @@ EF: FloatArray = np.zeros(_mk.FP_SIZE)
 
 
 def state_array(a: ArrayLike) -> FloatArray:
-    """``a`` itself if it is a writeable C-contiguous float64 array, else a float64 copy.
+    """``a`` itself if it is a float64 ndarray (as every belief a filter returns), else a copy.
 
-    The kernel is compiled for exactly that array type; anything else (a read-only message
-    view, a list, float32) is copied so that no second specialisation gets compiled.
+    Deliberately cheap (this runs on every step): a read-only or strided float64 array is
+    passed through and works, at the price of one more kernel specialisation compiled once.
     """
-    if type(a) is np.ndarray and a.dtype == _F64 and a.flags.c_contiguous and a.flags.writeable:
+    if type(a) is np.ndarray and a.dtype is _F64:
         return a
     return np.array(a, dtype=np.float64, order="C")

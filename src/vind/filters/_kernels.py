@@ -28,13 +28,19 @@ from vind.models._kernels import (
     _linear_matrices,
     boxminus,
     boxplus,
+    dot,
     lin2,
     meas_noise,
     meas_residual,
     meas_select,
     mlin2,
+    mm,
+    mmt,
     motion_f,
     motion_Q,
+    mtv,
+    mv,
+    sandwich,
     unflatten,
     vscale,
 )
@@ -128,10 +134,10 @@ def symmetrize(P: np.ndarray) -> np.ndarray:
 def kf_predict(
     F: np.ndarray, B: np.ndarray, Q: np.ndarray, x: np.ndarray, P: np.ndarray, u: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    xn = F @ x  # x = F x + B u
+    xn = mv(F, x)  # x = F x + B u
     if B.shape[1] > 0:
-        xn = lin2(xn, 1.0, B @ u, 1.0)
-    Pn = mlin2(F @ P @ F.T, 1.0, Q, 1.0)  # P = F P Fᵀ + Q
+        xn = lin2(xn, 1.0, mv(B, u), 1.0)
+    Pn = mlin2(sandwich(F, P), 1.0, Q, 1.0)  # P = F P Fᵀ + Q
     return xn, symmetrize(Pn)
 
 
@@ -139,19 +145,20 @@ def kf_predict(
 def kf_update(
     H: np.ndarray, x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray, gate: float
 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool]:
-    y = lin2(z, 1.0, H @ x, -1.0)  # y = z − H x
-    S = symmetrize(mlin2(H @ P @ H.T, 1.0, R, 1.0))  # S = H P Hᵀ + R
+    y = lin2(z, 1.0, mv(H, x), -1.0)  # y = z − H x
+    PHt = mmt(P, H)
+    S = symmetrize(mlin2(mm(H, PHt), 1.0, R, 1.0))  # S = H P Hᵀ + R
     ok, L = chol(S)
     if not ok:
         return S_NOT_PD, x.copy(), P.copy(), y, S, math.nan, False
     Si = chol_solve(L, np.eye(S.shape[0]))  # S⁻¹
-    K = P @ H.T @ Si  # K = P Hᵀ S⁻¹
-    nis = y @ (Si @ y)  # NIS = yᵀ S⁻¹ y
+    K = mm(PHt, Si)  # K = P Hᵀ S⁻¹
+    nis = dot(y, mv(Si, y))  # NIS = yᵀ S⁻¹ y
     if nis > gate:
         return OK, x.copy(), P.copy(), y, S, nis, True
-    xn = lin2(x, 1.0, K @ y, 1.0)  # x = x + K y
-    IKH = mlin2(np.eye(x.size), 1.0, K @ H, -1.0)
-    Pn = mlin2(IKH @ P @ IKH.T, 1.0, K @ R @ K.T, 1.0)  # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
+    xn = lin2(x, 1.0, mv(K, y), 1.0)  # x = x + K y
+    IKH = mlin2(np.eye(x.size), 1.0, mm(K, H), -1.0)
+    Pn = mlin2(sandwich(IKH, P), 1.0, mmt(mm(K, R), K), 1.0)  # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
     return OK, xn, symmetrize(Pn), y, S, nis, False
 
 
@@ -171,7 +178,7 @@ def ekf_predict(
 ) -> tuple[np.ndarray, np.ndarray]:
     xn, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
     Q = motion_Q(mid, prm, Qc, x, u, dt)
-    Pn = mlin2(F @ P @ F.T, 1.0, Q, 1.0)  # P = F P Fᵀ + Q
+    Pn = mlin2(sandwich(F, P), 1.0, Q, 1.0)  # P = F P Fᵀ + Q
     return xn, symmetrize(Pn)
 
 
@@ -192,15 +199,37 @@ def _gain_update(
     if not ok:
         return S_NOT_PD, x.copy(), P.copy(), math.nan, False
     w = chol_solve_vec(L, y)
-    nis = y @ w  # NIS = yᵀ S⁻¹ y
+    nis = dot(y, w)  # NIS = yᵀ S⁻¹ y
     if nis > gate:
         return OK, x.copy(), P.copy(), nis, True
     K = chol_solve(L, Pxz.T.copy()).T.copy()  # K = P Hᵀ S⁻¹ (S Kᵀ = H P)
-    xn = boxplus(mid, x, K @ y)  # x = x ⊞ K y
-    IKH = mlin2(np.eye(P.shape[0]), 1.0, K @ H, -1.0)
-    # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
-    Pn = mlin2(IKH @ P @ IKH.T, 1.0, K @ HPHt_or_R @ K.T, 1.0)
-    return OK, xn, symmetrize(Pn), nis, False
+    xn = boxplus(mid, x, mv(K, y))  # x = x ⊞ K y
+    return OK, xn, joseph(P, K, H, HPHt_or_R), nis, False
+
+
+@njit(cache=True)
+def joseph(P: np.ndarray, K: np.ndarray, H: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """P = (I − K H) P (I − K H)ᵀ + K R Kᵀ, symmetrised (few allocations, zeros skipped)."""
+    n = P.shape[0]
+    m = K.shape[1]
+    A = np.zeros((n, n))  # A = I − K H
+    for i in range(n):
+        A[i, i] = 1.0
+        for r in range(m):
+            kir = K[i, r]
+            for j in range(n):
+                A[i, j] -= kir * H[r, j]
+    Pn = sandwich(A, P)
+    KR = mm(K, R)
+    for i in range(n):
+        for j in range(i + 1):
+            acc = 0.0
+            for r in range(m):
+                acc += KR[i, r] * K[j, r]
+            v = 0.5 * (Pn[i, j] + Pn[j, i]) + acc
+            Pn[i, j] = v
+            Pn[j, i] = v
+    return Pn
 
 
 @njit(cache=True)
@@ -221,8 +250,8 @@ def ekf_update(
     y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
     if used.size == 0:
         return OK, x.copy(), P.copy(), y, Ru, 0.0, False, used
-    PHt = P @ H.T
-    S = symmetrize(mlin2(H @ PHt, 1.0, Ru, 1.0))  # S = H P Hᵀ + R
+    PHt = mmt(P, H)
+    S = symmetrize(mlin2(mm(H, PHt), 1.0, Ru, 1.0))  # S = H P Hᵀ + R
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, PHt, Ru, H, gate)
     return st, xn, Pn, y, S, nis, gated, used
 
@@ -338,7 +367,7 @@ def ukf_update(
     E = np.empty((N, m))
     for i in range(N):
         E[i], _ = meas_residual(mid, ndx, iprm, fprm, X[i], z, used, bool(0))
-    y = Wm @ E  # y = z − Σ Wmᵢ h(χᵢ)
+    y = mtv(E, Wm)  # y = z − Σ Wmᵢ h(χᵢ)
     Dz = np.empty((N, m))  # −(h(χᵢ) − ẑ)
     Dx = np.empty((N, n))
     for i in range(N):
@@ -356,7 +385,7 @@ def ukf_update(
     if not okp:
         return P_NOT_PD, x.copy(), P.copy(), y, S, math.nan, False, used
     H = chol_solve(LP, Pxz).T.copy()
-    Reff = symmetrize(mlin2(S, 1.0, H @ Pxz, -1.0))
+    Reff = symmetrize(mlin2(S, 1.0, mm(H, Pxz), -1.0))
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, Pxz, Reff, H, gate)
     return st, xn, Pn, y, S, nis, gated, used
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from numpy.typing import ArrayLike
 
-from vind.filters._common import E1, E2, EF, EI, state_array
-from vind.filters._kernels import OP_EKF_PREDICT, OP_EKF_UPDATE, run
+from vind.filters._common import state_array
+from vind.filters._kernels import ekf_predict, ekf_update
 from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
@@ -35,28 +35,16 @@ class ExtendedKalmanFilter:
         P = state_array(belief[1])
         if x.shape[0] != motion_model.dim_x or P.shape[0] != motion_model.dim_dx:
             check_belief(belief, motion_model, "ExtendedKalmanFilter.predict")
-        r = run(
-            OP_EKF_PREDICT,
+        xn, Pn = ekf_predict(
             motion_model.kernel_id,
-            motion_model.dim_dx,
             motion_model.params,
             motion_model.Qc,
-            EI,
-            EF,
             x,
             P,
             motion_model.input_array(u),
             float(dt_s),
-            E1,
-            E2,
-            -1,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1,
         )
-        return Belief(r[1], r[2])
+        return Belief(xn, Pn)
 
     def update(
         self,
@@ -85,26 +73,17 @@ class ExtendedKalmanFilter:
         if x.shape[0] != mm.dim_x or P.shape[0] != mm.dim_dx:
             check_belief(belief, mm, "ExtendedKalmanFilter.update")
         za, Ra = measurement_model.prepare(z, R)
-        st, xn, Pn, y, S, nis, gated, used = run(
-            OP_EKF_UPDATE,
+        st, xn, Pn, y, S, nis, gated, used = ekf_update(
             mm.kernel_id,
             mm.dim_dx,
-            mm.params,
-            mm.Qc,
             measurement_model.iparams,
             measurement_model.fparams,
             x,
             P,
-            E1,
-            0.0,
             za,
             Ra,
             -1 if mask is None else mask_bits(mask, measurement_model.dim),
             gate_value(nis_gate),
-            0.0,
-            0.0,
-            0.0,
-            1,
         )
         if st:
             check_status(st, "ExtendedKalmanFilter.update")

@@ -5,8 +5,8 @@ from __future__ import annotations
 from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
-from vind.filters._common import E1, E2, EF, EI, state_array
-from vind.filters._kernels import OP_UKF_PREDICT, OP_UKF_UPDATE, run
+from vind.filters._common import state_array
+from vind.filters._kernels import ukf_predict, ukf_update
 from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
@@ -59,22 +59,14 @@ class UnscentedKalmanFilter:
         P = state_array(belief[1])
         if x.shape[0] != motion_model.dim_x or P.shape[0] != motion_model.dim_dx:
             check_belief(belief, motion_model, "UnscentedKalmanFilter.predict")
-        st, xn, Pn, _, _, _, _, _ = run(
-            OP_UKF_PREDICT,
+        st, xn, Pn = ukf_predict(
             motion_model.kernel_id,
-            motion_model.dim_dx,
             motion_model.params,
             motion_model.Qc,
-            EI,
-            EF,
             x,
             P,
             motion_model.input_array(u),
             float(dt_s),
-            E1,
-            E2,
-            -1,
-            0.0,
             self.alpha,
             self.beta,
             self.kappa,
@@ -101,18 +93,13 @@ class UnscentedKalmanFilter:
         if x.shape[0] != mm.dim_x or P.shape[0] != mm.dim_dx:
             check_belief(belief, mm, "UnscentedKalmanFilter.update")
         za, Ra = measurement_model.prepare(z, R)
-        st, xn, Pn, y, S, nis, gated, used = run(
-            OP_UKF_UPDATE,
+        st, xn, Pn, y, S, nis, gated, used = ukf_update(
             mm.kernel_id,
             mm.dim_dx,
-            mm.params,
-            mm.Qc,
             measurement_model.iparams,
             measurement_model.fparams,
             x,
             P,
-            E1,
-            0.0,
             za,
             Ra,
             -1 if mask is None else mask_bits(mask, measurement_model.dim),
@@ -120,7 +107,6 @@ class UnscentedKalmanFilter:
             self.alpha,
             self.beta,
             self.kappa,
-            1,
         )
         if st:
             check_status(st, "UnscentedKalmanFilter.update")

@@ -141,6 +141,101 @@ def mlin3(
 
 
 @njit(cache=True)
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """aᵀ b."""
+    acc = 0.0
+    for i in range(a.size):
+        acc += a[i] * b[i]
+    return acc
+
+
+@njit(cache=True)
+def mv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A v."""
+    n, k = A.shape
+    out = np.zeros(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(k):
+            acc += A[i, j] * v[j]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def mtv(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Aᵀ v."""
+    n, k = A.shape
+    out = np.zeros(k)
+    for i in range(n):
+        vi = v[i]
+        for j in range(k):
+            out[j] += A[i, j] * vi
+    return out
+
+
+@njit(cache=True)
+def mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A B by loops, skipping zeros of A (small and sparse products: BLAS call overhead and
+    the allocation dominate below ~10x10)."""
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for q in range(k):
+            a = A[i, q]
+            if a != 0.0:
+                for j in range(m):
+                    out[i, j] += a * B[q, j]
+    return out
+
+
+@njit(cache=True)
+def mtm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Aᵀ B."""
+    k, n = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for q in range(k):
+        for i in range(n):
+            a = A[q, i]
+            if a != 0.0:
+                for j in range(m):
+                    out[i, j] += a * B[q, j]
+    return out
+
+
+@njit(cache=True)
+def mmt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A Bᵀ."""
+    n, k = A.shape
+    m = B.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for q in range(k):
+                acc += A[i, q] * B[j, q]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True)
+def sandwich(A: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """A P Aᵀ skipping the zeros of A (F and I − K H are sparse: identity plus a few terms)."""
+    n, k = A.shape
+    AP = mm(A, P)
+    out = np.zeros((n, n))
+    for j in range(n):
+        for q in range(k):
+            a = A[j, q]
+            if a != 0.0:
+                for i in range(n):
+                    out[i, j] += AP[i, q] * a
+    return out
+
+
+@njit(cache=True)
 def unflatten(a: np.ndarray, start: int, n: int, m: int) -> np.ndarray:
     """(n, m) matrix from a[start : start + n m], row-major (no reshape: its error path alone
     costs seconds of compile)."""
@@ -205,7 +300,7 @@ def so3_exp(phi: np.ndarray) -> np.ndarray:
         a = math.sin(th) / th
         b = (1.0 - math.cos(th)) / th2
     K = skew(phi)
-    return eye_plus(a, K, b, K @ K)
+    return eye_plus(a, K, b, mm(K, K))
 
 
 @njit(cache=True)
@@ -238,8 +333,8 @@ def quat_from_matrix(R: np.ndarray) -> np.ndarray:
         q[2] = (R[1, 2] + R[2, 1]) / s
         q[3] = 0.25 * s
     if q[0] < 0.0:
-        return vscale(q, -1.0 / math.sqrt(q @ q))
-    return vscale(q, 1.0 / math.sqrt(q @ q))
+        return vscale(q, -1.0 / math.sqrt(dot(q, q)))
+    return vscale(q, 1.0 / math.sqrt(dot(q, q)))
 
 
 @njit(cache=True)
@@ -250,7 +345,7 @@ def quat_log(q: np.ndarray) -> np.ndarray:
     if w < 0.0:
         w = -w
         v = vscale(v, -1.0)
-    n = math.sqrt(v @ v)
+    n = math.sqrt(dot(v, v))
     if n < 1e-8:
         # φ = 2 atan2(n, w) v / n ≈ 2 v / w (1 - n²/(3 w²))
         return vscale(v, (2.0 / w) * (1.0 - n * n / (3.0 * w * w)))
@@ -266,7 +361,7 @@ def so3_log(R: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def quat_exp(phi: np.ndarray) -> np.ndarray:
     """q_wxyz of the rotation vector φ."""
-    th2 = phi @ phi
+    th2 = dot(phi, phi)
     q = np.empty(4)
     if th2 < 1e-16:
         q[0] = 1.0 - th2 / 8.0
@@ -302,7 +397,7 @@ def quat_conj(q: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def matrix_from_quat(q: np.ndarray) -> np.ndarray:
     """R(q) of a q_wxyz (normalised first)."""
-    n = math.sqrt(q @ q)
+    n = math.sqrt(dot(q, q))
     w = q[0] / n
     x = q[1] / n
     y = q[2] / n
@@ -323,24 +418,24 @@ def matrix_from_quat(q: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def so3_jr(phi: np.ndarray) -> np.ndarray:
     """Right Jacobian J_r(φ): Exp(φ + δ) ≈ Exp(φ) Exp(J_r(φ) δ)."""
-    th2 = phi @ phi
+    th2 = dot(phi, phi)
     K = skew(phi)
     if th2 < 1e-12:
-        return eye_plus(-0.5, K, 1.0 / 6.0, K @ K)
+        return eye_plus(-0.5, K, 1.0 / 6.0, mm(K, K))
     th = math.sqrt(th2)
-    return eye_plus(-(1.0 - math.cos(th)) / th2, K, (th - math.sin(th)) / (th2 * th), K @ K)
+    return eye_plus(-(1.0 - math.cos(th)) / th2, K, (th - math.sin(th)) / (th2 * th), mm(K, K))
 
 
 @njit(cache=True)
 def so3_jl_inv(phi: np.ndarray) -> np.ndarray:
     """Inverse left Jacobian J_l⁻¹(φ): Log(Exp(δ) Exp(φ)) ≈ φ + J_l⁻¹(φ) δ."""
-    th2 = phi @ phi
+    th2 = dot(phi, phi)
     K = skew(phi)
     if th2 < 1e-12:
-        return eye_plus(-0.5, K, 1.0 / 12.0, K @ K)
+        return eye_plus(-0.5, K, 1.0 / 12.0, mm(K, K))
     th = math.sqrt(th2)
     c = 1.0 / th2 - (1.0 + math.cos(th)) / (2.0 * th * math.sin(th))
-    return eye_plus(-0.5, K, c, K @ K)
+    return eye_plus(-0.5, K, c, mm(K, K))
 
 
 @njit(cache=True)
@@ -491,18 +586,18 @@ def _imu3d(
     R = matrix_from_quat(x[6:10])
     a = lin2(u[0:3], 1.0, x[10:13], -1.0)  # a = a_m − b_a
     w = lin2(u[3:6], 1.0, x[13:16], -1.0)  # ω = ω_m − b_g
-    aw = R @ a  # a_world = R a + g_w
+    aw = mv(R, a)  # a_world = R a + g_w
     aw[2] -= g
     xn = x.copy()
     xn[0:3] = lin3(x[0:3], 1.0, x[3:6], dt, aw, 0.5 * dt * dt)  # p' = p + v dt + ½ a_w dt²
     xn[3:6] = lin2(x[3:6], 1.0, aw, dt)  # v' = v + a_w dt
     phi = vscale(w, dt)
     qn = quat_mul(x[6:10], quat_exp(phi))  # q' = q ⊗ Exp(ω dt)
-    xn[6:10] = vscale(qn, 1.0 / math.sqrt(qn @ qn))
+    xn[6:10] = vscale(qn, 1.0 / math.sqrt(dot(qn, qn)))
     if not want_F:
         return xn, np.empty((0, 0))
     F = np.eye(15)
-    Ra = R @ skew(a)
+    Ra = mm(R, skew(a))
     for i in range(3):
         F[i, 3 + i] = dt
         for j in range(3):
@@ -534,8 +629,8 @@ def _omni3d(
     a = x[12:15]
     d = lin2(v, dt, a, 0.5 * dt * dt)
     xn = x.copy()
-    xn[0:3] = lin2(x[0:3], 1.0, Rot @ d, 1.0)  # p' = p + R(rpy) (v dt + ½ a dt²)
-    xn[3:6] = lin2(x[3:6], 1.0, T @ w, dt)  # rpy' = rpy + T(roll, pitch) ω dt
+    xn[0:3] = lin2(x[0:3], 1.0, mv(Rot, d), 1.0)  # p' = p + R(rpy) (v dt + ½ a dt²)
+    xn[3:6] = lin2(x[3:6], 1.0, mv(T, w), dt)  # rpy' = rpy + T(roll, pitch) ω dt
     xn[6:9] = lin2(v, 1.0, a, dt)  # v' = v + a dt
     for i in range(3, 6):
         xn[i] = wrap(xn[i])
@@ -559,17 +654,17 @@ def _omni3d(
     dRx = np.array([[0.0, 0.0, 0.0], [0.0, -sr, -cr], [0.0, cr, -sr]])
     dRy = np.array([[-sp, 0.0, cp], [0.0, 0.0, 0.0], [-cp, 0.0, -sp]])
     dRz = np.array([[-sy, -cy, 0.0], [cy, -sy, 0.0], [0.0, 0.0, 0.0]])
-    col_r = Rz @ (Ry @ (dRx @ d))
-    col_p = Rz @ (dRy @ (Rx @ d))
-    col_y = dRz @ (Ry @ (Rx @ d))
+    col_r = mv(Rz, mv(Ry, mv(dRx, d)))
+    col_p = mv(Rz, mv(dRy, mv(Rx, d)))
+    col_y = mv(dRz, mv(Ry, mv(Rx, d)))
     tp = sp / cp
     sec2 = 1.0 / (cp * cp)
     dTr = np.array([[0.0, cr * tp, -sr * tp], [0.0, -sr, -cr], [0.0, cr / cp, -sr / cp]])
     dTp = np.array(
         [[0.0, sr * sec2, cr * sec2], [0.0, 0.0, 0.0], [0.0, sr * sp * sec2, cr * sp * sec2]]
     )
-    er = dTr @ w
-    ep = dTp @ w
+    er = mv(dTr, w)
+    ep = mv(dTp, w)
     for i in range(3):
         F[i, 3] = col_r[i]
         F[i, 4] = col_p[i]
@@ -649,9 +744,9 @@ def motion_f(
         return _unicycle2d(x, dt, want_F)
     # MOTION_LINEAR: x' = F x + B u
     F, B = _linear_matrices(prm)
-    xn = F @ x
+    xn = mv(F, x)
     if B.shape[1] > 0:
-        xn = lin2(xn, 1.0, B @ u, 1.0)
+        xn = lin2(xn, 1.0, mv(B, u), 1.0)
     return xn, F
 
 
@@ -706,7 +801,7 @@ def boxplus(mid: int, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
         xn = np.empty(16)
         xn[0:6] = lin2(x[0:6], 1.0, dx[0:6], 1.0)
         q = quat_mul(x[6:10], quat_exp(dx[6:9]))
-        xn[6:10] = vscale(q, 1.0 / math.sqrt(q @ q))
+        xn[6:10] = vscale(q, 1.0 / math.sqrt(dot(q, q)))
         xn[10:16] = lin2(x[10:16], 1.0, dx[9:15], 1.0)
         return xn
     xn = lin2(x, 1.0, dx, 1.0)
@@ -754,7 +849,7 @@ def kinematics(
     if mid == MOTION_IMU3D:
         p[:] = x[0:3]
         R = matrix_from_quat(x[6:10])
-        vb = R.T @ x[3:6]  # v_b = Rᵀ v_w
+        vb = mtv(R, x[3:6])  # v_b = Rᵀ v_w
         Sv = skew(vb)
         for i in range(3):
             J[K_P + i, i] = 1.0
@@ -886,7 +981,7 @@ def meas_residual(
     if kind == MEAS_LINEAR:
         nx = iprm[IP_NX]
         Hl = unflatten(fprm, 0, iprm[IP_DIM], nx)
-        hx = Hl @ x  # h = H x
+        hx = mv(Hl, x)  # h = H x
         H = np.zeros((m, ndx)) if want_H else np.empty((0, 0))
         for r in range(m):
             y[r] = z[used[r]] - hx[used[r]]
@@ -900,32 +995,41 @@ def meas_residual(
     e = np.zeros(6)  # full residual in the 3D component layout
     D = np.zeros((6, K_SIZE))  # −∂e/∂k on the kinematic quantities (k = p, δθ, v, ω, a)
     if kind == MEAS_RANGE:
-        d = lin3(p, 1.0, Rwb @ t, 1.0, fprm[FP_BEACON : FP_BEACON + 3], -1.0)
-        rng = math.sqrt(d @ d)
+        d = lin3(p, 1.0, mv(Rwb, t), 1.0, fprm[FP_BEACON : FP_BEACON + 3], -1.0)
+        rng = math.sqrt(dot(d, d))
         e[0] = z[0] - rng  # h = ‖p + R t − b‖
         uvec = vscale(d, 1.0 / max(rng, 1e-12))
-        G = Rwb @ skew(vscale(t, -1.0))
+        G = mm(Rwb, skew(vscale(t, -1.0)))
+        gu = mtv(G, uvec)
         for j in range(3):
             D[0, K_P + j] = uvec[j]
-            D[0, K_TH + j] = uvec @ G[:, j]
+            D[0, K_TH + j] = gu[j]
         y[0] = e[0]
-        H = (D[0:1, :] @ J) if want_H else np.empty((0, 0))
+        D1 = np.zeros((1, K_SIZE))
+        D1[0, :] = D[0, :]
+        H = mm(D1, J) if want_H else np.empty((0, 0))
         return y, H
     RbsT = np.ascontiguousarray(Rbs.T)
     if kind == MEAS_POSE:
-        ps = lin2(p, 1.0, Rwb @ t, 1.0)  # p_sensor = p + R_wb t_bs
-        G = Rwb @ skew(vscale(t, -1.0))  # ∂p_sensor/∂δθ
+        ps = lin2(p, 1.0, mv(Rwb, t), 1.0)  # p_sensor = p + R_wb t_bs
+        G = mm(Rwb, skew(vscale(t, -1.0)))  # ∂p_sensor/∂δθ
         for i in range(3):
             e[i] = (z[i] if (is3d == 1 or i < 2) else 0.0) - ps[i]
             D[i, K_P + i] = 1.0
             for j in range(3):
                 D[i, K_TH + j] = G[i, j]
-        Rws = Rwb @ Rbs
-        if is3d == 1:
+        need_rot = False
+        for r in range(m):
+            if used[r] >= (3 if is3d == 1 else 2):
+                need_rot = True
+        Rws = mm(Rwb, Rbs)
+        if not need_rot:
+            pass  # position only: the orientation rows are never selected
+        elif is3d == 1:
             Rz = matrix_from_quat(z[3:7])
-            phi = so3_log(Rws.T @ Rz)  # y_rot = Log(R_hᵀ R_z), sensor frame
+            phi = so3_log(mtm(Rws, Rz))  # y_rot = Log(R_hᵀ R_z), sensor frame
             e[3:6] = phi
-            A = so3_jl_inv(phi) @ RbsT  # H_rot = J_l⁻¹(y) R_bsᵀ
+            A = mm(so3_jl_inv(phi), RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
             for i in range(3):
                 for j in range(3):
                     D[3 + i, K_TH + j] = A[i, j]
@@ -939,15 +1043,15 @@ def meas_residual(
             for k in range(3):
                 ek = np.zeros(3)
                 ek[k] = 1.0
-                M = Rws @ skew(ek)
+                M = mm(Rws, skew(ek))
                 gvec[k] = (r00 * M[1, 0] - r10 * M[0, 0]) / den
-            gb = RbsT.T @ gvec
+            gb = mv(Rbs, gvec)
             for j in range(3):
                 D[5, K_TH + j] = gb[j]
     elif kind == MEAS_TWIST:
-        vs = RbsT @ lin2(vb, 1.0, cross(wb, t), 1.0)  # v_s = R_bsᵀ (v_b + ω × t)
-        ws = RbsT @ wb  # ω_s = R_bsᵀ ω
-        A = RbsT @ skew(vscale(t, -1.0))
+        vs = mv(RbsT, lin2(vb, 1.0, cross(wb, t), 1.0))  # v_s = R_bsᵀ (v_b + ω × t)
+        ws = mv(RbsT, wb)  # ω_s = R_bsᵀ ω
+        A = mm(RbsT, skew(vscale(t, -1.0)))
         for i in range(3):
             for j in range(3):
                 D[i, K_V + j] = RbsT[i, j]
@@ -970,15 +1074,15 @@ def meas_residual(
         ac = lin2(
             ab, 1.0, cross(wb, wt), 1.0
         )  # a_sensor_origin = a + ω × (ω × t) (no angular acceleration)
-        Gw = mlin2(skew(wt), -1.0, skew(wb) @ skew(t), -1.0)  # ∂(ω × (ω × t))/∂ω
+        Gw = mlin2(skew(wt), -1.0, mm(skew(wb), skew(t)), -1.0)  # ∂(ω × (ω × t))/∂ω
         B = np.zeros((3, 3))
         if iprm[IP_GRAVITY_REMOVED] == 0:
-            gb = Rwb.T @ np.array([0.0, 0.0, -fprm[FP_GRAVITY]])
+            gb = mtv(Rwb, np.array([0.0, 0.0, -fprm[FP_GRAVITY]]))
             ac = lin2(ac, 1.0, gb, -1.0)  # specific force f = a − R_wbᵀ g_w
             B = skew(vscale(gb, -1.0))  # ∂(−R_wbᵀ g_w)/∂δθ
-        As = RbsT @ ac
-        A1 = RbsT @ Gw
-        A2 = RbsT @ B
+        As = mv(RbsT, ac)
+        A1 = mm(RbsT, Gw)
+        A2 = mm(RbsT, B)
         for i in range(3):
             e[i] = -As[i]
             for j in range(3):
@@ -996,7 +1100,7 @@ def meas_residual(
         Dsel = np.zeros((m, K_SIZE))
         for r in range(m):
             Dsel[r, :] = D[_component_index3(is3d, used[r]), :]
-        H = Dsel @ J
+        H = mm(Dsel, J)
     for r in range(m):
         y[r] = e[_component_index3(is3d, used[r])]
     return y, H

@@ -59,6 +59,17 @@ MaskLike = int | Sequence[bool] | NDArray[np.bool_]
 STANDARD_GRAVITY_M_S2 = 9.80665
 
 
+_F64 = np.dtype(np.float64)
+
+
+def _as_kernel_array(a: ArrayLike) -> FloatArray:
+    """``a`` itself if a writeable C-contiguous float64 array, else a float64 copy (so that a
+    read-only message view never compiles a second kernel specialisation)."""
+    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.writeable and a.flags.c_contiguous:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
 def mask_bits(mask: MaskLike | None, dim: int, what: str = "mask") -> int:
     """A mask as a bitfield of ``dim`` bits (None: every component)."""
     if mask is None:
@@ -146,6 +157,7 @@ class MeasurementModel:
         iprm[_k.IP_GRAVITY_REMOVED] = 1 if gravity_removed else 0
         iprm[_k.IP_NX] = motion_model.dim_x
         self.iparams: NDArray[np.int64] = iprm
+        self._R_shape = (dim, dim)
 
     def _available_bits(self, motion_model: MotionModel) -> int:
         bits = 0
@@ -163,8 +175,11 @@ class MeasurementModel:
 
     def prepare(self, z: ArrayLike, R: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """z and R as the float64 arrays the kernels take (checking their sizes)."""
-        za = np.array(z, dtype=np.float64).reshape(-1)
-        Ra = np.array(R, dtype=np.float64)
+        za = _as_kernel_array(z)
+        Ra = _as_kernel_array(R)
+        if za.ndim == 1 and za.shape[0] == self.value_size and Ra.shape == self._R_shape:
+            return za, Ra
+        za = za.reshape(-1)
         if za.size != self.value_size:
             raise EstimationError(
                 f"{type(self).__name__}: expected z with {self.value_size} values, got {za.size}"

@@ -53,6 +53,7 @@ KINEMATIC_QUANTITIES = (
 )
 
 _EMPTY = np.zeros(0)
+_F64 = np.dtype(np.float64)
 
 
 def _vector(value: ArrayLike, size: int, what: str) -> FloatArray:
@@ -113,17 +114,12 @@ class MotionModel:
     def __init__(self, params: FloatArray, Qc: FloatArray) -> None:
         self.params: FloatArray = np.ascontiguousarray(params, dtype=np.float64)
         self.Qc: FloatArray = np.ascontiguousarray(Qc, dtype=np.float64)
+        #: size of the state vector x
+        self.dim_x: int = len(self.state_names)
+        #: size of the error state δx (and of P)
+        self.dim_dx: int = len(self.error_names)
         self._u0 = np.zeros(max(len(self.input_names), 1))
-
-    @property
-    def dim_x(self) -> int:
-        """Size of the state vector x."""
-        return len(self.state_names)
-
-    @property
-    def dim_dx(self) -> int:
-        """Size of the error state δx (and of P)."""
-        return len(self.error_names)
+        self._u_shape = (len(self.input_names),)
 
     @property
     def dim_u(self) -> int:
@@ -148,6 +144,8 @@ class MotionModel:
                     f"{self.name}: needs an input u = [{', '.join(self.input_names)}]"
                 )
             return self._u0
+        if type(u) is np.ndarray and u.dtype is _F64 and u.shape == self._u_shape:
+            return u
         a = np.array(u, dtype=np.float64).reshape(-1)
         if a.size != self.dim_u:
             if self.dim_u == 0:
