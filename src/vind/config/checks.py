@@ -25,6 +25,7 @@ from vind.config.layouts import (
     MESSAGE_DIM,
     MOTION_MODELS,
     is_pose,
+    is_range,
     position_components,
 )
 from vind.config.schema import LOCALHOST, UkfParams
@@ -191,8 +192,8 @@ def _check_host(parts: Parts, path: KeyPath, host: str, out: list[Finding]) -> N
 
 
 def _message_fits(message: str, model: str, two_d: bool) -> bool:
-    if message == "imu":
-        return True
+    if message == "imu" or is_range(message):
+        return True  # ranges: every model holds a position
     layout = MOTION_MODELS[model]
     if layout.dim == 2:
         return MESSAGE_DIM[message] == 2
@@ -252,6 +253,20 @@ def _check_sensor_topology(parts: Parts, out: list[Finding]) -> None:
                             f"{' or '.join(_IMU_MODELS)}), got input",
                         )
                     )
+            if (
+                params is not None
+                and is_range(topo.message)
+                and parts.ok("filter_params", filt, "type")
+                and parts.filter_params[filt].type == "kf"
+            ):
+                out.append(
+                    Finding(
+                        path,
+                        f"expected filter {filt!r} of type ekf or ukf: a Range sensor's "
+                        "measurement is nonlinear (kf takes linear ones only), got kf",
+                        at_key=True,
+                    )
+                )
             if params is not None and not _message_fits(
                 topo.message, params.motion_model, params.two_d
             ):
@@ -341,6 +356,14 @@ def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
                     (*base, "remove_gravity"),
                     f"expected false: remove_gravity applies to imu and Accel3D sensors, got "
                     f"true for message {message}",
+                )
+            )
+        if ok("range_model") and params.range_model is not None and not is_range(message):
+            out.append(
+                Finding(
+                    (*base, "range_model"),
+                    f"expected no range_model: it applies to Range sensors, got message {message}",
+                    at_key=True,
                 )
             )
         if ok("producer_options"):
@@ -442,6 +465,10 @@ def _check_producer(
 ) -> None:
     options = params.producer_options
     producer = topo.producer
+    if is_range(topo.message):
+        if producer == "none":
+            _check_range_beacons(base, params, out)
+        return  # a producer on a Range sensor is reported on the topology side
     if producer == "none":
         if options is not None:
             out.append(
@@ -506,6 +533,47 @@ def _check_producer(
                     (*base, "producer_options", "beacons"),
                     "expected no beacons: they apply to producer trilateration, got producer gnss",
                     at_key=True,
+                )
+            )
+
+
+def _check_range_beacons(base: KeyPath, params: SensorParams, out: list[Finding]) -> None:
+    """A Range sensor's producer_options: optional beacons by integer id, nothing else."""
+    options = params.producer_options
+    if options is None:
+        return
+    if options.datum is not None:
+        out.append(
+            Finding(
+                (*base, "producer_options", "datum"),
+                "expected no datum: it applies to producer gnss, got a Range sensor",
+                at_key=True,
+            )
+        )
+    if options.beacons is None:
+        return
+    if not options.beacons:
+        out.append(
+            Finding(
+                (*base, "producer_options", "beacons"),
+                "expected at least one beacon (or no beacons: the recording's), got {}",
+            )
+        )
+    for beacon, position in options.beacons.items():
+        path: KeyPath = (*base, "producer_options", "beacons", beacon)
+        if not beacon.isdigit():
+            out.append(
+                Finding(
+                    path,
+                    "expected a beacon id (a non-negative integer, as the ranges name their "
+                    f"beacons), got {beacon!r}",
+                    at_key=True,
+                )
+            )
+        if len(position) not in (2, 3):
+            out.append(
+                Finding(
+                    path, f"expected a position [x, y] or [x, y, z], got {show(list(position))}"
                 )
             )
 

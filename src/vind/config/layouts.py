@@ -14,6 +14,10 @@ The pseudo message ``imu`` stands for a pair of streams published by one IMU sen
 ``Accel3D`` carrying the specific force). Its component list is the gyro triple followed by the
 accelerometer triple (:data:`IMU_STREAMS`).
 
+The pseudo message ``Range`` stands for ranges from the sensor (a radio or UWB antenna) to
+beacons at known positions, one beacon per range; it has one component, ``range`` [m]. Ranges
+come from recordings (``vind replay``) and are fused directly, never published as messages.
+
 This module imports nothing but the standard library.
 """
 
@@ -29,13 +33,16 @@ __all__ = [
     "MESSAGE_COMPONENTS",
     "MESSAGE_DIM",
     "MOTION_MODELS",
+    "RANGE_MESSAGE",
     "MessageKind",
     "MotionModelKind",
     "MotionModelLayout",
+    "SensorMessageKind",
     "StreamLayout",
     "components",
     "is_accel",
     "is_pose",
+    "is_range",
     "is_twist",
     "mask_from_names",
     "names_from_mask",
@@ -43,8 +50,18 @@ __all__ = [
     "state_layout",
 ]
 
-#: The message types a sensor can publish (``imu`` is a pair of streams, see :data:`IMU_STREAMS`).
+#: The message types that travel between nodes (``imu`` is a pair of streams, see
+#: :data:`IMU_STREAMS`).
 MessageKind = Literal["Pose2D", "Twist2D", "Accel2D", "Pose3D", "Twist3D", "Accel3D", "imu"]
+
+#: Every message type a sensor can declare: those of :data:`MessageKind` and ``Range`` (ranges to
+#: beacons, read from recordings and fused directly, see :data:`RANGE_MESSAGE`).
+SensorMessageKind = Literal[
+    "Pose2D", "Twist2D", "Accel2D", "Pose3D", "Twist3D", "Accel3D", "imu", "Range"
+]
+
+#: The range sensor's message type: one range [m] to one of several beacons per reading.
+RANGE_MESSAGE: Final = "Range"
 
 #: The motion models a filter can use.
 MotionModelKind = Literal["planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d"]
@@ -59,10 +76,12 @@ MESSAGE_COMPONENTS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
         "Twist3D": ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate"),
         "Accel3D": ("ax", "ay", "az", "roll_accel", "pitch_accel", "yaw_accel"),
         "imu": ("roll_rate", "pitch_rate", "yaw_rate", "ax", "ay", "az"),
+        "Range": ("range",),
     }
 )
 
-#: Geometric dimension (2 or 3) of every message type.
+#: Geometric dimension (2 or 3) of every message type (a range is a distance in space; planar
+#: models consume it too, see ``vind.config.checks``).
 MESSAGE_DIM: Final[Mapping[str, int]] = MappingProxyType(
     {
         "Pose2D": 2,
@@ -72,6 +91,7 @@ MESSAGE_DIM: Final[Mapping[str, int]] = MappingProxyType(
         "Twist3D": 3,
         "Accel3D": 3,
         "imu": 3,
+        "Range": 3,
     }
 )
 
@@ -180,7 +200,8 @@ MOTION_MODELS: Final[Mapping[str, MotionModelLayout]] = MappingProxyType(
     }
 )
 
-assert set(MESSAGE_COMPONENTS) == set(get_args(MessageKind))
+assert set(MESSAGE_COMPONENTS) == set(get_args(SensorMessageKind))
+assert set(get_args(SensorMessageKind)) == {*get_args(MessageKind), RANGE_MESSAGE}
 assert set(MOTION_MODELS) == set(get_args(MotionModelKind))
 
 
@@ -247,6 +268,11 @@ def is_pose(message: str) -> bool:
 def is_twist(message: str) -> bool:
     """True for ``Twist2D`` and ``Twist3D``."""
     return message.startswith("Twist")
+
+
+def is_range(message: str) -> bool:
+    """True for ``Range`` (ranges to beacons)."""
+    return message == RANGE_MESSAGE
 
 
 def is_accel(message: str) -> bool:

@@ -33,6 +33,8 @@ from pydantic import (
     Strict,
     StringConstraints,
     ValidationInfo,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
     field_validator,
     model_serializer,
     model_validator,
@@ -40,7 +42,7 @@ from pydantic import (
 
 from vind.config._text import dotted, show
 from vind.config.frozen import FrozenDict, freeze
-from vind.config.layouts import MessageKind, MotionModelKind
+from vind.config.layouts import RANGE_MESSAGE, MessageKind, MotionModelKind, SensorMessageKind
 from vind.geometry import matrix_from_quat, quat_from_euler_zyx
 
 if TYPE_CHECKING:
@@ -49,6 +51,7 @@ if TYPE_CHECKING:
     from vind.config.views import Filter, Node, Sensor
 
 __all__ = [
+    "BEACON_PATTERN",
     "FRAME_PATTERN",
     "HOST_PATTERN",
     "LOCALHOST",
@@ -68,6 +71,7 @@ __all__ = [
     "Parameters",
     "ProducerKind",
     "ProducerOptions",
+    "RangeModel",
     "Role",
     "SecurityConfig",
     "SensorParams",
@@ -91,6 +95,8 @@ NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
 TOPIC_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*$"
 FRAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-/]*$"
 HOST_PATTERN = r"^[A-Za-z0-9]([A-Za-z0-9_\-.]*[A-Za-z0-9])?$"
+#: A beacon: a name, or a non-negative integer id (the ids range data sets give their beacons).
+BEACON_PATTERN = r"^([A-Za-z_][A-Za-z0-9_\-]*|[0-9]+)$"
 _ENDPOINT = re.compile(
     r"^(tcp://(?P<host>[^\s:/]+|\*|\[[0-9a-fA-F:]+\]):(?P<port>\d+)|ipc://\S+|inproc://\S+)$"
 )
@@ -101,6 +107,8 @@ PATTERN_TEXT: dict[str, str] = {
     TOPIC_PATTERN: "a topic: names of letters, digits, '_' or '-' separated by '/'",
     FRAME_PATTERN: "a frame name of letters, digits, '_', '-' or '/'",
     HOST_PATTERN: "a host name or IP address",
+    BEACON_PATTERN: "a beacon name (letters, digits, '_' or '-' starting with a letter or '_') "
+    "or a beacon id (a non-negative integer)",
 }
 
 # ---- scalar types: strict, so that YAML's "100" (a string) or yes (a string in YAML 1.2) is not
@@ -116,6 +124,24 @@ Name = Annotated[str, Strict(), StringConstraints(pattern=NAME_PATTERN)]
 TopicName = Annotated[str, Strict(), StringConstraints(pattern=TOPIC_PATTERN)]
 FrameName = Annotated[str, Strict(), StringConstraints(pattern=FRAME_PATTERN)]
 HostName = Annotated[str, Strict(), StringConstraints(pattern=HOST_PATTERN)]
+BeaconName = Annotated[str, Strict(), StringConstraints(pattern=BEACON_PATTERN)]
+
+
+def _range_or_message(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+    """``Range``, or one of the wire message types (whose error lists those types)."""
+    if value == RANGE_MESSAGE:
+        return value
+    if isinstance(value, str) and value.lower().startswith("range"):
+        raise ValueError(f"expected {RANGE_MESSAGE!r} (ranges to beacons), got {show(value)}")
+    return handler(value)
+
+
+# A sensor's message type: the wire types of MessageKind, which a bad value's problem lists, or
+# Range (checked first). Type checkers see the whole set.
+if TYPE_CHECKING:
+    SensorMessageType = SensorMessageKind
+else:
+    SensorMessageType = Annotated[MessageKind, WrapValidator(_range_or_message)]
 
 Role = Literal["input", "measurement"]
 ProducerKind = Literal["none", "trilateration", "gnss"]
@@ -325,9 +351,9 @@ class HostConfig(_Model):
 class SensorTopology(_Model):
     """Where a sensor lives and who consumes its messages."""
 
-    message: MessageKind = Field(
+    message: SensorMessageType = Field(
         description="Message type it publishes (imu = <topic>/gyro Twist3D + <topic>/accel "
-        "Accel3D).",
+        "Accel3D), or Range: ranges to beacons, fused from a recording.",
         json_schema_extra={"example": "imu"},
     )
     topic: TopicName | None = Field(
@@ -567,15 +593,30 @@ def _check_datum(value: tuple[float, ...]) -> tuple[float, ...]:
 class ProducerOptions(_Model):
     """Options of the measurement producer running in the sensor node."""
 
-    beacons: FrozenDict[Name, Vector] | None = Field(
+    beacons: FrozenDict[BeaconName, Vector] | None = Field(
         default=None,
         description="trilateration: beacon name -> position [x, y] or [x, y, z] in the world "
-        "frame (m).",
+        "frame (m); Range sensors: beacon id -> position (replaces the recording's beacons).",
         json_schema_extra={"key": "beacon"},
     )
     datum: Annotated[Vector3, AfterValidator(_check_datum)] | None = Field(
         default=None,
         description="gnss: origin of the local frame [latitude deg, longitude deg, altitude m].",
+    )
+
+
+class RangeModel(_Model):
+    """How a Range sensor's readings relate to the true distance: r = scale · d + bias_m."""
+
+    scale: PositiveNumber = Field(
+        default=1.0,
+        description="Range scale: a reading r is corrected to (r - bias_m) / scale before fusion.",
+    )
+    bias_m: Number = Field(default=0.0, description="Range bias (m) subtracted from each reading.")
+    height_difference_m: Number = Field(
+        default=0.0,
+        description="Height of the beacons above the antenna (m) for beacons given in the plane "
+        "([x, y], and a recording's planar beacons); the range is the 3D distance.",
     )
 
 
@@ -630,7 +671,13 @@ class SensorParams(_Model):
         default=None, description="Noise densities of an imu sensor (message: imu only)."
     )
     producer_options: ProducerOptions | None = Field(
-        default=None, description="Options of the producer named in the topology."
+        default=None,
+        description="Options of the producer named in the topology (and a Range sensor's beacons).",
+    )
+    range_model: RangeModel | None = Field(
+        default=None,
+        description="Range sensors: scale and bias of the readings, beacon height; null = "
+        "ranges taken as they are.",
     )
 
     @model_validator(mode="after")

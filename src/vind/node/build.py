@@ -4,11 +4,16 @@
 tuning, and the sensors it consumes in which role) into a :class:`FusionCore` plus the bindings
 of each core stream to its transport topic and to a recording's stream, so that the live filter
 node and ``vind replay`` are configured by the same code.
+
+A ``Range`` sensor becomes one :class:`~vind.node.fusion.RangeStream` with a range model per
+beacon (its ``producer_options.beacons``, else the beacons of the recording it is replayed
+from, passed in as ``beacons``), bound by a :class:`RangeBinding` (ranges come from recordings
+only: no transport topic).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.config import Filter, Sensor, Stream, VindConfig
-from vind.config.layouts import MESSAGE_COMPONENTS
+from vind.config.layouts import MESSAGE_COMPONENTS, RANGE_MESSAGE
+from vind.config.schema import RangeModel
 from vind.errors import ConfigError, EstimationError
 from vind.filters import (
     BayesFilter,
@@ -33,14 +39,23 @@ from vind.models import (
     MotionModel,
     Pose2DMeasurement,
     Pose3DMeasurement,
+    RangeMeasurement,
     Twist2DMeasurement,
     Twist3DMeasurement,
     motion_model_from_name,
 )
 from vind.msg import MessageKind, kind_from_name
-from vind.node.fusion import FusionCore, InputPart, InputStream, MeasurementStream
+from vind.node.fusion import FusionCore, InputPart, InputStream, MeasurementStream, RangeStream
 
-__all__ = ["FusionPlan", "StreamBinding", "build_filter", "build_fusion", "build_motion_model"]
+__all__ = [
+    "FusionPlan",
+    "RangeBinding",
+    "StreamBinding",
+    "build_filter",
+    "build_fusion",
+    "build_motion_model",
+    "range_recording_topic",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -95,8 +110,28 @@ class StreamBinding:
 
 
 @dataclass(frozen=True)
+class RangeBinding:
+    """Where a range stream of the core comes from: a recording's ranges.
+
+    Attributes:
+        stream: the core's stream name (the sensor's topic).
+        sensor: the sensor's name.
+        recording_topic: the recording's range stream (``driver.options.topic``, default the
+            sensor's topic).
+    """
+
+    stream: str
+    sensor: str
+    recording_topic: str
+
+
+@dataclass(frozen=True)
 class FusionPlan:
-    """A filter ready to run: its core, its stream bindings and its output settings."""
+    """A filter ready to run: its core, its stream bindings and its output settings.
+
+    ``bindings`` are the streams that arrive as messages (live or replayed); ``range_bindings``
+    the Range sensors' streams, which only replay feeds.
+    """
 
     name: str
     core: FusionCore
@@ -106,6 +141,7 @@ class FusionPlan:
     world_frame: str
     body_frame: str
     topic: str
+    range_bindings: tuple[RangeBinding, ...] = ()
 
 
 def build_filter(f: Filter) -> BayesFilter:
@@ -190,6 +226,57 @@ def _recording_binding(sensor: Sensor, stream: Stream) -> tuple[str | None, str]
     return (str(topic) if topic is not None else None), part
 
 
+def range_recording_topic(sensor: Sensor) -> str:
+    """The recording range stream a Range sensor replays (``driver.options.topic``, default the
+    sensor's topic)."""
+    return str(sensor.params.driver.options.get("topic", sensor.topic))
+
+
+def _range_stream(
+    mm: MotionModel,
+    sensor: Sensor,
+    stream: Stream,
+    recorded: Mapping[int, Sequence[float]] | None,
+) -> RangeStream:
+    """A Range sensor's core stream: one range model per beacon."""
+    p = sensor.params
+    rm = p.range_model or RangeModel()
+    given = p.producer_options.beacons if p.producer_options is not None else None
+    if given is not None:  # the checks made the keys integer ids
+        where = {int(k): tuple(v) for k, v in given.items()}
+    elif recorded:
+        where = {int(k): tuple(float(c) for c in v) for k, v in recorded.items()}
+    else:
+        raise ConfigError(
+            f"sensors.{sensor.name}.producer_options.beacons: no beacon positions (give them "
+            "here, or replay a recording whose ranges carry them)"
+        )
+    t = sensor.translation()
+    models: dict[int, MeasurementModel] = {}
+    for beacon, pos in sorted(where.items()):
+        # planar beacons: at the configured height above the antenna (R_wb of a planar robot
+        # leaves the antenna at height t_z)
+        b = [*pos, rm.height_difference_m + float(t[2])] if len(pos) == 2 else list(pos)
+        try:
+            models[beacon] = RangeMeasurement(mm, b, t)
+        except EstimationError as err:
+            raise ConfigError(f"sensors.{sensor.name}: beacon {beacon}: {err}") from err
+    try:
+        return RangeStream(
+            stream.topic,
+            sensor.name,
+            models,
+            variance_m2=None if p.use_message_covariance else float(stream.covariance()[0, 0]),
+            scale=rm.scale,
+            bias_m=rm.bias_m,
+            nis_gate=p.mahalanobis_threshold,
+            time_offset_ns=round(p.time_offset_s * 1e9),
+            timeout_s=p.timeout_s,
+        )
+    except EstimationError as err:
+        raise ConfigError(f"sensors.{sensor.name}: {err}") from err
+
+
 def _measurement_model(
     mm: MotionModel, sensor: Sensor, stream: Stream, kind: MessageKind
 ) -> MeasurementModel:
@@ -223,12 +310,17 @@ def _measurement_model(
 
 
 def build_fusion(
-    config: VindConfig, filter_name: str, initial_state: Mapping[str, float] | None = None
+    config: VindConfig,
+    filter_name: str,
+    initial_state: Mapping[str, float] | None = None,
+    beacons: Mapping[str, Mapping[int, Sequence[float]]] | None = None,
 ) -> FusionPlan:
     """Build the fusion core of one configured filter.
 
     ``initial_state`` overrides entries of the configured initial state by state name (e.g. a
-    surveyed start pose known only at run time).
+    surveyed start pose known only at run time). ``beacons`` gives, by Range sensor name, the
+    beacon positions (id -> [x, y] or [x, y, z], m) to use where the sensor's configuration
+    gives none (``vind replay`` passes the recording's).
 
     Raises:
         ConfigError: the configuration asks for something the models cannot do (e.g. a mask
@@ -239,12 +331,22 @@ def build_fusion(
     flt = build_filter(f)
     inputs: list[InputStream] = []
     measurements: list[MeasurementStream] = []
+    ranges: list[RangeStream] = []
     bindings: list[StreamBinding] = []
+    range_bindings: list[RangeBinding] = []
     for role, names in (("input", f.inputs), ("measurement", f.measurements)):
         for sensor_name in names:
             sensor = config.sensor(sensor_name)
             p = sensor.params
             offset_ns = round(p.time_offset_s * 1e9)
+            if sensor.message == RANGE_MESSAGE:  # the checks made its role measurement
+                (stream,) = sensor.streams
+                recorded = (beacons or {}).get(sensor.name)
+                ranges.append(_range_stream(mm, sensor, stream, recorded))
+                range_bindings.append(
+                    RangeBinding(stream.topic, sensor.name, range_recording_topic(sensor))
+                )
+                continue
             for stream in sensor.streams:
                 kind = kind_from_name(stream.message)
                 rec_topic, part = _recording_binding(sensor, stream)
@@ -295,6 +397,7 @@ def build_fusion(
             P0,
             inputs,
             measurements,
+            ranges,
             lag_window_s=f.params.lag_window_s,
         )
     except EstimationError as err:
@@ -308,4 +411,5 @@ def build_fusion(
         f.params.frames.world,
         f.params.frames.body,
         f.topic,
+        tuple(range_bindings),
     )

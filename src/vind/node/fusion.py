@@ -16,15 +16,21 @@ The scheme (the design's, plus a bounded history):
 * Events are ordered by (stamp, stream, sequence number), so ties are broken the same way live
   and offline.
 * A sensor's time offset shifts its stamps (``t_ref = t_sensor + time_offset``) before all this.
+
+Ranges to beacons (a radio or UWB sensor) come as :class:`RangeReading` records on a
+:class:`RangeStream`: one stream per sensor, whose readings name their beacon; the stream holds
+a range model per beacon and picks it by the reading's beacon id. Ranges never travel as
+:class:`~vind.msg.SensorMessage` (they come from recordings), so they have a record of their own.
 """
 
 from __future__ import annotations
 
 import bisect
 import contextlib
+import dataclasses
 import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +55,8 @@ __all__ = [
     "InputStream",
     "MeasurementStream",
     "Outcome",
+    "RangeReading",
+    "RangeStream",
     "StreamStats",
     "pose_view",
 ]
@@ -134,6 +142,69 @@ class MeasurementStream:
     observes: frozenset[str] = frozenset()
 
 
+@dataclass(frozen=True)
+class RangeReading:
+    """One range from the sensor to one beacon (the range counterpart of a SensorMessage).
+
+    Attributes:
+        stamp_ns: time of validity on the sensor's clock.
+        range_m: the range as measured [m] (before the stream's scale and bias correction).
+        variance_m2: its variance [m²]; NaN = not given.
+        beacon_id: the beacon it is to.
+        seq: sequence number (orders readings of one stream at one stamp).
+    """
+
+    stamp_ns: int
+    range_m: float
+    variance_m2: float
+    beacon_id: int
+    seq: int = 0
+
+
+@dataclass(frozen=True)
+class RangeStream:
+    """A sensor's ranges to several beacons, fused one reading at a time.
+
+    A reading r to beacon b is corrected to z = (r − bias_m) / scale with variance
+    σ² / scale² (σ² the configured variance, or the reading's own), then fused with
+    ``models[b]`` (h(x) = ‖p + R_wb t_bs − b‖). Readings of unknown beacons, or without a
+    variance when none is configured, are unusable.
+
+    Attributes:
+        name: stream name (unique in the core).
+        sensor: sensor name.
+        models: beacon id -> its range model (beacon position, the antenna's lever arm).
+        variance_m2: variance of a reading [m²], or None to use each reading's own.
+        scale, bias_m: the readings' model r = scale · d + bias_m.
+        nis_gate: Mahalanobis (NIS) threshold; None = no gating.
+        time_offset_ns: added to the stamps.
+        timeout_s: missing after this long without data.
+    """
+
+    name: str
+    sensor: str
+    models: Mapping[int, MeasurementModel]
+    variance_m2: float | None = None
+    scale: float = 1.0
+    bias_m: float = 0.0
+    nis_gate: float | None = None
+    time_offset_ns: int = 0
+    timeout_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.models:
+            raise EstimationError(f"fusion: range stream {self.name!r} has no beacons")
+        if not (math.isfinite(self.scale) and self.scale > 0):
+            raise EstimationError(
+                f"fusion: range stream {self.name!r}: expected a scale > 0, got {self.scale}"
+            )
+        if self.variance_m2 is not None and not self.variance_m2 > 0:
+            raise EstimationError(
+                f"fusion: range stream {self.name!r}: expected a variance > 0 m², got "
+                f"{self.variance_m2}"
+            )
+
+
 @dataclass
 class StreamStats:
     """Per-stream counters, for diagnostics and the replay summary."""
@@ -159,7 +230,7 @@ class StreamStats:
 class _Event:
     key: tuple[int, int, int]  # (stamp_ns, stream index, seq)
     stream: int
-    msg: SensorMessage  # stamps already shifted by the stream's offset
+    msg: SensorMessage | RangeReading  # stamps already shifted by the stream's offset
 
 
 @dataclass(frozen=True)
@@ -183,6 +254,7 @@ class FusionCore:
         x0, P0: initial belief (P0 may be its diagonal).
         inputs: IMU streams driving the time update (needed iff the model has inputs).
         measurements: measurement streams.
+        ranges: range streams (ranges to beacons).
         lag_window_s: how far back a late message is still fused correctly.
         max_dt_s: longest single prediction step (longer gaps are split into equal steps).
     """
@@ -195,6 +267,7 @@ class FusionCore:
         P0: Sequence[float] | FloatArray,
         inputs: Sequence[InputStream] = (),
         measurements: Sequence[MeasurementStream] = (),
+        ranges: Sequence[RangeStream] = (),
         *,
         lag_window_s: float = 1.0,
         max_dt_s: float = 0.1,
@@ -205,12 +278,15 @@ class FusionCore:
         self.motion_model = motion_model
         self.inputs = tuple(inputs)
         self.measurements = tuple(measurements)
+        self.ranges = tuple(ranges)
         names = [s.name for s in self.inputs] + [s.name for s in self.measurements]
+        names += [s.name for s in self.ranges]
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
             raise EstimationError(f"fusion: stream names must be unique, repeated: {dupes}")
         self._index = {n: i for i, n in enumerate(names)}
         self._n_inputs = len(self.inputs)
+        self._n_updates = self._n_inputs + len(self.measurements)  # index of the first range
         needs = set(motion_model.input_names)
         self._needs_accel = bool(needs & {"a_x", "a_y", "a_z"})
         self._needs_gyro = bool(needs & {"omega_x", "omega_y", "omega_z"})
@@ -234,6 +310,11 @@ class FusionCore:
                 raise EstimationError(
                     f"fusion: measurement stream {m.name!r} is bound to another motion model"
                 )
+        for r in self.ranges:
+            if any(model.motion_model is not motion_model for model in r.models.values()):
+                raise EstimationError(
+                    f"fusion: range stream {r.name!r} is bound to another motion model"
+                )
         self.lag_window_ns = int(lag_window_s * 1e9)
         self.max_dt_s = float(max_dt_s)
         self._initial = _State(
@@ -253,6 +334,7 @@ class FusionCore:
         self._sensor_timeout: dict[str, float] = {}
         timeouts = [(s.sensor, s.timeout_s) for s in self.inputs]
         timeouts += [(m.sensor, m.timeout_s) for m in self.measurements]
+        timeouts += [(r.sensor, r.timeout_s) for r in self.ranges]
         for sensor, timeout_s in timeouts:
             self._sensor_timeout[sensor] = max(self._sensor_timeout.get(sensor, 0.0), timeout_s)
         self._sensor_last: dict[str, int] = {}
@@ -315,19 +397,33 @@ class FusionCore:
 
     # -- feeding ---------------------------------------------------------------------------
 
-    def push(self, stream: str, msg: SensorMessage) -> Outcome:
-        """Feed one message of a stream; returns what became of it."""
+    def push(self, stream: str, msg: SensorMessage | RangeReading) -> Outcome:
+        """Feed one message (a :class:`RangeReading` for a range stream) of a stream; returns
+        what became of it."""
         try:
             idx = self._index[stream]
         except KeyError:
             raise EstimationError(
                 f"fusion: unknown stream {stream!r}; expected one of {', '.join(self._index)}"
             ) from None
+        if (idx >= self._n_updates) != isinstance(msg, RangeReading):
+            wanted = "a RangeReading" if idx >= self._n_updates else "a SensorMessage"
+            raise EstimationError(
+                f"fusion: stream {stream!r} takes {wanted}, got a {type(msg).__name__}"
+            )
         st = self.stats[stream]
         st.received += 1
-        spec = self.inputs[idx] if idx < self._n_inputs else self.measurements[idx - self._n_inputs]
+        spec: InputStream | MeasurementStream | RangeStream
+        if idx < self._n_inputs:
+            spec = self.inputs[idx]
+        elif idx < self._n_updates:
+            spec = self.measurements[idx - self._n_inputs]
+        else:
+            spec = self.ranges[idx - self._n_updates]
         stamp = msg.stamp_ns + spec.time_offset_ns
-        if spec.time_offset_ns:
+        if spec.time_offset_ns and isinstance(msg, RangeReading):
+            msg = dataclasses.replace(msg, stamp_ns=stamp)
+        elif spec.time_offset_ns and isinstance(msg, SensorMessage):
             msg = SensorMessage(
                 msg.kind,
                 stamp,
@@ -437,10 +533,13 @@ class FusionCore:
     def _apply(self, s: _State, e: _Event, replay: bool = False) -> tuple[_State, Outcome]:
         if e.stream < self._n_inputs:
             return self._apply_input(s, e)
-        return self._apply_measurement(s, e, replay)
+        if e.stream < self._n_updates:
+            return self._apply_measurement(s, e, replay)
+        return self._apply_range(s, e, replay)
 
     def _apply_input(self, s: _State, e: _Event) -> tuple[_State, Outcome]:
         spec = self.inputs[e.stream]
+        assert isinstance(e.msg, SensorMessage)
         v = e.msg.values
         if spec.part is InputPart.ACCEL:
             vec = spec.R_body_sensor @ np.asarray(v[:3])
@@ -465,7 +564,7 @@ class FusionCore:
         spec = self.measurements[k - self._n_inputs]
         if not self._ready(s):
             return s, Outcome.WAITING
-        msg: SensorMessage | None = e.msg
+        msg: SensorMessage | None = e.msg if isinstance(e.msg, SensorMessage) else None
         assert msg is not None
         previous_pose, first_pose = s.previous_pose, s.first_pose
         if spec.relative:
@@ -510,6 +609,42 @@ class FusionCore:
             stamp, res.belief, s.accel, s.gyro, previous_pose, first_pose
         ), Outcome.APPLIED
 
+    def _apply_range(self, s: _State, e: _Event, replay: bool) -> tuple[_State, Outcome]:
+        spec = self.ranges[e.stream - self._n_updates]
+        reading = e.msg
+        assert isinstance(reading, RangeReading)
+        if not self._ready(s):
+            return s, Outcome.WAITING
+        model = spec.models.get(reading.beacon_id)
+        variance = spec.variance_m2 if spec.variance_m2 is not None else reading.variance_m2
+        z = (reading.range_m - spec.bias_m) / spec.scale  # r = scale · d + bias
+        if model is None or not (math.isfinite(z) and math.isfinite(variance)):
+            return s, Outcome.UNUSABLE
+        R = max(variance, MIN_VARIANCE) / spec.scale**2
+        prior = self._predict(s, e.key[0])
+        stamp = e.key[0] if s.stamp_ns is None or e.key[0] > s.stamp_ns else s.stamp_ns
+        unchanged = _State(stamp, prior, s.accel, s.gyro, s.previous_pose, s.first_pose)
+        try:
+            res = self.filter.update(prior, model, [z], [[R]], nis_gate=spec.nis_gate)
+        except EstimationError:
+            return unchanged, Outcome.UNUSABLE
+        if res.used.size == 0:
+            return unchanged, Outcome.UNUSABLE
+        st = self.stats[spec.name]
+        if not replay:
+            st.last_nis = res.nis
+            st.nis_sum += res.nis
+            st.nis_count += 1
+        if res.gated:
+            if not replay:
+                self.rejected += 1
+            return unchanged, Outcome.GATED
+        if not replay:
+            self.fused += 1
+        return _State(
+            stamp, res.belief, s.accel, s.gyro, s.previous_pose, s.first_pose
+        ), Outcome.APPLIED
+
     def warm_up(self) -> None:
         """Run one throwaway prediction and one update per measurement stream on a copy of the
         belief, with the array types live messages bring, so that the numba kernels compile
@@ -526,6 +661,10 @@ class FusionCore:
                 arr.flags.writeable = False  # as SensorMessage arrays are
             with contextlib.suppress(EstimationError):  # a degenerate dummy still compiled
                 self.filter.update(b, m.model, z, R, mask=m.model.mask, nis_gate=m.nis_gate)
+        for r in self.ranges:
+            model = next(iter(r.models.values()))
+            with contextlib.suppress(EstimationError):
+                self.filter.update(b, model, [1.0], [[1.0]], nis_gate=r.nis_gate)
 
     # -- output ----------------------------------------------------------------------------
 
@@ -553,6 +692,8 @@ class FusionCore:
             if m.sensor in missing:
                 continue
             seen |= m.observes or _observes(m.model, m.differential)
+        if any(r.sensor not in missing for r in self.ranges):
+            seen.add("position")
         needed = {"position", "heading"}
         return sorted(needed - seen)
 

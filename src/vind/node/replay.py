@@ -7,14 +7,16 @@ sensor's ``driver.options``: ``topic`` (the recorded topic or ASL sensor folder;
 sensor's own topic) and ``part`` (``pose``, ``twist``, ``accel``, ``orientation``; ``gyro`` and
 ``accel`` for imu sensors). 2D sensors bound to 3D recorded streams take their planar part;
 GNSS sensors (producer ``gnss``) turn the recorded fixes into local ENU positions about
-``producer_options.datum`` (default: the first fix).
+``producer_options.datum`` (default: the first fix). ``Range`` sensors read the recording's
+ranges named by ``driver.options.topic`` (default the sensor's topic), with the recording's
+beacon positions unless the sensor's ``producer_options.beacons`` gives them.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,15 +24,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.config import VindConfig
+from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
-from vind.interop import GnssBatch, Recording, write_tum
+from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
 from vind.models import _kernels as _k
-from vind.msg import MessageBatch, MessageKind
-from vind.node.build import FusionPlan, StreamBinding, build_fusion
+from vind.msg import MessageBatch, MessageKind, SensorMessage
+from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
+from vind.node.fusion import RangeReading
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
 
-__all__ = ["FilterTrack", "ReplayResult", "bind_streams", "replay", "write_outputs"]
+__all__ = [
+    "FilterTrack",
+    "ReplayResult",
+    "bind_ranges",
+    "bind_streams",
+    "replay",
+    "write_outputs",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -133,6 +144,36 @@ def bind_streams(
     return out
 
 
+def _range_batch(sensor_name: str, topic: str, recording: Recording) -> RangeBatch:
+    if topic not in recording.ranges:
+        raise InteropError(
+            f"{recording.source}: sensor {sensor_name} is bound to ranges {topic!r} "
+            f"(driver.options.topic), which the recording does not have (ranges: "
+            f"{', '.join(sorted(recording.ranges)) or 'none'})"
+        )
+    return recording.ranges[topic]
+
+
+def bind_ranges(plan: FusionPlan, recording: Recording) -> list[tuple[str, RangeBatch]]:
+    """(core stream, ranges) for every range stream of a filter, read from the recording."""
+    return [
+        (b.stream, _range_batch(b.sensor, b.recording_topic, recording))
+        for b in plan.range_bindings
+    ]
+
+
+def _recorded_beacons(
+    config: VindConfig, filter_name: str, recording: Recording
+) -> dict[str, Mapping[int, tuple[float, ...]]]:
+    """The recording's beacon positions for each Range sensor of a filter."""
+    out: dict[str, Mapping[int, tuple[float, ...]]] = {}
+    for name in config.filter(filter_name).measurements:
+        sensor = config.sensor(name)
+        if sensor.message == RANGE_MESSAGE:
+            out[name] = _range_batch(name, range_recording_topic(sensor), recording).beacons
+    return out
+
+
 def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> MessageBatch:
     sensor = config.sensor(b.sensor)
     topic = b.recording_topic
@@ -170,15 +211,36 @@ def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> Me
 # --- running --------------------------------------------------------------------------------------
 
 
-def _run_plan(plan: FusionPlan, streams: list[tuple[str, MessageBatch]]) -> FilterTrack:
+def _range_reader(batch: RangeBatch) -> Callable[[int], RangeReading]:
+    def reading(i: int) -> RangeReading:
+        return RangeReading(
+            int(batch.stamps_ns[i]),
+            float(batch.range_m[i]),
+            float(batch.variance_m2[i]),
+            int(batch.beacon_id[i]),
+            i,
+        )
+
+    return reading
+
+
+def _run_plan(
+    plan: FusionPlan,
+    streams: list[tuple[str, MessageBatch]],
+    ranges: Sequence[tuple[str, RangeBatch]] = (),
+) -> FilterTrack:
     import time
 
     t0 = time.perf_counter()
     core = plan.core
     mm = core.motion_model
-    batches = [b for _, b in streams]
-    names = [n for n, _ in streams]
-    stamps = np.concatenate([b.stamps_ns for b in batches]) if batches else np.zeros(0, np.int64)
+    sources: list[tuple[str, NDArray[np.int64], Callable[[int], SensorMessage | RangeReading]]]
+    sources = [(n, b.stamps_ns, b.message) for n, b in streams]
+    sources += [(n, r.stamps_ns, _range_reader(r)) for n, r in ranges]
+    batches = [t for _, t, _ in sources]
+    names = [n for n, _, _ in sources]
+    readers = [f for _, _, f in sources]
+    stamps = np.concatenate(batches) if batches else np.zeros(0, np.int64)
     which = (
         np.concatenate([np.full(len(b), k) for k, b in enumerate(batches)]) if batches else stamps
     )
@@ -190,8 +252,7 @@ def _run_plan(plan: FusionPlan, streams: list[tuple[str, MessageBatch]]) -> Filt
     out_P: list[FloatArray] = []
     next_out: int | None = None
     for k, r in zip(which[order].tolist(), rows[order].tolist(), strict=True):
-        batch = batches[k]
-        stamp = int(batch.stamps_ns[r])
+        stamp = int(batches[k][r])
         if next_out is not None:
             while next_out < stamp:
                 b = core.belief_at(next_out) if plan.predict_to_now else core.belief
@@ -199,7 +260,7 @@ def _run_plan(plan: FusionPlan, streams: list[tuple[str, MessageBatch]]) -> Filt
                 out_x.append(b.x)
                 out_P.append(b.P)
                 next_out += period_ns
-        core.push(names[k], batch.message(r))
+        core.push(names[k], readers[k](r))
         if next_out is None and core.stamp_ns is not None:
             next_out = (core.stamp_ns // period_ns + 1) * period_ns
     if core.stamp_ns is not None:
@@ -261,8 +322,10 @@ def replay(
         )
     tracks: dict[str, FilterTrack] = {}
     for name in names:
-        plan = build_fusion(config, name, initial_state)
-        tracks[name] = _run_plan(plan, bind_streams(plan, config, recording))
+        beacons = _recorded_beacons(config, name, recording)
+        plan = build_fusion(config, name, initial_state, beacons)
+        streams = bind_streams(plan, config, recording)
+        tracks[name] = _run_plan(plan, streams, bind_ranges(plan, recording))
     return ReplayResult(recording.source, recording.duration_s, tracks)
 
 
