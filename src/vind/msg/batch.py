@@ -130,16 +130,16 @@ class MessageBatch:
         )
 
     def message(self, i: int) -> SensorMessage:
-        """The i-th message as a :class:`SensorMessage` (already validated)."""
-        v = self.values[i].copy()
-        c = self.covariance[i].copy()
-        v.flags.writeable = False
-        c.flags.writeable = False
+        """The i-th message as a :class:`SensorMessage` (already validated; its arrays are
+        read-only views into the batch, so this costs no copy)."""
+        if self.values.flags.writeable or self.covariance.flags.writeable:
+            self.values.flags.writeable = False
+            self.covariance.flags.writeable = False
         return SensorMessage(
             self.kind,
             int(self.stamps_ns[i]),
-            v,
-            c,
+            self.values[i],
+            self.covariance[i],
             int(self.mask[i]),
             self.frame_id,
             self.source_id,
