@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TypeVar
 
 import numpy as np
@@ -35,6 +35,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 ROT, TRANS, OFFSET, BIAS, GRAVITY = "rot", "trans", "offset", "bias", "gravity"
+WORLD_ROT, WORLD_TRANS = "world_rot", "world_trans"
 
 T = TypeVar("T")
 _EXECUTORS: dict[int, ThreadPoolExecutor] = {}
@@ -58,6 +59,7 @@ class CalState:
         offset: group → time offset τ (s).
         bias: series → additive bias.
         R_g: gravity direction, ``g = R_g (0, 0, -|g|)``.
+        world: series → ``T_world_reference = (R_a, t_a)`` of a sensor in its own frame.
     """
 
     rot: dict[str, FloatArray]
@@ -65,6 +67,7 @@ class CalState:
     offset: dict[str, float]
     bias: dict[str, FloatArray]
     R_g: FloatArray
+    world: dict[str, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
 
     def copy(self) -> CalState:
         return CalState(
@@ -73,6 +76,7 @@ class CalState:
             dict(self.offset),
             {k: v.copy() for k, v in self.bias.items()},
             self.R_g.copy(),
+            {k: (R.copy(), t.copy()) for k, (R, t) in self.world.items()},
         )
 
 
@@ -309,6 +313,7 @@ class Engine:
             cal.R_g,
             self.gravity_m_s2,
             jac,
+            cal.world.get(s.name),
         )
 
     def whitened(
@@ -352,6 +357,8 @@ class Engine:
                 (OFFSET, g, lin.J_offset),
                 (BIAS, s.name, lin.J_bias),
                 (GRAVITY, "", lin.J_gravity),
+                (WORLD_ROT, s.name, lin.J_world_rot),
+                (WORLD_TRANS, s.name, lin.J_world_trans),
             ):
                 ix = self.layout.index(kind, key)
                 if ix is not None and J is not None:
@@ -385,6 +392,12 @@ class Engine:
                 out.offset[key] = out.offset[key] + float(d[0])
             elif kind == BIAS:
                 out.bias[key] = out.bias[key] + d
+            elif kind == WORLD_ROT:
+                R_a, t_a = out.world[key]
+                out.world[key] = (R_a @ so3_exp(d), t_a)
+            elif kind == WORLD_TRANS:
+                R_a, t_a = out.world[key]
+                out.world[key] = (R_a, t_a + d)
             elif kind == GRAVITY:
                 out = replace(out, R_g=out.R_g @ so3_exp(np.array([d[0], d[1], 0.0])))
         return out

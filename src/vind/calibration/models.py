@@ -7,7 +7,8 @@ its derivatives at ``t`` (``ω, α, α̇`` body frame; ``v, a, j`` world frame) 
 (world frame, e.g. ``(0, 0, -9.81)``), the predictions and residuals ``r = prediction - z`` are:
 
 - ``pose3d``: ``p + R t_e`` and ``R R_e``; ``r = [p + R t_e - z_p, log(R_zᵀ R R_e)]``
-- ``position``: ``r = p + R t_e - z_p``
+  (in its own frame ``T_world_reference = (R_a, t_a)``: ``R_aᵀ(p + R t_e - t_a)``, ``R_aᵀ R R_e``)
+- ``position``: ``r = p + R t_e - z_p`` (own frame: ``R_aᵀ(p + R t_e - t_a) - z_p``)
 - ``gyro``: ``r = R_eᵀ ω + b - z``
 - ``accel`` (specific force): ``r = R_eᵀ (Rᵀ(a - g) + [α]× t_e + [ω]×² t_e) + b - z``
 - ``twist``: ``r = [R_eᵀ (Rᵀ v + ω × t_e) + b_v - z_v,  R_eᵀ ω + b_ω - z_ω]``
@@ -72,6 +73,8 @@ class Linearization:
         J_spline: (N, d, 6k) with respect to the sample's k control points.
         J_rot, J_trans, J_offset, J_bias, J_gravity: (N, d, 3), (N, d, 3), (N, d, 1),
             (N, d, b), (N, d, 2); None where the modality does not depend on the parameter.
+        J_world_rot, J_world_trans: (N, d, 3) with respect to the sensor's own world frame
+            (right perturbation of R_a, additive on t_a), when it has one.
     """
 
     seg: NDArray[np.intp]
@@ -82,6 +85,8 @@ class Linearization:
     J_offset: FloatArray | None = None
     J_bias: FloatArray | None = None
     J_gravity: FloatArray | None = None
+    J_world_rot: FloatArray | None = None
+    J_world_trans: FloatArray | None = None
 
 
 def required_derivatives(modality: Modality, jac: bool) -> tuple[int, int]:
@@ -123,6 +128,7 @@ def evaluate_model(
     R_g: FloatArray,
     gravity_m_s2: float,
     jac: bool,
+    world: tuple[FloatArray, FloatArray] | None = None,
 ) -> Linearization:
     """Residuals (and Jacobians) of one sensor's samples.
 
@@ -135,6 +141,8 @@ def evaluate_model(
         R_g: gravity-direction rotation: g = R_g (0, 0, -gravity_m_s2).
         gravity_m_s2: gravity magnitude.
         jac: compute Jacobians.
+        world: ``T_world_reference = (R_a, t_a)`` of a pose/position sensor that reports in its
+            own frame (``p_z = R_aᵀ (p + R t_e - t_a)``, ``R_z = R_aᵀ R R_e``); None = the world.
 
     Returns:
         A :class:`Linearization`.
@@ -144,9 +152,9 @@ def evaluate_model(
     ev = traj.evaluate(t_s, deriv, jd)
     k = traj.order
     if mod is Modality.POSE3D:
-        return _pose3d(inp, ev, R_e, t_e, jac, k)
+        return _pose3d(inp, ev, R_e, t_e, world, jac, k)
     if mod is Modality.POSITION:
-        return _position(inp, ev, R_e, t_e, jac, k)
+        return _position(inp, ev, R_e, t_e, world, jac, k)
     if mod is Modality.GYRO:
         return _gyro(inp, ev, R_e, bias, jac, k)
     if mod is Modality.ACCEL:
@@ -155,28 +163,43 @@ def evaluate_model(
 
 
 def _pose3d(
-    inp: ModelInput, ev: TrajectoryEval, R_e: FloatArray, t_e: FloatArray, jac: bool, k: int
+    inp: ModelInput,
+    ev: TrajectoryEval,
+    R_e: FloatArray,
+    t_e: FloatArray,
+    world: tuple[FloatArray, FloatArray] | None,
+    jac: bool,
+    k: int,
 ) -> Linearization:
     assert inp.Rz is not None
     R = ev.R
     N = R.shape[0]
-    Rte = R @ t_e
-    rp = ev.p + Rte - inp.z
-    rR = so3_log(_T(inp.Rz) @ (R @ R_e), atol=None)
-    r = np.concatenate([rp, rR], axis=1)
+    R_a, t_a = world if world is not None else (_EYE3, np.zeros(3))
+    x = ev.p + R @ t_e - t_a  # sensor position in the world frame, minus the frame's origin
+    p_pred = x @ R_a  # R_aᵀ x, row-wise
+    M = R_a.T @ (R @ R_e)  # predicted R_reference_sensor
+    rR = so3_log(_T(inp.Rz) @ M, atol=None)
+    r = np.concatenate([p_pred - inp.z, rR], axis=1)
     if not jac:
         return Linearization(ev.seg, r)
     assert ev.JR is not None and ev.v is not None and ev.w is not None
     JrInv = so3_right_jacobian_inverse(rR)
     G = JrInv @ R_e.T
-    Jrk = np.concatenate([-(R @ skew(t_e)) @ ev.JR, G @ ev.JR], axis=1)
+    RaT_R = R_a.T @ R
+    Jrk = np.concatenate([-(RaT_R @ skew(t_e)) @ ev.JR, G @ ev.JR], axis=1)
     Mt = np.zeros((N, 6, 3))
-    Mt[:, :3, :] = _EYE3
+    Mt[:, :3, :] = R_a.T
     J_rot = np.zeros((N, 6, 3))
     J_rot[:, 3:, :] = JrInv
     J_trans = np.zeros((N, 6, 3))
-    J_trans[:, :3, :] = R
-    J_off = np.concatenate([ev.v + _mv(R, np.cross(ev.w, t_e)), _mv(G, ev.w)], axis=1)
+    J_trans[:, :3, :] = RaT_R
+    J_off = np.concatenate([(ev.v + _mv(R, np.cross(ev.w, t_e))) @ R_a, _mv(G, ev.w)], axis=1)
+    J_wr = J_wt = None
+    if world is not None:
+        # R_a ← R_a exp(δ): exp(-δ) R_aᵀ x ≈ p + [p]× δ;  log(R_zᵀ exp(-δ) M) ≈ r - J_r⁻¹ Mᵀ δ
+        J_wr = np.concatenate([skew(p_pred), -(JrInv @ _T(M))], axis=1)
+        J_wt = np.zeros((N, 6, 3))
+        J_wt[:, :3, :] = -R_a.T
     return Linearization(
         ev.seg,
         r,
@@ -184,27 +207,40 @@ def _pose3d(
         J_rot=J_rot,
         J_trans=J_trans,
         J_offset=J_off[..., None],
+        J_world_rot=J_wr,
+        J_world_trans=J_wt,
     )
 
 
 def _position(
-    inp: ModelInput, ev: TrajectoryEval, R_e: FloatArray, t_e: FloatArray, jac: bool, k: int
+    inp: ModelInput,
+    ev: TrajectoryEval,
+    R_e: FloatArray,
+    t_e: FloatArray,
+    world: tuple[FloatArray, FloatArray] | None,
+    jac: bool,
+    k: int,
 ) -> Linearization:
     R = ev.R
     N = R.shape[0]
-    r = ev.p + R @ t_e - inp.z
+    R_a, t_a = world if world is not None else (_EYE3, np.zeros(3))
+    p_pred = (ev.p + R @ t_e - t_a) @ R_a
+    r = p_pred - inp.z
     if not jac:
         return Linearization(ev.seg, r)
     assert ev.JR is not None and ev.v is not None and ev.w is not None
-    Jrk = -(R @ skew(t_e)) @ ev.JR
-    Mt = np.broadcast_to(_EYE3, (N, 3, 3))
-    J_off = ev.v + _mv(R, np.cross(ev.w, t_e))
+    RaT_R = R_a.T @ R
+    Jrk = -(RaT_R @ skew(t_e)) @ ev.JR
+    Mt = np.broadcast_to(R_a.T, (N, 3, 3))
+    J_off = (ev.v + _mv(R, np.cross(ev.w, t_e))) @ R_a
     return Linearization(
         ev.seg,
         r,
         _spline_jacobian(Jrk, Mt, ev.Bp, k),
-        J_trans=R.copy(),
+        J_trans=RaT_R,
         J_offset=J_off[..., None],
+        J_world_rot=skew(p_pred) if world is not None else None,
+        J_world_trans=np.broadcast_to(-R_a.T, (N, 3, 3)) if world is not None else None,
     )
 
 

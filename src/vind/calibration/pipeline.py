@@ -32,6 +32,8 @@ from vind.calibration.engine import (
     OFFSET,
     ROT,
     TRANS,
+    WORLD_ROT,
+    WORLD_TRANS,
     CalState,
     ControlPrior,
     Engine,
@@ -214,8 +216,23 @@ def calibrate(
             if spec.initial.time_offset_s is None and opts.init_time_offsets:
                 unknown_offset.add(g)
     has_accel = any(problem.sensors[n].modality is Modality.ACCEL for n in names)
-    has_pose = any(problem.sensors[n].modality is Modality.POSE3D for n in names)
-    has_absolute = has_pose or any(problem.sensors[n].modality is Modality.POSITION for n in names)
+    # sensors that define the world frame (pose/position sensors not in a frame of their own)
+    anchors = [
+        n
+        for n in names
+        if problem.sensors[n].modality in (Modality.POSE3D, Modality.POSITION)
+        and not problem.sensors[n].estimate_world_frame
+    ]
+    has_pose = any(problem.sensors[n].modality is Modality.POSE3D for n in anchors)
+    has_absolute = bool(anchors)
+    unknown_world: set[str] = set()
+    for n in names:
+        spec = problem.sensors[n]
+        if spec.estimate_world_frame:
+            entries.append((WORLD_ROT, n, 3))
+            entries.append((WORLD_TRANS, n, 3))
+            if spec.initial.world_rotation_wxyz is None or spec.initial.world_translation is None:
+                unknown_world.add(n)
     has_velocity = any(
         prepared[n].modality is Modality.TWIST and _sees_translation(prepared[n]) for n in names
     )
@@ -290,6 +307,7 @@ def calibrate(
         traj = _init_spline_from_imu(ctx, cal, grid0)
         if has_absolute:
             traj = _align_to_positions(ctx, cal, traj)
+    _init_world_frames(ctx, traj, cal, unknown_world)
     cal = _init_gravity_and_rest(ctx, traj, cal)
     all_series = tuple(trimmed[n] for n in names)
     engine_all = Engine(all_series, layout, opts.gravity_m_s2, threads=opts.threads)
@@ -401,7 +419,19 @@ def _initial_state(
             bias[n] = np.array(spec.initial.bias, dtype=np.float64)
         elif spec.has_bias:
             bias[n] = np.zeros(spec.bias_size)
-    return CalState(rot, trans, offset, bias, np.eye(3))
+    world: dict[str, tuple[FloatArray, FloatArray]] = {}
+    for n in names:
+        spec = problem.sensors[n]
+        if spec.estimate_world_frame:
+            ini = spec.initial
+            R_a = (
+                np.eye(3)
+                if ini.world_rotation_wxyz is None
+                else matrix_from_quat(ini.world_rotation_wxyz)
+            )
+            t_a = np.zeros(3) if ini.world_translation is None else np.array(ini.world_translation)
+            world[n] = (R_a, t_a.astype(np.float64))
+    return CalState(rot, trans, offset, bias, np.eye(3), world)
 
 
 def _linear_signal(ctx: _Context, name: str, cal: CalState) -> tuple[FloatArray, FloatArray] | None:
@@ -562,7 +592,9 @@ def _kabsch_checked(ctx: _Context, g: str, a: FloatArray, b: FloatArray) -> Floa
 def _init_spline(ctx: _Context, cal: CalState, grid: UniformGrid) -> SplineTrajectory:
     """Control points from one pose3d sensor (interpolated at the control times), then a
     spline-only fit to that sensor."""
-    poses = [n for n in ctx.names if ctx.prepared[n].modality is Modality.POSE3D]
+    poses = [
+        n for n in ctx.names if ctx.prepared[n].modality is Modality.POSE3D and n not in cal.world
+    ]
     name = min(poses, key=lambda n: (ctx.groups[n] != ctx.ref_group, n))
     ps = ctx.prepared[name]
     g = ctx.groups[name]
@@ -621,7 +653,7 @@ def _align_to_positions(ctx: _Context, cal: CalState, traj: SplineTrajectory) ->
     dst: list[FloatArray] = []
     for n in ctx.names:
         ps = ctx.prepared[n]
-        if ps.modality is not Modality.POSITION:
+        if ps.modality is not Modality.POSITION or n in cal.world:
             continue
         g = ctx.groups[n]
         ev = traj.evaluate(ps.t_s + cal.offset[g])
@@ -649,6 +681,28 @@ def _gauge_priors(ctx: _Context, traj: SplineTrajectory) -> tuple[ControlPrior, 
     if not ctx.has_velocity:
         priors.append(ControlPrior(1, False, traj.p_ctrl[1].copy(), 1.0))
     return tuple(priors)
+
+
+def _init_world_frames(
+    ctx: _Context, traj: SplineTrajectory, cal: CalState, unknown: set[str]
+) -> None:
+    """``T_world_reference`` of sensors in their own frame, from the initial trajectory: the
+    chordal mean of ``R R_e R_zᵀ`` and the mean offset (pose3d), or a point-set Kabsch
+    (position)."""
+    for n in sorted(unknown):
+        ps = ctx.prepared[n]
+        g = ctx.groups[n]
+        ev = traj.evaluate(ps.t_s + cal.offset[g])
+        a = ev.p + ev.R @ cal.trans[g]  # the sensor's position in the world
+        if ps.modality is Modality.POSE3D:
+            assert ps.inp.Rz is not None
+            Ms = np.sum(ev.R @ cal.rot[g] @ np.swapaxes(ps.inp.Rz, 1, 2), axis=0)
+            U, _, Vt = np.linalg.svd(Ms)
+            R_a = U @ np.diag([1.0, 1.0, float(np.sign(np.linalg.det(U @ Vt)) or 1.0)]) @ Vt
+        else:
+            R_a = kabsch(ps.inp.z - ps.inp.z.mean(axis=0), a - a.mean(axis=0))
+        t_a = np.mean(a - ps.inp.z @ R_a.T, axis=0)
+        cal.world[n] = (R_a, t_a)
 
 
 def _resample_spline(traj: SplineTrajectory, grid: UniformGrid) -> SplineTrajectory:
@@ -688,9 +742,7 @@ def _init_gravity_and_rest(ctx: _Context, traj: SplineTrajectory, cal: CalState)
     known = [n for n in accels if ctx.groups[n] not in ctx.unknown_rotation]
     if estimate_g and known:
         fw = np.concatenate([world_force(n) for n in known])
-        cal = CalState(
-            cal.rot, cal.trans, cal.offset, cal.bias, _rotation_between(e_down, -fw.mean(axis=0))
-        )
+        cal = replace(cal, R_g=_rotation_between(e_down, -fw.mean(axis=0)))
     # rotations of sensors without rate: accelerometers (alternating with gravity) and
     # linear-velocity-only twists
     for grp in sorted(ctx.unknown_rotation):
@@ -708,13 +760,7 @@ def _init_gravity_and_rest(ctx: _Context, traj: SplineTrajectory, cal: CalState)
                 if not estimate_g or known:
                     break
                 fw = world_force(acc[0])
-                cal = CalState(
-                    cal.rot,
-                    cal.trans,
-                    cal.offset,
-                    cal.bias,
-                    _rotation_between(e_down, -fw.mean(axis=0)),
-                )
+                cal = replace(cal, R_g=_rotation_between(e_down, -fw.mean(axis=0)))
         elif tw:
             ps = ctx.prepared[tw[0]]
             ev = traj.evaluate(ps.t_s + cal.offset[grp], deriv=1)
@@ -938,6 +984,7 @@ def _sensor_result(
             ("translation", TRANS, g),
             ("time_offset", OFFSET, g),
             ("bias", BIAS, name),
+            ("world_frame", WORLD_ROT, name),
         )
         if lay.index(kind, key) is not None
     )
@@ -946,6 +993,14 @@ def _sensor_result(
     rs = std(ROT, g, 3)
     ts = std(TRANS, g, 3)
     bias = cal.bias.get(name, np.zeros(0))
+    wt = wq = wts = wrs = None
+    if name in cal.world:
+        R_a, t_a = cal.world[name]
+        qa = quat_from_matrix(R_a, atol=None)
+        wq = (float(qa[0]), float(qa[1]), float(qa[2]), float(qa[3]))
+        wt = (float(t_a[0]), float(t_a[1]), float(t_a[2]))
+        s1, s2 = std(WORLD_TRANS, name, 3), std(WORLD_ROT, name, 3)
+        wts, wrs = (s1[0], s1[1], s1[2]), (s2[0], s2[1], s2[2])
     return SensorCalibration(
         name=name,
         modality=ctx.spec(name).modality,
@@ -961,4 +1016,8 @@ def _sensor_result(
         estimated=estimated,
         residuals_before=before,
         residuals_after=after,
+        world_translation=wt,
+        world_rotation_wxyz=wq,
+        world_translation_std=wts,
+        world_rotation_std_rad=wrs,
     )

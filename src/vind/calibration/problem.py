@@ -25,12 +25,16 @@ class InitialGuess:
         rotation_wxyz: rotation R of T_body_sensor, (w, x, y, z).
         time_offset_s: added to the sensor's stamps to put them on the reference clock (s).
         bias: additive bias in the sensor's value units (gyro/accel: 3, twist: 6).
+        world_translation, world_rotation_wxyz: ``T_world_reference`` of a pose/position
+            sensor that reports in its own frame (see ``SensorSpec.estimate_world_frame``).
     """
 
     translation: tuple[float, float, float] | None = None
     rotation_wxyz: tuple[float, float, float, float] | None = None
     time_offset_s: float | None = None
     bias: tuple[float, ...] | None = None
+    world_translation: tuple[float, float, float] | None = None
+    world_rotation_wxyz: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,9 @@ class SensorSpec:
         initial: initial guess; unknown parts are initialised from the data.
         noise_std: per-component noise standard deviation replacing the series' covariance
             (for data whose covariance is missing or wrong), in residual order.
+        estimate_world_frame: a pose3d/position sensor that reports in its own frame (VIO, a
+            second motion-capture system): estimate that frame's pose ``T_world_reference`` in
+            the world (the frame of the pose/position sensors that do not set this).
     """
 
     modality: Modality
@@ -60,6 +67,7 @@ class SensorSpec:
     estimate_bias: bool | None = None
     initial: InitialGuess = field(default_factory=InitialGuess)
     noise_std: tuple[float, ...] | None = None
+    estimate_world_frame: bool = False
 
     @property
     def bias_size(self) -> int:
@@ -213,6 +221,20 @@ class CalibrationProblem:
                     f"sensor {name!r}: noise_std: expected {spec.modality.dim} positive values, "
                     f"got {spec.noise_std}"
                 )
+        absolute = (Modality.POSE3D, Modality.POSITION)
+        for name, spec in self.sensors.items():
+            if spec.estimate_world_frame and spec.modality not in absolute:
+                raise CalibrationError(
+                    f"sensor {name!r}: estimate_world_frame applies to pose3d and position "
+                    f"sensors, not to {spec.modality.value}"
+                )
+        if any(s.estimate_world_frame for s in self.sensors.values()) and not any(
+            s.modality in absolute and not s.estimate_world_frame for s in self.sensors.values()
+        ):
+            raise CalibrationError(
+                "estimate_world_frame: expected at least one pose3d or position sensor that "
+                "defines the world frame (without estimate_world_frame), got none"
+            )
         ref_group = self.group_of(self.reference)
         members = [n for n in self.sensors if self.group_of(n) == ref_group]
         if not any(self.sensors[n].modality.senses_rotation_rate for n in members):
@@ -221,7 +243,10 @@ class CalibrationProblem:
                 "twist, gyro, or rigid_with one), got "
                 + ", ".join(self.sensors[n].modality.value for n in members)
             )
-        has_pose = any(s.modality is Modality.POSE3D for s in self.sensors.values())
+        has_pose = any(
+            s.modality is Modality.POSE3D and not s.estimate_world_frame
+            for s in self.sensors.values()
+        )
         ref_mods = {self.sensors[n].modality for n in members}
         if not has_pose and not {Modality.GYRO, Modality.ACCEL} <= ref_mods:
             raise CalibrationError(

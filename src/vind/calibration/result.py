@@ -58,6 +58,9 @@ class SensorCalibration:
         bias, bias_std: additive bias (empty if none).
         estimated: which of "rotation", "translation", "time_offset", "bias" were estimated.
         residuals_before: after initialisation, before optimisation; residuals_after: final.
+        world_translation, world_rotation_wxyz: ``T_world_reference`` of a sensor that reports
+            in its own frame (None otherwise); world_translation_std (m),
+            world_rotation_std_rad (rad, right perturbation).
     """
 
     name: str
@@ -74,6 +77,10 @@ class SensorCalibration:
     estimated: tuple[str, ...]
     residuals_before: ResidualStats
     residuals_after: ResidualStats
+    world_translation: tuple[float, float, float] | None = None
+    world_rotation_wxyz: tuple[float, float, float, float] | None = None
+    world_translation_std: tuple[float, float, float] | None = None
+    world_rotation_std_rad: tuple[float, float, float] | None = None
 
     def bias_dict(self) -> dict[str, list[float]]:
         """Bias by name and unit, as the filter configuration takes it."""
@@ -166,6 +173,10 @@ class CalibrationResult:
             if s.bias:
                 b = ", ".join(f"{x:+.5f}±{e:.1g}" for x, e in zip(s.bias, s.bias_std, strict=True))
                 lines.append(f"  bias                 {b}")
+            if s.world_translation is not None and s.world_rotation_wxyz is not None:
+                wt = ", ".join(f"{x:+.4f}" for x in s.world_translation)
+                wq = ", ".join(f"{x:+.6f}" for x in s.world_rotation_wxyz)
+                lines.append(f"  own frame in world   t = {wt}, q = {wq}")
             lines.append(
                 f"  residuals            whitened RMS {s.residuals_before.whitened_rms:.3g} -> "
                 f"{s.residuals_after.whitened_rms:.3g} ({s.residuals_after.count} samples)"
@@ -188,7 +199,8 @@ class CalibrationResult:
         """The estimates shaped as the filter configuration takes them (a plain dict)::
 
         {"sensors": {name: {"extrinsic": {"translation": [...], "rotation_wxyz": [...]},
-                            "time_offset_s": ..., "biases": {...}}},
+                            "time_offset_s": ..., "biases": {...},
+                            "world_frame": {...}}},  # only if estimated
          "knot_spacing_s": ..., "gravity_m_s2": [...]}
         """
         sensors: dict[str, Any] = {}
@@ -203,6 +215,11 @@ class CalibrationResult:
             biases = s.bias_dict()
             if biases:
                 entry["biases"] = biases
+            if s.world_translation is not None and s.world_rotation_wxyz is not None:
+                entry["world_frame"] = {
+                    "translation": [float(x) for x in s.world_translation],
+                    "rotation_wxyz": [float(x) for x in s.world_rotation_wxyz],
+                }
             sensors[name] = entry
         out: dict[str, Any] = {"sensors": sensors, "knot_spacing_s": float(self.knot_spacing_s)}
         if self.gravity_m_s2 is not None:

@@ -31,9 +31,14 @@ def _input(modality: Modality, rng: np.random.Generator, n: int) -> ModelInput:
     return ModelInput(modality, rng.normal(size=(n, modality.dim)))
 
 
+CASES = [(m, False) for m in Modality] + [(Modality.POSE3D, True), (Modality.POSITION, True)]
+
+
 @pytest.mark.parametrize("order", [3, 4, 5])
-@pytest.mark.parametrize("modality", list(Modality))
-def test_model_jacobians_match_finite_differences(modality: Modality, order: int) -> None:
+@pytest.mark.parametrize(("modality", "own_world"), CASES)
+def test_model_jacobians_match_finite_differences(
+    modality: Modality, own_world: bool, order: int
+) -> None:
     rng = np.random.default_rng(7)
     traj = _random_trajectory(rng, order)
     # one sample in every order-th segment: their control points are disjoint, so one
@@ -48,6 +53,7 @@ def test_model_jacobians_match_finite_differences(modality: Modality, order: int
     bias = rng.normal(0, 0.1, bsize) if bsize else None
     R_g = so3_exp(rng.normal(0, 0.3, 3))
     g = 9.81
+    world = (so3_exp(rng.normal(0, 0.8, 3)), rng.normal(0, 1.0, 3)) if own_world else None
 
     def res(
         traj: SplineTrajectory = traj,
@@ -56,10 +62,11 @@ def test_model_jacobians_match_finite_differences(modality: Modality, order: int
         t_e: FloatArray = t_e,
         bias: FloatArray | None = bias,
         R_g: FloatArray = R_g,
+        world: tuple[FloatArray, FloatArray] | None = world,
     ) -> FloatArray:
-        return evaluate_model(inp, traj, t, R_e, t_e, bias, R_g, g, jac=False).r
+        return evaluate_model(inp, traj, t, R_e, t_e, bias, R_g, g, jac=False, world=world).r
 
-    lin = evaluate_model(inp, traj, t, R_e, t_e, bias, R_g, g, jac=True)
+    lin = evaluate_model(inp, traj, t, R_e, t_e, bias, R_g, g, jac=True, world=world)
     assert lin.J_spline is not None
     np.testing.assert_allclose(lin.r, res(), atol=1e-12)
     h = 1e-6
@@ -93,6 +100,12 @@ def test_model_jacobians_match_finite_differences(modality: Modality, order: int
     check(lin.J_offset, lambda e: res(t=t + e[0]), 1)
     if bias is not None:
         check(lin.J_bias, lambda e: res(bias=bias + e), bsize)
+    if world is not None:
+        R_a, t_a = world
+        check(lin.J_world_rot, lambda e: res(world=(R_a @ so3_exp(e), t_a)), 3)
+        check(lin.J_world_trans, lambda e: res(world=(R_a, t_a + e)), 3)
+    else:
+        assert lin.J_world_rot is None and lin.J_world_trans is None
     if modality is Modality.ACCEL:
         check(lin.J_gravity, lambda e: res(R_g=R_g @ so3_exp(np.array([e[0], e[1], 0.0]))), 2)
     else:

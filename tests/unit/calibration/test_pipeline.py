@@ -347,3 +347,59 @@ def test_imu_and_a_position_sensor_only() -> None:
         result.sensors["imu_gyro"].bias, rec.truth["imu_gyro"].bias, atol=5e-4
     )
     assert result.warnings == ()
+
+
+@pytest.mark.slow
+def test_pose_sensor_in_its_own_world_frame() -> None:
+    """pose_b of vind.sim's scenario reporting in its own frame (a VIO-like odometry frame
+    1-2 m and 30° away from the motion-capture world): its T_world_reference is estimated
+    with its extrinsic and delay."""
+    import dataclasses
+
+    from vind.sim.sensors import Mounting
+
+    sc = calibration_imu_two_pose(20.0)
+    frame = Mounting.from_euler_zyx_deg((1.0, -2.0, 0.3), 30.0, 5.0, -3.0)
+    from vind.sim.sensors import PoseSensor
+
+    sensors = tuple(
+        dataclasses.replace(s, reference=frame)
+        if isinstance(s, PoseSensor) and s.name == "pose_b"
+        else s
+        for s in sc.sensors
+    )
+    rec = simulate(dataclasses.replace(sc, sensors=sensors), seed=2)
+    series = {
+        "gyro": series_from_messages(rec.streams["imu"], "gyro"),
+        "accel": series_from_messages(rec.streams["imu"], "accel"),
+        "pose_a": series_from_messages(rec.streams["pose_a"], "pose3d"),
+        "pose_b": series_from_messages(rec.streams["pose_b"], "pose3d"),
+    }
+    problem = CalibrationProblem(
+        "gyro",
+        {
+            **IMU_PROBLEM,
+            "pose_a": SensorSpec(Modality.POSE3D),
+            "pose_b": SensorSpec(Modality.POSE3D, estimate_world_frame=True),
+        },
+        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+    )
+    result = calibrate(series, problem)
+    truth = rec.sensors["pose_b"]
+    d_tau, d_t, d_R = _errors(
+        result,
+        "pose_b",
+        matrix_from_quat(truth.mounting.rotation_wxyz),
+        np.array(truth.mounting.translation_m),
+        truth.time_offset_s,
+    )
+    assert d_tau < MAX_DELAY_ERR_S and d_t < MAX_TRANSLATION_ERR_M and d_R < MAX_ROTATION_ERR_DEG
+    s = result.sensors["pose_b"]
+    assert s.estimated[-1] == "world_frame"
+    assert s.world_translation is not None and s.world_rotation_wxyz is not None
+    np.testing.assert_allclose(s.world_translation, frame.translation_m, atol=2e-3)
+    dRa = so3_log(matrix_from_quat(frame.rotation_wxyz).T @ matrix_from_quat(s.world_rotation_wxyz))
+    assert math.degrees(float(np.linalg.norm(dRa))) < 0.05
+    frag = result.to_config_fragment()["sensors"]["pose_b"]
+    assert set(frag["world_frame"]) == {"translation", "rotation_wxyz"}
+    assert "world_frame" not in result.to_config_fragment()["sensors"]["pose_a"]

@@ -103,6 +103,12 @@ def test_problem_validation_messages() -> None:
         ).validate()
     with pytest.raises(CalibrationError, match="noise_std: expected 6 positive values"):
         problem(ref=SensorSpec(Modality.POSE3D, noise_std=(1.0,))).validate()
+    with pytest.raises(CalibrationError, match="estimate_world_frame applies to pose3d"):
+        problem(
+            ref=SensorSpec(Modality.POSE3D), g=SensorSpec(Modality.GYRO, estimate_world_frame=True)
+        ).validate()
+    with pytest.raises(CalibrationError, match="defines the world frame"):
+        problem(ref=SensorSpec(Modality.POSE3D, estimate_world_frame=True)).validate()
     with pytest.raises(CalibrationError, match="spline_order: expected 3"):
         CalibrationOptions(spline_order=8)
     with pytest.raises(CalibrationError, match="knot_spacings_s: expected positive"):
