@@ -34,8 +34,8 @@ with the covariance mapped through that Jacobian. This is *not* the readme's
 (v_r − v_l) / wheel_distance: fitted against the ground-truth heading, the yaw rate is
 −(v_r − v_l) / 0.159 m (so the file's "wheel distance", 0.0785 m, is half the track, and the
 sense of the right/left columns is swapped with respect to the ground truth's right-handed
-x, y frame); dead reckoning with the formula above stays within 0.15 m of the ground truth
-over the 30 s run, with the readme's it is 3 m off.
+x, y frame); dead reckoning with the formula above (from the best start heading) stays within
+0.15 m of the ground truth over the 30 s run, with the readme's it is 3 m off.
 """
 
 from __future__ import annotations
@@ -79,10 +79,11 @@ def accepts_plaza(path: Path) -> bool:
     if not (path.is_file() and path.suffix.lower() == ".mat"):
         return False
     import scipy.io
+    from scipy.io.matlab import MatReadError
 
     try:
         names = {entry[0] for entry in scipy.io.whosmat(str(path))}
-    except (ValueError, OSError, TypeError):  # not a MATLAB file after all
+    except (MatReadError, ValueError, OSError, TypeError):  # not a MATLAB file after all
         return False
     return names >= _PLAZA_KEYS
 
@@ -102,10 +103,11 @@ def _array(data: dict[str, object], key: str, cols: int, path: Path) -> FloatArr
 def read_plaza(path: Path) -> Recording:
     """Read a CMU Plaza ``.mat`` file (see the module docs for what it becomes)."""
     import scipy.io
+    from scipy.io.matlab import MatReadError
 
     try:
         data = scipy.io.loadmat(str(path))
-    except (ValueError, OSError, TypeError) as err:
+    except (MatReadError, ValueError, OSError, TypeError) as err:
         raise InteropError(f"{path}: cannot read the .mat file: {err}") from err
     name = path.stem.rstrip("_") or path.stem
     rec = Recording(str(path))

@@ -1,0 +1,51 @@
+"""vind replay of the range-beacon examples against their ground truth.
+
+Each example (wheel odometry + ranges to 4 beacons, fused directly with the offline-calibrated
+range model) must stay close to the ground truth over its whole run. The bounds are the ATEs
+measured when the examples were written (Plaza 1: 0.39 m RMS over 1.9 km, Plaza 2: 0.41 m over
+1.4 km, Labyrinth: 0.061 m over 9 m) with a margin of about 50 %.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import vind.cli.main as cli
+from vind.interop import open_recording
+from vind.tools import Trajectory, evaluate, read_trajectory
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = ROOT / "examples" / "range_beacons"
+
+CASES = [
+    ("plaza1_ekf", "plaza_cmu/Plaza1_.mat", "Plaza1", 0.6),
+    ("plaza2_ekf", "plaza_cmu/Plaza2_.mat", "Plaza2", 0.6),
+    ("labyrinth_ekf", "labyrinth_tuc", "Indoor_UWB", 0.1),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("config", "data", "name", "bound_m"), CASES)
+def test_range_example_tracks_the_ground_truth(
+    shared_data: Path, tmp_path: Path, config: str, data: str, name: str, bound_m: float
+) -> None:
+    recording = shared_data / "range_beacons" / data
+    out = tmp_path / config
+    args = ["replay", str(EXAMPLES / f"{config}.yaml"), str(recording), "-o", str(out), "-q"]
+    assert cli.main(args) == 0
+    estimate = read_trajectory(out / "ekf.tum", "ekf")
+    truth = open_recording(recording).stream(f"{name}#truth")
+    xyz = np.column_stack([truth.values[:, :2], np.zeros(len(truth))])
+    reference = Trajectory(truth.stamps_ns, xyz, name="truth")
+    ev = evaluate(estimate, reference, align="none", max_dt_s=0.2)
+    assert len(ev.association) > 0.9 * len(reference)  # the whole run is scored
+    assert ev.ate.translation.rmse < bound_m, ev.ate.translation.rmse
+    summary = json.loads((out / "summary.json").read_text())
+    streams = summary["ekf"]["streams"]
+    ranges = next(s for n, s in streams.items() if n in {"radio", "uwb"})
+    assert ranges["applied"] > 0.95 * ranges["received"]  # the gate drops only outliers
+    assert 0.5 < ranges["mean_nis"] < 2.0  # consistent: NIS ≈ χ²(1) on average
