@@ -1,0 +1,223 @@
+"""Motion models: Jacobians against finite differences, noise, layouts, registry, behaviour."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from vind import geometry as geo
+from vind.errors import EstimationError
+from vind.models import (
+    MOTION_MODELS,
+    Cv2D,
+    Imu3D,
+    LinearMotionModel,
+    MotionModel,
+    Omni3D,
+    PlanarImu,
+    Unicycle2D,
+    motion_model_from_name,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+def _random_state(model: MotionModel, rng: np.random.Generator) -> FloatArray:
+    x = model.initial_state()
+    dx = rng.normal(scale=0.5, size=model.dim_dx)
+    if isinstance(model, Omni3D):
+        dx[4] = rng.uniform(-1.0, 1.0)  # stay away from pitch = ±90°
+    return model.boxplus(x, dx)
+
+
+def _random_input(model: MotionModel, rng: np.random.Generator) -> FloatArray | None:
+    if model.dim_u == 0:
+        return None
+    u = rng.normal(size=model.dim_u)
+    if isinstance(model, Imu3D):
+        u[2] += 9.8
+    return u
+
+
+def fd_jacobian(model: MotionModel, x: FloatArray, u: FloatArray | None, dt: float) -> FloatArray:
+    """Central differences of δx ↦ f(x ⊞ δx) ⊟ f(x)."""
+    f0 = model.f(x, u, dt)
+    n = model.dim_dx
+    J = np.zeros((n, n))
+    eps = 1e-6
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = eps
+        fp = model.boxminus(model.f(model.boxplus(x, e), u, dt), f0)
+        fm = model.boxminus(model.f(model.boxplus(x, -e), u, dt), f0)
+        J[:, j] = (fp - fm) / (2 * eps)
+    return J
+
+
+MODELS = [PlanarImu(), Imu3D(), Omni3D(), Omni3D(two_d=True), Cv2D(), Unicycle2D()]
+
+
+@pytest.mark.parametrize(
+    "model", MODELS, ids=lambda m: f"{m.name}{'_2d' if getattr(m, 'two_d', False) else ''}"
+)
+def test_jacobian_matches_finite_differences(model: MotionModel) -> None:
+    rng = np.random.default_rng(10)
+    for _ in range(5):
+        x = _random_state(model, rng)
+        u = _random_input(model, rng)
+        for dt in (0.01, 0.3):
+            F = model.F(x, u, dt)
+            np.testing.assert_allclose(F, fd_jacobian(model, x, u, dt), atol=2e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_layout_and_noise(model: MotionModel) -> None:
+    assert model.dim_x == len(model.state_names)
+    assert model.dim_dx == len(model.error_names)
+    for i in model.angle_indices:
+        assert model.state_names[i] in {"yaw", "roll", "pitch"}
+    rng = np.random.default_rng(11)
+    x = _random_state(model, rng)
+    Q = model.Q(x, _random_input(model, rng), 0.1)
+    assert Q.shape == (model.dim_dx, model.dim_dx)
+    np.testing.assert_allclose(Q, Q.T)
+    assert np.linalg.eigvalsh(Q).min() > 0.0
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_boxplus_boxminus_round_trip(model: MotionModel) -> None:
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        x = _random_state(model, rng)
+        dx = rng.normal(scale=0.3, size=model.dim_dx)
+        np.testing.assert_allclose(model.boxminus(model.boxplus(x, dx), x), dx, atol=1e-12)
+
+
+def test_planar_imu_equations() -> None:
+    m = PlanarImu()
+    # heading 90°, body accel 1 m/s² forward, no rotation: world acceleration along +y
+    x = np.array([1.0, 2.0, 0.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0])
+    xn = m.f(x, [1.0, 0.0, 0.0], 0.5)
+    np.testing.assert_allclose(xn[:5], [1.0, 2.0 + 0.5 * 0.25, 0.0, 0.5, np.pi / 2], atol=1e-12)
+    # biases are removed and the heading integrates ω_z − b_r
+    x[5:8] = [1.0, 0.0, 0.1]
+    xn = m.f(x, [1.0, 0.0, 0.3], 1.0)
+    np.testing.assert_allclose(xn[2:5], [0.0, 0.0, np.pi / 2 + 0.2], atol=1e-12)
+    np.testing.assert_allclose(m.Q(x, [0, 0, 0], 0.2), 0.2 * 1e-2 * np.eye(8))
+
+
+def test_imu3d_at_rest_stays_put_and_rotates() -> None:
+    m = Imu3D(gravity_m_s2=9.81)
+    x = m.initial_state()
+    q = geo.quat_from_euler_zyx(0.3, 0.2, -0.1)
+    x[6:10] = q
+    # at rest the accelerometer reads the specific force −R(q)ᵀ g_w
+    f_body = geo.matrix_from_quat(q).T @ np.array([0.0, 0.0, 9.81])
+    xn = m.f(x, np.concatenate([f_body, np.zeros(3)]), 1.0)
+    np.testing.assert_allclose(xn, x, atol=1e-12)
+    # a constant body rate integrates to q ⊗ Exp(ω dt)
+    w = np.array([0.1, -0.2, 0.3])
+    xn = m.f(x, np.concatenate([f_body, w]), 2.0)
+    np.testing.assert_allclose(
+        xn[6:10], geo.quat_multiply(q, geo.quat_from_rotvec(2.0 * w)), atol=1e-12
+    )
+
+
+def test_imu3d_noise_from_densities() -> None:
+    m = Imu3D(
+        accel_noise_density=0.1,
+        gyro_noise_density=0.01,
+        accel_bias_random_walk=1e-3,
+        gyro_bias_random_walk=1e-4,
+    )
+    Q = m.Q(m.initial_state(), np.zeros(6), 0.5)
+    assert Q[3, 3] == pytest.approx(0.01 * 0.5)
+    assert Q[0, 0] == pytest.approx(0.01 * 0.5**3 / 3)
+    assert Q[0, 3] == pytest.approx(0.01 * 0.5**2 / 2)
+    assert Q[6, 6] == pytest.approx(1e-4 * 0.5)
+    assert Q[9, 9] == pytest.approx(1e-6 * 0.5)
+    assert Q[12, 12] == pytest.approx(1e-8 * 0.5)
+
+
+def test_omni3d_matches_robot_localization_transfer_function() -> None:
+    m = Omni3D()
+    x = np.zeros(15)
+    x[3:6] = [0.1, -0.2, 0.7]
+    x[6:9] = [1.0, 0.2, -0.1]
+    x[9:12] = [0.05, 0.02, 0.3]
+    x[12:15] = [0.3, 0.1, 0.0]
+    dt = 0.1
+    R = geo.matrix_from_euler_zyx(0.7, -0.2, 0.1)
+    xn = m.f(x, None, dt)
+    np.testing.assert_allclose(xn[0:3], R @ (x[6:9] * dt + 0.5 * dt * dt * x[12:15]), atol=1e-14)
+    np.testing.assert_allclose(xn[6:9], x[6:9] + x[12:15] * dt, atol=1e-14)
+    # Euler rates from body rates (robot_localization's transfer function rows)
+    cr, sr, cp, tp = np.cos(0.1), np.sin(0.1), np.cos(-0.2), np.tan(-0.2)
+    wr, wp, wy = x[9:12]
+    np.testing.assert_allclose(
+        xn[3:6] - x[3:6],
+        dt
+        * np.array([wr + sr * tp * wp + cr * tp * wy, cr * wp - sr * wy, (sr * wp + cr * wy) / cp]),
+        atol=1e-14,
+    )
+
+
+def test_omni3d_two_d_holds_3d_states_at_zero() -> None:
+    m = Omni3D(two_d=True)
+    x = np.arange(15, dtype=float) * 0.1
+    xn = m.f(x, None, 0.1)
+    for i in (2, 3, 4, 8, 9, 10, 14):
+        assert xn[i] == 0.0
+    F = m.F(x, None, 0.1)
+    assert not F[[2, 3, 4, 8, 9, 10, 14]].any()
+    Q = m.Q(x, None, 0.1)
+    assert Q[2, 2] == pytest.approx(1e-9)
+
+
+def test_unicycle_and_cv2d_straight_line() -> None:
+    xn = Unicycle2D().f([0.0, 0.0, np.pi / 2, 2.0, 0.0], None, 0.5)
+    np.testing.assert_allclose(xn, [0.0, 1.0, np.pi / 2, 2.0, 0.0], atol=1e-12)
+    xn = Cv2D().f([0.0, 0.0, np.pi / 2, 2.0, 1.0, 0.0], None, 0.5)
+    np.testing.assert_allclose(xn, [-0.5, 1.0, np.pi / 2, 2.0, 1.0, 0.0], atol=1e-12)
+
+
+def test_angles_wrap() -> None:
+    xn = Cv2D().f([0.0, 0.0, 3.1, 0.0, 0.0, 1.0], None, 0.1)
+    assert xn[2] == pytest.approx(3.2 - 2 * np.pi)
+
+
+def test_linear_model() -> None:
+    F = np.array([[1.0, 0.1], [0.0, 1.0]])
+    m = LinearMotionModel(F, Q=np.eye(2) * 0.01, B=[[0.005], [0.1]])
+    np.testing.assert_allclose(
+        m.f([1.0, 2.0], [3.0], 0.1), F @ [1.0, 2.0] + np.array([0.005, 0.1]) * 3.0
+    )
+    np.testing.assert_allclose(m.F([1.0, 2.0], [3.0], 0.1), F)
+    np.testing.assert_allclose(m.Q([1.0, 2.0], [3.0], 123.0), np.eye(2) * 0.01)
+
+
+def test_registry() -> None:
+    assert set(MOTION_MODELS) == {"planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d", "linear"}
+    m = motion_model_from_name("omni3d", two_d=True)
+    assert isinstance(m, Omni3D) and m.two_d
+    assert motion_model_from_name("planar_imu").state_names[4] == "yaw"
+    with pytest.raises(EstimationError, match="unknown motion model 'nope'; expected one of"):
+        motion_model_from_name("nope")
+    with pytest.raises(EstimationError, match="motion model 'cv2d'"):
+        motion_model_from_name("cv2d", bogus=1)
+
+
+def test_errors_name_the_problem() -> None:
+    with pytest.raises(EstimationError, match=r"planar_imu.Qc: expected 8 diagonal values, got 3"):
+        PlanarImu(Qc=[1.0, 2.0, 3.0])
+    with pytest.raises(
+        EstimationError, match=r"planar_imu: expected u with 3 entries \[a_x, a_y, omega_z\], got 2"
+    ):
+        PlanarImu().f(np.zeros(8), [1.0, 2.0], 0.1)
+    with pytest.raises(EstimationError, match="needs an input"):
+        Imu3D().f(Imu3D().initial_state(), None, 0.1)
+    with pytest.raises(EstimationError, match="no state named 'v'"):
+        Cv2D().index("v")
+    with pytest.raises(EstimationError, match="positive semi-definite"):
+        Cv2D(Qc=-np.eye(6))
