@@ -30,6 +30,10 @@ __all__ = ["Publisher"]
 
 log = logging.getLogger(__name__)
 _SEQ = struct.Struct(">Q")
+# plain ints: combining flag enums (SNDMORE | NOBLOCK) per call, as send_multipart does, costs
+# more than sending the four frames
+_MORE = int(zmq.SNDMORE | zmq.NOBLOCK)
+_LAST = int(zmq.NOBLOCK)
 
 
 class Publisher:
@@ -89,7 +93,7 @@ class Publisher:
             sock.close(0)
             raise
         self._sock: zmq.Socket[bytes] | None = sock
-        self._send = sock.send_multipart
+        self._send = sock.send
         #: where subscribers connect (wildcard host replaced by the advertised host).
         self.endpoint = connectable(bound, self.options)
 
@@ -160,8 +164,13 @@ class Publisher:
         if self._sock is None:
             raise TransportError(f"publisher of {self.topic!r} is closed")
         tail = self._pack_seq(seq) + self._tail
+        send = self._send
         try:
-            self._send((self._topic_frame, self._type_frame, payload, tail), zmq.NOBLOCK)
+            # the parts of a message are queued together: if the first goes, all go
+            send(self._topic_frame, _MORE)
+            send(self._type_frame, _MORE)
+            send(payload, _MORE)
+            send(tail, _LAST)
         except zmq.Again:  # XPUB does not block; be safe if a transport ever pushes back
             self.stats.dropped += 1
         except zmq.ZMQError as err:

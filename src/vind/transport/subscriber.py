@@ -39,6 +39,7 @@ Sink = Callable[[object], None]
 
 _LOG_EVERY_S = 5.0
 _SEQ_KEYS_MAX = 4096
+_NOBLOCK = int(zmq.NOBLOCK)  # a plain int: flag enums are slow in the hot path
 
 
 @dataclass(slots=True)
@@ -371,7 +372,7 @@ class Subscriber:
         conn = self._conns.get(sock)
         if conn is None:
             return 0
-        recv = sock.recv_multipart
+        recv = sock.recv
         check = self._check
         latest = self.latest_only
         newest: list[bytes] | None = None
@@ -379,7 +380,15 @@ class Subscriber:
         n = 0
         while n < limit:
             try:
-                frames = recv(zmq.NOBLOCK)
+                # frame by frame rather than recv_multipart: Frame.more is read in C, while
+                # recv_multipart asks getsockopt(RCVMORE) per frame through an enum (twice the
+                # cost of the whole read for four small frames). The parts of a message arrive
+                # together, so only the first read can find nothing.
+                f = recv(_NOBLOCK, copy=False)
+                frames = [f.bytes]
+                while f.more:
+                    f = recv(_NOBLOCK, copy=False)
+                    frames.append(f.bytes)
             except zmq.Again:
                 break
             except zmq.ZMQError as err:
