@@ -1,0 +1,487 @@
+"""Vind's Publisher/Subscriber against raw pyzmq + protobuf, between two processes, same run.
+
+Side by side over tcp loopback, a sender (this process) and a receiver (a child process):
+
+* **raw**: a pyzmq PUB socket (an XPUB, only to see the subscription arrive) sending two frames
+  (topic, payload); the payload is a ``vind.v1.Pose3D`` filled field by field and serialized
+  with ``SerializeToString``; the receiver's SUB parses it with ``ParseFromString``, no
+  validation.
+* **vind**: :class:`~vind.transport.Publisher` publishing a :class:`~vind.msg.SensorMessage`
+  (Pose3D) and :class:`~vind.transport.Subscriber` receiving the validated ``SensorMessage``
+  (``recv``): the four-frame wire format, sequence and identity checks, ``vind.msg`` decoding.
+
+Each runs plain and with CURVE (raw: curve keys set by hand on both sockets; Vind: secure mode,
+keys from a temporary keys folder, the subscriber pinning the publisher's key). Figures:
+
+* **throughput** [messages/s], measured at the receiver: the sender floods ``flood`` messages
+  (high-water marks above that, so nothing is dropped), the receiver times from the first to
+  the last message it has decoded.
+* **one-way latency** p50/p99 [µs]: ``paced`` messages at 1 kHz, each stamped with
+  ``time.monotonic_ns()`` (CLOCK_MONOTONIC, one clock for every process of the host) just
+  before it is encoded; the receiver subtracts the stamp from its own clock once the message is
+  decoded.
+* **ratios**: Vind/raw throughput (target ≥ 0.8) and Vind's added p50 latency (target
+  ≤ 50 µs), plain and CURVE.
+* **per-message costs in one process** (best of several loops): raw parse, ``vind.msg.decode``
+  (parse + validation + numpy view), the receive-path checks, encode on both sides; they say
+  where Vind's time goes.
+
+The machine is shared: every figure is the best of ``repeats`` trials (highest throughput,
+lowest percentiles). Run: ``.venv/bin/python benchmarks/bench_transport.py`` (or
+``python -m benchmarks transport``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import queue
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zmq
+
+from vind.msg import MessageKind, SensorMessage, decode, encode, sensor_message
+from vind.transport import (
+    CurveContext,
+    Publisher,
+    SecurityOptions,
+    Subscriber,
+    TransportOptions,
+    generate_keys,
+)
+from vind.transport.framing import publisher_frame, topic_frame
+from vind.v1 import sensor_pb2
+
+TOPIC = "pose3d"
+PUB_NAME, SUB_NAME = "bench-pub", "bench-sub"
+RATE_HZ = 1000.0
+HWM = 1_000_000
+
+# one Pose3D: position, unit quaternion, a symmetric 6x6 covariance
+_POSITION = (1.0, 2.0, 3.0)
+_Q_WXYZ = (0.9238795325112867, 0.0, 0.0, 0.3826834323650898)
+_COV = (np.eye(6) * 0.01 + 0.001).reshape(-1).tolist()
+
+
+def _base_message() -> SensorMessage:
+    return sensor_message(
+        MessageKind.POSE3D,
+        1,
+        [*_POSITION, *_Q_WXYZ],
+        np.array(_COV).reshape(6, 6),
+        frame_id="map",
+        source_id="bench",
+    )
+
+
+def _raw_payload(stamp_ns: int, seq: int) -> bytes:
+    """What a raw pyzmq user sends: a Pose3D filled from its values and serialized."""
+    pb = sensor_pb2.Pose3D()
+    h = pb.header
+    h.stamp_ns = stamp_ns
+    h.frame_id = "map"
+    h.source_id = "bench"
+    h.seq = seq
+    p, q = pb.position, pb.orientation
+    p.x, p.y, p.z = _POSITION
+    q.w, q.x, q.y, q.z = _Q_WXYZ
+    pb.covariance.extend(_COV)
+    return pb.SerializeToString()
+
+
+# --- the receiver (child process) -------------------------------------------------------------
+
+
+def _emit(**fields: Any) -> None:
+    print(json.dumps(fields), flush=True)
+
+
+def _receiver(ns: argparse.Namespace) -> int:
+    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
+    timeout_ms = 5000
+    if ns.mode == "raw":
+        sock = ctx.socket(zmq.SUB)
+        sock.setsockopt(zmq.RCVHWM, HWM)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
+        if ns.keys_dir:
+            pub_key = Path(ns.keys_dir, "raw-server.key").read_bytes()
+            public, secret = zmq.curve_keypair()
+            sock.setsockopt(zmq.CURVE_SERVERKEY, pub_key)
+            sock.setsockopt(zmq.CURVE_PUBLICKEY, public)
+            sock.setsockopt(zmq.CURVE_SECRETKEY, secret)
+        sock.setsockopt(zmq.SUBSCRIBE, TOPIC.encode())
+        sock.connect(ns.endpoint)
+        recv = sock.recv_multipart
+        Pose3D = sensor_pb2.Pose3D
+
+        def receive() -> int:
+            frames = recv()
+            pb = Pose3D()
+            pb.ParseFromString(frames[1])
+            return pb.header.stamp_ns
+
+        close: Callable[[], None] = sock.close
+    else:
+        curve = None
+        if ns.keys_dir:
+            sec = SecurityOptions(enabled=True, keys_dir=Path(ns.keys_dir))
+            curve = CurveContext(sec, SUB_NAME, ctx)
+        sub = Subscriber(
+            ctx,
+            TOPIC,
+            MessageKind.POSE3D,
+            options=TransportOptions(hwm=HWM),
+            security=curve,
+        )
+        sub.connect(ns.endpoint, publisher=PUB_NAME)
+        sub_recv = sub.recv
+
+        def receive() -> int:
+            m = sub_recv(timeout_ms / 1000)
+            assert isinstance(m, SensorMessage)
+            return m.stamp_ns
+
+        def close() -> None:
+            _emit(event="stats", lost=sub.stats.lost, rejected=sub.stats.rejected)
+            sub.close()
+            if curve is not None:
+                curve.close()
+
+    mono = time.monotonic_ns
+    try:
+        for trial in range(ns.repeats):
+            _emit(event="ready", phase="flood", trial=trial)
+            receive()
+            t_first = mono()
+            for _ in range(ns.flood - 1):
+                receive()
+            t_last = mono()
+            _emit(event="flood", trial=trial, received=ns.flood, span_s=(t_last - t_first) / 1e9)
+        for trial in range(ns.repeats):
+            _emit(event="ready", phase="paced", trial=trial)
+            lat = []
+            for _ in range(ns.paced):
+                stamp = receive()
+                lat.append(mono() - stamp)
+            lat_us = np.array(lat, dtype=np.float64) / 1e3
+            _emit(
+                event="paced",
+                trial=trial,
+                p50_us=float(np.percentile(lat_us, 50)),
+                p99_us=float(np.percentile(lat_us, 99)),
+                max_us=float(lat_us.max()),
+            )
+    except zmq.Again:
+        _emit(event="error", error="receive timed out")
+        return 1
+    finally:
+        close()
+        ctx.destroy(linger=0)
+    return 0
+
+
+# --- the sender (this process) ----------------------------------------------------------------
+
+
+class _Child:
+    """The receiver process; its JSON lines are read by a thread (no select on a buffered
+    pipe: a line already buffered would not wake it)."""
+
+    def __init__(self, args: list[str]) -> None:
+        self.popen = subprocess.Popen(
+            [sys.executable, str(Path(__file__).resolve()), *args],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        self._lines: queue.Queue[dict[str, Any] | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.popen.stdout is not None
+        for text in self.popen.stdout:
+            self._lines.put(json.loads(text))
+        self._lines.put(None)
+
+    def line(self, event: str, timeout_s: float = 60.0) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                doc = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                raise TimeoutError(f"receiver: no {event!r} line within {timeout_s} s") from None
+            if doc is None:
+                raise RuntimeError(f"receiver exited ({self.popen.wait()}) before {event!r}")
+            if doc["event"] == "error":
+                raise RuntimeError(f"receiver: {doc['error']}")
+            if doc["event"] == event:
+                return doc
+
+    def close(self) -> None:
+        try:
+            self.popen.wait(10)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait()
+        self._reader.join(5)
+
+
+def _pace(send: Callable[[int], None], count: int, rate_hz: float) -> None:
+    """Call ``send(stamp_ns)`` ``count`` times at ``rate_hz`` (sleep, then spin the last 0.2 ms)."""
+    period_ns = round(1e9 / rate_hz)
+    mono = time.monotonic_ns
+    t = mono()
+    for _ in range(count):
+        t += period_ns
+        while True:
+            left = t - mono()
+            if left <= 0:
+                break
+            if left > 300_000:
+                time.sleep((left - 200_000) / 1e9)
+        send(mono())
+
+
+def _run_pair(mode: str, secure: bool, flood: int, paced: int, repeats: int) -> dict[str, float]:
+    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
+    tmp = tempfile.TemporaryDirectory(prefix="vind-bench-")
+    keys = Path(tmp.name)
+    curve: CurveContext | None = None
+    pub: Publisher | None = None
+    raw: zmq.Socket[bytes] | None = None
+    try:
+        if mode == "raw":
+            raw = ctx.socket(zmq.XPUB)
+            raw.setsockopt(zmq.SNDHWM, HWM)
+            raw.setsockopt(zmq.LINGER, 0)
+            if secure:
+                public, secret = zmq.curve_keypair()
+                (keys / "raw-server.key").write_bytes(public)
+                raw.setsockopt(zmq.CURVE_SERVER, 1)
+                raw.setsockopt(zmq.CURVE_PUBLICKEY, public)
+                raw.setsockopt(zmq.CURVE_SECRETKEY, secret)
+            raw.bind("tcp://127.0.0.1:*")
+            endpoint = raw.getsockopt_string(zmq.LAST_ENDPOINT)
+            send_multipart = raw.send_multipart
+            topic = TOPIC.encode()
+            seq = [0]
+
+            def send(stamp_ns: int) -> None:
+                send_multipart((topic, _raw_payload(stamp_ns, seq[0])))
+                seq[0] += 1
+
+            def wait_subscribed() -> None:
+                assert raw is not None
+                if not raw.poll(10_000):
+                    raise TimeoutError("raw: no subscription within 10 s")
+                raw.recv()
+
+        else:
+            if secure:
+                for name in (PUB_NAME, SUB_NAME):
+                    generate_keys(keys, name)
+                curve = CurveContext(SecurityOptions(enabled=True, keys_dir=keys), PUB_NAME, ctx)
+            pub = Publisher(
+                ctx,
+                TOPIC,
+                MessageKind.POSE3D,
+                node=PUB_NAME,
+                instance=1,
+                options=TransportOptions(hwm=HWM),
+                security=curve,
+            )
+            endpoint = pub.endpoint
+            base = _base_message()
+            publish = pub.publish
+            replace = dataclasses.replace
+
+            def send(stamp_ns: int) -> None:
+                publish(replace(base, stamp_ns=stamp_ns))
+
+            def wait_subscribed() -> None:
+                assert pub is not None
+                pub.wait_for_subscribers(1, 10.0)
+
+        args = ["--serve", mode, "--endpoint", endpoint, "--flood", str(flood)]
+        args += ["--paced", str(paced), "--repeats", str(repeats)]
+        if secure:
+            args += ["--keys-dir", str(keys)]
+        child = _Child(args)
+        try:
+            wait_subscribed()
+            mono = time.monotonic_ns
+            rates, p50s, p99s, send_rates = [], [], [], []
+            for _ in range(repeats):
+                child.line("ready")
+                t0 = mono()
+                for _ in range(flood):
+                    send(t0)
+                send_rates.append(flood / ((mono() - t0) / 1e9))
+                done = child.line("flood")
+                rates.append((done["received"] - 1) / done["span_s"])
+            for _ in range(repeats):
+                child.line("ready")
+                _pace(send, paced, RATE_HZ)
+                done = child.line("paced")
+                p50s.append(done["p50_us"])
+                p99s.append(done["p99_us"])
+            if mode == "vind":
+                stats = child.line("stats")
+                if stats["lost"] or stats["rejected"]:
+                    raise RuntimeError(f"vind receiver lost or rejected messages: {stats}")
+        finally:
+            child.close()
+        return {
+            "throughput_msg_s": max(rates),
+            "throughput_median_msg_s": statistics.median(rates),
+            "send_rate_msg_s": max(send_rates),
+            "latency_p50_us": min(p50s),
+            "latency_p99_us": min(p99s),
+        }
+    finally:
+        if pub is not None:
+            pub.close()
+        if raw is not None:
+            raw.close(0)
+        if curve is not None:
+            curve.close()
+        ctx.destroy(linger=0)
+        tmp.cleanup()
+
+
+# --- per-message costs in one process ---------------------------------------------------------
+
+
+def _best_us(fn: Callable[[], object], loops: int, repeats: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(loops):
+            fn()
+        best = min(best, time.perf_counter() - t0)
+    return 1e6 * best / loops
+
+
+def _costs(loops: int = 20_000) -> dict[str, float]:
+    base = _base_message()
+    payload = encode(base)
+    Pose3D = sensor_pb2.Pose3D
+
+    def parse() -> object:
+        pb = Pose3D()
+        pb.ParseFromString(payload)
+        return pb
+
+    def vind_decode() -> object:
+        return decode(MessageKind.POSE3D, payload)
+
+    # the receive-path checks of a subscriber (framing, seq gaps) on ready frames
+    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
+    sub = Subscriber(ctx, TOPIC, MessageKind.POSE3D)
+    conn: Any = type("C", (), {"allowed": True, "name_bytes": b"", "endpoint": "", "publisher": ""})
+    frames = [topic_frame(TOPIC), b"vind.v1.Pose3D", payload, publisher_frame(0, 1, b"p")]
+    seq = [0]
+
+    def check() -> object:
+        seq[0] += 1
+        frames[3] = publisher_frame(seq[0], 1, b"p")
+        return sub._check(frames, conn)
+
+    def deliver() -> object:
+        sub._deliver(frames, 0, conn, lambda _v: None)
+        return None
+
+    replace = dataclasses.replace
+
+    def vind_encode() -> object:
+        from vind.msg import to_proto
+
+        pb = to_proto(replace(base, stamp_ns=5))
+        pb.header.seq = 1
+        return pb.SerializeToString()
+
+    out = {
+        "cost_raw_parse_us": _best_us(parse, loops),
+        "cost_vind_decode_us": _best_us(vind_decode, loops),
+        "cost_vind_checks_us": _best_us(check, loops),
+        "cost_vind_deliver_us": _best_us(deliver, loops),
+        "cost_raw_encode_us": _best_us(lambda: _raw_payload(5, 1), loops),
+        "cost_vind_encode_us": _best_us(vind_encode, loops),
+    }
+    sub.close()
+    ctx.destroy(linger=0)
+    return out
+
+
+# --- figures ----------------------------------------------------------------------------------
+
+
+def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 3) -> dict[str, float]:
+    """Runs the four pairs (raw / vind, plain / CURVE) and the in-process costs.
+
+    Args:
+        flood: messages per throughput trial.
+        paced: messages per latency trial (at 1 kHz).
+        repeats: trials per pair (best taken: the machine is shared and noisy).
+
+    Returns:
+        Figures per pair (``plain_raw_throughput_msg_s``, ``curve_vind_latency_p99_us``...),
+        the ratios ``<mode>_throughput_ratio_vind_over_raw`` and
+        ``<mode>_added_p50_latency_us``, and the per-message costs.
+    """
+    figures: dict[str, float] = {"flood": flood, "paced": paced, "repeats": repeats}
+    for label, secure in (("plain", False), ("curve", True)):
+        pair = {m: _run_pair(m, secure, flood, paced, repeats) for m in ("raw", "vind")}
+        for mode, res in pair.items():
+            for key, value in res.items():
+                figures[f"{label}_{mode}_{key}"] = value
+        figures[f"{label}_throughput_ratio_vind_over_raw"] = (
+            pair["vind"]["throughput_msg_s"] / pair["raw"]["throughput_msg_s"]
+        )
+        figures[f"{label}_added_p50_latency_us"] = (
+            pair["vind"]["latency_p50_us"] - pair["raw"]["latency_p50_us"]
+        )
+    figures.update(_costs())
+    return figures
+
+
+def main() -> int:
+    """Prints the figures of :func:`run` and whether the targets are met."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--serve", choices=("raw", "vind"), help=argparse.SUPPRESS)
+    parser.add_argument("--endpoint", help=argparse.SUPPRESS)
+    parser.add_argument("--keys-dir", help=argparse.SUPPRESS)
+    parser.add_argument("--flood", type=int, default=30_000, help="messages per throughput trial")
+    parser.add_argument("--paced", type=int, default=2_000, help="messages per latency trial")
+    parser.add_argument("--repeats", type=int, default=3, help="trials (best taken)")
+    ns = parser.parse_args()
+    if ns.serve:
+        ns.mode = ns.serve
+        return _receiver(ns)
+    figures = run(ns.flood, ns.paced, ns.repeats)
+    for key, value in figures.items():
+        print(f"{key:48s} {value:14.6g}")
+    for label in ("plain", "curve"):
+        ratio = figures[f"{label}_throughput_ratio_vind_over_raw"]
+        added = figures[f"{label}_added_p50_latency_us"]
+        print(
+            f"{label}: throughput Vind/raw {ratio:.2f} (target ≥ 0.8: "
+            f"{'met' if ratio >= 0.8 else 'NOT met'}), added p50 latency {added:.1f} µs "
+            f"(target ≤ 50 µs: {'met' if added <= 50 else 'NOT met'})"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
