@@ -809,6 +809,7 @@ def _fit(
         retract,
         max_iterations=max_iterations,
         rel_tolerance=ctx.problem.options.rel_tolerance if rel_tolerance is None else rel_tolerance,
+        cal_step_tolerance=ctx.problem.options.cal_step_tolerance,
         stage=stage,
         progress=ctx.progress,
     )

@@ -102,6 +102,8 @@ class CalibrationOptions:
         cv_max_iterations: LM iterations per cross-validation fit.
         rel_tolerance: stop when the relative cost decrease of an accepted step is below this.
         cv_rel_tolerance: the same for the cross-validation fits (they only rank spacings).
+        cal_step_tolerance: also stop when the cost decrease is below 100 × the tolerance and
+            no calibration parameter moved by more than this (rad, m, s, bias units).
         gravity_m_s2: gravity magnitude (m/s²); its direction is estimated when an
             accelerometer is present.
         estimate_gravity: estimate the 2-DoF gravity direction (else fixed to -z of the world).
@@ -128,6 +130,7 @@ class CalibrationOptions:
     cv_max_iterations: int = 12
     rel_tolerance: float = 1e-7
     cv_rel_tolerance: float = 1e-5
+    cal_step_tolerance: float = 1e-5
     gravity_m_s2: float = 9.80665
     estimate_gravity: bool = True
     max_time_offset_s: float = 5.0

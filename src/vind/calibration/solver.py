@@ -85,6 +85,7 @@ def levenberg_marquardt(
     max_iterations: int = 30,
     rel_tolerance: float = 1e-7,
     initial_damping: float = 1e-4,
+    cal_step_tolerance: float = 0.0,
     stage: str = "",
     progress: ProgressCallback | None = None,
 ) -> LMOutcome[X]:
@@ -98,6 +99,11 @@ def levenberg_marquardt(
         max_iterations: iteration limit (tried steps, accepted or not).
         rel_tolerance: stop when an accepted step lowers the cost by less than this fraction.
         initial_damping: λ₀ (relative to diag(H)).
+        cal_step_tolerance: also stop when an accepted step lowers the cost by less than
+            100 × ``rel_tolerance`` (relative) and moves no calibration parameter by more than
+            this — the trajectory may still creep along directions that are nearly free
+            (low-frequency position modes known only through accelerations), which change
+            neither the cost nor the calibration.
         stage: name passed to ``progress``.
         progress: called after every iteration.
 
@@ -141,6 +147,13 @@ def levenberg_marquardt(
             if progress is not None:
                 progress(StepInfo(stage, it, F, step, lam, True))
             if decrease <= rel_tolerance * max(F, 1e-300):
+                converged = True
+                break
+            if (
+                cal_step_tolerance > 0.0
+                and decrease <= 100.0 * rel_tolerance * max(F, 1e-300)
+                and float(np.max(np.abs(d_c), initial=0.0)) <= cal_step_tolerance
+            ):
                 converged = True
                 break
         else:

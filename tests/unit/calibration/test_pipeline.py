@@ -297,7 +297,7 @@ def test_sim_two_imus_without_any_pose_sensor() -> None:
             "g1": SensorSpec(Modality.GYRO),
             "a1": SensorSpec(Modality.ACCEL, rigid_with="g1"),
         },
-        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+        CalibrationOptions(knot_spacings_s=(0.05,)),  # no cross-validation: not the point here,
     )
     result = calibrate(series, problem)
     truth = rec.sensors["imu1"]
@@ -336,7 +336,7 @@ def test_imu_and_a_position_sensor_only() -> None:
             "imu_accel": SensorSpec(Modality.ACCEL, rigid_with="imu_gyro"),
             "gnss": SensorSpec(Modality.POSITION),
         },
-        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+        CalibrationOptions(knot_spacings_s=(0.05,)),  # no cross-validation: not the point here,
     )
     result = calibrate(series, problem)
     tr = rec.truth["mocap"]
@@ -382,7 +382,7 @@ def test_pose_sensor_in_its_own_world_frame() -> None:
             "pose_a": SensorSpec(Modality.POSE3D),
             "pose_b": SensorSpec(Modality.POSE3D, estimate_world_frame=True),
         },
-        CalibrationOptions(knot_spacings_s=(0.1, 0.05)),
+        CalibrationOptions(knot_spacings_s=(0.05,)),  # no cross-validation: not the point here,
     )
     result = calibrate(series, problem)
     truth = rec.sensors["pose_b"]
