@@ -237,14 +237,16 @@ def _run_plan(
     sources: list[tuple[str, NDArray[np.int64], Callable[[int], SensorMessage | RangeReading]]]
     sources = [(n, b.stamps_ns, b.message) for n, b in streams]
     sources += [(n, r.stamps_ns, _range_reader(r)) for n, r in ranges]
-    batches = [t for _, t, _ in sources]
+    stamps_of = [t for _, t, _ in sources]
     names = [n for n, _, _ in sources]
     readers = [f for _, _, f in sources]
-    stamps = np.concatenate(batches) if batches else np.zeros(0, np.int64)
+    stamps = np.concatenate(stamps_of) if stamps_of else np.zeros(0, np.int64)
     which = (
-        np.concatenate([np.full(len(b), k) for k, b in enumerate(batches)]) if batches else stamps
+        np.concatenate([np.full(len(t), k) for k, t in enumerate(stamps_of)])
+        if stamps_of
+        else stamps
     )
-    rows = np.concatenate([np.arange(len(b)) for b in batches]) if batches else stamps
+    rows = np.concatenate([np.arange(len(t)) for t in stamps_of]) if stamps_of else stamps
     order = np.lexsort((which, stamps))
     period_ns = round(1e9 / plan.output_rate_hz)
     out_t: list[int] = []
@@ -252,7 +254,7 @@ def _run_plan(
     out_P: list[FloatArray] = []
     next_out: int | None = None
     for k, r in zip(which[order].tolist(), rows[order].tolist(), strict=True):
-        stamp = int(batches[k][r])
+        stamp = int(stamps_of[k][r])
         if next_out is not None:
             while next_out < stamp:
                 b = core.belief_at(next_out) if plan.predict_to_now else core.belief
