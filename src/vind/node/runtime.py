@@ -145,6 +145,13 @@ class FilterNode:
     ) -> None:
         self.node = node
         self.plan = plan or build_fusion(config, filter_name)
+        if self.plan.range_bindings:
+            raise ConfigError(
+                f"filters.{filter_name}: Range sensors "
+                f"({', '.join(b.sensor for b in self.plan.range_bindings)}) are fused by "
+                "vind replay only: ranges have no wire message; live, give the sensor a "
+                "trilateration producer so that it publishes positions"
+            )
         self.core: FusionCore = self.plan.core
         self.name = filter_name
         self.core.warm_up()  # compile the kernels before the node starts taking messages
@@ -431,6 +438,11 @@ register_driver("replay", lambda node, cfg, s, o: ReplayDriver(node, s, o, int(o
 
 def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:
     """The driver of a configured sensor."""
+    if sensor.message == "Range":
+        raise ConfigError(
+            f"sensors.{sensor.name}: a Range sensor has no live driver (ranges have no wire "
+            "message); give it a trilateration producer to publish positions instead"
+        )
     kind = sensor.params.driver.kind
     factory = DRIVERS.get(kind)
     if factory is None:
