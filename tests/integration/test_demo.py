@@ -33,3 +33,10 @@ def test_error_ordering_and_outputs(tmp_path: Path) -> None:
 def test_cli_rejects_too_short_a_run(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["demo", "--duration-s", "1"]) == 1
     assert "vind: error: --duration-s: expected at least 10 s, got 1.0" in capsys.readouterr().err
+
+
+def test_workers_do_not_change_the_results() -> None:
+    combos = ["xsens_hexamite", "arduimu_both"]
+    one = run_paper_experiment(duration_s=12.0, seed=5, combinations=combos, workers=1)
+    two = run_paper_experiment(duration_s=12.0, seed=5, combinations=combos, workers=2)
+    assert [r.mse_m2 for r in one.results] == [r.mse_m2 for r in two.results]

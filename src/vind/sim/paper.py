@@ -9,6 +9,8 @@ tabled (the paper's Figure 5 measure).
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,6 +23,7 @@ from vind.config import load_config
 from vind.errors import VindError
 from vind.interop import Recording
 from vind.msg import MessageBatch, MessageKind, SensorMessage
+from vind.node.build import build_fusion
 from vind.node.replay import FilterTrack, replay, write_outputs
 from vind.sim.recording import Recording as SimRecording
 from vind.sim.recording import simulate
@@ -126,6 +129,18 @@ class PaperResult:
         return "\n".join(rows)
 
 
+def _run_combination(
+    job: tuple[str, str, str, Path, Recording, dict[str, float], Path | None],
+) -> FilterTrack:
+    """Fuse one sensor combination (a worker's unit of work)."""
+    stem, _imu, _aiding, folder, rec, pose0, out = job
+    cfg = load_config(folder / f"{stem}.yaml")
+    res = replay(cfg, rec, initial_state=pose0)
+    if out is not None:
+        write_outputs(res, out / stem)
+    return res.tracks["ekf"]
+
+
 def _position_errors(
     track: FilterTrack, t_ns: NDArray[np.int64], xy: NDArray[np.float64]
 ) -> NDArray[np.float64]:
@@ -143,6 +158,7 @@ def run_paper_experiment(
     output_dir: str | Path | None = None,
     combinations: Sequence[str] | None = None,
     figure: bool = True,
+    workers: int = 0,
 ) -> PaperResult:
     """Simulate the run, fuse every combination, score it against the ground truth.
 
@@ -153,8 +169,12 @@ def run_paper_experiment(
             nothing written).
         combinations: configuration stems to run (default all of :data:`COMBINATIONS`).
         figure: write ``trajectories.png`` (needs matplotlib) when ``output_dir`` is given.
+        workers: processes fusing the combinations (0: one per CPU core, at most 2; 1: all in
+            this process). The results do not depend on it.
     """
     t0 = time.perf_counter()
+    if workers <= 0:
+        workers = min(2, os.cpu_count() or 1)
     sim = simulate(pioneer_paper_scenario(duration_s), seed=seed)
     rec = to_recording(sim)
     truth = rec.stream("optitrack#pose")
@@ -168,10 +188,17 @@ def run_paper_experiment(
     start = sim.trajectory.evaluate(np.array([sim.trajectory.t_start_s]))
     x0, y0 = (float(v) for v in start.position_m[0, :2])
     pose0 = {"x": x0, "y": y0, "yaw": float(start.yaw_rad[0])}
-    for stem, imu, aiding in chosen:
-        cfg = load_config(folder / f"{stem}.yaml")
-        res = replay(cfg, rec, initial_state=pose0)
-        track = res.tracks["ekf"]
+    jobs = [(stem, imu, aiding, folder, rec, pose0, out) for stem, imu, aiding in chosen]
+    if workers > 1 and len(jobs) > 1:
+        # compile the kernels once here, then fork: the workers inherit them compiled
+        warm = load_config(folder / f"{chosen[0][0]}.yaml")
+        build_fusion(warm, "ekf").core.warm_up()
+        ctx = multiprocessing.get_context("fork")
+        with ctx.Pool(min(workers, len(jobs))) as pool:
+            runs = pool.map(_run_combination, jobs)
+    else:
+        runs = [_run_combination(job) for job in jobs]
+    for (stem, imu, aiding), track in zip(chosen, runs, strict=True):
         err = _position_errors(track, truth.stamps_ns, truth.values[:, :2])
         results.append(
             CombinationResult(
@@ -184,8 +211,6 @@ def run_paper_experiment(
                 track,
             )
         )
-        if out is not None:
-            write_outputs(res, out / stem)
     fig_path = None
     result = PaperResult(
         duration_s,
