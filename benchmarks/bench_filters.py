@@ -273,13 +273,17 @@ def _omni_data(steps: int, seed: int) -> dict[str, Any]:
     return {"dt": dt, "zs": np.array(zs), "x0": x0, "P0": P0, "Qc": Qc, "R": R}
 
 
-def _best_us(fn: Callable[[], object], steps: int, repeats: int) -> float:
-    best = math.inf
+def _race(
+    vind: Callable[[], object], ref: Callable[[], object], steps: int, repeats: int
+) -> tuple[float, float]:
+    """Best µs/step of each, the two runs interleaved so that load swings hit both alike."""
+    best = [math.inf, math.inf]
     for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best / steps * 1e6
+        for i, fn in enumerate((vind, ref)):
+            t = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t)
+    return best[0] / steps * 1e6, best[1] / steps * 1e6
 
 
 def _maxdiff(
@@ -341,8 +345,9 @@ def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str,
         return hist
 
     out["planar_ekf_maxdiff"] = _maxdiff(vind_ekf(), fp_ekf(), (4,))
-    out["planar_ekf_vind_us"] = _best_us(vind_ekf, steps, repeats)
-    out["planar_ekf_filterpy_us"] = _best_us(fp_ekf, steps, repeats)
+    out["planar_ekf_vind_us"], out["planar_ekf_filterpy_us"] = _race(
+        vind_ekf, fp_ekf, steps, repeats
+    )
 
     # --- UKF
     ukf = UnscentedKalmanFilter(ALPHA, BETA, KAPPA)
@@ -374,8 +379,9 @@ def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str,
         return hist
 
     out["planar_ukf_maxdiff"] = _maxdiff(vind_ukf(), fp_ukf(), (4,))
-    out["planar_ukf_vind_us"] = _best_us(vind_ukf, steps, repeats)
-    out["planar_ukf_filterpy_us"] = _best_us(fp_ukf, steps, repeats)
+    out["planar_ukf_vind_us"], out["planar_ukf_filterpy_us"] = _race(
+        vind_ukf, fp_ukf, steps, repeats
+    )
     return out
 
 
@@ -430,8 +436,7 @@ def bench_omni(steps: int = 200, repeats: int = 5, seed: int = 2) -> dict[str, f
         return hist
 
     out["omni_ekf_maxdiff"] = _maxdiff(vind_ekf(), fp_ekf(), angles)
-    out["omni_ekf_vind_us"] = _best_us(vind_ekf, steps, repeats)
-    out["omni_ekf_filterpy_us"] = _best_us(fp_ekf, steps, repeats)
+    out["omni_ekf_vind_us"], out["omni_ekf_filterpy_us"] = _race(vind_ekf, fp_ekf, steps, repeats)
 
     ukf = UnscentedKalmanFilter(ALPHA, BETA, KAPPA)
 
@@ -465,12 +470,11 @@ def bench_omni(steps: int = 200, repeats: int = 5, seed: int = 2) -> dict[str, f
         return hist
 
     out["omni_ukf_maxdiff"] = _maxdiff(vind_ukf(), fp_ukf(), angles)
-    out["omni_ukf_vind_us"] = _best_us(vind_ukf, steps, repeats)
-    out["omni_ukf_filterpy_us"] = _best_us(fp_ukf, steps, repeats)
+    out["omni_ukf_vind_us"], out["omni_ukf_filterpy_us"] = _race(vind_ukf, fp_ukf, steps, repeats)
     return out
 
 
-def run(steps: int = 200, repeats: int = 5) -> dict[str, float]:
+def run(steps: int = 100, repeats: int = 9) -> dict[str, float]:
     """All figures: µs/step for each library, ratio Vind/FilterPy and max abs difference."""
     out: dict[str, float] = {}
     out.update(bench_planar(steps, repeats))

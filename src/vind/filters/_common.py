@@ -1,20 +1,12 @@
-"""Argument coercion and the call into the single kernel entry (kept cheap: hot path)."""
+"""Argument coercion shared by the filters (kept cheap: it runs on every step)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vind.models import _kernels as _mk
-
 FloatArray = NDArray[np.float64]
 _F64 = np.dtype(np.float64)
-
-#: placeholders for the kernel arguments an op does not read (typed as the kernel expects)
-E1: FloatArray = np.zeros(0)
-E2: FloatArray = np.zeros((0, 0))
-EI: NDArray[np.int64] = np.zeros(_mk.IP_SIZE, dtype=np.int64)
-EF: FloatArray = np.zeros(_mk.FP_SIZE)
 
 
 def state_array(a: ArrayLike) -> FloatArray:

@@ -1,9 +1,7 @@
 """Numba kernels of the filters: one call per predict or update, end to end.
 
-Every Python call goes through the single entry :func:`run` (an ``op`` code selects what it
-does). numba compiles each top-level entry point as one self-contained object with all its
-callees, so four separate entries (EKF/UKF × predict/update) plus the models' helpers cost the
-code generation of the whole model tree each time: ~70 s cold. One entry compiles it once.
+The Python layer calls these kernels directly, one call per predict or update (a single
+19-argument entry for everything was measured: 4.3 µs of argument unboxing per call).
 
 Boolean flags are passed to the model kernels as ``bool(1)``/``bool(0)``, not as the literals
 ``True``/``False``: numba compiles a separate specialisation for every literal argument value.
@@ -21,11 +19,9 @@ import numpy as np
 from numba import njit
 
 from vind.models._kernels import (
-    IP_DIM,
     OK,
     P_NOT_PD,
     S_NOT_PD,
-    _linear_matrices,
     boxminus,
     boxplus,
     dot,
@@ -40,8 +36,8 @@ from vind.models._kernels import (
     motion_Q,
     mtv,
     mv,
+    put,
     sandwich,
-    unflatten,
     vscale,
 )
 
@@ -123,7 +119,15 @@ def weighted_cov(A: np.ndarray, w: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def symmetrize(P: np.ndarray) -> np.ndarray:
-    return mlin2(P, 0.5, P.T, 0.5)
+    """½ (P + Pᵀ)."""
+    n = P.shape[0]
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            v = 0.5 * (P[i, j] + P[j, i])
+            out[i, j] = v
+            out[j, i] = v
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -279,15 +283,15 @@ def sigma_points(mid: int, x: np.ndarray, P: np.ndarray, gamma: float) -> tuple[
     n = P.shape[0]
     ok, L = chol(P)
     X = np.empty((2 * n + 1, x.size))
-    X[0] = x
+    put(X[0], x)
     if not ok:
         return False, X
     d = np.empty(n)
     for k in range(n):
         for i in range(n):
             d[i] = gamma * L[i, k]
-        X[1 + k] = boxplus(mid, x, d)
-        X[1 + n + k] = boxplus(mid, x, vscale(d, -1.0))
+        put(X[1 + k], boxplus(mid, x, d))
+        put(X[1 + n + k], boxplus(mid, x, vscale(d, -1.0)))
     return True, X
 
 
@@ -324,11 +328,12 @@ def ukf_predict(
         return P_NOT_PD, x.copy(), P.copy()
     Y = np.empty_like(X)
     for i in range(X.shape[0]):
-        Y[i], _ = motion_f(mid, prm, X[i], u, dt, bool(0))  # 𝒴ᵢ = f(χᵢ, u, dt)
+        yi, _ = motion_f(mid, prm, X[i], u, dt, bool(0))  # 𝒴ᵢ = f(χᵢ, u, dt)
+        put(Y[i], yi)
     xm = manifold_mean(mid, Y, Wm, n, mean_iters)  # x = Σ Wmᵢ 𝒴ᵢ (on the manifold)
     D = np.empty((Y.shape[0], n))
     for i in range(Y.shape[0]):
-        D[i] = boxminus(mid, Y[i], xm)
+        put(D[i], boxminus(mid, Y[i], xm))
     Pn = mlin2(
         weighted_cov(D, Wc, D), 1.0, motion_Q(mid, prm, Qc, x, u, dt), 1.0
     )  # P = Σ Wcᵢ (𝒴ᵢ ⊟ x)(𝒴ᵢ ⊟ x)ᵀ + Q
@@ -366,12 +371,13 @@ def ukf_update(
     # that angles and rotations are averaged where they are linear.
     E = np.empty((N, m))
     for i in range(N):
-        E[i], _ = meas_residual(mid, ndx, iprm, fprm, X[i], z, used, bool(0))
+        ei, _ = meas_residual(mid, ndx, iprm, fprm, X[i], z, used, bool(0))
+        put(E[i], ei)
     y = mtv(E, Wm)  # y = z − Σ Wmᵢ h(χᵢ)
     Dz = np.empty((N, m))  # −(h(χᵢ) − ẑ)
     Dx = np.empty((N, n))
     for i in range(N):
-        Dx[i] = boxminus(mid, X[i], x)
+        put(Dx[i], boxminus(mid, X[i], x))
     for i in range(N):
         for j in range(m):
             Dz[i, j] = E[i, j] - y[j]
@@ -388,86 +394,3 @@ def ukf_update(
     Reff = symmetrize(mlin2(S, 1.0, mm(H, Pxz), -1.0))
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, Pxz, Reff, H, gate)
     return st, xn, Pn, y, S, nis, gated, used
-
-
-# ---------------------------------------------------------------------------------------------
-# the single entry point
-
-OP_KF_PREDICT = 1
-OP_KF_UPDATE = 2
-OP_EKF_PREDICT = 3
-OP_EKF_UPDATE = 4
-OP_UKF_PREDICT = 5
-OP_UKF_UPDATE = 6
-OP_TRANSITION = 10  # x' = f(x, u, dt) → x; F → P; Q → S
-OP_BOXPLUS = 11  # x ⊞ u → x
-OP_BOXMINUS = 12  # x ⊟ z → y
-OP_LINEARIZE = 13  # y = z ⊟ h(x) → y; H → P; R of the used components → S; used
-
-
-@njit(cache=True)
-def run(
-    op: int,
-    mid: int,
-    ndx: int,
-    prm: np.ndarray,
-    Qc: np.ndarray,
-    iprm: np.ndarray,
-    fprm: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
-    u: np.ndarray,
-    dt: float,
-    z: np.ndarray,
-    R: np.ndarray,
-    mask: int,
-    gate: float,
-    alpha: float,
-    beta: float,
-    kappa: float,
-    iters: int,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
-    """Dispatch on ``op``; returns (status, x, P, y, S, nis, gated, used), unused slots empty."""
-    e1 = np.zeros(0)
-    e2 = np.zeros((0, 0))
-    ei = np.zeros(0, dtype=np.int64)
-    if op == OP_EKF_PREDICT:
-        xn, Pn = ekf_predict(mid, prm, Qc, x, P, u, dt)
-        return OK, xn, Pn, e1, e2, 0.0, False, ei
-    if op == OP_EKF_UPDATE:
-        return ekf_update(mid, ndx, iprm, fprm, x, P, z, R, mask, gate)
-    if op == OP_UKF_PREDICT:
-        st, xn, Pn = ukf_predict(mid, prm, Qc, x, P, u, dt, alpha, beta, kappa, iters)
-        return st, xn, Pn, e1, e2, 0.0, False, ei
-    if op == OP_UKF_UPDATE:
-        return ukf_update(mid, ndx, iprm, fprm, x, P, z, R, mask, gate, alpha, beta, kappa)
-    if op == OP_KF_PREDICT:
-        F, B = _linear_matrices(prm)
-        xn, Pn = kf_predict(F, B, Qc, x, P, u)
-        return OK, xn, Pn, e1, e2, 0.0, False, ei
-    if op == OP_KF_UPDATE:
-        used = meas_select(iprm, z, R, mask)
-        Ru = meas_noise(R, used)
-        if used.size == 0:
-            return OK, x.copy(), P.copy(), e1, Ru, 0.0, False, used
-        Hl = unflatten(fprm, 0, iprm[IP_DIM], x.size)
-        H = np.empty((used.size, x.size))
-        zu = np.empty(used.size)
-        for r in range(used.size):
-            H[r, :] = Hl[used[r], :]
-            zu[r] = z[used[r]]
-        st, xn, Pn, y, S, nis, gated = kf_update(H, x, P, zu, Ru, gate)
-        return st, xn, Pn, y, S, nis, gated, used
-    if op == OP_TRANSITION:
-        xn, F = motion_f(mid, prm, x, u, dt, bool(1))
-        Q = motion_Q(mid, prm, Qc, x, u, dt)
-        return OK, xn, F, e1, Q, 0.0, False, ei
-    if op == OP_BOXPLUS:
-        return OK, boxplus(mid, x, u), e2, e1, e2, 0.0, False, ei
-    if op == OP_BOXMINUS:
-        return OK, e1, e2, boxminus(mid, x, z), e2, 0.0, False, ei
-    if op == OP_LINEARIZE:
-        used = meas_select(iprm, z, R, mask)
-        y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))
-        return OK, e1, H, y, meas_noise(R, used), 0.0, False, used
-    return -1, e1, e2, e1, e2, 0.0, False, ei

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
-from vind.filters._common import E1, E2, EF, EI, state_array
-from vind.filters._kernels import OP_KF_PREDICT, OP_KF_UPDATE, run
+from vind.filters._common import state_array
+from vind.filters._kernels import kf_predict, kf_update
 from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.models._kernels import meas_noise, meas_select
 from vind.models.measurement import LinearMeasurement, MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import LinearMotionModel, MotionModel
 
@@ -35,28 +37,15 @@ class KalmanFilter:
                 "use ExtendedKalmanFilter or UnscentedKalmanFilter for nonlinear models"
             )
         check_belief(belief, motion_model, "KalmanFilter.predict")
-        r = run(
-            OP_KF_PREDICT,
-            motion_model.kernel_id,
-            motion_model.dim_dx,
-            motion_model.params,
+        xn, Pn = kf_predict(
+            motion_model.F_matrix,
+            motion_model.B_matrix,
             motion_model.Qc,
-            EI,
-            EF,
             state_array(belief[0]),
             state_array(belief[1]),
             motion_model.input_array(u),
-            float(dt_s),
-            E1,
-            E2,
-            -1,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            1,
         )
-        return Belief(r[1], r[2])
+        return Belief(xn, Pn)
 
     def update(
         self,
@@ -76,26 +65,17 @@ class KalmanFilter:
         mm = measurement_model.motion_model
         check_belief(belief, mm, "KalmanFilter.update")
         za, Ra = measurement_model.prepare(z, R)
-        st, xn, Pn, y, S, nis, gated, used = run(
-            OP_KF_UPDATE,
-            mm.kernel_id,
-            mm.dim_dx,
-            mm.params,
-            mm.Qc,
-            measurement_model.iparams,
-            measurement_model.fparams,
+        bits = -1 if mask is None else mask_bits(mask, measurement_model.dim)
+        used = meas_select(measurement_model.iparams, za, Ra, bits)
+        if used.size == 0:
+            return UpdateResult(belief, np.zeros(0), np.zeros((0, 0)), 0.0, False, used)
+        st, xn, Pn, y, S, nis, gated = kf_update(
+            np.ascontiguousarray(measurement_model.H_matrix[used]),
             state_array(belief[0]),
             state_array(belief[1]),
-            E1,
-            0.0,
-            za,
-            Ra,
-            -1 if mask is None else mask_bits(mask, measurement_model.dim),
+            np.ascontiguousarray(za[used]),
+            meas_noise(Ra, used),
             gate_value(nis_gate),
-            0.0,
-            0.0,
-            0.0,
-            1,
         )
         if st:
             check_status(st, "KalmanFilter.update")

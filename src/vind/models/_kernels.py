@@ -141,6 +141,14 @@ def mlin3(
 
 
 @njit(cache=True)
+def put(dst: np.ndarray, src: np.ndarray) -> None:
+    """dst[:] = src element by element (pass a view: ``put(x[3:6], v)``). A slice assignment
+    would compile numba's shape-mismatch error path, seconds of string formatting code."""
+    for i in range(src.size):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
 def dot(a: np.ndarray, b: np.ndarray) -> float:
     """aᵀ b."""
     acc = 0.0
@@ -238,7 +246,8 @@ def sandwich(A: np.ndarray, P: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def unflatten(a: np.ndarray, start: int, n: int, m: int) -> np.ndarray:
     """(n, m) matrix from a[start : start + n m], row-major (no reshape: its error path alone
-    costs seconds of compile)."""
+    costs seconds of compile). Callers pass the ints through ``int()``: a literal argument
+    would compile a specialisation per value."""
     out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
@@ -525,7 +534,7 @@ def rot_z(yaw: float) -> np.ndarray:
 def _linear_matrices(prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = int(prm[0])
     nu = int(prm[1])
-    F = unflatten(prm, 2, n, n)
+    F = unflatten(prm, int(2), n, n)  # noqa: UP018, RUF046 (non-literal)
     B = unflatten(prm, 2 + n * n, n, nu)
     return F, B
 
@@ -589,11 +598,11 @@ def _imu3d(
     aw = mv(R, a)  # a_world = R a + g_w
     aw[2] -= g
     xn = x.copy()
-    xn[0:3] = lin3(x[0:3], 1.0, x[3:6], dt, aw, 0.5 * dt * dt)  # p' = p + v dt + ½ a_w dt²
-    xn[3:6] = lin2(x[3:6], 1.0, aw, dt)  # v' = v + a_w dt
+    put(xn[0:3], lin3(x[0:3], 1.0, x[3:6], dt, aw, 0.5 * dt * dt))  # p' = p + v dt + ½ a_w dt²
+    put(xn[3:6], lin2(x[3:6], 1.0, aw, dt))  # v' = v + a_w dt
     phi = vscale(w, dt)
     qn = quat_mul(x[6:10], quat_exp(phi))  # q' = q ⊗ Exp(ω dt)
-    xn[6:10] = vscale(qn, 1.0 / math.sqrt(dot(qn, qn)))
+    put(xn[6:10], vscale(qn, 1.0 / math.sqrt(dot(qn, qn))))
     if not want_F:
         return xn, np.empty((0, 0))
     F = np.eye(15)
@@ -629,9 +638,9 @@ def _omni3d(
     a = x[12:15]
     d = lin2(v, dt, a, 0.5 * dt * dt)
     xn = x.copy()
-    xn[0:3] = lin2(x[0:3], 1.0, mv(Rot, d), 1.0)  # p' = p + R(rpy) (v dt + ½ a dt²)
-    xn[3:6] = lin2(x[3:6], 1.0, mv(T, w), dt)  # rpy' = rpy + T(roll, pitch) ω dt
-    xn[6:9] = lin2(v, 1.0, a, dt)  # v' = v + a dt
+    put(xn[0:3], lin2(x[0:3], 1.0, mv(Rot, d), 1.0))  # p' = p + R(rpy) (v dt + ½ a dt²)
+    put(xn[3:6], lin2(x[3:6], 1.0, mv(T, w), dt))  # rpy' = rpy + T(roll, pitch) ω dt
+    put(xn[6:9], lin2(v, 1.0, a, dt))  # v' = v + a dt
     for i in range(3, 6):
         xn[i] = wrap(xn[i])
     two_d = prm[0] != 0.0
@@ -678,7 +687,8 @@ def _omni3d(
             F[3 + i, 9 + j] = T[i, j] * dt
     if two_d:
         for i in OMNI_TWO_D_STATES:
-            F[i, :] = 0.0
+            for j in range(15):
+                F[i, j] = 0.0
     return xn, F
 
 
@@ -776,8 +786,9 @@ def motion_Q(
     Q = mlin2(Qc, dt, Qc, 0.0)  # Q = Q_c dt (robot_localization's convention)
     if mid == MOTION_OMNI3D and prm[0] != 0.0:
         for i in OMNI_TWO_D_STATES:
-            Q[i, :] = 0.0
-            Q[:, i] = 0.0
+            for j in range(15):
+                Q[i, j] = 0.0
+                Q[j, i] = 0.0
             Q[i, i] = TWO_D_VARIANCE
     return Q
 
@@ -799,10 +810,10 @@ def boxplus(mid: int, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
     """x ⊞ δx: vector addition, angles wrapped, quaternion q ⊗ Exp(δθ)."""
     if mid == MOTION_IMU3D:
         xn = np.empty(16)
-        xn[0:6] = lin2(x[0:6], 1.0, dx[0:6], 1.0)
+        put(xn[0:6], lin2(x[0:6], 1.0, dx[0:6], 1.0))
         q = quat_mul(x[6:10], quat_exp(dx[6:9]))
-        xn[6:10] = vscale(q, 1.0 / math.sqrt(dot(q, q)))
-        xn[10:16] = lin2(x[10:16], 1.0, dx[9:15], 1.0)
+        put(xn[6:10], vscale(q, 1.0 / math.sqrt(dot(q, q))))
+        put(xn[10:16], lin2(x[10:16], 1.0, dx[9:15], 1.0))
         return xn
     xn = lin2(x, 1.0, dx, 1.0)
     lo, hi = _wrap_indices(mid)
@@ -816,9 +827,9 @@ def boxminus(mid: int, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """x1 ⊟ x2 (so that x2 ⊞ (x1 ⊟ x2) = x1): angles wrapped, quaternion Log(q2⁻¹ ⊗ q1)."""
     if mid == MOTION_IMU3D:
         d = np.empty(15)
-        d[0:6] = lin2(x1[0:6], 1.0, x2[0:6], -1.0)
-        d[6:9] = quat_log(quat_mul(quat_conj(x2[6:10]), x1[6:10]))
-        d[9:15] = lin2(x1[10:16], 1.0, x2[10:16], -1.0)
+        put(d[0:6], lin2(x1[0:6], 1.0, x2[0:6], -1.0))
+        put(d[6:9], quat_log(quat_mul(quat_conj(x2[6:10]), x1[6:10])))
+        put(d[9:15], lin2(x1[10:16], 1.0, x2[10:16], -1.0))
         return d
     d = lin2(x1, 1.0, x2, -1.0)
     lo, hi = _wrap_indices(mid)
@@ -847,7 +858,7 @@ def kinematics(
     ab = np.zeros(3)
     J = np.zeros((K_SIZE, ndx))
     if mid == MOTION_IMU3D:
-        p[:] = x[0:3]
+        put(p, x[0:3])
         R = matrix_from_quat(x[6:10])
         vb = mtv(R, x[3:6])  # v_b = Rᵀ v_w
         Sv = skew(vb)
@@ -859,12 +870,12 @@ def kinematics(
                 J[K_V + i, 6 + j] = Sv[i, j]  # (R Exp(δθ))ᵀ v = v_b + [v_b×] δθ
         return p, R, vb, wb, ab, J
     if mid == MOTION_OMNI3D:
-        p[:] = x[0:3]
+        put(p, x[0:3])
         R = matrix_from_rpy(x[3], x[4], x[5])
         E = euler_rate_to_body(x[3], x[4])
-        vb[:] = x[6:9]
-        wb[:] = x[9:12]
-        ab[:] = x[12:15]
+        put(vb, x[6:9])
+        put(wb, x[9:12])
+        put(ab, x[12:15])
         for i in range(3):
             J[K_P + i, i] = 1.0
             J[K_V + i, 6 + i] = 1.0
@@ -980,16 +991,16 @@ def meas_residual(
     y = np.empty(m)
     if kind == MEAS_LINEAR:
         nx = iprm[IP_NX]
-        Hl = unflatten(fprm, 0, iprm[IP_DIM], nx)
+        Hl = unflatten(fprm, int(0), iprm[IP_DIM], nx)  # noqa: UP018, RUF046
         hx = mv(Hl, x)  # h = H x
         H = np.zeros((m, ndx)) if want_H else np.empty((0, 0))
         for r in range(m):
             y[r] = z[used[r]] - hx[used[r]]
             if want_H:
-                H[r, :] = Hl[used[r], :]
+                put(H[r], Hl[used[r]])
         return y, H
     p, Rwb, vb, wb, ab, J = kinematics(mid, x, ndx)
-    Rbs = unflatten(fprm, FP_R_BS, 3, 3)
+    Rbs = unflatten(fprm, int(FP_R_BS), int(3), int(3))  # noqa: UP018, RUF046
     t = fprm[FP_T_BS : FP_T_BS + 3].copy()
     is3d = iprm[IP_IS3D]
     e = np.zeros(6)  # full residual in the 3D component layout
@@ -1006,7 +1017,7 @@ def meas_residual(
             D[0, K_TH + j] = gu[j]
         y[0] = e[0]
         D1 = np.zeros((1, K_SIZE))
-        D1[0, :] = D[0, :]
+        put(D1[0], D[0])
         H = mm(D1, J) if want_H else np.empty((0, 0))
         return y, H
     RbsT = np.ascontiguousarray(Rbs.T)
@@ -1028,7 +1039,7 @@ def meas_residual(
         elif is3d == 1:
             Rz = matrix_from_quat(z[3:7])
             phi = so3_log(mtm(Rws, Rz))  # y_rot = Log(R_hᵀ R_z), sensor frame
-            e[3:6] = phi
+            put(e[3:6], phi)
             A = mm(so3_jl_inv(phi), RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
             for i in range(3):
                 for j in range(3):
@@ -1099,7 +1110,7 @@ def meas_residual(
     if want_H:
         Dsel = np.zeros((m, K_SIZE))
         for r in range(m):
-            Dsel[r, :] = D[_component_index3(is3d, used[r]), :]
+            put(Dsel[r], D[_component_index3(is3d, used[r])])
         H = mm(Dsel, J)
     for r in range(m):
         y[r] = e[_component_index3(is3d, used[r])]

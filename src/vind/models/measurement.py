@@ -197,20 +197,17 @@ class MeasurementModel:
         self, x: ArrayLike, z: ArrayLike, R: ArrayLike, mask: MaskLike | None = None
     ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
         """Innovation y = z ⊟ h(x), H = −∂y/∂δx, R of the used components, used indices."""
-        from vind.filters._common import E1
-        from vind.filters._kernels import OP_LINEARIZE, run
-
         mm = self.motion_model
         xa = np.array(x, dtype=np.float64).reshape(-1)
         if xa.size != mm.dim_x:
             raise EstimationError(f"{type(self).__name__}: expected x with {mm.dim_x} values")
         za, Ra = self.prepare(z, R)
         bits = -1 if mask is None else mask_bits(mask, self.dim)
-        r = run(
-            OP_LINEARIZE, mm.kernel_id, mm.dim_dx, mm.params, mm.Qc, self.iparams, self.fparams,
-            xa, np.zeros((0, 0)), E1, 0.0, za, Ra, bits, 0.0, 0.0, 0.0, 0.0, 1,
-        )  # fmt: skip
-        return r[3], r[2], r[4], r[7]
+        used = _k.meas_select(self.iparams, za, Ra, bits)
+        y, H = _k.meas_residual(
+            mm.kernel_id, mm.dim_dx, self.iparams, self.fparams, xa, za, used, True
+        )
+        return y, H, _k.meas_noise(Ra, used), used
 
     def used_components(
         self, z: ArrayLike, R: ArrayLike, mask: MaskLike | None = None

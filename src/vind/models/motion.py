@@ -158,26 +158,15 @@ class MotionModel:
 
     # -- single evaluations (the filters call the kernels directly) --------------------------
 
-    def _run(self, op: int, x: FloatArray, u: FloatArray, dt_s: float, z: FloatArray) -> Any:
-        # the single kernel entry lives with the filters (it holds the filter math too)
-        from vind.filters._common import E2, EF, EI
-        from vind.filters._kernels import run
-
-        return run(
-            op, self.kernel_id, self.dim_dx, self.params, self.Qc, EI, EF, x, E2, u, dt_s,
-            z, E2, -1, 0.0, 0.0, 0.0, 0.0, 1,
-        )  # fmt: skip
-
     def transition(
         self, x: ArrayLike, u: ArrayLike | None, dt_s: float
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """x' = f(x, u, dt), F = ∂(f(x ⊞ δx) ⊟ f(x))/∂δx and the discrete Q of the step."""
-        from vind.filters._kernels import OP_TRANSITION
-
-        r = self._run(
-            OP_TRANSITION, _vector(x, self.dim_x, "x"), self.input_array(u), float(dt_s), _EMPTY
-        )
-        return r[1], r[2], r[4]
+        xa = _vector(x, self.dim_x, "x")
+        ua = self.input_array(u)
+        xn, F = _k.motion_f(self.kernel_id, self.params, xa, ua, float(dt_s), True)
+        Q = _k.motion_Q(self.kernel_id, self.params, self.Qc, xa, ua, float(dt_s))
+        return xn, F, Q
 
     def f(self, x: ArrayLike, u: ArrayLike | None, dt_s: float) -> FloatArray:
         """x' = f(x, u, dt), shape (dim_x,)."""
@@ -193,20 +182,28 @@ class MotionModel:
 
     def boxplus(self, x: ArrayLike, dx: ArrayLike) -> FloatArray:
         """x ⊞ δx (angles wrapped, quaternion q ⊗ Exp(δθ))."""
-        from vind.filters._kernels import OP_BOXPLUS
-
         xa = _vector(x, self.dim_x, "x")
-        r = self._run(OP_BOXPLUS, xa, _vector(dx, self.dim_dx, "dx"), 0.0, _EMPTY)
-        return r[1]  # type: ignore[no-any-return]
+        return _k.boxplus(self.kernel_id, xa, _vector(dx, self.dim_dx, "dx"))
 
     def boxminus(self, x1: ArrayLike, x2: ArrayLike) -> FloatArray:
         """x1 ⊟ x2, shape (dim_dx,)."""
-        from vind.filters._kernels import OP_BOXMINUS
+        x1a = _vector(x1, self.dim_x, "x1")
+        return _k.boxminus(self.kernel_id, x1a, _vector(x2, self.dim_x, "x2"))
 
-        r = self._run(
-            OP_BOXMINUS, _vector(x1, self.dim_x, "x1"), _EMPTY, 0.0, _vector(x2, self.dim_x, "x2")
+    def body_kinematics(
+        self, x: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """What a rigid-body sensor sees of state x, with its Jacobian.
+
+        Returns p_world (3), R_world_body (3, 3), v_body (3), ω_body (3), a_body (3) and
+        J = ∂(p, δθ, v_b, ω_b, a_b)/∂δx of shape (15, dim_dx) (rows ``K_P``, ``K_TH``, ``K_V``,
+        ``K_W``, ``K_A`` of :mod:`vind.models._kernels`). Quantities the model does not hold
+        (see ``kinematics``) are zero with zero rows.
+        """
+        p, R, vb, wb, ab, J = _k.kinematics(
+            self.kernel_id, _vector(x, self.dim_x, "x"), self.dim_dx
         )
-        return r[3]  # type: ignore[no-any-return]
+        return p, R, vb, wb, ab, J
 
     def initial_state(self) -> FloatArray:
         """A neutral state: zeros (identity quaternion for ``imu3d``)."""

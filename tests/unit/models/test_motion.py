@@ -221,3 +221,14 @@ def test_errors_name_the_problem() -> None:
         Cv2D().index("v")
     with pytest.raises(EstimationError, match="positive semi-definite"):
         Cv2D(Qc=-np.eye(6))
+
+
+def test_body_kinematics() -> None:
+    m = Cv2D()
+    p, R, vb, wb, ab, J = m.body_kinematics([1.0, 2.0, np.pi / 2, 0.5, 0.1, 0.3])
+    np.testing.assert_allclose(p, [1.0, 2.0, 0.0])
+    np.testing.assert_allclose(R, geo.matrix_from_euler_zyx(np.pi / 2, 0.0, 0.0), atol=1e-15)
+    np.testing.assert_allclose(vb, [0.5, 0.1, 0.0])
+    np.testing.assert_allclose(wb, [0.0, 0.0, 0.3])
+    np.testing.assert_allclose(ab, 0.0)
+    assert J.shape == (15, 6) and J[5, 2] == 1.0
