@@ -32,6 +32,7 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -233,9 +234,8 @@ class _Event:
     msg: SensorMessage | RangeReading  # stamps already shifted by the stream's offset
 
 
-@dataclass(frozen=True)
-class _State:
-    """Everything processing depends on, after one event."""
+class _State(NamedTuple):
+    """Everything processing depends on, after one event (a tuple: made once per event)."""
 
     stamp_ns: int | None
     belief: Belief
@@ -585,7 +585,7 @@ class FusionCore:
         prior = self._predict(s, e.key[0])
         stamp = e.key[0] if s.stamp_ns is None or e.key[0] > s.stamp_ns else s.stamp_ns
         unchanged = _State(stamp, prior, s.accel, s.gyro, previous_pose, first_pose)
-        R = spec.noise if spec.noise is not None else _floored(msg.covariance)
+        R = spec.noise if spec.noise is not None else _floored(msg.covariance, msg.mask)
         try:
             res = self.filter.update(
                 prior, spec.model, msg.values, R, mask=msg.mask, nis_gate=spec.nis_gate
@@ -743,15 +743,16 @@ class FusionCore:
 # --- helpers -------------------------------------------------------------------------------
 
 
-def _floored(cov: FloatArray) -> FloatArray:
-    d = np.diagonal(cov)
-    if np.all(d > 0.0):
+def _floored(cov: FloatArray, mask: int) -> FloatArray:
+    """``cov`` with the non-positive variances of the used components raised to
+    :data:`MIN_VARIANCE` (their correlations dropped); ``cov`` itself when there are none."""
+    bad = [i for i, v in enumerate(cov.diagonal().tolist()) if mask >> i & 1 and not v > 0.0]
+    if not bad:
         return cov
     out = np.array(cov, dtype=np.float64)
-    idx = np.flatnonzero(d <= 0.0)
-    out[idx, :] = 0.0
-    out[:, idx] = 0.0
-    out[idx, idx] = MIN_VARIANCE
+    out[bad, :] = 0.0
+    out[:, bad] = 0.0
+    out[bad, bad] = MIN_VARIANCE
     return out
 
 
