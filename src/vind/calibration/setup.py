@@ -460,16 +460,17 @@ def _message(e: Any, path: KeyPath) -> str:
         hint = suggestion(value, [str(v) for v in values]) if isinstance(value, str) else ""
         return f"expected one of {one_of(values)}, got {got}{hint}"
     number = "integer" if _annotation_at(path) is int else "number"
+    a_number = "an integer" if number == "integer" else "a number"
     if kind == "greater_than":
         if ctx.get("gt") == 0:
             return f"expected a positive {number}, got {got}"
-        return f"expected a {number} > {ctx.get('gt')}, got {got}"
+        return f"expected {a_number} > {ctx.get('gt')}, got {got}"
     if kind == "greater_than_equal":
         if ctx.get("ge") == 0:
             return f"expected a non-negative {number}, got {got}"
-        return f"expected a {number} >= {ctx.get('ge')}, got {got}"
+        return f"expected {a_number} >= {ctx.get('ge')}, got {got}"
     if kind == "less_than_equal":
-        return f"expected a {number} <= {ctx.get('le')}, got {got}"
+        return f"expected {a_number} <= {ctx.get('le')}, got {got}"
     if kind in {"value_error", "assertion_error"}:
         return str(e["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
     if kind in _WANTED:
@@ -534,7 +535,7 @@ def _cross_check(doc: Document) -> list[Problem]:
                     doc.problem(
                         (*base, "rigid_with"),
                         f"expected one of the sensors ({', '.join(names)}), got {rigid!r}"
-                        + suggestion(rigid, names),
+                        + suggestion(rigid, [n for n in names if n != name]),
                     )
                 )
         est = s.get("estimate")
