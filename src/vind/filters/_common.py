@@ -18,3 +18,7 @@ def state_array(a: ArrayLike) -> FloatArray:
     if type(a) is np.ndarray and a.dtype is _F64:
         return a
     return np.array(a, dtype=np.float64, order="C")
+
+
+ND = np.ndarray
+F64 = _F64

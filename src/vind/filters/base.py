@@ -140,9 +140,12 @@ def check_belief(belief: Belief, motion_model: MotionModel, where: str) -> None:
         )
 
 
+_INF = float("inf")
+
+
 def gate_value(nis_gate: float | None) -> float:
     if nis_gate is None:
-        return float("inf")
+        return _INF
     g = float(nis_gate)
     if not g > 0.0:
         raise EstimationError(f"nis_gate: expected a positive threshold, got {nis_gate}")

@@ -4,9 +4,16 @@ from __future__ import annotations
 
 from numpy.typing import ArrayLike
 
-from vind.filters._common import state_array
+from vind.filters._common import F64, ND, state_array
 from vind.filters._kernels import ekf_predict, ekf_update
-from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.filters.base import (
+    _INF,
+    Belief,
+    UpdateResult,
+    check_belief,
+    check_status,
+    gate_value,
+)
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
@@ -31,10 +38,18 @@ class ExtendedKalmanFilter:
         self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
     ) -> Belief:
         """Time update over ``dt_s`` seconds with the input ``u`` (see the model's input_names)."""
-        x = state_array(belief[0])
-        P = state_array(belief[1])
-        if x.shape[0] != motion_model.dim_x or P.shape[0] != motion_model.dim_dx:
+        x, P = belief
+        if not (
+            type(x) is ND
+            and type(P) is ND
+            and x.dtype is F64
+            and P.dtype is F64
+            and x.shape[0] == motion_model.dim_x
+            and P.shape[0] == motion_model.dim_dx
+        ):
             check_belief(belief, motion_model, "ExtendedKalmanFilter.predict")
+            x = state_array(x)
+            P = state_array(P)
         xn, Pn = ekf_predict(
             motion_model.kernel_id,
             motion_model.params,
@@ -68,11 +83,29 @@ class ExtendedKalmanFilter:
                 number of used components; the squared Mahalanobis distance).
         """
         mm = measurement_model.motion_model
-        x = state_array(belief[0])
-        P = state_array(belief[1])
-        if x.shape[0] != mm.dim_x or P.shape[0] != mm.dim_dx:
+        x, P = belief
+        if not (
+            type(x) is ND
+            and type(P) is ND
+            and x.dtype is F64
+            and P.dtype is F64
+            and x.shape[0] == mm.dim_x
+            and P.shape[0] == mm.dim_dx
+        ):
             check_belief(belief, mm, "ExtendedKalmanFilter.update")
-        za, Ra = measurement_model.prepare(z, R)
+            x = state_array(x)
+            P = state_array(P)
+        if not (
+            type(z) is ND
+            and type(R) is ND
+            and z.dtype is F64
+            and R.dtype is F64
+            and z.shape == measurement_model._z_shape
+            and R.shape == measurement_model._R_shape
+            and z.flags.carray
+            and R.flags.carray
+        ):
+            z, R = measurement_model.prepare(z, R)
         st, xn, Pn, y, S, nis, gated, used = ekf_update(
             mm.kernel_id,
             mm.dim_dx,
@@ -80,10 +113,10 @@ class ExtendedKalmanFilter:
             measurement_model.fparams,
             x,
             P,
-            za,
-            Ra,
+            z,
+            R,
             -1 if mask is None else mask_bits(mask, measurement_model.dim),
-            gate_value(nis_gate),
+            _INF if nis_gate is None else gate_value(nis_gate),
         )
         if st:
             check_status(st, "ExtendedKalmanFilter.update")

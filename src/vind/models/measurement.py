@@ -65,7 +65,7 @@ _F64 = np.dtype(np.float64)
 def _as_kernel_array(a: ArrayLike) -> FloatArray:
     """``a`` itself if a writeable C-contiguous float64 array, else a float64 copy (so that a
     read-only message view never compiles a second kernel specialisation)."""
-    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.writeable and a.flags.c_contiguous:
+    if type(a) is np.ndarray and a.dtype is _F64 and a.flags.carray:  # C-contiguous, writeable
         return a
     return np.array(a, dtype=np.float64, order="C")
 
@@ -158,6 +158,7 @@ class MeasurementModel:
         iprm[_k.IP_NX] = motion_model.dim_x
         self.iparams: NDArray[np.int64] = iprm
         self._R_shape = (dim, dim)
+        self._z_shape = (self.value_size,)
 
     def _available_bits(self, motion_model: MotionModel) -> int:
         bits = 0
