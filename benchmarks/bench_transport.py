@@ -26,15 +26,15 @@ keys from a temporary keys folder, the subscriber pinning the publisher's key). 
   (parse + validation + numpy view), the receive-path checks, encode on both sides; they say
   where Vind's time goes.
 
-The machine is shared: every figure is the best of ``repeats`` trials (highest throughput,
-lowest percentiles). Run: ``.venv/bin/python benchmarks/bench_transport.py`` (or
-``python -m benchmarks transport``).
+The machine is shared: raw and Vind trials alternate (both see the same moment's load), every
+figure is the best of ``repeats`` trials (highest throughput, lowest percentiles), and the
+ratios are given both from the bests and as the median of the trial-by-trial ratios.
+Run: ``.venv/bin/python benchmarks/bench_transport.py`` (or ``python -m benchmarks transport``).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import queue
 import statistics
@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import zmq
 
-from vind.msg import MessageKind, SensorMessage, decode, encode, sensor_message
+from vind.msg import MessageKind, SensorMessage, decode, encode, sensor_message, to_proto
 from vind.transport import (
     CurveContext,
     Publisher,
@@ -59,7 +59,6 @@ from vind.transport import (
     TransportOptions,
     generate_keys,
 )
-from vind.transport.framing import publisher_frame, topic_frame
 from vind.v1 import sensor_pb2
 
 TOPIC = "pose3d"
@@ -82,6 +81,19 @@ def _base_message() -> SensorMessage:
         frame_id="map",
         source_id="bench",
     )
+
+
+def _message_maker() -> Callable[[int], SensorMessage]:
+    """A new SensorMessage per stamp, as cheap as it gets: the constructor on arrays validated
+    once (``sensor_message`` would validate them again each time; ``dataclasses.replace`` costs
+    more than the constructor)."""
+    b = _base_message()
+    kind, values, cov, mask = b.kind, b.values, b.covariance, b.mask
+
+    def make(stamp_ns: int) -> SensorMessage:
+        return SensorMessage(kind, stamp_ns, values, cov, mask, "map", "bench", 0, b.clock)
+
+    return make
 
 
 def _raw_payload(stamp_ns: int, seq: int) -> bytes:
@@ -108,7 +120,7 @@ def _emit(**fields: Any) -> None:
 
 def _receiver(ns: argparse.Namespace) -> int:
     ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
-    timeout_ms = 5000
+    timeout_ms = 120_000  # the other pair's trials run meanwhile
     if ns.mode == "raw":
         sock = ctx.socket(zmq.SUB)
         sock.setsockopt(zmq.RCVHWM, HWM)
@@ -253,117 +265,165 @@ def _pace(send: Callable[[int], None], count: int, rate_hz: float) -> None:
         send(mono())
 
 
-def _run_pair(mode: str, secure: bool, flood: int, paced: int, repeats: int) -> dict[str, float]:
-    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
-    tmp = tempfile.TemporaryDirectory(prefix="vind-bench-")
-    keys = Path(tmp.name)
-    curve: CurveContext | None = None
-    pub: Publisher | None = None
-    raw: zmq.Socket[bytes] | None = None
-    try:
-        if mode == "raw":
-            raw = ctx.socket(zmq.XPUB)
-            raw.setsockopt(zmq.SNDHWM, HWM)
-            raw.setsockopt(zmq.LINGER, 0)
-            if secure:
-                public, secret = zmq.curve_keypair()
-                (keys / "raw-server.key").write_bytes(public)
-                raw.setsockopt(zmq.CURVE_SERVER, 1)
-                raw.setsockopt(zmq.CURVE_PUBLICKEY, public)
-                raw.setsockopt(zmq.CURVE_SECRETKEY, secret)
-            raw.bind("tcp://127.0.0.1:*")
-            endpoint = raw.getsockopt_string(zmq.LAST_ENDPOINT)
-            send_multipart = raw.send_multipart
-            topic = TOPIC.encode()
-            seq = [0]
+class _Pair:
+    """One sender (raw or vind, plain or CURVE) in this process and its receiver process."""
 
-            def send(stamp_ns: int) -> None:
-                send_multipart((topic, _raw_payload(stamp_ns, seq[0])))
-                seq[0] += 1
-
-            def wait_subscribed() -> None:
-                assert raw is not None
-                if not raw.poll(10_000):
-                    raise TimeoutError("raw: no subscription within 10 s")
-                raw.recv()
-
-        else:
-            if secure:
-                for name in (PUB_NAME, SUB_NAME):
-                    generate_keys(keys, name)
-                curve = CurveContext(SecurityOptions(enabled=True, keys_dir=keys), PUB_NAME, ctx)
-            pub = Publisher(
-                ctx,
-                TOPIC,
-                MessageKind.POSE3D,
-                node=PUB_NAME,
-                instance=1,
-                options=TransportOptions(hwm=HWM),
-                security=curve,
-            )
-            endpoint = pub.endpoint
-            base = _base_message()
-            publish = pub.publish
-            replace = dataclasses.replace
-
-            def send(stamp_ns: int) -> None:
-                publish(replace(base, stamp_ns=stamp_ns))
-
-            def wait_subscribed() -> None:
-                assert pub is not None
-                pub.wait_for_subscribers(1, 10.0)
-
-        args = ["--serve", mode, "--endpoint", endpoint, "--flood", str(flood)]
-        args += ["--paced", str(paced), "--repeats", str(repeats)]
-        if secure:
-            args += ["--keys-dir", str(keys)]
-        child = _Child(args)
+    def __init__(self, mode: str, secure: bool, flood: int, paced: int, repeats: int) -> None:
+        self.mode, self.flood, self.paced = mode, flood, paced
+        self.ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
+        self._tmp = tempfile.TemporaryDirectory(prefix="vind-bench-")
+        keys = Path(self._tmp.name)
+        self._curve: CurveContext | None = None
+        self._pub: Publisher | None = None
+        self._raw: zmq.Socket[bytes] | None = None
+        self._child: _Child | None = None
+        self.rates: list[float] = []
+        self.send_rates: list[float] = []
+        self.p50s: list[float] = []
+        self.p99s: list[float] = []
         try:
-            wait_subscribed()
-            mono = time.monotonic_ns
-            rates, p50s, p99s, send_rates = [], [], [], []
-            for _ in range(repeats):
-                child.line("ready")
-                t0 = mono()
-                for _ in range(flood):
-                    send(t0)
-                send_rates.append(flood / ((mono() - t0) / 1e9))
-                done = child.line("flood")
-                rates.append((done["received"] - 1) / done["span_s"])
-            for _ in range(repeats):
-                child.line("ready")
-                _pace(send, paced, RATE_HZ)
-                done = child.line("paced")
-                p50s.append(done["p50_us"])
-                p99s.append(done["p99_us"])
-            if mode == "vind":
-                stats = child.line("stats")
-                if stats["lost"] or stats["rejected"]:
-                    raise RuntimeError(f"vind receiver lost or rejected messages: {stats}")
-        finally:
-            child.close()
+            if mode == "raw":
+                raw = self._raw = self.ctx.socket(zmq.XPUB)
+                raw.setsockopt(zmq.SNDHWM, HWM)
+                raw.setsockopt(zmq.LINGER, 0)
+                if secure:
+                    public, secret = zmq.curve_keypair()
+                    (keys / "raw-server.key").write_bytes(public)
+                    raw.setsockopt(zmq.CURVE_SERVER, 1)
+                    raw.setsockopt(zmq.CURVE_PUBLICKEY, public)
+                    raw.setsockopt(zmq.CURVE_SECRETKEY, secret)
+                raw.bind("tcp://127.0.0.1:*")
+                endpoint = raw.getsockopt_string(zmq.LAST_ENDPOINT)
+                send_multipart = raw.send_multipart
+                topic = TOPIC.encode()
+                seq = [0]
+
+                def send(stamp_ns: int) -> None:
+                    send_multipart((topic, _raw_payload(stamp_ns, seq[0])))
+                    seq[0] += 1
+
+            else:
+                if secure:
+                    for name in (PUB_NAME, SUB_NAME):
+                        generate_keys(keys, name)
+                    self._curve = CurveContext(
+                        SecurityOptions(enabled=True, keys_dir=keys), PUB_NAME, self.ctx
+                    )
+                pub = self._pub = Publisher(
+                    self.ctx,
+                    TOPIC,
+                    MessageKind.POSE3D,
+                    node=PUB_NAME,
+                    instance=1,
+                    options=TransportOptions(hwm=HWM),
+                    security=self._curve,
+                )
+                endpoint = pub.endpoint
+                publish = pub.publish
+                make = _message_maker()
+
+                def send(stamp_ns: int) -> None:
+                    publish(make(stamp_ns))
+
+            self.send = send
+            args = ["--serve", mode, "--endpoint", endpoint, "--flood", str(flood)]
+            args += ["--paced", str(paced), "--repeats", str(repeats)]
+            if secure:
+                args += ["--keys-dir", str(keys)]
+            self._child = _Child(args)
+        except BaseException:
+            self.close()
+            raise
+
+    def wait_subscribed(self) -> None:
+        if self._raw is not None:
+            if not self._raw.poll(20_000):
+                raise TimeoutError("raw: no subscription within 20 s")
+            self._raw.recv()
+        elif self._pub is not None:
+            self._pub.wait_for_subscribers(1, 20.0)
+
+    def flood_trial(self) -> None:
+        assert self._child is not None
+        self._child.line("ready")
+        mono, send = time.monotonic_ns, self.send
+        t0 = mono()
+        for _ in range(self.flood):
+            send(t0)
+        self.send_rates.append(self.flood / ((mono() - t0) / 1e9))
+        done = self._child.line("flood")
+        self.rates.append((done["received"] - 1) / done["span_s"])
+
+    def paced_trial(self) -> None:
+        assert self._child is not None
+        self._child.line("ready")
+        _pace(self.send, self.paced, RATE_HZ)
+        done = self._child.line("paced")
+        self.p50s.append(done["p50_us"])
+        self.p99s.append(done["p99_us"])
+
+    def figures(self) -> dict[str, float]:
+        if self.mode == "vind" and self._child is not None:
+            stats = self._child.line("stats")
+            if stats["lost"] or stats["rejected"]:
+                raise RuntimeError(f"vind receiver lost or rejected messages: {stats}")
         return {
-            "throughput_msg_s": max(rates),
-            "throughput_median_msg_s": statistics.median(rates),
-            "send_rate_msg_s": max(send_rates),
-            "latency_p50_us": min(p50s),
-            "latency_p99_us": min(p99s),
+            "throughput_msg_s": max(self.rates),
+            "throughput_median_msg_s": statistics.median(self.rates),
+            "send_rate_msg_s": max(self.send_rates),
+            "latency_p50_us": min(self.p50s),
+            "latency_p99_us": min(self.p99s),
         }
+
+    def close(self) -> None:
+        if self._child is not None:
+            self._child.close()
+            self._child = None
+        if self._pub is not None:
+            self._pub.close()
+        if self._raw is not None:
+            self._raw.close(0)
+        if self._curve is not None:
+            self._curve.close()
+        self.ctx.destroy(linger=0)
+        self._tmp.cleanup()
+
+
+def _run_pairs(secure: bool, flood: int, paced: int, repeats: int) -> dict[str, dict[str, float]]:
+    """Raw and Vind side by side: their trials alternate, so both see the same machine load."""
+    pairs: dict[str, _Pair] = {}
+    try:
+        for mode in ("raw", "vind"):
+            pairs[mode] = _Pair(mode, secure, flood, paced, repeats)
+        for pair in pairs.values():
+            pair.wait_subscribed()
+        for _ in range(repeats):
+            for pair in pairs.values():
+                pair.flood_trial()
+        for _ in range(repeats):
+            for pair in pairs.values():
+                pair.paced_trial()
+        out = {mode: pair.figures() for mode, pair in pairs.items()}
+        raw, vind = pairs["raw"], pairs["vind"]
+        # trial by trial (the same moment's load on both), then the median
+        out["paired"] = {
+            "throughput_ratio": statistics.median(
+                v / r for v, r in zip(vind.rates, raw.rates, strict=True)
+            ),
+            "added_p50_us": statistics.median(
+                v - r for v, r in zip(vind.p50s, raw.p50s, strict=True)
+            ),
+        }
+        return out
     finally:
-        if pub is not None:
-            pub.close()
-        if raw is not None:
-            raw.close(0)
-        if curve is not None:
-            curve.close()
-        ctx.destroy(linger=0)
-        tmp.cleanup()
+        for pair in pairs.values():
+            pair.close()
 
 
 # --- per-message costs in one process ---------------------------------------------------------
 
 
-def _best_us(fn: Callable[[], object], loops: int, repeats: int = 5) -> float:
+def _best_us(fn: Callable[[], object], loops: int, repeats: int = 7) -> float:
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -373,61 +433,105 @@ def _best_us(fn: Callable[[], object], loops: int, repeats: int = 5) -> float:
     return 1e6 * best / loops
 
 
-def _costs(loops: int = 20_000) -> dict[str, float]:
+def _best_batch_us(
+    fill: Callable[[int], None], drain: Callable[[int], None], n: int, repeats: int = 7
+) -> tuple[float, float]:
+    """Per-message send and receive times (best of ``repeats``) of ``n`` messages queued by
+    ``fill`` and read back by ``drain`` in one process (inproc: no network, no other process)."""
+    send = recv = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fill(n)
+        t1 = time.perf_counter()
+        drain(n)
+        t2 = time.perf_counter()
+        send, recv = min(send, t1 - t0), min(recv, t2 - t1)
+    return 1e6 * send / n, 1e6 * recv / n
+
+
+def _costs(loops: int = 10_000) -> dict[str, float]:
+    """Per-message costs in one process: encode/decode alone, then send and receive through
+    inproc sockets (raw two frames, Vind's four with its checks, generic and typed)."""
     base = _base_message()
     payload = encode(base)
     Pose3D = sensor_pb2.Pose3D
+    make = _message_maker()
 
     def parse() -> object:
         pb = Pose3D()
         pb.ParseFromString(payload)
         return pb
 
-    def vind_decode() -> object:
-        return decode(MessageKind.POSE3D, payload)
-
-    # the receive-path checks of a subscriber (framing, seq gaps) on ready frames
-    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
-    sub = Subscriber(ctx, TOPIC, MessageKind.POSE3D)
-    conn: Any = type("C", (), {"allowed": True, "name_bytes": b"", "endpoint": "", "publisher": ""})
-    frames = [topic_frame(TOPIC), b"vind.v1.Pose3D", payload, publisher_frame(0, 1, b"p")]
-    seq = [0]
-
-    def check() -> object:
-        seq[0] += 1
-        frames[3] = publisher_frame(seq[0], 1, b"p")
-        return sub._check(frames, conn)
-
-    def deliver() -> object:
-        sub._deliver(frames, 0, conn, lambda _v: None)
-        return None
-
-    replace = dataclasses.replace
-
     def vind_encode() -> object:
-        from vind.msg import to_proto
-
-        pb = to_proto(replace(base, stamp_ns=5))
+        pb = to_proto(make(5))
         pb.header.seq = 1
         return pb.SerializeToString()
 
     out = {
-        "cost_raw_parse_us": _best_us(parse, loops),
-        "cost_vind_decode_us": _best_us(vind_decode, loops),
-        "cost_vind_checks_us": _best_us(check, loops),
-        "cost_vind_deliver_us": _best_us(deliver, loops),
         "cost_raw_encode_us": _best_us(lambda: _raw_payload(5, 1), loops),
         "cost_vind_encode_us": _best_us(vind_encode, loops),
+        "cost_raw_parse_us": _best_us(parse, loops),
+        "cost_vind_decode_us": _best_us(lambda: decode(MessageKind.POSE3D, payload), loops),
     }
-    sub.close()
-    ctx.destroy(linger=0)
+    ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
+    inproc = TransportOptions(kind="inproc", hwm=HWM)
+    try:
+        xpub = ctx.socket(zmq.XPUB)
+        xpub.setsockopt(zmq.SNDHWM, HWM)
+        xpub.bind("inproc://bench-raw")
+        sub = ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.RCVHWM, HWM)
+        sub.setsockopt(zmq.SUBSCRIBE, TOPIC.encode())
+        sub.connect("inproc://bench-raw")
+        xpub.recv()
+        topic = TOPIC.encode()
+
+        def raw_fill(n: int) -> None:
+            for i in range(n):
+                xpub.send_multipart((topic, _raw_payload(5, i)))
+
+        def raw_drain(n: int) -> None:
+            for _ in range(n):
+                frames = sub.recv_multipart()
+                pb = Pose3D()
+                pb.ParseFromString(frames[1])
+
+        send_us, recv_us = _best_batch_us(raw_fill, raw_drain, loops)
+        out["cost_raw_send_us"], out["cost_raw_recv_us"] = send_us, recv_us
+        for label, kind in (("generic", None), ("typed", MessageKind.POSE3D)):
+            pub = Publisher(ctx, TOPIC, MessageKind.POSE3D, node=PUB_NAME, instance=1,
+                            options=inproc)  # fmt: skip
+            vsub = Subscriber(ctx, TOPIC, kind, options=inproc)
+            vsub.connect(pub.endpoint, publisher=PUB_NAME)
+            pub.wait_for_subscribers(1, 5.0)
+
+            def vind_fill(n: int, publish: Callable[[SensorMessage], int] = pub.publish) -> None:
+                for i in range(n):
+                    publish(make(i))
+
+            def vind_drain(n: int, recv: Callable[[float], object] = vsub.recv) -> None:
+                for _ in range(n):
+                    recv(5.0)
+
+            send_us, recv_us = _best_batch_us(vind_fill, vind_drain, loops)
+            out["cost_vind_publish_us"] = send_us
+            out[f"cost_vind_recv_{label}_us"] = recv_us
+            vsub.close()
+            pub.close()
+        xpub.close(0)
+        sub.close(0)
+    finally:
+        ctx.destroy(linger=0)
+    out["vind_decode_share_of_receive"] = (
+        out["cost_vind_decode_us"] / out["cost_vind_recv_typed_us"]
+    )
     return out
 
 
 # --- figures ----------------------------------------------------------------------------------
 
 
-def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 3) -> dict[str, float]:
+def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, float]:
     """Runs the four pairs (raw / vind, plain / CURVE) and the in-process costs.
 
     Args:
@@ -437,15 +541,19 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 3) -> dict[str, 
 
     Returns:
         Figures per pair (``plain_raw_throughput_msg_s``, ``curve_vind_latency_p99_us``...),
-        the ratios ``<mode>_throughput_ratio_vind_over_raw`` and
-        ``<mode>_added_p50_latency_us``, and the per-message costs.
+        the ratios of the bests ``<mode>_throughput_ratio_vind_over_raw`` and
+        ``<mode>_added_p50_latency_us``, the medians of the trial-by-trial ratios
+        (``<mode>_paired_median_...``), and the per-message costs.
     """
     figures: dict[str, float] = {"flood": flood, "paced": paced, "repeats": repeats}
     for label, secure in (("plain", False), ("curve", True)):
-        pair = {m: _run_pair(m, secure, flood, paced, repeats) for m in ("raw", "vind")}
+        pair = _run_pairs(secure, flood, paced, repeats)
+        paired = pair.pop("paired")
         for mode, res in pair.items():
             for key, value in res.items():
                 figures[f"{label}_{mode}_{key}"] = value
+        figures[f"{label}_paired_median_throughput_ratio"] = paired["throughput_ratio"]
+        figures[f"{label}_paired_median_added_p50_us"] = paired["added_p50_us"]
         figures[f"{label}_throughput_ratio_vind_over_raw"] = (
             pair["vind"]["throughput_msg_s"] / pair["raw"]["throughput_msg_s"]
         )
@@ -464,7 +572,7 @@ def main() -> int:
     parser.add_argument("--keys-dir", help=argparse.SUPPRESS)
     parser.add_argument("--flood", type=int, default=30_000, help="messages per throughput trial")
     parser.add_argument("--paced", type=int, default=2_000, help="messages per latency trial")
-    parser.add_argument("--repeats", type=int, default=3, help="trials (best taken)")
+    parser.add_argument("--repeats", type=int, default=5, help="trials (best taken)")
     ns = parser.parse_args()
     if ns.serve:
         ns.mode = ns.serve

@@ -39,7 +39,9 @@ Sink = Callable[[object], None]
 
 _LOG_EVERY_S = 5.0
 _SEQ_KEYS_MAX = 4096
-_NOBLOCK = int(zmq.NOBLOCK)  # a plain int: flag enums are slow in the hot path
+_NOBLOCK = int(zmq.NOBLOCK)  # plain ints: flag enums are slow in the hot path
+_POLLIN = int(zmq.POLLIN)
+_EVENTS = zmq.EVENTS
 
 
 @dataclass(slots=True)
@@ -379,6 +381,11 @@ class Subscriber:
         newest_seq = -1
         n = 0
         while n < limit:
+            # One message is the common case at sensor rates: ask whether another is queued
+            # rather than finding out by a failing read, whose exception costs several times
+            # more (tens of µs when the process wakes up cold). Floods pay this once per call.
+            if n == 1 and not int(sock.getsockopt(_EVENTS)) & _POLLIN:
+                break
             try:
                 # frame by frame rather than recv_multipart: Frame.more is read in C, while
                 # recv_multipart asks getsockopt(RCVMORE) per frame through an enum (twice the
