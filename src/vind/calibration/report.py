@@ -120,7 +120,7 @@ def _stats_line(stats: ResidualStats, modality: Modality) -> str:
 
 def _header(result: CalibrationResult, bound: BoundSetup, info: RunInfo) -> list[str]:
     setup = bound.setup
-    t0 = result.t0_ns
+    t0 = bound.reference_start_ns
     lo, hi = bound.window_ns
     spacings = ", ".join(f"{s:g}" for s in setup.options.knot_spacings_s)
     how = (

@@ -263,8 +263,8 @@ class ReportSetup(_Model):
 
     window_s: Window | None = Field(
         default=None,
-        description="Time window of raw_vs_calibrated.png, s from the start of the data used; "
-        "null = 5 s in the middle.",
+        description="Time window of raw_vs_calibrated.png, s from the reference's first sample "
+        "in the data used (the start of window_s); null = 5 s in the middle.",
     )
 
 
@@ -704,6 +704,8 @@ class BoundSetup:
         shifts_s: core sensor → seconds added to its stamps before the calibration (the centre of
             its time-offset search); :func:`apply_offset_shifts` adds them back to the result.
         window_ns: the (start, end) stamps of the data used, on the reference clock.
+        reference_start_ns: the reference stream's first stamp in the recording (the origin of
+            ``window_s``).
         noise_notes: configured sensor → how its noise was set (for the report).
     """
 
@@ -715,6 +717,7 @@ class BoundSetup:
     shifts_s: dict[str, float]
     window_ns: tuple[int, int]
     noise_notes: dict[str, str] = field(default_factory=dict)
+    reference_start_ns: int = 0
 
     @property
     def setup(self) -> CalibrationSetup:
@@ -1033,7 +1036,7 @@ def bind_setup(
         calib.validate()
     except CalibrationError as err:
         raise ConfigError(f"{loaded.document.root}: {err}") from None
-    return BoundSetup(loaded, calib, series, parts, streams, shifts, (lo_ns, hi_ns), notes)
+    return BoundSetup(loaded, calib, series, parts, streams, shifts, (lo_ns, hi_ns), notes, ref_t0)
 
 
 def _leader(setup: CalibrationSetup, name: str) -> str:

@@ -191,7 +191,7 @@ def test_figures(calibrated: tuple[CalibrationResult, BoundSetup]) -> None:
     fig = plot_cross_validation(result, bound)
     assert len(fig.axes) >= 4
     cost = fig.axes[0]
-    assert [len(line.get_xdata()) for line in cost.get_lines()[:2]] == [
+    assert [np.size(line.get_xdata()) for line in cost.get_lines()[:2]] == [
         len(result.cross_validation)
     ] * 2
     fig = plot_raw_vs_calibrated(result, bound, (2.0, 4.0))
