@@ -171,6 +171,41 @@ def kf_update(
 
 
 @njit(cache=True)
+def emit_belief(out_x: np.ndarray, out_P: np.ndarray, x: np.ndarray, P: np.ndarray) -> None:
+    """Copy a result into the caller's buffers: boxing a new array at the numba boundary costs
+    ~0.6 µs, a Python ``np.empty`` ~0.15 µs."""
+    put(out_x, x)
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(n):
+            out_P[i, j] = P[i, j]
+
+
+@njit(cache=True)
+def emit_update(
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    y: np.ndarray,
+    S: np.ndarray,
+    used: np.ndarray,
+) -> int:
+    """:func:`emit_belief` plus y, S and used (first m entries); returns m."""
+    emit_belief(out_x, out_P, x, P)
+    m = used.size
+    for i in range(m):
+        out_y[i] = y[i]
+        out_used[i] = used[i]
+        for j in range(m):
+            out_S[i, j] = S[i, j]
+    return m
+
+
+@njit(cache=True)
 def ekf_predict(
     mid: int,
     prm: np.ndarray,
@@ -179,11 +214,14 @@ def ekf_predict(
     P: np.ndarray,
     u: np.ndarray,
     dt: float,
-) -> tuple[np.ndarray, np.ndarray]:
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+) -> int:
     xn, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
     Q = motion_Q(mid, prm, Qc, x, u, dt)
     Pn = mlin2(sandwich(F, P), 1.0, Q, 1.0)  # P = F P Fᵀ + Q
-    return xn, symmetrize(Pn)
+    emit_belief(out_x, out_P, xn, symmetrize(Pn))
+    return OK
 
 
 @njit(cache=True)
@@ -248,16 +286,23 @@ def ekf_update(
     R: np.ndarray,
     mask: int,
     gate: float,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
     used = meas_select(iprm, z, R, mask)
     Ru = meas_noise(R, used)
     y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
     if used.size == 0:
-        return OK, x.copy(), P.copy(), y, Ru, 0.0, False, used
+        m_used = emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, Ru, used)
+        return OK, m_used, 0.0, False
     PHt = mmt(P, H)
     S = symmetrize(mlin2(mm(H, PHt), 1.0, Ru, 1.0))  # S = H P Hᵀ + R
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, PHt, Ru, H, gate)
-    return st, xn, Pn, y, S, nis, gated, used
+    m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used)
+    return st, m_used, nis, gated
 
 
 # ---------------------------------------------------------------------------------------------
@@ -320,12 +365,15 @@ def ukf_predict(
     beta: float,
     kappa: float,
     mean_iters: int,
-) -> tuple[int, np.ndarray, np.ndarray]:
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+) -> int:
     n = P.shape[0]
     Wm, Wc, gamma = merwe_weights(n, alpha, beta, kappa)
     ok, X = sigma_points(mid, x, P, gamma)
     if not ok:
-        return P_NOT_PD, x.copy(), P.copy()
+        emit_belief(out_x, out_P, x, P)
+        return P_NOT_PD
     Y = np.empty_like(X)
     for i in range(X.shape[0]):
         yi, _ = motion_f(mid, prm, X[i], u, dt, bool(0))  # 𝒴ᵢ = f(χᵢ, u, dt)
@@ -337,7 +385,8 @@ def ukf_predict(
     Pn = mlin2(
         weighted_cov(D, Wc, D), 1.0, motion_Q(mid, prm, Qc, x, u, dt), 1.0
     )  # P = Σ Wcᵢ (𝒴ᵢ ⊟ x)(𝒴ᵢ ⊟ x)ᵀ + Q
-    return OK, xm, symmetrize(Pn)
+    emit_belief(out_x, out_P, xm, symmetrize(Pn))
+    return OK
 
 
 @njit(cache=True)
@@ -355,17 +404,32 @@ def ukf_update(
     alpha: float,
     beta: float,
     kappa: float,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool, np.ndarray]:
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
     used = meas_select(iprm, z, R, mask)
     Ru = meas_noise(R, used)
     m = used.size
     if m == 0:
-        return OK, x.copy(), P.copy(), np.zeros(0), Ru, 0.0, False, used
+        return (
+            OK,
+            emit_update(out_x, out_P, out_y, out_S, out_used, x, P, np.zeros(0), Ru, used),
+            0.0,
+            False,
+        )
     n = P.shape[0]
     Wm, Wc, gamma = merwe_weights(n, alpha, beta, kappa)
     ok, X = sigma_points(mid, x, P, gamma)
     if not ok:
-        return P_NOT_PD, x.copy(), P.copy(), np.zeros(m), Ru, math.nan, False, used
+        return (
+            P_NOT_PD,
+            emit_update(out_x, out_P, out_y, out_S, out_used, x, P, np.zeros(m), Ru, used),
+            math.nan,
+            False,
+        )
     N = X.shape[0]
     # Each sigma point's innovation eᵢ = z ⊟ h(χᵢ): the measurement in the chart at z, so
     # that angles and rotations are averaged where they are linear.
@@ -389,8 +453,14 @@ def ukf_update(
     # sum of PSD terms (S − H P Hᵀ = R + P_zz − P_zx P⁻¹ P_xz ⪰ R).
     okp, LP = chol(P)
     if not okp:
-        return P_NOT_PD, x.copy(), P.copy(), y, S, math.nan, False, used
+        return (
+            P_NOT_PD,
+            emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, S, used),
+            math.nan,
+            False,
+        )
     H = chol_solve(LP, Pxz).T.copy()
     Reff = symmetrize(mlin2(S, 1.0, mm(H, Pxz), -1.0))
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, Pxz, Reff, H, gate)
-    return st, xn, Pn, y, S, nis, gated, used
+    m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used)
+    return st, m_used, nis, gated

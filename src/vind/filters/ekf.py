@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from vind.filters._common import F64, ND, state_array
@@ -50,7 +51,9 @@ class ExtendedKalmanFilter:
             check_belief(belief, motion_model, "ExtendedKalmanFilter.predict")
             x = state_array(x)
             P = state_array(P)
-        xn, Pn = ekf_predict(
+        xn = np.empty(motion_model.dim_x)
+        Pn = np.empty((motion_model.dim_dx, motion_model.dim_dx))
+        ekf_predict(
             motion_model.kernel_id,
             motion_model.params,
             motion_model.Qc,
@@ -58,6 +61,8 @@ class ExtendedKalmanFilter:
             P,
             motion_model.input_array(u),
             float(dt_s),
+            xn,
+            Pn,
         )
         return Belief(xn, Pn)
 
@@ -106,7 +111,13 @@ class ExtendedKalmanFilter:
             and R.flags.carray
         ):
             z, R = measurement_model.prepare(z, R)
-        st, xn, Pn, y, S, nis, gated, used = ekf_update(
+        d = measurement_model.dim
+        xn = np.empty(mm.dim_x)
+        Pn = np.empty((mm.dim_dx, mm.dim_dx))
+        y = np.empty(d)
+        S = np.empty((d, d))
+        used = np.empty(d, dtype=np.int64)
+        st, m, nis, gated = ekf_update(
             mm.kernel_id,
             mm.dim_dx,
             measurement_model.iparams,
@@ -117,7 +128,16 @@ class ExtendedKalmanFilter:
             R,
             -1 if mask is None else mask_bits(mask, measurement_model.dim),
             _INF if nis_gate is None else gate_value(nis_gate),
+            xn,
+            Pn,
+            y,
+            S,
+            used,
         )
         if st:
             check_status(st, "ExtendedKalmanFilter.update")
+        if m < d:
+            y = y[:m].copy()
+            S = S[:m, :m].copy()
+            used = used[:m].copy()
         return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)

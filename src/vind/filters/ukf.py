@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
@@ -74,7 +75,9 @@ class UnscentedKalmanFilter:
             check_belief(belief, motion_model, "UnscentedKalmanFilter.predict")
             x = state_array(x)
             P = state_array(P)
-        st, xn, Pn = ukf_predict(
+        xn = np.empty(motion_model.dim_x)
+        Pn = np.empty((motion_model.dim_dx, motion_model.dim_dx))
+        st = ukf_predict(
             motion_model.kernel_id,
             motion_model.params,
             motion_model.Qc,
@@ -86,6 +89,8 @@ class UnscentedKalmanFilter:
             self.beta,
             self.kappa,
             self.mean_iterations if motion_model.dim_x != motion_model.dim_dx else 1,
+            xn,
+            Pn,
         )
         if st:
             check_status(st, "UnscentedKalmanFilter.predict")
@@ -126,7 +131,13 @@ class UnscentedKalmanFilter:
             and R.flags.carray
         ):
             z, R = measurement_model.prepare(z, R)
-        st, xn, Pn, y, S, nis, gated, used = ukf_update(
+        d = measurement_model.dim
+        xn = np.empty(mm.dim_x)
+        Pn = np.empty((mm.dim_dx, mm.dim_dx))
+        y = np.empty(d)
+        S = np.empty((d, d))
+        used = np.empty(d, dtype=np.int64)
+        st, m, nis, gated = ukf_update(
             mm.kernel_id,
             mm.dim_dx,
             measurement_model.iparams,
@@ -140,7 +151,16 @@ class UnscentedKalmanFilter:
             self.alpha,
             self.beta,
             self.kappa,
+            xn,
+            Pn,
+            y,
+            S,
+            used,
         )
         if st:
             check_status(st, "UnscentedKalmanFilter.update")
+        if m < d:
+            y = y[:m].copy()
+            S = S[:m, :m].copy()
+            used = used[:m].copy()
         return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
