@@ -46,7 +46,6 @@ from vind.geometry import (
     wrap_angle,
 )
 from vind.models import MeasurementModel, MotionModel
-from vind.models import _kernels as _k
 from vind.msg import EstimateData, EstimateFlag, MessageKind, SensorMessage
 from vind.msg import sensor_message as _sensor_message
 
@@ -857,12 +856,10 @@ def pose_view(
 ) -> tuple[SensorMessage, SensorMessage]:
     """Pose3D (world) and Twist3D (body) views of a belief, with covariances propagated through
     the model's kinematics Jacobian; components the model does not hold are masked out."""
-    p, R, vb, wb, _ab, J = _k.kinematics(motion_model.kernel_id, belief.x, motion_model.dim_dx)
+    # rows of J: position, orientation error, body velocity, body rate, body acceleration
+    p, R, vb, wb, _ab, J = motion_model.body_kinematics(belief.x)
     kin = motion_model.kinematics
-    Jp = J[_k.K_P : _k.K_P + 3]
-    Jth = J[_k.K_TH : _k.K_TH + 3]
-    Jv = J[_k.K_V : _k.K_V + 3]
-    Jw = J[_k.K_W : _k.K_W + 3]
+    Jp, Jth, Jv, Jw = J[0:3], J[3:6], J[6:9], J[9:12]
     Jpose = np.vstack([Jp, Jth])
     Jtw = np.vstack([Jv, Jw])
     cov_pose = Jpose @ belief.P @ Jpose.T

@@ -28,7 +28,6 @@ from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
-from vind.models import _kernels as _k
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
 from vind.node.fusion import RangeReading
@@ -274,7 +273,7 @@ def _run_plan(
     pos = np.zeros((len(out_x), 3))
     rot = np.tile(np.eye(3), (len(out_x), 1, 1))
     for i, x in enumerate(out_x):
-        pos[i], rot[i], *_ = _k.kinematics(mm.kernel_id, x, mm.dim_dx)
+        pos[i], rot[i], *_ = mm.body_kinematics(x)
     quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
     stats = {
         name: {
