@@ -66,6 +66,7 @@ def test_link_cut_detected_recovered_loss_counted_no_stale_burst(net: _netns.Lan
     assert before["lost"] == 0 and before["stale"] == 0, before
     assert not before["gaps"], before["gaps"]
 
+    sent_before, t_before = pub.fresh_stats()["sent"], time.monotonic()
     t_cut = time.monotonic_ns()
     net.cut("sensor")
     time.sleep(OUTAGE_S)
@@ -76,6 +77,9 @@ def test_link_cut_detected_recovered_loss_counted_no_stale_burst(net: _netns.Lan
     after = sub.stats_where(
         lambda s: bool(s["gaps"]) and _since(s["now_ns"], s["gaps"][-1]["end_ns"]) > 1.0, 10
     )
+    sent_after, t_after = pub.fresh_stats()["sent"], time.monotonic()
+    # the publisher's own rate (its timer skips periods it misses on a loaded machine)
+    rate_hz = (sent_after - sent_before) / (t_after - t_before)
     (gap,) = after["gaps"]
     events: list[list[Any]] = after["conn_events"]
     disconnects = [_since(t, t_cut) for t, what in events if what == "disconnected" and t > t_cut]
@@ -84,13 +88,13 @@ def test_link_cut_detected_recovered_loss_counted_no_stale_burst(net: _netns.Lan
     silence_from_s = _since(gap["start_ns"], t_cut)  # last message before the outage
     recovery_s = _since(gap["end_ns"], t_restore)  # first message after it
     lost_in_gap = gap["seq_after"] - gap["seq_before"] - 1
-    expected_lost = RATE_HZ * _since(gap["end_ns"], gap["start_ns"])
+    expected_lost = rate_hz * _since(gap["end_ns"], gap["start_ns"])
     print(
         f"detection {detection_s:.3f} s after the cut (heartbeat disconnect), last message "
         f"{silence_from_s:+.3f} s, first message {recovery_s:.3f} s after the restore, "
         f"reconnects at {[round(r, 3) for r in reconnects]} s; lost {after['lost']} "
-        f"(seq gap {lost_in_gap}, expected ≈ {expected_lost:.0f}); first latency "
-        f"{gap['first_latency_ms']:.1f} ms, max latency in the second after "
+        f"(seq gap {lost_in_gap}, expected ≈ {expected_lost:.0f} at {rate_hz:.1f} Hz); first "
+        f"latency {gap['first_latency_ms']:.1f} ms, max latency in the second after "
         f"{gap['after_max_latency_ms']:.1f} ms over {gap['after_count']} messages; "
         f"stale {after['stale']}"
     )
@@ -105,10 +109,10 @@ def test_link_cut_detected_recovered_loss_counted_no_stale_burst(net: _netns.Lan
         lost_in_gap,
         expected_lost,
     )
-    assert lost_in_gap >= RATE_HZ * OUTAGE_S * 0.9
+    assert lost_in_gap >= rate_hz * OUTAGE_S * 0.9
     # no stale burst: what arrives after the outage was sent after it
     assert after["stale"] == 0, after["stale"]
     assert gap["first_latency_ms"] < 100.0, gap
     assert gap["after_max_latency_ms"] < 100.0, gap
-    assert gap["after_count"] >= 0.8 * RATE_HZ, gap
+    assert gap["after_count"] >= 0.8 * rate_hz, gap
     assert after["rejected_malformed"] == 0 and after["rejected_unauthorised"] == 0
