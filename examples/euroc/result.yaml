@@ -1,9 +1,9 @@
 # Calibration by vind calibrate.
-#   configuration: /work/main/examples/euroc/calibration.yaml
-#   recording:     /work/shared/data/euroc_v2_03 (data used: 0.00 … 116.85 s from the reference's first sample, 116.8 s)
+#   configuration: examples/euroc/calibration.yaml
+#   recording:     ../shared/data/euroc_v2_03 (data used: 0.00 … 116.85 s from the reference's first sample, 116.8 s)
 #   reference:     imu0 (the body frame is its frame, the reference clock its clock)
 #   knot spacing:  0.05 s, chosen by cross-validation among 0.2, 0.1, 0.05, 0.025 s
-#   objective:     7151.21 -> 3929.23 (17 iterations, 21.0 s)
+#   objective:     7151.21 -> 3929.23 (17 iterations, 7.1 s)
 #   gravity:       [-0.0713, -0.0718, -9.8061] m/s² in the world frame (tilt std [2.6e-05, 2.6e-05] rad)
 # Extend this file from a filter configuration (extends: [...]) or merge it: the values
 # are parameters.sensors.<name>.extrinsic and time_offset_s. Standard deviations (1σ, from

@@ -640,10 +640,10 @@ def plot_raw_vs_calibrated(
                     rms = float(np.sqrt(np.mean(d**2)))
                 ax.set_title(f"{sig.label}, {title}: RMS diff. {rms:.3g} {sig.unit}", fontsize=9)
                 ax.set_ylabel(f"[{sig.unit}]")
-                if row == 0 and col == 1:
-                    ax.legend(ncol=3, loc="upper right")
         for col in range(2):
             axes[-1][col].set_xlabel("sensor stamp − reference's first stamp [s]")
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=6)
     return fig
 
 
