@@ -933,6 +933,8 @@ class TopicTap:
         try:
             entry = self.session.lookup(self.topic, with_schemas=not self.message_type)
         except DirectoryError as err:
+            # each failed lookup blocks for the session's timeout: ask less often meanwhile
+            self._next_lookup = time.monotonic() + max(self.refresh_s, 5.0)
             self.directory_error = str(err)
             return len(self.subscriber.connections)
         self.directory_error = ""

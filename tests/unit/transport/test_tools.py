@@ -309,3 +309,23 @@ def test_default_directory_from_the_environment(monkeypatch: pytest.MonkeyPatch)
     assert default_directory() == "tcp://10.0.0.9:6000"
     with pytest.raises(ValueError, match="timeout_s"):
         ToolSession("tcp://127.0.0.1:1", timeout_s=0)
+
+
+def test_tap_keeps_its_connections_when_the_directory_stops() -> None:
+    with (
+        LiveSystem(rate_hz=200.0) as live,
+        ToolSession(live.endpoint, timeout_s=0.4) as s,
+        s.tap("pose", refresh_s=0.2) as tap,
+    ):
+        got: list[Received] = []
+        deadline = time.monotonic() + 5
+        while not got and time.monotonic() < deadline:
+            got.extend(tap.poll(0.1))
+        assert got and tap.directory_error == ""
+        live.system.directory.stop()  # data does not go through it
+        got.clear()
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 1.5:
+            got.extend(tap.poll(0.1))
+        assert "no answer within 0.4 s" in tap.directory_error
+        assert len(got) > 100 and tap.publishers == ["cam"]
