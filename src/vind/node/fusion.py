@@ -396,6 +396,16 @@ class FusionCore:
 
     # -- feeding ---------------------------------------------------------------------------
 
+    def time_offset_ns(self, stream: str) -> int:
+        """The time offset added to a stream's stamps [ns]."""
+        offsets = {s.name: s.time_offset_ns for s in self.inputs}
+        offsets |= {s.name: s.time_offset_ns for s in self.measurements}
+        offsets |= {s.name: s.time_offset_ns for s in self.ranges}
+        try:
+            return offsets[stream]
+        except KeyError:
+            raise EstimationError(f"fusion: unknown stream {stream!r}") from None
+
     def push(self, stream: str, msg: SensorMessage | RangeReading) -> Outcome:
         """Feed one message (a :class:`RangeReading` for a range stream) of a stream; returns
         what became of it."""

@@ -236,8 +236,9 @@ def _run_plan(
     sources: list[tuple[str, NDArray[np.int64], Callable[[int], SensorMessage | RangeReading]]]
     sources = [(n, b.stamps_ns, b.message) for n, b in streams]
     sources += [(n, r.stamps_ns, _range_reader(r)) for n, r in ranges]
-    stamps_of = [t for _, t, _ in sources]
     names = [n for n, _, _ in sources]
+    # merge in the order the core fuses them: by stamps with each stream's time offset applied
+    stamps_of = [t + np.int64(core.time_offset_ns(n)) for n, t, _ in sources]
     readers = [f for _, _, f in sources]
     stamps = np.concatenate(stamps_of) if stamps_of else np.zeros(0, np.int64)
     which = (
@@ -256,15 +257,20 @@ def _run_plan(
         stamp = int(stamps_of[k][r])
         if next_out is not None:
             while next_out < stamp:
-                b = core.belief_at(next_out) if plan.predict_to_now else core.belief
-                out_t.append(next_out)
-                out_x.append(b.x)
-                out_P.append(b.P)
+                if plan.predict_to_now:  # the belief predicted to the output time
+                    b = core.belief_at(next_out)
+                    out_t.append(next_out)
+                    out_x.append(b.x)
+                    out_P.append(b.P)
+                elif core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
+                    out_t.append(core.stamp_ns)  # the newest belief, at its own stamp
+                    out_x.append(core.belief.x)
+                    out_P.append(core.belief.P)
                 next_out += period_ns
         core.push(names[k], readers[k](r))
         if next_out is None and core.stamp_ns is not None:
             next_out = (core.stamp_ns // period_ns + 1) * period_ns
-    if core.stamp_ns is not None:
+    if core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
         out_t.append(core.stamp_ns)
         out_x.append(core.belief.x)
         out_P.append(core.belief.P)
