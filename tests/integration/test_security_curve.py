@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -81,7 +82,13 @@ def test_plain_client_cannot_read_an_encrypted_topic(secure_directory: str, keys
         opts = DirectoryOptions(endpoint=secure_directory, request_timeout_s=0.3, retries=1)
         sec = SecurityOptions(enabled=True, keys_dir=keys, key_name="tool")
         with DirectoryClient(opts, security=sec, name="tool") as tool:
-            (pose,) = tool.lookup("pose")
+            # "ready" is printed once the socket is bound; its registration may follow a moment
+            # later, so look up until the publisher is there
+            deadline = time.monotonic() + 10.0
+            while not (entries := tool.lookup("pose")) or not entries[0].publishers:
+                assert time.monotonic() < deadline, "the publisher never registered"
+                time.sleep(0.05)
+            (pose,) = entries
             assert pose.publishers[0].endpoint == endpoint and pose.publishers[0].secure
         with DirectoryClient(opts) as plain_client, pytest.raises(DirectoryError):
             plain_client.lookup("pose")
