@@ -14,12 +14,13 @@ def register(sub: Any) -> None:
     p: argparse.ArgumentParser = sub.add_parser(
         "replay",
         help="run the configuration's filters over a recording, as fast as possible",
-        description="Run the configuration's filters over a recording (ROS 1/2 bag or ASL/EuRoC "
-        "folder) and write, per filter, the trajectory (TUM), the full state with standard "
+        description="Run the configuration's filters over a recording (ROS 1 .bag, ROS 2 bag "
+        "folder, ASL/EuRoC folder of <sensor>/data.csv, CMU Plaza .mat, TU Chemnitz Labyrinth "
+        "*_Input.txt) and write, per filter, the trajectory (TUM), the full state with standard "
         "deviations (CSV) and a per-sensor summary.",
     )
     p.add_argument("config", type=Path, help="configuration file")
-    p.add_argument("recording", type=Path, help="ROS 1 .bag, ROS 2 bag folder or ASL folder")
+    p.add_argument("recording", type=Path, help="the recording (bag, folder or file)")
     p.add_argument("--output", "-o", type=Path, required=True, help="output folder")
     p.add_argument(
         "--filter", action="append", dest="filters", metavar="NAME", help="only this filter"

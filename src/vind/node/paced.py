@@ -18,7 +18,7 @@ from vind.errors import ConfigError
 from vind.interop import Recording
 from vind.msg import Estimate, EstimateData, SensorMessage
 from vind.node.build import build_fusion
-from vind.node.replay import FilterTrack, ReplayResult, bind_streams
+from vind.node.replay import FilterTrack, ReplayResult, bind_streams, stats_table
 
 __all__ = ["replay_paced"]
 
@@ -80,19 +80,7 @@ def replay_paced(
     for n, fn in nodes.items():
         ests = collected[n]
         mm = fn.core.motion_model
-        stats = {
-            k: {
-                "received": s.received,
-                "applied": s.applied,
-                "gated": s.gated,
-                "late": s.late,
-                "waiting": s.waiting,
-                "unusable": s.unusable,
-                "duplicate": s.duplicate,
-                "mean_nis": s.mean_nis,
-            }
-            for k, s in fn.core.stats.items()
-        }
+        stats = stats_table(fn.core)
         pos = np.array([e.pose.values[:3] if e.pose is not None else np.zeros(3) for e in ests])
         quat = np.array([e.pose.values[3:] if e.pose is not None else [1.0, 0, 0, 0] for e in ests])
         tracks[n] = FilterTrack(

@@ -30,7 +30,7 @@ from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
-from vind.node.fusion import RangeReading
+from vind.node.fusion import FusionCore, RangeReading
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
 
 __all__ = [
@@ -223,6 +223,23 @@ def _range_reader(batch: RangeBatch) -> Callable[[int], RangeReading]:
     return reading
 
 
+def stats_table(core: FusionCore) -> dict[str, dict[str, float]]:
+    """The core's per-stream counters as a plain table (for the summary files)."""
+    return {
+        name: {
+            "received": s.received,
+            "applied": s.applied,
+            "gated": s.gated,
+            "late": s.late,
+            "waiting": s.waiting,
+            "unusable": s.unusable,
+            "duplicate": s.duplicate,
+            "mean_nis": s.mean_nis,
+        }
+        for name, s in core.stats.items()
+    }
+
+
 def _run_plan(
     plan: FusionPlan,
     streams: list[tuple[str, MessageBatch]],
@@ -281,19 +298,7 @@ def _run_plan(
     for i, x in enumerate(out_x):
         pos[i], rot[i], *_ = mm.body_kinematics(x)
     quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
-    stats = {
-        name: {
-            "received": s.received,
-            "applied": s.applied,
-            "gated": s.gated,
-            "late": s.late,
-            "waiting": s.waiting,
-            "unusable": s.unusable,
-            "duplicate": s.duplicate,
-            "mean_nis": s.mean_nis,
-        }
-        for name, s in core.stats.items()
-    }
+    stats = stats_table(core)
     return FilterTrack(
         plan.name,
         mm.name,
