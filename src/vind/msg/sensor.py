@@ -369,8 +369,12 @@ def _validated(
         and list(map(cov.__getitem__, _TRANSPOSED[dim])) == cov
     ):
         _check_covariance(name, cov, dim)
-    if kind is not MessageKind.POSE3D and all(map(_isfinite, values)):
-        return values
+    if all(map(_isfinite, values)):
+        if kind is not MessageKind.POSE3D:
+            return values
+        w, x, y, z = values[3], values[4], values[5], values[6]
+        if abs(w * w + x * x + y * y + z * z - 1.0) < 2e-12:  # already a unit quaternion
+            return values
     return list(_check_values(name, kind, values, mask))
 
 
@@ -423,7 +427,7 @@ def from_proto(pb: SensorProto) -> SensorMessage:
     stamp_ns = h.stamp_ns
     if stamp_ns < 0:
         _check_stamp(name, stamp_ns)
-    cov = list(pb.covariance)
+    cov = pb.covariance[:]
     if len(cov) != dim * dim:
         _check_covariance(name, cov, dim)  # raises, naming the length
     values = _validated(name, kind, _values_of(kind, pb), cov, mask)
