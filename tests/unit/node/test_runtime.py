@@ -1,0 +1,79 @@
+"""The live FilterNode: estimates, diagnostics, set-pose and reset over inproc transport."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vind.config import load_config_text
+from vind.errors import ConfigError
+from vind.msg import Estimate, FilterDiagnostics, Header, MessageKind, sensor_message
+from vind.node.node import InprocSystem
+from vind.node.runtime import FilterNode, make_driver
+
+CONFIG = """\
+version: 1
+topology:
+  sensors:
+    pose: {message: Pose2D, consumers: {f: measurement}}
+  filters:
+    f: {}
+parameters:
+  sensors:
+    pose:
+      rate_hz: 10
+      driver: {kind: replay}
+      noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-4]}
+  filters:
+    f:
+      motion_model: cv2d
+      process_noise: {diagonal: [1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3]}
+      initial_covariance: {diagonal: [10, 10, 1, 1, 1, 1]}
+      output_rate_hz: 50
+"""
+
+
+def test_filter_node_estimates_diagnostics_set_pose_reset() -> None:
+    cfg = load_config_text(CONFIG, "f.yaml")
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("f")
+        fn = FilterNode(node, cfg, "f")
+        src = system.node("src")
+        pub = src.publisher("pose", MessageKind.POSE2D)
+        set_pose = src.publisher("f/set_pose", MessageKind.POSE3D)
+        reset = src.publisher("f/reset", Header)
+        got: list[object] = []
+        diags: list[object] = []
+        listener = system.node("listener")
+        listener.subscribe("f", got.append, Estimate)
+        listener.subscribe("f/diagnostics", diags.append, FilterDiagnostics)
+        system.spin_until(lambda: pub.subscriber_count() > 0 and reset.subscriber_count() > 0)
+        now = node.clock.now_ns()
+        for i in range(5):
+            pub.publish(sensor_message(MessageKind.POSE2D, now + i * 10**7, [1, 2, 0], np.eye(3)))
+        system.spin_until(lambda: fn.core.stats["pose"].applied == 5 and len(got) > 0)
+        assert abs(fn.core.belief.x[0] - 1.0) < 0.05
+        system.spin_until(lambda: len(diags) > 0, timeout_s=3)
+        d = diags[-1]
+        assert [s.stream for s in d.sensors] == ["pose"]  # type: ignore[attr-defined]
+        # set-pose: position and yaw from a Pose3D
+        q = [np.cos(0.25), 0.0, 0.0, np.sin(0.25)]  # yaw 0.5 rad
+        set_pose.publish(sensor_message(MessageKind.POSE3D, now, [5, 6, 0, *q], np.eye(6) * 1e-6))
+        system.spin_until(lambda: abs(fn.core.belief.x[0] - 5.0) < 1e-9)
+        assert abs(fn.core.belief.x[1] - 6.0) < 1e-9 and abs(fn.core.belief.x[2] - 0.5) < 1e-9
+        reset.publish_raw(Header())
+        system.spin_until(lambda: abs(fn.core.belief.x[0]) < 1e-12)
+
+
+def test_range_sensors_are_refused_live() -> None:
+    text = CONFIG.replace("{message: Pose2D, consumers", "{message: Range, consumers").replace(
+        "noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-4]}",
+        "noise: {diagonal: [1.0e-4]}\n      producer_options: {beacons: {1: [0, 0], 2: [5, 0]}}",
+    )
+    cfg = load_config_text(text, "r.yaml")
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("f")
+        with pytest.raises(ConfigError, match="fused by vind replay only"):
+            FilterNode(node, cfg, "f", None)
+        with pytest.raises(ConfigError, match="has no live driver"):
+            make_driver(node, cfg, cfg.sensor("pose"), 0)
