@@ -126,3 +126,17 @@ def test_killed_sensor_is_restarted_and_the_filter_recovers(tmp_path: Path) -> N
     assert all(
         p.proc is not None and p.proc.poll() is not None for p in launcher.processes.values()
     )
+
+
+@pytest.mark.integration
+def test_single_process_mode_runs_every_node(tmp_path: Path) -> None:
+    from vind.config import load_config
+    from vind.node.launcher import run_single_process
+
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(CONFIG % {"port": _free_port()})
+    filters = run_single_process(load_config(cfg), duration_s=4.0)
+    ekf = filters["ekf"]
+    assert ekf.estimates_published > 10
+    assert ekf.core.stats["hexamite"].applied > 5
+    assert ekf.core.stats["xsens/gyro"].applied > 50

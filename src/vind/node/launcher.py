@@ -231,7 +231,7 @@ def run_single_process(
     """Every node of the configuration in this process over inproc transport; returns the
     filter nodes by name."""
     from vind.node.node import InprocSystem
-    from vind.node.runtime import FilterNode, make_driver
+    from vind.node.runtime import FilterNode, attach_drivers, make_driver
 
     filters: dict[str, Any] = {}
     with InprocSystem(ttl_s=config.directory.ttl_s, refresh_s=config.directory.refresh_s) as s:
@@ -241,14 +241,7 @@ def run_single_process(
             drivers = [make_driver(node, config, config.sensor(x), start) for x in spec.sensors]
             for f in spec.filters:
                 filters[f] = FilterNode(node, config, f)
-            if drivers:
-
-                def pump(node: Any = node, drivers: list[Any] = drivers) -> None:
-                    now = node.clock.now_ns()
-                    for d in drivers:
-                        d.poll(now)
-
-                node.timer(0.002, pump)
+            attach_drivers(node, drivers)
         s.start()
         stop: list[int] = []
         previous = {

@@ -48,6 +48,8 @@ __all__ = [
     "FilterNode",
     "ReplayDriver",
     "SimDriver",
+    "attach_drivers",
+    "make_driver",
     "node_options",
     "register_driver",
     "run_node_process",
@@ -283,7 +285,9 @@ class Driver(Protocol):
         ...
 
 
-DriverFactory = Callable[[Any, VindConfig, Sensor, Mapping[str, Any]], Driver]
+#: ``factory(node, config, sensor, driver options, start_ns)`` → a driver publishing on ``node``;
+#: ``start_ns`` is the wall-clock time of the run's origin (shared by every process).
+DriverFactory = Callable[[Any, VindConfig, Sensor, Mapping[str, Any], int], Driver]
 DRIVERS: dict[str, DriverFactory] = {}
 
 
@@ -295,9 +299,7 @@ def register_driver(kind: str, factory: DriverFactory) -> None:
 class _PacedDriver:
     """Publishes time-ordered (topic, message) pairs when the wall clock reaches their stamp."""
 
-    def __init__(
-        self, node: Any, sensor: Sensor, items: list[tuple[str, SensorMessage]], start_ns: int
-    ) -> None:
+    def __init__(self, node: Any, sensor: Sensor, items: list[tuple[str, SensorMessage]]) -> None:
         self.node = node
         self.sensor = sensor
         self._pubs = {}
@@ -310,7 +312,6 @@ class _PacedDriver:
         now = node.clock.now_ns()
         while self._i < len(items) and items[self._i][1].stamp_ns < now - 50_000_000:
             self._i += 1
-        self.start_ns = start_ns
 
     def poll(self, now_ns: int) -> int:
         n = 0
@@ -391,7 +392,7 @@ class SimDriver(_PacedDriver):
                 f"sensors.{sensor.name}: the simulated {source!r} publishes none of "
                 f"{', '.join(s.message for s in sensor.streams)}"
             )
-        super().__init__(node, sensor, items, start_ns)
+        super().__init__(node, sensor, items)
 
 
 class ReplayDriver(_PacedDriver):
@@ -429,11 +430,11 @@ class ReplayDriver(_PacedDriver):
                 stamp = start_ns + round((m.stamp_ns - t0) / rate)
                 items.append((stream.topic, _shifted(m, stamp - m.stamp_ns)))
         items.sort(key=lambda tm: tm[1].stamp_ns)
-        super().__init__(node, sensor, items, start_ns)
+        super().__init__(node, sensor, items)
 
 
-register_driver("sim", lambda node, cfg, s, o: SimDriver(node, s, o, int(o["_start_ns"])))
-register_driver("replay", lambda node, cfg, s, o: ReplayDriver(node, s, o, int(o["_start_ns"])))
+register_driver("sim", lambda node, _cfg, s, opts, start: SimDriver(node, s, opts, start))
+register_driver("replay", lambda node, _cfg, s, opts, start: ReplayDriver(node, s, opts, start))
 
 
 def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:
@@ -450,8 +451,20 @@ def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) ->
             f"sensors.{sensor.name}.driver.kind: no driver {kind!r} on this machine; known: "
             + ", ".join(sorted(DRIVERS))
         )
-    options = {**dict(sensor.params.driver.options), "_start_ns": start_ns}
-    return factory(node, config, sensor, options)
+    return factory(node, config, sensor, sensor.params.driver.options, start_ns)
+
+
+def attach_drivers(node: Any, drivers: list[Driver], period_s: float = 0.002) -> None:
+    """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due)."""
+    if not drivers:
+        return
+
+    def pump() -> None:
+        now = node.clock.now_ns()
+        for d in drivers:
+            d.poll(now)
+
+    node.timer(period_s, pump)
 
 
 # --- one node process ---------------------------------------------------------------------------
@@ -481,15 +494,7 @@ def run_node_process(
     try:
         drivers = [make_driver(node, config, config.sensor(s), start) for s in spec.sensors]
         filters = [FilterNode(node, config, f) for f in spec.filters]
-        if drivers:
-            period = 0.002
-
-            def pump() -> None:
-                now = node.clock.now_ns()
-                for d in drivers:
-                    d.poll(now)
-
-            node.timer(period, pump)
+        attach_drivers(node, drivers)
         log.info("node %s: %d driver(s), %d filter(s)", node_name, len(drivers), len(filters))
         if duration_s is not None:
             node.timer(duration_s, node.stop, oneshot=True)
