@@ -136,8 +136,8 @@ class ExtendedKalmanFilter:
         )
         if st:
             check_status(st, "ExtendedKalmanFilter.update")
-        if m < d:
-            y = y[:m].copy()
-            S = S[:m, :m].copy()
-            used = used[:m].copy()
+        if m < d:  # views of the used part (the arrays are this call's own)
+            y = y[:m]
+            S = S[:m, :m]
+            used = used[:m]
         return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
