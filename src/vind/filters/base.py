@@ -18,8 +18,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
+from vind.filters._common import F64, ND, state_array
 from vind.models._kernels import OK, P_NOT_PD, S_NOT_PD
-from vind.models.measurement import MaskLike, MeasurementModel
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
 __all__ = ["BayesFilter", "Belief", "UpdateResult", "belief_from"]
@@ -150,3 +151,61 @@ def gate_value(nis_gate: float | None) -> float:
     if not g > 0.0:
         raise EstimationError(f"nis_gate: expected a positive threshold, got {nis_gate}")
     return g
+
+
+def update_arrays(
+    belief: Belief,
+    measurement_model: MeasurementModel,
+    z: ArrayLike,
+    R: ArrayLike,
+    mask: MaskLike | None,
+    nis_gate: float | None,
+    where: str,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, float]:
+    """(x, P, z, R, mask bits, gate) as the update kernels take them; free when the inputs
+    already are float64 C arrays of the right shapes (every belief a filter returns is)."""
+    mm = measurement_model.motion_model
+    x, P = belief
+    if not (
+        type(x) is ND
+        and type(P) is ND
+        and x.dtype is F64
+        and P.dtype is F64
+        and x.shape[0] == mm.dim_x
+        and P.shape[0] == mm.dim_dx
+    ):
+        check_belief(belief, mm, where)
+        x = state_array(x)
+        P = state_array(P)
+    if not (
+        type(z) is ND
+        and type(R) is ND
+        and z.dtype is F64
+        and R.dtype is F64
+        and z.shape == measurement_model._z_shape
+        and R.shape == measurement_model._R_shape
+        and z.flags.carray
+        and R.flags.carray
+    ):
+        z, R = measurement_model.prepare(z, R)
+    bits = -1 if mask is None else mask_bits(mask, measurement_model.dim)
+    gate = _INF if nis_gate is None else gate_value(nis_gate)
+    return x, P, z, R, bits, gate
+
+
+def update_result(
+    status: int,
+    m: int,
+    nis: float,
+    gated: bool,
+    outputs: tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]],
+    where: str,
+) -> UpdateResult:
+    """The :class:`UpdateResult` of an update kernel's outputs (xn, Pn, y, S, used), trimmed to
+    the ``m`` components used (views: the arrays are the call's own)."""
+    if status:
+        check_status(status, where)
+    xn, Pn, y, S, used = outputs
+    if m < y.shape[0]:
+        y, S, used = y[:m], S[:m, :m], used[:m]
+    return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)

@@ -8,14 +8,13 @@ from numpy.typing import ArrayLike
 from vind.filters._common import F64, ND, state_array
 from vind.filters._kernels import ekf_predict, ekf_update
 from vind.filters.base import (
-    _INF,
     Belief,
     UpdateResult,
     check_belief,
-    check_status,
-    gate_value,
+    update_arrays,
+    update_result,
 )
-from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
+from vind.models.measurement import MaskLike, MeasurementModel
 from vind.models.motion import MotionModel
 
 __all__ = ["ExtendedKalmanFilter"]
@@ -88,35 +87,17 @@ class ExtendedKalmanFilter:
                 number of used components; the squared Mahalanobis distance).
         """
         mm = measurement_model.motion_model
-        x, P = belief
-        if not (
-            type(x) is ND
-            and type(P) is ND
-            and x.dtype is F64
-            and P.dtype is F64
-            and x.shape[0] == mm.dim_x
-            and P.shape[0] == mm.dim_dx
-        ):
-            check_belief(belief, mm, "ExtendedKalmanFilter.update")
-            x = state_array(x)
-            P = state_array(P)
-        if not (
-            type(z) is ND
-            and type(R) is ND
-            and z.dtype is F64
-            and R.dtype is F64
-            and z.shape == measurement_model._z_shape
-            and R.shape == measurement_model._R_shape
-            and z.flags.carray
-            and R.flags.carray
-        ):
-            z, R = measurement_model.prepare(z, R)
+        x, P, z, R, bits, gate = update_arrays(
+            belief, measurement_model, z, R, mask, nis_gate, "ExtendedKalmanFilter.update"
+        )
         d = measurement_model.dim
-        xn = np.empty(mm.dim_x)
-        Pn = np.empty((mm.dim_dx, mm.dim_dx))
-        y = np.empty(d)
-        S = np.empty((d, d))
-        used = np.empty(d, dtype=np.int64)
+        out = (
+            np.empty(mm.dim_x),
+            np.empty((mm.dim_dx, mm.dim_dx)),
+            np.empty(d),
+            np.empty((d, d)),
+            np.empty(d, dtype=np.int64),
+        )
         st, m, nis, gated = ekf_update(
             mm.kernel_id,
             mm.dim_dx,
@@ -126,18 +107,8 @@ class ExtendedKalmanFilter:
             P,
             z,
             R,
-            -1 if mask is None else mask_bits(mask, measurement_model.dim),
-            _INF if nis_gate is None else gate_value(nis_gate),
-            xn,
-            Pn,
-            y,
-            S,
-            used,
+            bits,
+            gate,
+            *out,
         )
-        if st:
-            check_status(st, "ExtendedKalmanFilter.update")
-        if m < d:  # views of the used part (the arrays are this call's own)
-            y = y[:m]
-            S = S[:m, :m]
-            used = used[:m]
-        return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
+        return update_result(st, m, nis, gated, out, "ExtendedKalmanFilter.update")
