@@ -51,6 +51,7 @@ from vind.calibration.problem import (
 from vind.calibration.result import CalibrationResult, CrossValidationPoint
 from vind.calibration.series import Modality, SensorSeries, series_from_batch
 from vind.config._text import KeyPath, one_of, show, suggestion
+from vind.config.loader import EXPECTED_OF_ERROR_TYPE, config_error, sort_problems
 from vind.config.source import Document, Problem, child, load_document
 from vind.errors import CalibrationError, ConfigError
 from vind.geometry import quat_from_euler_zyx
@@ -336,44 +337,12 @@ def _load(text: str, name: str, base_dir: Path, path: Path | None) -> LoadedSetu
             problems.extend(_from_validation(err, doc))
         problems.extend(_cross_check(doc))
     if problems or setup is None:
-        lines = [str(p) for p in _sorted(doc, problems)]
-        raise _error(lines)
+        lines = [str(p) for p in sort_problems(doc, problems)]
+        raise config_error(lines, "calibration configuration")
     return LoadedSetup(setup, doc, path)
 
 
-def _error(lines: list[str]) -> ConfigError:
-    if len(lines) == 1:
-        return ConfigError(lines[0], lines)
-    text = "\n  ".join(lines)
-    return ConfigError(f"{len(lines)} problems in the calibration configuration:\n  {text}", lines)
-
-
-def _sorted(doc: Document, problems: list[Problem]) -> list[Problem]:
-    rank = {n: i for i, n in enumerate(doc.files)}
-    unique = dict.fromkeys(problems)
-    return sorted(
-        unique, key=lambda p: (rank.get(p.mark.file, len(rank)), p.mark.line, p.mark.column)
-    )
-
-
 # --- pydantic errors → problems ---------------------------------------------------------------
-
-_WANTED = {
-    "float_type": "a number",
-    "float_parsing": "a number",
-    "int_type": "an integer",
-    "int_parsing": "an integer",
-    "int_from_float": "an integer",
-    "bool_type": "true or false",
-    "bool_parsing": "true or false",
-    "string_type": "a string",
-    "tuple_type": "a list",
-    "list_type": "a list",
-    "dict_type": "a mapping",
-    "model_type": "a mapping",
-    "model_attributes_type": "a mapping",
-    "finite_number": "a finite number",
-}
 
 
 def _unwrap(annotation: Any) -> Any:
@@ -473,10 +442,10 @@ def _message(e: Any, path: KeyPath) -> str:
         return f"expected {a_number} <= {ctx.get('le')}, got {got}"
     if kind in {"value_error", "assertion_error"}:
         return str(e["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
-    if kind in _WANTED:
+    if kind in EXPECTED_OF_ERROR_TYPE:
         if kind in {"model_type", "dict_type", "model_attributes_type"} and value is None:
             return "expected a mapping, got null (an empty section: remove it or fill it in)"
-        return f"expected {_WANTED[kind]}, got {got}"
+        return f"expected {EXPECTED_OF_ERROR_TYPE[kind]}, got {got}"
     return f"{e['msg']}, got {got}"
 
 
@@ -837,7 +806,7 @@ def bind_setup(
             batches[core] = recording.streams[stream]
             streams[core] = stream
     if problems:
-        raise _error(problems)
+        raise config_error(problems, "calibration configuration")
 
     # --- window on the reference clock ---
     ref_core = _core_names(setup.reference, setup.sensors[setup.reference].modality)[0]
@@ -848,7 +817,7 @@ def bind_setup(
         lo_ns = ref_t0 + round(setup.window_s[0] * 1e9)
         hi_ns = min(ref_t1, ref_t0 + round(setup.window_s[1] * 1e9))
         if hi_ns - lo_ns < 1e9:
-            raise _error(
+            raise config_error(
                 [
                     loaded.problem(
                         ("window_s",),
@@ -960,7 +929,7 @@ def bind_setup(
             series[core] = ser
             noise_std[core] = std
     if problems:
-        raise _error(problems)
+        raise config_error(problems, "calibration configuration")
 
     specs: dict[str, SensorSpec] = {}
     for name, s in setup.sensors.items():

@@ -79,7 +79,7 @@ def load_config_text(
     """
     doc, problems = load_document(text, name, Path(base_dir) if base_dir is not None else Path())
     config, more = validate_document(doc)
-    problems = _sorted(doc, [*problems, *more])
+    problems = sort_problems(doc, [*problems, *more])
     if config is None or problems:
         raise config_error([str(p) for p in problems])
     return config
@@ -104,18 +104,18 @@ def resolve_config(path: str | Path) -> tuple[VindConfig, tuple[str, ...]]:
     """
     doc, problems = _read(path)
     config, more = validate_document(doc)
-    lines = [str(p) for p in _sorted(doc, [*problems, *more])]
+    lines = [str(p) for p in sort_problems(doc, [*problems, *more])]
     if config is None or lines:
         raise config_error(lines)
     return config, tuple(doc.files)
 
 
-def config_error(problems: list[str]) -> ConfigError:
+def config_error(problems: list[str], what: str = "configuration") -> ConfigError:
     """A :class:`ConfigError` whose message is the problem itself, or a count and the list."""
     if len(problems) == 1:
         return ConfigError(problems[0], problems)
     text = "\n  ".join(problems)
-    return ConfigError(f"{len(problems)} problems in the configuration:\n  {text}", problems)
+    return ConfigError(f"{len(problems)} problems in the {what}:\n  {text}", problems)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -138,11 +138,12 @@ def _read(path: str | Path) -> tuple[Document, list[Problem]]:
 def _load_path(path: str | Path) -> tuple[VindConfig | None, list[str]]:
     doc, problems = _read(path)
     config, more = validate_document(doc)
-    lines = [str(p) for p in _sorted(doc, [*problems, *more])]
+    lines = [str(p) for p in sort_problems(doc, [*problems, *more])]
     return (config if not lines else None), lines
 
 
-def _sorted(doc: Document, problems: list[Problem]) -> list[Problem]:
+def sort_problems(doc: Document, problems: list[Problem]) -> list[Problem]:
+    """Problems without repeats, in file order (files as merged), then line and column."""
     rank = {name: i for i, name in enumerate(doc.files)}
     unique = dict.fromkeys(problems)
     return sorted(
@@ -301,7 +302,8 @@ def _warn_quaternions(doc: Document) -> None:
 # ---------------------------------------------------------------------------------------------
 # pydantic errors -> problems
 
-_WANTED = {
+#: What a pydantic error type means the value should have been, in the problem lines' words.
+EXPECTED_OF_ERROR_TYPE = {
     "float_type": "a number",
     "float_parsing": "a number",
     "int_type": "an integer",
@@ -378,7 +380,7 @@ def _from_validation(err: ValidationError, doc: Document, prefix: KeyPath) -> li
             continue
         wanted = []
         for e, _, _ in members:
-            phrase = _WANTED.get(e["type"], "a valid value")
+            phrase = EXPECTED_OF_ERROR_TYPE.get(e["type"], "a valid value")
             if phrase not in wanted:
                 wanted.append(phrase)
         got = show(members[0][0]["input"])
@@ -451,8 +453,8 @@ def _message(e: Any, path: KeyPath, at_key: bool) -> str:
         return f"expected {wanted}, got {got}"
     if kind in {"value_error", "assertion_error"}:
         return str(e["msg"]).removeprefix("Value error, ").removeprefix("Assertion failed, ")
-    if kind in _WANTED:
+    if kind in EXPECTED_OF_ERROR_TYPE:
         if kind in {"model_type", "dict_type", "model_attributes_type"} and value is None:
             return "expected a mapping, got null (an empty section: remove it or fill it in)"
-        return f"expected {_WANTED[kind]}, got {got}"
+        return f"expected {EXPECTED_OF_ERROR_TYPE[kind]}, got {got}"
     return f"{e['msg']}, got {got}"

@@ -14,7 +14,7 @@ source; those readers also give the odometry as ``<name>#twist`` and the ground 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.errors import InteropError
-from vind.msg import MessageBatch, merge_batches
+from vind.msg import MessageBatch
 
 __all__ = ["GnssBatch", "RangeBatch", "Recording", "open_recording", "register_reader"]
 
@@ -197,11 +197,6 @@ class Recording:
     @property
     def duration_s(self) -> float:
         return (self.end_ns - self.start_ns) * 1e-9
-
-    def merged(self, names: list[str] | None = None) -> Iterator[tuple[str, int]]:
-        """(stream name, row) of the chosen message streams in time order."""
-        chosen = sorted(self.streams) if names is None else names
-        return merge_batches([(n, self.stream(n)) for n in chosen])
 
     def summary(self) -> list[tuple[str, str, int, float]]:
         """(stream, type, count, mean rate [Hz]) per stream."""

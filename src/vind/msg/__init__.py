@@ -5,7 +5,7 @@
 classes for header-level and status messages are re-exported for the transport.
 """
 
-from vind.msg.batch import MessageBatch, merge_batches
+from vind.msg.batch import MessageBatch, merge_batches, merge_order
 from vind.msg.estimate import EstimateData, EstimateFlag, decode_estimate, encode_estimate
 from vind.msg.kinds import KIND_SPECS, KindSpec, MessageKind, Quantity, kind_from_name
 from vind.msg.registry import (
@@ -63,6 +63,7 @@ __all__ = [
     "from_proto",
     "kind_from_name",
     "merge_batches",
+    "merge_order",
     "message_class",
     "message_class_from_schema",
     "parse_with_schema",

@@ -247,15 +247,25 @@ def _validate(
         q[fix] /= norm[fix, None]
 
 
+def merge_order(
+    stamps: Sequence[NDArray[np.int64]],
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The time order of several stamp arrays: (which array, row in it), sorted by stamp; equal
+    stamps keep the order of ``stamps`` (stable), so the order is the same on every run."""
+    if not stamps:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    t = np.concatenate(stamps)
+    which = np.concatenate([np.full(len(s), k, dtype=np.int64) for k, s in enumerate(stamps)])
+    rows = np.concatenate([np.arange(len(s), dtype=np.int64) for s in stamps])
+    order = np.lexsort((which, t))
+    return which[order], rows[order]
+
+
 def merge_batches(batches: Sequence[tuple[str, MessageBatch]]) -> Iterator[tuple[str, int]]:
     """Merge named batches by stamp: yields (name, row index) in time order (stable: equal
     stamps keep the order of ``batches``)."""
-    if not batches:
-        return
-    stamps = np.concatenate([b.stamps_ns for _, b in batches])
-    which = np.concatenate([np.full(len(b), k, dtype=np.int64) for k, (_, b) in enumerate(batches)])
-    rows = np.concatenate([np.arange(len(b)) for _, b in batches])
-    order = np.lexsort((which, stamps))
+    which, rows = merge_order([b.stamps_ns for _, b in batches])
     names = [n for n, _ in batches]
-    for k, r in zip(which[order].tolist(), rows[order].tolist(), strict=True):
+    for k, r in zip(which.tolist(), rows.tolist(), strict=True):
         yield names[k], r

@@ -28,7 +28,7 @@ from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
-from vind.msg import MessageBatch, MessageKind, SensorMessage
+from vind.msg import MessageBatch, MessageKind, SensorMessage, merge_order
 from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
 from vind.node.fusion import FusionCore, RangeReading
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
@@ -257,20 +257,13 @@ def _run_plan(
     # merge in the order the core fuses them: by stamps with each stream's time offset applied
     stamps_of = [t + np.int64(core.time_offset_ns(n)) for n, t, _ in sources]
     readers = [f for _, _, f in sources]
-    stamps = np.concatenate(stamps_of) if stamps_of else np.zeros(0, np.int64)
-    which = (
-        np.concatenate([np.full(len(t), k) for k, t in enumerate(stamps_of)])
-        if stamps_of
-        else stamps
-    )
-    rows = np.concatenate([np.arange(len(t)) for t in stamps_of]) if stamps_of else stamps
-    order = np.lexsort((which, stamps))
+    which, rows = merge_order(stamps_of)
     period_ns = round(1e9 / plan.output_rate_hz)
     out_t: list[int] = []
     out_x: list[FloatArray] = []
     out_P: list[FloatArray] = []
     next_out: int | None = None
-    for k, r in zip(which[order].tolist(), rows[order].tolist(), strict=True):
+    for k, r in zip(which.tolist(), rows.tolist(), strict=True):
         stamp = int(stamps_of[k][r])
         if next_out is not None:
             while next_out < stamp:
