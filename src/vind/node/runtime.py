@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -372,13 +373,20 @@ class SimDriver(_PacedDriver):
                 f"sensors.{sensor.name}.driver.options.scenario: unknown scenario {name!r}"
             )
         duration = float(options.get("duration_s", 120.0))
-        sim = simulate(factory(duration), seed=int(options.get("seed", 0)))
+        scenario = factory(duration)
         source = str(options.get("sensor", sensor.name))
-        if source not in sim.streams:
+        names = [s.name for s in scenario.sensors]
+        if source not in names:
             raise ConfigError(
                 f"sensors.{sensor.name}.driver.options.sensor: scenario {name} has no sensor "
-                f"{source!r} (it has {', '.join(sorted(sim.streams))})"
+                f"{source!r} (it has {', '.join(sorted(names))})"
             )
+        # simulate only this sensor: each sensor draws from its own seeded generator, so its
+        # data equal those of the whole scenario's run (other processes simulate the others)
+        only = tuple(s for s in scenario.sensors if s.name == source)
+        sim = simulate(
+            dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
+        )
         items: list[tuple[str, SensorMessage]] = []
         for m in sim.streams[source]:
             topic = _stream_topic(sensor, m.kind)
