@@ -32,7 +32,7 @@ import enum
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +46,8 @@ from vind.geometry import (
     wrap_angle,
 )
 from vind.models import MeasurementModel, MotionModel
-from vind.msg import EstimateData, EstimateFlag, MessageKind, SensorMessage
+from vind.models._kernels import mv as _mv
+from vind.msg import EstimateData, EstimateFlag, MessageBatch, MessageKind, SensorMessage
 from vind.msg import sensor_message as _sensor_message
 
 __all__ = [
@@ -55,8 +56,10 @@ __all__ = [
     "InputStream",
     "MeasurementStream",
     "Outcome",
+    "RangeColumns",
     "RangeReading",
     "RangeStream",
+    "SequenceOutput",
     "StreamStats",
     "pose_view",
 ]
@@ -233,6 +236,28 @@ class _Event:
     msg: SensorMessage | RangeReading  # stamps already shifted by the stream's offset
 
 
+class RangeColumns(Protocol):
+    """Ranges as columns (:class:`vind.interop.RangeBatch` is one): what
+    :meth:`FusionCore.run_sequence` takes for a range stream."""
+
+    @property
+    def stamps_ns(self) -> NDArray[np.int64]: ...
+    @property
+    def range_m(self) -> FloatArray: ...
+    @property
+    def variance_m2(self) -> FloatArray: ...
+    @property
+    def beacon_id(self) -> NDArray[np.int64]: ...
+
+
+class SequenceOutput(NamedTuple):
+    """The belief on the output grid of :meth:`FusionCore.run_sequence`."""
+
+    stamps_ns: NDArray[np.int64]
+    states: FloatArray  # (K, dim_x)
+    covariances: FloatArray  # (K, dim_dx, dim_dx)
+
+
 class _State(NamedTuple):
     """Everything processing depends on, after one event (a tuple: made once per event)."""
 
@@ -406,6 +431,15 @@ class FusionCore:
         except KeyError:
             raise EstimationError(f"fusion: unknown stream {stream!r}") from None
 
+    def stream_index(self, stream: str) -> int:
+        """A stream's index: events of equal stamps are processed in this order."""
+        try:
+            return self._index[stream]
+        except KeyError:
+            raise EstimationError(
+                f"fusion: unknown stream {stream!r}; expected one of {', '.join(self._index)}"
+            ) from None
+
     def push(self, stream: str, msg: SensorMessage | RangeReading) -> Outcome:
         """Feed one message (a :class:`RangeReading` for a range stream) of a stream; returns
         what became of it."""
@@ -482,6 +516,238 @@ class FusionCore:
         self._trim()
         return outcome
 
+    def run_sequence(
+        self,
+        streams: Sequence[tuple[str, MessageBatch | RangeColumns]],
+        *,
+        output_period_ns: int,
+        predict_to_now: bool,
+    ) -> SequenceOutput | None:
+        """Fuse whole streams in one compiled pass; the replay's fast path.
+
+        The events of every stream are put in the core's order, (stamp, stream, seq), and each
+        is processed exactly as :meth:`push` would (same kernels, same arguments, bit-identical
+        beliefs, outcomes and counters), with the belief sampled on the output grid as the
+        replay samples it: at every multiple of ``output_period_ns`` after the first stamp,
+        predicted to it (``predict_to_now``) or the newest belief at its own stamp.
+
+        Afterwards the core holds the final belief with its history collapsed: a message older
+        than the last one fused here is late.
+
+        Returns None, leaving the core untouched, when the pass does not apply: a core that has
+        already been fed, a linear KF, a differential or relative stream, or a batch whose
+        shape does not fit its stream; the caller then pushes message by message.
+        """
+        from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
+        from vind.filters.base import check_status, gate_value
+        from vind.node import _sequence as seq
+
+        if self._events or self._floor is not self._initial or self._started_ns is not None:
+            return None
+        if isinstance(self.filter, ExtendedKalmanFilter):
+            fkind, ukf = seq.FILTER_EKF, np.zeros(3)
+        elif isinstance(self.filter, UnscentedKalmanFilter):
+            fkind = seq.FILTER_UKF
+            ukf = np.array([self.filter.alpha, self.filter.beta, self.filter.kappa])
+        else:
+            return None
+        if any(m.differential or m.relative for m in self.measurements):
+            return None
+        mm = self.motion_model
+        n_streams = len(self._index)
+        role = np.full(n_streams, seq.ROLE_MEAS, dtype=np.int64)
+        rot = np.tile(np.eye(3), (n_streams, 1, 1))
+        size = np.zeros((n_streams, 2), dtype=np.int64)
+        noise_on = np.zeros(n_streams, dtype=np.int64)
+        noise = np.zeros((n_streams, 6, 6))
+        gate = np.full(n_streams, math.inf)
+        rng = np.zeros((n_streams, 4))
+        rng[:, 0] = 1.0
+        models: list[MeasurementModel] = []
+        model_row = np.full(n_streams, -1, dtype=np.int64)
+        beacon_rows: dict[int, dict[int, int]] = {}
+        for i, s in enumerate(self.inputs):
+            role[i] = seq.ROLE_ACCEL if s.part is InputPart.ACCEL else seq.ROLE_GYRO
+            rot[i] = s.R_body_sensor
+        for j, m in enumerate(self.measurements):
+            i = self._n_inputs + j
+            size[i] = (m.model.value_size, m.model.dim)
+            if m.model.dim > 6 or m.model.value_size > 7:
+                return None
+            if m.noise is not None:
+                if m.noise.shape != (m.model.dim, m.model.dim):
+                    return None
+                noise_on[i] = 1
+                noise[i, : m.model.dim, : m.model.dim] = m.noise
+            gate[i] = gate_value(m.nis_gate)
+            model_row[i] = len(models)
+            models.append(m.model)
+        for j, r in enumerate(self.ranges):
+            i = self._n_updates + j
+            role[i] = seq.ROLE_RANGE
+            size[i] = (1, 1)
+            gate[i] = gate_value(r.nis_gate)
+            has_var = r.variance_m2 is not None
+            rng[i] = (r.scale, r.bias_m, 1.0 if has_var else 0.0, r.variance_m2 or 0.0)
+            beacon_rows[i] = {}
+            for beacon, model in r.models.items():
+                beacon_rows[i][beacon] = len(models)
+                models.append(model)
+        n_f = max([m.fparams.size for m in models] or [1])
+        m_iprm = np.zeros((max(len(models), 1), models[0].iparams.size if models else 1), np.int64)
+        m_fprm = np.zeros((max(len(models), 1), n_f))
+        for k, model in enumerate(models):
+            if model.iparams.size != m_iprm.shape[1]:
+                return None
+            m_iprm[k] = model.iparams
+            m_fprm[k, : model.fparams.size] = model.fparams
+        # the events, in the core's key order
+        stamps: list[NDArray[np.int64]] = []
+        stream_of: list[NDArray[np.int64]] = []
+        seqs: list[NDArray[np.int64]] = []
+        mrows: list[NDArray[np.int64]] = []
+        total = sum(len(b.stamps_ns) for _, b in streams)
+        vals = np.full((total, 7), np.nan)
+        cov = np.zeros((total, 6, 6))
+        masks = np.zeros(total, dtype=np.int64)
+        off = 0
+        for name, b in streams:
+            idx = self._index.get(name)
+            if idx is None:
+                raise EstimationError(
+                    f"fusion: unknown stream {name!r}; expected one of {', '.join(self._index)}"
+                )
+            n = len(b.stamps_ns)
+            if idx >= self._n_updates:
+                if isinstance(b, MessageBatch):
+                    raise EstimationError(
+                        f"fusion: stream {name!r} takes ranges, got a {b.kind.value} batch"
+                    )
+                vals[off : off + n, 0] = b.range_m
+                vals[off : off + n, 1] = b.variance_m2
+                table = beacon_rows[idx]
+                ids, inverse = np.unique(np.asarray(b.beacon_id, np.int64), return_inverse=True)
+                rows = np.array([table.get(int(v), -1) for v in ids], dtype=np.int64)
+                mrows.append(rows[inverse].reshape(n) if n else np.zeros(0, np.int64))
+                seqs.append(np.arange(n, dtype=np.int64))
+            else:
+                if not isinstance(b, MessageBatch):
+                    raise EstimationError(f"fusion: stream {name!r} takes messages, got ranges")
+                vs = b.values.shape[1] if b.values.ndim == 2 else 0
+                d = b.covariance.shape[1] if b.covariance.ndim == 3 else 0
+                if idx < self._n_inputs:
+                    if n and vs < 6:
+                        return None
+                elif n and (vs, d) != tuple(size[idx]):
+                    return None
+                if n:
+                    vals[off : off + n, : min(vs, 7)] = b.values[:, :7]
+                    cov[off : off + n, : min(d, 6), : min(d, 6)] = b.covariance[:, :6, :6]
+                    masks[off : off + n] = b.mask
+                mrows.append(np.full(n, model_row[idx], dtype=np.int64))
+                seqs.append(
+                    np.arange(n, dtype=np.int64) if b.seq is None else b.seq.astype(np.int64)
+                )
+            stamps.append(np.asarray(b.stamps_ns, dtype=np.int64) + self.time_offset_ns(name))
+            stream_of.append(np.full(n, idx, dtype=np.int64))
+            off += n
+        ev_stamp = np.concatenate(stamps) if stamps else np.zeros(0, np.int64)
+        ev_stream = np.concatenate(stream_of) if stamps else np.zeros(0, np.int64)
+        ev_seq = np.concatenate(seqs) if stamps else np.zeros(0, np.int64)
+        ev_model = np.concatenate(mrows) if stamps else np.zeros(0, np.int64)
+        order = np.lexsort((ev_seq, ev_stream, ev_stamp))
+        ev_stamp, ev_stream, ev_seq = ev_stamp[order], ev_stream[order], ev_seq[order]
+        ev_model = np.ascontiguousarray(ev_model[order])
+        ev_row = order.astype(np.int64)
+        names = ("a_x", "a_y", "a_z", "omega_x", "omega_y", "omega_z")
+        u_src = np.array([names.index(u) for u in mm.input_names], dtype=np.int64)
+        needs = np.array([self._needs_accel, self._needs_gyro], dtype=np.int64)
+        period = int(output_period_ns)
+        if period <= 0:
+            raise EstimationError(f"fusion: expected an output period > 0 ns, got {period}")
+        cap = 3 + (int(ev_stamp[-1] - ev_stamp[0]) // period if total else 0)
+        out_t = np.zeros(cap, dtype=np.int64)
+        out_x = np.zeros((cap, mm.dim_x))
+        out_P = np.zeros((cap, mm.dim_dx, mm.dim_dx))
+        outcome = np.zeros(total, dtype=np.int64)
+        s_nis = np.zeros((n_streams, 3))
+        s_nis[:, 2] = math.nan
+        fin_x = np.zeros(mm.dim_x)
+        fin_P = np.zeros((mm.dim_dx, mm.dim_dx))
+        fin_in = np.zeros((2, 3))
+        fin_i = np.zeros(6, dtype=np.int64)
+        x0, P0 = self._initial.belief
+        iters = getattr(self.filter, "mean_iterations", 1) if mm.dim_x != mm.dim_dx else 1
+        status, n_out, failed = seq.run_sequence(
+            fkind, ukf, int(iters), mm.kernel_id, mm.dim_dx, mm.params, mm.Qc, u_src, needs,
+            self.max_dt_s, np.array(x0), np.array(P0), ev_stamp, ev_stream, ev_seq, ev_row,
+            ev_model, vals, cov, masks, role, rot, size, noise_on, noise, gate, rng, m_iprm,
+            m_fprm, period, bool(predict_to_now), out_t, out_x, out_P, outcome, s_nis, fin_x,
+            fin_P, fin_in, fin_i,
+        )  # fmt: skip
+        if status:
+            where = f"{type(self.filter).__name__}.predict to {int(ev_stamp[failed])} ns"
+            check_status(status, where)
+        self._absorb_sequence(ev_stamp, ev_stream, ev_seq, outcome, s_nis, fin_x, fin_P, fin_in,
+                              fin_i)  # fmt: skip
+        return SequenceOutput(out_t[:n_out].copy(), out_x[:n_out].copy(), out_P[:n_out].copy())
+
+    def _absorb_sequence(
+        self,
+        ev_stamp: NDArray[np.int64],
+        ev_stream: NDArray[np.int64],
+        ev_seq: NDArray[np.int64],
+        outcome: NDArray[np.int64],
+        s_nis: FloatArray,
+        fin_x: FloatArray,
+        fin_P: FloatArray,
+        fin_in: FloatArray,
+        fin_i: NDArray[np.int64],
+    ) -> None:
+        """Counters and final state after :meth:`run_sequence`."""
+        from vind.filters import Belief
+
+        names = list(self._index)
+        n_streams = len(names)
+        counts = np.zeros((n_streams, 6), dtype=np.int64)
+        np.add.at(counts, (ev_stream, outcome), 1)
+        received = np.bincount(ev_stream, minlength=n_streams)
+        for i, name in enumerate(names):
+            st = self.stats[name]
+            st.received += int(received[i])
+            st.applied += int(counts[i, 0])
+            st.gated += int(counts[i, 1])
+            st.late += int(counts[i, 2])
+            st.waiting += int(counts[i, 3])
+            st.unusable += int(counts[i, 4])
+            st.duplicate += int(counts[i, 5])
+            if s_nis[i, 1]:
+                st.nis_sum += float(s_nis[i, 0])
+                st.nis_count += int(s_nis[i, 1])
+                st.last_nis = float(s_nis[i, 2])
+        sensors = [s.sensor for s in self.inputs] + [m.sensor for m in self.measurements]
+        sensors += [r.sensor for r in self.ranges]
+        for i, sensor in enumerate(sensors):
+            mine = ev_stamp[ev_stream == i]
+            if mine.size:
+                newest = int(mine.max())
+                last = self._sensor_last.get(sensor)
+                if last is None or newest > last:
+                    self._sensor_last[sensor] = newest
+        if ev_stamp.size:
+            self._started_ns = int(ev_stamp[0])
+            self._floor_key = (int(ev_stamp[-1]), int(ev_stream[-1]), int(ev_seq[-1]))
+        self.fused += int(fin_i[4])
+        self.rejected += int(fin_i[5])
+        self._floor = _State(
+            int(fin_i[1]) if fin_i[0] else None,
+            Belief(fin_x, fin_P),
+            fin_in[0].copy() if fin_i[2] else None,
+            fin_in[1].copy() if fin_i[3] else None,
+            self._initial.previous_pose,
+            self._initial.first_pose,
+        )
+
     @staticmethod
     def _count(st: StreamStats, outcome: Outcome) -> None:
         if outcome is Outcome.APPLIED:
@@ -550,10 +816,13 @@ class FusionCore:
         spec = self.inputs[e.stream]
         assert isinstance(e.msg, SensorMessage)
         v = e.msg.values
+        # rotated with the kernel the compiled sequence pass uses too (numpy's ``@`` may take a
+        # BLAS path with fused multiply-adds and round differently)
+        rot = np.ascontiguousarray(spec.R_body_sensor, dtype=np.float64)
         if spec.part is InputPart.ACCEL:
-            vec = spec.R_body_sensor @ np.asarray(v[:3])
+            vec = _mv(rot, np.array(v[:3], dtype=np.float64))
         else:
-            vec = spec.R_body_sensor @ np.asarray(v[3:6])
+            vec = _mv(rot, np.array(v[3:6], dtype=np.float64))
         if not np.all(np.isfinite(vec)):
             return s, Outcome.UNUSABLE
         ready = self._ready(s)
@@ -629,7 +898,7 @@ class FusionCore:
         z = (reading.range_m - spec.bias_m) / spec.scale  # r = scale · d + bias
         if model is None or not (math.isfinite(z) and math.isfinite(variance)):
             return s, Outcome.UNUSABLE
-        R = max(variance, MIN_VARIANCE) / spec.scale**2
+        R = max(variance, MIN_VARIANCE) / (spec.scale * spec.scale)
         prior = self._predict(s, e.key[0])
         stamp = e.key[0] if s.stamp_ns is None or e.key[0] > s.stamp_ns else s.stamp_ns
         unchanged = _State(stamp, prior, s.accel, s.gyro, s.previous_pose, s.first_pose)

@@ -28,7 +28,7 @@ from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
-from vind.msg import MessageBatch, MessageKind, SensorMessage, merge_order
+from vind.msg import MessageBatch, MessageKind, SensorMessage
 from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
 from vind.node.fusion import FusionCore, RangeReading
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
@@ -250,15 +250,62 @@ def _run_plan(
     t0 = time.perf_counter()
     core = plan.core
     mm = core.motion_model
+    period_ns = round(1e9 / plan.output_rate_hz)
+    columns: list[tuple[str, MessageBatch | RangeBatch]] = [*streams, *ranges]
+    fast = core.run_sequence(
+        columns, output_period_ns=period_ns, predict_to_now=plan.predict_to_now
+    )
+    if fast is not None:
+        out_t, states, covs = fast.stamps_ns, fast.states, fast.covariances
+    else:
+        out_t, states, covs = _push_all(plan, streams, ranges, period_ns)
+    pos = np.zeros((len(states), 3))
+    rot = np.tile(np.eye(3), (len(states), 1, 1))
+    for i, x in enumerate(states):
+        pos[i], rot[i], *_ = mm.body_kinematics(x)
+    quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
+    stats = stats_table(core)
+    return FilterTrack(
+        plan.name,
+        mm.name,
+        mm.state_names,
+        mm.error_names,
+        out_t,
+        states,
+        covs,
+        pos,
+        quat,
+        stats,
+        time.perf_counter() - t0,
+    )
+
+
+def _push_all(
+    plan: FusionPlan,
+    streams: list[tuple[str, MessageBatch]],
+    ranges: Sequence[tuple[str, RangeBatch]],
+    period_ns: int,
+) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
+    """The replay message by message (what :meth:`FusionCore.run_sequence` does in one pass,
+    for the cores it does not take): events in the core's order, (stamp, stream, seq), the
+    belief sampled on the output grid."""
+    core = plan.core
+    mm = core.motion_model
     sources: list[tuple[str, NDArray[np.int64], Callable[[int], SensorMessage | RangeReading]]]
     sources = [(n, b.stamps_ns, b.message) for n, b in streams]
     sources += [(n, r.stamps_ns, _range_reader(r)) for n, r in ranges]
     names = [n for n, _, _ in sources]
-    # merge in the order the core fuses them: by stamps with each stream's time offset applied
     stamps_of = [t + np.int64(core.time_offset_ns(n)) for n, t, _ in sources]
+    seqs = [
+        np.arange(len(b), dtype=np.int64) if b.seq is None else b.seq.astype(np.int64)
+        for _, b in streams
+    ] + [np.arange(len(r.stamps_ns), dtype=np.int64) for _, r in ranges]
     readers = [f for _, _, f in sources]
-    which, rows = merge_order(stamps_of)
-    period_ns = round(1e9 / plan.output_rate_hz)
+    which = np.concatenate([np.full(len(t), k, dtype=np.int64) for k, t in enumerate(stamps_of)])
+    rows = np.concatenate([np.arange(len(t), dtype=np.int64) for t in stamps_of])
+    index = np.array([core.stream_index(n) for n in names], dtype=np.int64)
+    order = np.lexsort((np.concatenate(seqs), index[which], np.concatenate(stamps_of)))
+    which, rows = which[order], rows[order]
     out_t: list[int] = []
     out_x: list[FloatArray] = []
     out_P: list[FloatArray] = []
@@ -286,25 +333,7 @@ def _run_plan(
         out_P.append(core.belief.P)
     states = np.array(out_x).reshape(len(out_x), mm.dim_x)
     covs = np.array(out_P).reshape(len(out_P), mm.dim_dx, mm.dim_dx)
-    pos = np.zeros((len(out_x), 3))
-    rot = np.tile(np.eye(3), (len(out_x), 1, 1))
-    for i, x in enumerate(out_x):
-        pos[i], rot[i], *_ = mm.body_kinematics(x)
-    quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
-    stats = stats_table(core)
-    return FilterTrack(
-        plan.name,
-        mm.name,
-        mm.state_names,
-        mm.error_names,
-        np.array(out_t, dtype=np.int64),
-        states,
-        covs,
-        pos,
-        quat,
-        stats,
-        time.perf_counter() - t0,
-    )
+    return np.array(out_t, dtype=np.int64), states, covs
 
 
 def replay(

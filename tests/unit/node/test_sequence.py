@@ -1,0 +1,295 @@
+"""FusionCore.run_sequence (the replay's compiled pass) equals pushing the same events one by one,
+bit for bit: beliefs on the output grid, the final belief, the counters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vind.errors import EstimationError
+from vind.filters import ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
+from vind.interop import RangeBatch
+from vind.models import (
+    Cv2D,
+    LinearMeasurement,
+    LinearMotionModel,
+    PlanarImu,
+    Pose2DMeasurement,
+    RangeMeasurement,
+    Twist2DMeasurement,
+)
+from vind.msg import MessageBatch, MessageKind, SensorMessage, sensor_message
+from vind.node.fusion import (
+    FusionCore,
+    InputPart,
+    InputStream,
+    MeasurementStream,
+    RangeReading,
+    RangeStream,
+    SequenceOutput,
+)
+
+MS = 1_000_000
+PERIOD_NS = 25 * MS
+T0 = 1000 * MS
+
+
+def _imu_core(flt: object, *, gate: float | None = None, noise: bool = False) -> FusionCore:
+    mm = PlanarImu(Qc=np.full(8, 1e-2))
+    tilt = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # yawed 90°
+    return FusionCore(
+        flt,  # type: ignore[arg-type]
+        mm,
+        np.zeros(8),
+        np.full(8, 1.0),
+        inputs=[
+            InputStream("imu#accel", "imu", InputPart.ACCEL, tilt, time_offset_ns=-2 * MS),
+            InputStream("imu#gyro", "imu", InputPart.GYRO, tilt, time_offset_ns=-2 * MS),
+        ],
+        measurements=[
+            MeasurementStream(
+                "mocap",
+                "mocap",
+                Pose2DMeasurement(mm),
+                noise=np.diag([1e-3, 1e-3, 1e-3]) if noise else None,
+                nis_gate=gate,
+            ),
+            MeasurementStream(
+                "hex", "hex", Pose2DMeasurement(mm, mask=[True, True, False]), nis_gate=gate
+            ),
+        ],
+        max_dt_s=0.004,
+    )
+
+
+def _events(seed: int, n: int = 300) -> dict[str, list[SensorMessage]]:
+    """A robot accelerating while turning; IMU at 100 Hz, two pose sensors, with the things a
+    recording brings: a mocap pose before the first IMU sample (waiting), a NaN accelerometer
+    sample (unusable), a duplicate, an outlier (gated when a gate is set), a zero variance
+    (floored) and equal stamps across streams."""
+    rng = np.random.default_rng(seed)
+    out: dict[str, list[SensorMessage]] = {"imu#accel": [], "imu#gyro": [], "mocap": [], "hex": []}
+    out["mocap"].append(_pose(T0 - 50 * MS, 0.0, 0.0, 0.0, 1e-3, seq=10_000))
+    for i in range(n):
+        t = T0 + i * 10 * MS
+        ax = float("nan") if i == 40 else 0.2 + rng.normal(0, 0.05)
+        out["imu#accel"].append(
+            sensor_message(MessageKind.ACCEL3D, t, [ax, 0, 9.81, 0, 0, 0], np.eye(6), seq=i)
+        )
+        wz = 0.1 + rng.normal(0, 0.01)
+        out["imu#gyro"].append(
+            sensor_message(MessageKind.TWIST3D, t, [0, 0, 0, 0, 0, wz], np.eye(6), seq=i)
+        )
+        ts = (t - T0) / 1e9
+        if i % 5 == 2:
+            var = 0.0 if i == 77 else 1e-3
+            y = 5.0 if i == 152 else 0.0  # an outlier
+            out["mocap"].append(_pose(t - 2 * MS, 0.1 * ts**2, y, 0.1 * ts, var, seq=i))
+        if i % 7 == 3:
+            out["hex"].append(_pose(t, 0.1 * ts**2 + rng.normal(0, 0.05), 0.0, 0.0, 1e-2, seq=i))
+    out["hex"].append(out["hex"][len(out["hex"]) // 2])  # a duplicate
+    return out
+
+
+def _pose(t: int, x: float, y: float, yaw: float, var: float, seq: int) -> SensorMessage:
+    return sensor_message(MessageKind.POSE2D, t, [x, y, yaw], np.diag([var, var, var]), seq=seq)
+
+
+def _batches(events: dict[str, list[SensorMessage]]) -> list[tuple[str, MessageBatch]]:
+    out = []
+    for name, unsorted in events.items():
+        msgs = sorted(unsorted, key=lambda m: m.stamp_ns)
+        batch = MessageBatch.from_messages(msgs)
+        seq = np.array([m.seq for m in msgs], dtype=np.uint64)
+        out.append((name, MessageBatch(**{**batch.__dict__, "seq": seq})))
+    return out
+
+
+def _push_all(
+    core: FusionCore,
+    streams: list[tuple[str, MessageBatch | RangeBatch]],
+    predict_to_now: bool,
+) -> SequenceOutput:
+    """The reference: every event pushed in the core's order, sampled as the replay samples."""
+    events: list[tuple[tuple[int, int, int], str, SensorMessage | RangeReading]] = []
+    for name, b in streams:
+        idx = core.stream_index(name)
+        for i in range(len(b.stamps_ns)):
+            if isinstance(b, MessageBatch):
+                msg: SensorMessage | RangeReading = b.message(i)
+            else:
+                msg = RangeReading(
+                    int(b.stamps_ns[i]),
+                    float(b.range_m[i]),
+                    float(b.variance_m2[i]),
+                    int(b.beacon_id[i]),
+                    i,
+                )
+            key = (msg.stamp_ns + core.time_offset_ns(name), idx, msg.seq)
+            events.append((key, name, msg))
+    events.sort(key=lambda e: e[0])
+    out_t: list[int] = []
+    out_x: list[np.ndarray] = []
+    out_P: list[np.ndarray] = []
+    nxt: int | None = None
+    for key, name, msg in events:
+        if nxt is not None:
+            while nxt < key[0]:
+                if predict_to_now:
+                    belief = core.belief_at(nxt)
+                    out_t.append(nxt)
+                    out_x.append(belief.x)
+                    out_P.append(belief.P)
+                elif core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
+                    out_t.append(core.stamp_ns)
+                    out_x.append(core.belief.x)
+                    out_P.append(core.belief.P)
+                nxt += PERIOD_NS
+        core.push(name, msg)
+        if nxt is None and core.stamp_ns is not None:
+            nxt = (core.stamp_ns // PERIOD_NS + 1) * PERIOD_NS
+    if core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
+        out_t.append(core.stamp_ns)
+        out_x.append(core.belief.x)
+        out_P.append(core.belief.P)
+    return SequenceOutput(np.array(out_t), np.array(out_x), np.array(out_P))
+
+
+def _assert_same(a: FusionCore, b: FusionCore, fa: SequenceOutput, fb: SequenceOutput) -> None:
+    assert np.array_equal(fa.stamps_ns, fb.stamps_ns)
+    assert np.array_equal(fa.states, fb.states)
+    assert np.array_equal(fa.covariances, fb.covariances)
+    assert np.array_equal(a.belief.x, b.belief.x)
+    assert np.array_equal(a.belief.P, b.belief.P)
+    assert a.stamp_ns == b.stamp_ns
+    assert (a.fused, a.rejected) == (b.fused, b.rejected)
+    for name in a.stats:
+        sa, sb = a.stats[name], b.stats[name]
+        assert sa.nis_sum == sb.nis_sum and sa.nis_count == sb.nis_count
+        assert sa == sb or (np.isnan(sa.last_nis) and np.isnan(sb.last_nis)), name
+    assert a.missing_sensors(10**10) == b.missing_sensors(10**10)
+
+
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter()])
+@pytest.mark.parametrize("predict_to_now", [True, False])
+@pytest.mark.parametrize("gate", [None, 9.0])
+def test_sequence_equals_pushing_bit_for_bit(
+    flt: object, predict_to_now: bool, gate: float | None
+) -> None:
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(1))]
+    fast_core, ref_core = _imu_core(flt, gate=gate), _imu_core(flt, gate=gate)
+    fast = fast_core.run_sequence(
+        streams, output_period_ns=PERIOD_NS, predict_to_now=predict_to_now
+    )
+    assert fast is not None
+    ref = _push_all(ref_core, streams, predict_to_now)
+    _assert_same(fast_core, ref_core, fast, ref)
+    st = fast_core.stats
+    assert st["mocap"].waiting == 1 and st["imu#accel"].unusable == 1
+    assert st["hex"].duplicate == 1
+    assert st["mocap"].gated == (1 if gate else 0)
+    # the core goes on from where the pass ended
+    later = _pose(10**10, 1.0, 0.0, 0.0, 1e-3, seq=99_999)
+    assert fast_core.push("mocap", later) is ref_core.push("mocap", later)
+    assert np.array_equal(fast_core.belief.x, ref_core.belief.x)
+
+
+def test_configured_noise_is_used() -> None:
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(2))]
+    fast_core = _imu_core(ExtendedKalmanFilter(), noise=True)
+    ref_core = _imu_core(ExtendedKalmanFilter(), noise=True)
+    fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
+    assert fast is not None
+    _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
+
+
+def _range_core(flt: object) -> FusionCore:
+    mm = Cv2D(Qc=np.full(6, 1e-3))
+    beacons = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0)}
+    models = {b: RangeMeasurement(mm, [*p, 0.0]) for b, p in beacons.items()}
+    return FusionCore(
+        flt,  # type: ignore[arg-type]
+        mm,
+        [2.0, 2.0, 0.0, 0.0, 0.0, 0.0],
+        [4.0, 4.0, 0.1, 0.01, 0.01, 0.01],
+        measurements=[MeasurementStream("odom", "odom", Twist2DMeasurement(mm))],
+        ranges=[RangeStream("radio", "radio", models, None, 1.05, 0.3, 16.0, 3 * MS)],
+    )
+
+
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter()])
+def test_ranges_and_twists_equal_pushing(flt: object) -> None:
+    rng = np.random.default_rng(3)
+    n = 200
+    t = np.arange(n, dtype=np.int64) * 50 * MS
+    beacon = 1 + np.arange(n) % 4  # beacon 4 is unknown: unusable
+    robot = np.column_stack([3.0 + 0.1 * t / 1e9, np.full(n, 4.0)])
+    pos = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0), 4: (5.0, 5.0)}
+    d = np.array([np.hypot(*(robot[i] - pos[int(b)])) for i, b in enumerate(beacon)])
+    r = 1.05 * d + 0.3 + rng.normal(0, 0.05, n)
+    r[17] = 40.0  # an outlier: gated
+    var = np.full(n, 0.05**2)
+    var[22] = np.nan  # no variance and none configured: unusable
+    ranges = RangeBatch.build(t, r, var, beacon, pos)
+    odom = MessageBatch.build(
+        MessageKind.TWIST2D,
+        t[::2] + 7 * MS,
+        np.column_stack([np.full(n // 2, 0.1), np.zeros(n // 2), np.zeros(n // 2)]),
+        np.diag([1e-3, 1e-3, 1e-3]),
+    )
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [("odom", odom), ("radio", ranges)]
+    fast_core, ref_core = _range_core(flt), _range_core(flt)
+    fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
+    assert fast is not None
+    _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
+    st = fast_core.stats["radio"]
+    assert st.gated >= 1 and st.unusable == n // 4 + 1
+
+
+def test_not_taken_leaves_the_core_untouched() -> None:
+    batches = _batches(_events(4, n=50))
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*batches]
+    core = _imu_core(ExtendedKalmanFilter())
+    core.push(batches[0][0], batches[0][1].message(0))
+    before = core.belief
+    assert core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True) is None
+    assert core.belief is before and core.stats["imu#accel"].received == 1
+
+    mm = PlanarImu(Qc=np.full(8, 1e-2))
+    diff = FusionCore(
+        ExtendedKalmanFilter(),
+        mm,
+        np.zeros(8),
+        np.full(8, 1.0),
+        inputs=[
+            InputStream("imu#accel", "imu", InputPart.ACCEL),
+            InputStream("imu#gyro", "imu", InputPart.GYRO),
+        ],
+        measurements=[
+            MeasurementStream("mocap", "mocap", Twist2DMeasurement(mm), differential=True),
+            MeasurementStream("hex", "hex", Pose2DMeasurement(mm)),
+        ],
+    )
+    assert diff.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True) is None
+    assert diff.stats["mocap"].received == 0
+
+    lin = LinearMotionModel(np.eye(2), np.eye(2) * 1e-3)
+    kf = FusionCore(
+        KalmanFilter(),  # type: ignore[arg-type, unused-ignore]
+        lin,
+        np.zeros(2),
+        np.ones(2),
+        measurements=[MeasurementStream("p", "p", LinearMeasurement(lin, np.eye(2)))],
+    )
+    assert kf.run_sequence([], output_period_ns=PERIOD_NS, predict_to_now=True) is None
+
+
+def test_wrong_streams_are_errors() -> None:
+    core = _imu_core(ExtendedKalmanFilter())
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(5, n=20))]
+    with pytest.raises(EstimationError, match="unknown stream 'lidar'"):
+        core.run_sequence(
+            [("lidar", streams[0][1])], output_period_ns=PERIOD_NS, predict_to_now=True
+        )
+    with pytest.raises(EstimationError, match="output period"):
+        core.run_sequence(streams, output_period_ns=0, predict_to_now=True)
