@@ -10,9 +10,12 @@ wire), and turned back by :func:`to_proto` / :func:`encode`. Both directions val
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import operator
+import struct
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Union
+from typing import NamedTuple, Union
 
 import numpy as np
 from google.protobuf.message import DecodeError
@@ -346,30 +349,42 @@ def sensor_message(
     )
 
 
-_TRANSPOSED = {d: [c * d + r for r in range(d) for c in range(d)] for d in (3, 6)}
-_DIAGONAL = {d: [r * d + r for r in range(d)] for d in (3, 6)}
+# per covariance dim: the upper and lower triangles (row-major indices) and the diagonal
+_UPPER = {
+    d: operator.itemgetter(*[r * d + c for r in range(d) for c in range(r + 1, d)]) for d in (3, 6)
+}
+_LOWER = {
+    d: operator.itemgetter(*[c * d + r for r in range(d) for c in range(r + 1, d)]) for d in (3, 6)
+}
+_DIAGONAL = {d: operator.itemgetter(*[r * d + r for r in range(d)]) for d in (3, 6)}
 _isfinite = math.isfinite
 
 
 def _validated(
     name: str,
     kind: MessageKind,
-    values: list[float],
+    values: Sequence[float],
     cov: list[float],
     mask: int,
-) -> list[float]:
+) -> Sequence[float]:
     """Validate values and row-major covariance given as lists; returns the values (quaternion
-    normalised). The common valid case costs a few passes in C over short lists (cheaper than
-    numpy at these sizes); the detailed checks that name the offending entry run only when one
-    of them fails."""
+    normalised).
+
+    The common valid case costs a few calls in C over short lists (cheaper than numpy at these
+    sizes): the sum of the values is finite only if every value is (the sum of finite values
+    may still overflow: then the detailed checks run and find nothing), the upper triangle
+    equals the lower one exactly, the smallest variance is ≥ 0. Each of these is a sufficient
+    condition of the detailed checks, which run (and name the offending entry) only when one of
+    them fails, so the fast path accepts nothing the detailed checks reject.
+    """
     dim = 6 if len(cov) == 36 else 3
-    if not (  # finite, non-negative diagonal, exactly symmetric
-        all(map(_isfinite, cov))
-        and min(map(cov.__getitem__, _DIAGONAL[dim])) >= 0.0
-        and list(map(cov.__getitem__, _TRANSPOSED[dim])) == cov
+    if not (
+        _isfinite(sum(cov))
+        and _UPPER[dim](cov) == _LOWER[dim](cov)
+        and min(_DIAGONAL[dim](cov)) >= 0.0
     ):
         _check_covariance(name, cov, dim)
-    if all(map(_isfinite, values)):
+    if _isfinite(sum(values)):
         if kind is not MessageKind.POSE3D:
             return values
         w, x, y, z = values[3], values[4], values[5], values[6]
@@ -431,7 +446,7 @@ def from_proto(pb: SensorProto) -> SensorMessage:
     if len(cov) != dim * dim:
         _check_covariance(name, cov, dim)  # raises, naming the length
     values = _validated(name, kind, _values_of(kind, pb), cov, mask)
-    return SensorMessage(
+    return _new_message(
         kind,
         stamp_ns,
         _readonly(np.array(values, dtype=np.float64)),
@@ -444,18 +459,57 @@ def from_proto(pb: SensorProto) -> SensorMessage:
     )
 
 
-def to_proto(m: SensorMessage) -> SensorProto:
-    """Protobuf form of a :class:`SensorMessage` (already validated when built)."""
-    pb = _PROTO_CLASSES[m.kind]()
-    h = pb.header
-    h.stamp_ns = m.stamp_ns
-    h.frame_id = m.frame_id
-    h.source_id = m.source_id
-    h.seq = m.seq
-    h.clock = m.clock  # type: ignore[assignment]
-    v = m.values.tolist()
-    if m.kind in _FIELDS_2D:
-        a, b, c = _FIELDS_2D[m.kind]
+# SensorMessage is a frozen dataclass: its generated __init__ sets each field through
+# object.__setattr__ (about 1.5 µs for nine fields). The decoder, which builds a message from
+# values it has just validated, sets the slots through their descriptors instead (0.6 µs).
+_SLOT_SETTERS = tuple(
+    SensorMessage.__dict__[f].__set__
+    for f in (
+        "kind",
+        "stamp_ns",
+        "values",
+        "covariance",
+        "mask",
+        "frame_id",
+        "source_id",
+        "seq",
+        "clock",
+    )
+)
+
+
+def _new_message(
+    kind: MessageKind,
+    stamp_ns: int,
+    values: NDArray[np.float64],
+    covariance: NDArray[np.float64],
+    mask: int,
+    frame_id: str,
+    source_id: str,
+    seq: int,
+    clock: int,
+    _new: Callable[[type[SensorMessage]], SensorMessage] = object.__new__,
+    _set: tuple[Callable[[SensorMessage, object], None], ...] = _SLOT_SETTERS,
+) -> SensorMessage:
+    """``SensorMessage(...)`` without the frozen dataclass's ``__init__`` (same result)."""
+    m = _new(SensorMessage)
+    s_kind, s_stamp, s_values, s_cov, s_mask, s_frame, s_source, s_seq, s_clock = _set
+    s_kind(m, kind)
+    s_stamp(m, stamp_ns)
+    s_values(m, values)
+    s_cov(m, covariance)
+    s_mask(m, mask)
+    s_frame(m, frame_id)
+    s_source(m, source_id)
+    s_seq(m, seq)
+    s_clock(m, clock)
+    return m
+
+
+def _set_values(pb: SensorProto, kind: MessageKind, v: list[float]) -> None:
+    fields = _FIELDS_2D.get(kind)
+    if fields is not None:
+        a, b, c = fields
         setattr(pb, a, v[0])
         setattr(pb, b, v[1])
         setattr(pb, c, v[2])
@@ -465,21 +519,211 @@ def to_proto(m: SensorMessage) -> SensorProto:
         q.w, q.x, q.y, q.z = v[3], v[4], v[5], v[6]
     else:
         assert isinstance(pb, sensor_pb2.Twist3D | sensor_pb2.Accel3D)
-        pb.linear.x, pb.linear.y, pb.linear.z = v[0], v[1], v[2]
-        pb.angular.x, pb.angular.y, pb.angular.z = v[3], v[4], v[5]
+        lin, ang = pb.linear, pb.angular
+        lin.x, lin.y, lin.z = v[0], v[1], v[2]
+        ang.x, ang.y, ang.z = v[3], v[4], v[5]
+
+
+def _head(m: SensorMessage, seq: int) -> SensorProto:
+    """The message's protobuf form without covariance and mask."""
+    pb = _PROTO_CLASSES[m.kind]()
+    h = pb.header
+    h.stamp_ns = m.stamp_ns
+    h.frame_id = m.frame_id
+    h.source_id = m.source_id
+    h.seq = seq
+    h.clock = m.clock  # type: ignore[assignment]
+    _set_values(pb, m.kind, m.values.tolist())
+    return pb
+
+
+def to_proto(m: SensorMessage) -> SensorProto:
+    """Protobuf form of a :class:`SensorMessage` (already validated when built)."""
+    pb = _head(m, m.seq)
     pb.covariance.extend(m.covariance.reshape(-1).tolist())
     if m.mask != KIND_SPECS[m.kind].full_mask:
         pb.mask = m.mask
     return pb
 
 
-def encode(m: SensorMessage) -> bytes:
-    """Wire bytes of a sensor message."""
-    return to_proto(m).SerializeToString()
+# --- the wire: the covariance and mask fields written and read directly -----------------------
+#
+# The serialized form of a sensor message ends with its covariance, a packed repeated double
+# (field tag, byte length, the dim² values as little-endian IEEE doubles: exactly the bytes of
+# a float64 array), then the optional mask (field tag, one varint byte for any valid mask).
+# Protobuf serializes fields in field-number order, and the concatenation of serialized fields
+# is the serialized message, so ``encode`` serializes the rest with protobuf and appends these
+# fields itself (byte for byte what protobuf would write), and ``decode`` parses the part before
+# them with protobuf and reads the covariance as a numpy view of the payload's bytes. Anything
+# that does not have this exact layout takes the general path (protobuf for every field).
+
+
+class _Wire(NamedTuple):
+    kind: MessageKind
+    name: str
+    cls: type[SensorProto]
+    dim: int
+    size: int  # dim²
+    full_mask: int
+    cov_prefix: bytes  # tag and length of the packed covariance
+    mask_tag: int
+    values_of: Callable[[SensorProto], Sequence[float]]  # _values_of for this kind
+    values_array: Callable[[Sequence[float]], NDArray[np.float64]]  # read-only float64 array
+
+
+def _pose3d_values(pb: SensorProto) -> Sequence[float]:
+    p, q = pb.position, pb.orientation  # type: ignore[union-attr]
+    return (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
+
+
+def _vector6_values(pb: SensorProto) -> Sequence[float]:
+    lin, ang = pb.linear, pb.angular  # type: ignore[union-attr]
+    return (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+
+
+def _array_maker(n: int) -> Callable[[Sequence[float]], NDArray[np.float64]]:
+    # packing the doubles and viewing the bytes costs half of np.array + clearing the
+    # writeable flag, and the view of immutable bytes is read-only for good
+    pack = struct.Struct(f"<{n}d").pack
+    frombuffer = np.frombuffer
+
+    def values_array(values: Sequence[float]) -> NDArray[np.float64]:
+        return frombuffer(pack(*values), _F8)
+
+    return values_array
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while n >= 0x80:
+        out.append(n & 0x7F | 0x80)
+        n >>= 7
+    out.append(n)
+    return bytes(out)
+
+
+def _wire(kind: MessageKind) -> _Wire:
+    cls = _PROTO_CLASSES[kind]
+    spec = KIND_SPECS[kind]
+    fields = cls.DESCRIPTOR.fields_by_name
+    cov_tag = fields["covariance"].number << 3 | 2  # length-delimited (packed)
+    mask_tag = fields["mask"].number << 3  # varint
+    size = spec.dim * spec.dim
+    prefix = _varint(cov_tag) + _varint(8 * size)
+    values_of: Callable[[SensorProto], Sequence[float]]
+    if kind in _FIELDS_2D:
+        values_of = operator.attrgetter(*_FIELDS_2D[kind])
+    elif kind is MessageKind.POSE3D:
+        values_of = _pose3d_values
+    else:
+        values_of = _vector6_values
+    return _Wire(
+        kind,
+        kind.value,
+        cls,
+        spec.dim,
+        size,
+        spec.full_mask,
+        prefix,
+        mask_tag,
+        values_of,
+        _array_maker(spec.value_size),
+    )
+
+
+_F8 = np.dtype("<f8")
+_WIRE: dict[MessageKind, _Wire] = {kind: _wire(kind) for kind in MessageKind}
+_LITTLE_ENDIAN = sys.byteorder == "little"  # a float64 array's bytes are the wire's doubles
+
+
+def encode(m: SensorMessage, seq: int | None = None) -> bytes:
+    """Wire bytes of a sensor message (with ``header.seq`` = ``seq`` if given, else ``m.seq``).
+
+    The same bytes as ``to_proto(m).SerializeToString()``, in about a fifth of the time: the
+    covariance is written from the array's bytes, not converted to a list and copied into
+    protobuf's container.
+    """
+    w = _WIRE[m.kind]
+    pb = _head(m, m.seq if seq is None else seq)
+    cov = m.covariance
+    mask = m.mask
+    if cov.dtype is _F8 and cov.size == w.size and _LITTLE_ENDIAN and 0 <= mask < 0x80:
+        out = pb.SerializeToString() + w.cov_prefix + cov.tobytes()
+        if mask != w.full_mask:
+            out += bytes((w.mask_tag, mask))
+        return out
+    pb.covariance.extend(cov.reshape(-1).tolist())  # not float64, or an odd mask
+    if mask != w.full_mask:
+        pb.mask = mask
+    return pb.SerializeToString()
+
+
+def _split(w: _Wire, payload: bytes) -> tuple[int, int]:
+    """Where the payload's trailing covariance field starts and the mask after it (-1: none),
+    if the payload ends with them as ``encode`` writes them; (-1, -1) otherwise."""
+    prefix = w.cov_prefix
+    n = len(payload) - len(prefix) - 8 * w.size
+    if (
+        n >= 2
+        and payload[-2] == w.mask_tag
+        and payload[-1] < 0x80
+        and payload.startswith(prefix, n - 2)
+    ):
+        return n - 2, payload[-1]
+    if n >= 0 and payload.startswith(prefix, n):
+        return n, -1
+    return -1, -1
+
+
+def _decode_fast(w: _Wire, payload: bytes) -> SensorMessage | None:
+    """:func:`decode` for payloads laid out as ``encode`` writes them; None for any other
+    layout (the general path then decides).
+
+    The part before the covariance is parsed by protobuf. Since it parses on its own into whole
+    fields without covariance or mask, parsing the full payload gives the same fields plus the
+    covariance and mask read here: the result is the general path's, checked by the same
+    functions in the same order (so a bad message gets the same error).
+    """
+    at, mask = _split(w, payload)
+    if at < 0:
+        return None
+    pb = w.cls()
+    try:
+        pb.ParseFromString(payload[:at])
+    except DecodeError:
+        return None
+    if pb.covariance or pb.HasField("mask"):
+        return None  # covariance values or a mask before the end: not our layout
+    kind, name, dim = w.kind, w.name, w.dim
+    if mask < 0:
+        mask = w.full_mask
+    elif mask > w.full_mask:
+        _check_mask(name, mask, dim)
+    h = pb.header
+    stamp_ns = h.stamp_ns
+    if stamp_ns < 0:
+        _check_stamp(name, stamp_ns)
+    cov = np.frombuffer(payload, _F8, w.size, at + len(w.cov_prefix))  # read-only view
+    values = _validated(name, kind, w.values_of(pb), cov.tolist(), mask)
+    return _new_message(
+        kind,
+        stamp_ns,
+        w.values_array(values),
+        cov.reshape(dim, dim),
+        mask,
+        h.frame_id,
+        h.source_id,
+        h.seq,
+        h.clock,
+    )
 
 
 def decode(kind: MessageKind, payload: bytes) -> SensorMessage:
     """Parse and validate wire bytes of a known kind; raises MessageError (never DecodeError)."""
+    if type(payload) is bytes and _LITTLE_ENDIAN:
+        m = _decode_fast(_WIRE[kind], payload)
+        if m is not None:
+            return m
     pb = _PROTO_CLASSES[kind]()
     try:
         pb.ParseFromString(payload)

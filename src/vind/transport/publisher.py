@@ -18,7 +18,7 @@ import zmq
 from google.protobuf.message import Message
 
 from vind.errors import MessageError, ReceiveTimeout, TransportError
-from vind.msg import EstimateData, SensorMessage, encode_estimate, to_proto
+from vind.msg import EstimateData, SensorMessage, encode, encode_estimate
 from vind.transport.codec import KindOrType, MessageType, message_type
 from vind.transport.framing import PUBLISHER_FRAME, check_node_name, topic_frame
 from vind.transport.options import TransportOptions
@@ -116,9 +116,7 @@ class Publisher:
                 raise MessageError(
                     f"topic {self.topic!r} publishes {self.type.name}, got a {message.kind.value}"
                 )
-            pb = to_proto(message)
-            pb.header.seq = seq
-            payload = pb.SerializeToString()
+            payload = encode(message, seq)
             self.stats.last_stamp_ns = message.stamp_ns
         elif isinstance(message, EstimateData):
             if self.type.name != "vind.v1.Estimate":
