@@ -326,6 +326,238 @@ def _flatten(msgtype: str, m: Any) -> tuple[int, str, str, int, list[float]]:
     raise InteropError(f"unsupported message type {msgtype}")  # pragma: no cover
 
 
+def _select(path: Path, available: list[tuple[str, str]], topics: list[str] | None) -> set[str]:
+    """The topics to read: the supported ones of ``available`` ((topic, type) pairs), or
+    ``topics`` (all of which must exist)."""
+    wanted = {t for t, msgtype in available if msgtype in SUPPORTED_TYPES}
+    if topics is not None:
+        known = {t for t, _ in available}
+        missing = [t for t in topics if t not in known]
+        if missing:
+            raise InteropError(
+                f"{path}: no topic {', '.join(missing)}; it has {', '.join(sorted(known))}"
+            )
+        wanted &= set(topics)
+    return wanted
+
+
+def _ros2_messages(
+    path: Path, topics: list[str] | None
+) -> tuple[dict[str, str], dict[str, list[Any]], dict[str, list[int]]]:
+    """(type, deserialised messages, receive stamps) per topic of a ROS 2 bag."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    types: dict[str, str] = {}
+    objs: dict[str, list[Any]] = defaultdict(list)
+    recv: dict[str, list[int]] = defaultdict(list)
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as err:  # rosbags raises its own hierarchy; translate at the boundary
+        raise InteropError(f"{path}: cannot open bag: {err}") from err
+    try:
+        wanted = _select(path, [(c.topic, c.msgtype) for c in reader.connections], topics)
+        conns = [c for c in reader.connections if c.topic in wanted]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            types[conn.topic] = conn.msgtype
+            recv[conn.topic].append(t_ns)
+            objs[conn.topic].append(reader.deserialize(raw, conn.msgtype))
+    except InteropError:
+        raise
+    except Exception as err:
+        raise InteropError(f"{path}: cannot read bag: {err}") from err
+    finally:
+        reader.close()
+    return types, objs, recv
+
+
+def _ros1_messages(
+    path: Path, topics: list[str] | None
+) -> tuple[dict[str, str], dict[str, list[bytes]], dict[str, list[int]]]:
+    """(type, raw messages, receive stamps) per topic of a ROS 1 bag, each topic in time order.
+
+    The bag (format 2.0) is read directly: the bag header points at the index (connection and
+    chunk-info records at the end of the file); the chunks are decompressed on two threads (bz2
+    and lz4 release the GIL) while the main thread walks the message records of the chunks
+    already done. About twice as fast as iterating rosbags' message generator, and equal to it
+    message for message (tests/unit/interop/test_rosbag.py).
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise InteropError(f"{path}: cannot open bag: {err}") from err
+    try:
+        connections, chunk_pos = _ros1_index(data)
+    except (InteropError, struct.error, KeyError, ValueError) as err:
+        raise InteropError(f"{path}: cannot open bag: {err}") from err
+    wanted = _select(path, list(connections.values()), topics)
+    ids = {cid: topic for cid, (topic, _) in connections.items() if topic in wanted}
+    per: dict[str, tuple[list[bytes], list[int]]] = {}
+    try:
+        chunks = [_ros1_chunk(data, pos) for pos in chunk_pos]
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            for blob in pool.map(_ros1_decompress, chunks):
+                _ros1_records(blob, ids, per, path)
+    except InteropError as err:
+        raise InteropError(f"{path}: {err}") from err
+    except Exception as err:  # struct.error, KeyError, and the decompressors' own errors
+        raise InteropError(f"{path}: cannot read bag: {err}") from err
+    types: dict[str, str] = {}
+    raws: dict[str, list[bytes]] = {}
+    recv: dict[str, list[int]] = {}
+    for topic, (msgs, stamps) in per.items():
+        order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable").tolist()
+        raws[topic] = [msgs[i] for i in order]
+        recv[topic] = [stamps[i] for i in order]
+        types[topic] = next(t for tp, t in connections.values() if tp == topic)
+    return types, raws, recv
+
+
+def _ros_type(name: str) -> str:
+    """A ROS 1 type name in rosbags' normalised form: ``pkg/Type`` -> ``pkg/msg/Type``."""
+    pkg, _, typ = name.rpartition("/")
+    return name if "/msg/" in name or not pkg else f"{pkg}/msg/{typ}"
+
+
+def _ros1_index(data: bytes) -> tuple[dict[int, tuple[str, str]], list[int]]:
+    """Connections (id -> (topic, type)) and chunk positions of a ROS 1 bag, from its index."""
+    magic = b"#ROSBAG V2.0\n"
+    if not data.startswith(magic):
+        raise InteropError("not a ROS 1 bag (format 2.0)")
+    pos = len(magic)
+    (hlen,) = struct.unpack_from("<I", data, pos)
+    head = _ros1_fields(data, pos + 4, pos + 4 + hlen)
+    if head.get(b"op") != b"\x03":
+        raise InteropError("no bag header record")
+    (index_pos,) = struct.unpack_from("<Q", head[b"index_pos"], 0)
+    if index_pos == 0:
+        raise InteropError("the bag has no index (unindexed: run `rosbag reindex`)")
+    if index_pos >= len(data):
+        raise InteropError(
+            f"truncated: the index is at byte {index_pos}, the file has {len(data)} bytes"
+        )
+    connections: dict[int, tuple[str, str]] = {}
+    chunk_pos: list[int] = []
+    pos = index_pos
+    while pos < len(data):
+        (hlen,) = struct.unpack_from("<I", data, pos)
+        fields = _ros1_fields(data, pos + 4, pos + 4 + hlen)
+        (dlen,) = struct.unpack_from("<I", data, pos + 4 + hlen)
+        start = pos + 8 + hlen
+        op = fields.get(b"op")
+        if op == b"\x07":  # connection: the type is in the data part (a connection header)
+            (cid,) = struct.unpack_from("<I", fields[b"conn"], 0)
+            conn = _ros1_fields(data, start, start + dlen)
+            connections[cid] = (fields[b"topic"].decode(), _ros_type(conn[b"type"].decode()))
+        elif op == b"\x06":  # chunk info
+            chunk_pos.append(struct.unpack_from("<Q", fields[b"chunk_pos"], 0)[0])
+        pos = start + dlen
+    (n_conns,) = struct.unpack_from("<I", head[b"conn_count"], 0)
+    (n_chunks,) = struct.unpack_from("<I", head[b"chunk_count"], 0)
+    if (len(connections), len(chunk_pos)) != (n_conns, n_chunks):
+        raise InteropError(
+            f"corrupt index: the header announces {n_conns} connections and {n_chunks} chunks, "
+            f"the index has {len(connections)} and {len(chunk_pos)}"
+        )
+    return connections, sorted(chunk_pos)
+
+
+def _ros1_fields(buf: bytes, start: int, end: int) -> dict[bytes, bytes]:
+    """The name=value fields of a ROS 1 record header buf[start:end]."""
+    fields: dict[bytes, bytes] = {}
+    p = start
+    while p < end:
+        (n,) = struct.unpack_from("<I", buf, p)
+        p += 4
+        field = buf[p : p + n]
+        eq = field.find(b"=")
+        if eq < 0 or p + n > end:
+            raise InteropError(f"malformed record header field at byte {p}")
+        fields[field[:eq]] = field[eq + 1 :]
+        p += n
+    return fields
+
+
+def _ros1_chunk(data: bytes, pos: int) -> tuple[str, bytes]:
+    """(compression, compressed payload) of the chunk record at ``pos``."""
+    (hlen,) = struct.unpack_from("<I", data, pos)
+    fields = _ros1_fields(data, pos + 4, pos + 4 + hlen)
+    if fields.get(b"op") != b"\x05":
+        raise InteropError(f"expected a chunk record at byte {pos}")
+    (dlen,) = struct.unpack_from("<I", data, pos + 4 + hlen)
+    start = pos + 8 + hlen
+    return fields.get(b"compression", b"none").decode(), data[start : start + dlen]
+
+
+def _ros1_decompress(chunk: tuple[str, bytes]) -> bytes:
+    kind, payload = chunk
+    if kind == "bz2":
+        import bz2
+
+        return bz2.decompress(payload)
+    if kind == "lz4":
+        import lz4.frame  # type: ignore[import-untyped]
+
+        out: bytes = lz4.frame.decompress(payload)
+        return out
+    if kind == "none":
+        return payload
+    raise InteropError(f"unsupported chunk compression {kind!r}")
+
+
+def _ros1_records(
+    blob: bytes,
+    ids: dict[int, str],
+    per: dict[str, tuple[list[bytes], list[int]]],
+    path: Path,
+) -> None:
+    """Append the message records of one decompressed chunk to ``per`` (topic -> raws, stamps)."""
+    pos = 0
+    n = len(blob)
+    unpack = struct.unpack_from
+    op_first = _MESSAGE_OP_FIRST.unpack_from
+    time_first = _MESSAGE_TIME_FIRST.unpack_from
+    while pos < n:
+        (hlen,) = unpack("<I", blob, pos)
+        hend = pos + 4 + hlen
+        (dlen,) = unpack("<I", blob, hend)
+        start = hend + 4
+        if start + dlen > n:
+            raise InteropError(f"truncated record in a chunk at byte {pos}")
+        # the two layouts rosbag writers use (C++: op, conn, time; Python: time, conn, op)
+        ok = False
+        if hlen == _MESSAGE_OP_FIRST.size:
+            f = time_first(blob, pos + 4)
+            if f[1] == b"time=" and f[5] == b"conn=" and f[8] == b"op=\x02" and f[0] == 13:
+                ok, sec, nsec, cid = True, f[2], f[3], f[6]
+            else:
+                f = op_first(blob, pos + 4)
+                if f[1] == b"op=\x02" and f[3] == b"conn=" and f[6] == b"time=" and f[5] == 13:
+                    ok, cid, sec, nsec = True, f[4], f[7], f[8]
+        if not ok:
+            fields = _ros1_fields(blob, pos + 4, hend)
+            if fields.get(b"op") != b"\x02":
+                pos = start + dlen
+                continue
+            (cid,) = unpack("<I", fields[b"conn"], 0)
+            sec, nsec = unpack("<II", fields[b"time"], 0)
+        topic = ids.get(cid)
+        if topic is not None:
+            entry = per.setdefault(topic, ([], []))
+            entry[0].append(blob[start : start + dlen])
+            entry[1].append(sec * 1_000_000_000 + nsec)
+        pos = start + dlen
+
+
+# a message record's header fields, each after its u32 length: op=0x02 (4 bytes), conn=<u32>
+# (9), time=<u32 sec><u32 nsec> (13), in either order
+_MESSAGE_OP_FIRST = struct.Struct("<I4sI5sII5sII")
+_MESSAGE_TIME_FIRST = struct.Struct("<I5sIII5sII4s")
+
+
 def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
     """Read the supported topics of a ROS 1 or ROS 2 bag into a :class:`Recording`.
 
@@ -336,44 +568,16 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
     Raises:
         InteropError: unreadable bag, unknown topic, or a malformed message.
     """
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
     rec = Recording(str(path))
     is_ros1 = path.is_file()
-    store = get_typestore(Stores.ROS1_NOETIC if is_ros1 else Stores.ROS2_HUMBLE)
-    try:
-        reader = AnyReader([path], default_typestore=store)
-        reader.open()
-    except Exception as err:  # rosbags raises its own hierarchy; translate at the boundary
-        raise InteropError(f"{path}: cannot open bag: {err}") from err
-    try:
-        conns = [c for c in reader.connections if c.msgtype in SUPPORTED_TYPES]
-        if topics is not None:
-            known = {c.topic for c in reader.connections}
-            missing = [t for t in topics if t not in known]
-            if missing:
-                raise InteropError(
-                    f"{path}: no topic {', '.join(missing)}; it has {', '.join(sorted(known))}"
-                )
-            conns = [c for c in conns if c.topic in topics]
-        raws: dict[str, list[bytes]] = defaultdict(list)
-        recv: dict[str, list[int]] = defaultdict(list)
-        types: dict[str, str] = {}
-        objs: dict[str, list[Any]] = defaultdict(list)
-        for conn, t_ns, raw in reader.messages(connections=conns):
-            types[conn.topic] = conn.msgtype
-            recv[conn.topic].append(t_ns)
-            if is_ros1:
-                raws[conn.topic].append(bytes(raw))
-            else:
-                objs[conn.topic].append(reader.deserialize(raw, conn.msgtype))
-    except InteropError:
-        raise
-    except Exception as err:
-        raise InteropError(f"{path}: cannot read bag: {err}") from err
-    finally:
-        reader.close()
+    raws: dict[str, list[bytes]] = {}
+    recv: dict[str, list[int]] = defaultdict(list)
+    types: dict[str, str] = {}
+    objs: dict[str, list[Any]] = defaultdict(list)
+    if is_ros1:
+        types, raws, recv = _ros1_messages(path, topics)
+    else:
+        types, objs, recv = _ros2_messages(path, topics)
     for topic, msgtype in sorted(types.items()):
         if is_ros1:
             try:

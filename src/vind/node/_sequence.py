@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from vind.filters._kernels import ekf_predict, ekf_update, ukf_predict, ukf_update
-from vind.models._kernels import OK, mv
+from vind.models._kernels import OK, kinematics, mv
 
 ROLE_ACCEL = 0
 ROLE_GYRO = 1
@@ -316,3 +316,19 @@ def run_sequence(
     fin_i[4] = fused
     fin_i[5] = rejected
     return OK, n_out, -1
+
+
+@njit(cache=True)
+def track_poses(mid: int, ndx: int, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Body position (K, 3) and orientation matrix (K, 3, 3) of every state of a track (the
+    model's ``body_kinematics``, in one call)."""
+    k = states.shape[0]
+    pos = np.empty((k, 3))
+    rot = np.empty((k, 3, 3))
+    for i in range(k):
+        p, R, _vb, _wb, _ab, _J = kinematics(mid, states[i].copy(), ndx)
+        for a in range(3):
+            pos[i, a] = p[a]
+            for b in range(3):
+                rot[i, a, b] = R[a, b]
+    return pos, rot

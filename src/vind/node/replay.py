@@ -29,6 +29,7 @@ from vind.errors import ConfigError, InteropError
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
 from vind.msg import MessageBatch, MessageKind, SensorMessage
+from vind.node._sequence import track_poses
 from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
 from vind.node.fusion import FusionCore, RangeReading
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
@@ -259,10 +260,7 @@ def _run_plan(
         out_t, states, covs = fast.stamps_ns, fast.states, fast.covariances
     else:
         out_t, states, covs = _push_all(plan, streams, ranges, period_ns)
-    pos = np.zeros((len(states), 3))
-    rot = np.tile(np.eye(3), (len(states), 1, 1))
-    for i, x in enumerate(states):
-        pos[i], rot[i], *_ = mm.body_kinematics(x)
+    pos, rot = track_poses(mm.kernel_id, mm.dim_dx, np.ascontiguousarray(states, np.float64))
     quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
     stats = stats_table(core)
     return FilterTrack(

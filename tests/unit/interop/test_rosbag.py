@@ -174,3 +174,73 @@ def test_truncated_bag_is_an_interop_error(bag: Path, tmp_path: Path) -> None:
     cut.write_bytes(data[: len(data) // 2])
     with pytest.raises(InteropError, match="cut.bag"):
         read_bag(cut)
+
+
+def _rosbags_messages(path: Path) -> dict[str, tuple[list[int], list[bytes]]]:
+    """Every message as rosbags' own reader yields it, per topic."""
+    from rosbags.rosbag1 import Reader
+
+    out: dict[str, tuple[list[int], list[bytes]]] = {}
+    with Reader(path) as r:
+        for conn, t_ns, raw in r.messages():
+            entry = out.setdefault(conn.topic, ([], []))
+            entry[0].append(t_ns)
+            entry[1].append(bytes(raw))
+    return out
+
+
+@pytest.mark.parametrize("compression", ["none", "bz2", "lz4"])
+def test_chunk_reader_equals_rosbags(tmp_path: Path, compression: str) -> None:
+    from vind.interop.rosbag import _ros1_messages
+
+    path = tmp_path / f"{compression}.bag"
+    w = Writer(path)
+    if compression != "none":
+        w.set_compression(getattr(Writer.CompressionFormat, compression.upper()))
+    w.chunk_threshold = 4096  # many chunks
+    with w:
+        c_imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=TS)
+        c_odom = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=TS)
+        for i in range(300):
+            t = 1_000_000_000 + i * 10_000_000
+            w.write(c_imu, t + 5, TS.serialize_ros1(_imu(t, i), "sensor_msgs/msg/Imu"))
+            if i % 3 == 0:
+                w.write(c_odom, t, TS.serialize_ros1(_odom(t, i), "nav_msgs/msg/Odometry"))
+    types, raws, recv = _ros1_messages(path, None)
+    assert types == {"/imu": "sensor_msgs/msg/Imu", "/odom": "nav_msgs/msg/Odometry"}
+    reference = _rosbags_messages(path)
+    assert set(raws) == set(reference)
+    for topic, (stamps, payloads) in reference.items():
+        assert recv[topic] == stamps
+        assert raws[topic] == payloads
+
+
+def test_chunk_reader_equals_rosbags_on_recorded_bags(shared_data: Path) -> None:
+    from vind.interop.rosbag import _ros1_messages
+
+    bags = sorted((shared_data / "robot_localization").glob("*.bag"))
+    assert bags
+    for path in bags:
+        _, raws, recv = _ros1_messages(path, None)
+        for topic, (stamps, payloads) in _rosbags_messages(path).items():
+            if topic in raws:  # the supported topics
+                assert recv[topic] == stamps, (path.name, topic)
+                assert raws[topic] == payloads, (path.name, topic)
+
+
+def test_corrupt_chunk_is_an_interop_error(tmp_path: Path) -> None:
+    path = tmp_path / "z.bag"
+    w = Writer(path)
+    w.set_compression(Writer.CompressionFormat.BZ2)
+    with w:
+        c_imu = w.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=TS)
+        for i in range(50):
+            t = 1_000_000_000 + i * 10_000_000
+            w.write(c_imu, t, TS.serialize_ros1(_imu(t, i), "sensor_msgs/msg/Imu"))
+    data = bytearray(path.read_bytes())
+    mid = data.index(b"BZh") + 200  # inside the compressed chunk
+    data[mid : mid + 16] = bytes(16)
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(InteropError, match=r"bad\.bag: cannot read bag"):
+        read_bag(bad)
