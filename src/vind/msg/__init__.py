@@ -19,6 +19,7 @@ from vind.msg.registry import (
 )
 from vind.msg.sensor import (
     ClockBase,
+    SensorEncoder,
     SensorMessage,
     decode,
     encode,
@@ -54,6 +55,7 @@ __all__ = [
     "NodeStatus",
     "Quantity",
     "SensorDiagnostics",
+    "SensorEncoder",
     "SensorMessage",
     "StreamCounters",
     "decode",

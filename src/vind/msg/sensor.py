@@ -29,6 +29,7 @@ __all__ = [
     "QUATERNION_NORM_TOLERANCE",
     "SYMMETRY_TOLERANCE",
     "ClockBase",
+    "SensorEncoder",
     "SensorMessage",
     "SensorProto",
     "decode",
@@ -656,6 +657,87 @@ def encode(m: SensorMessage, seq: int | None = None) -> bytes:
     if mask != w.full_mask:
         pb.mask = mask
     return pb.SerializeToString()
+
+
+class SensorEncoder:
+    """Encodes messages of one kind as :func:`encode` does (the same bytes), for a publisher.
+
+    It keeps one protobuf message and sets only the fields that change (stamp, seq, clock,
+    values) on it, instead of building a new one per message: about a third cheaper. The frame
+    and source ids are set when they change (the message is then built anew, so protobuf's
+    arena does not grow with every new string).
+    """
+
+    __slots__ = ("_frame_id", "_header", "_set_values", "_source_id", "_template", "_w", "kind")
+
+    def __init__(self, kind: MessageKind) -> None:
+        self.kind = kind
+        self._w = _WIRE[kind]
+        self._new_template("", "")
+
+    def _new_template(self, frame_id: str, source_id: str) -> None:
+        pb = self._w.cls()
+        h = pb.header
+        h.frame_id = frame_id
+        h.source_id = source_id
+        self._template, self._header = pb, h
+        self._frame_id, self._source_id = frame_id, source_id
+        self._set_values = _value_setter(self.kind, pb)
+
+    def encode(self, m: SensorMessage, seq: int) -> bytes:
+        """Wire bytes of ``m`` with ``header.seq`` = ``seq``.
+
+        Raises:
+            MessageError: ``m`` is not of this encoder's kind.
+        """
+        if m.kind is not self.kind:
+            raise MessageError(f"encoder of {self.kind.value} got a {m.kind.value}")
+        w = self._w
+        cov = m.covariance
+        mask = m.mask
+        if not (cov.dtype is _F8 and cov.size == w.size and _LITTLE_ENDIAN and 0 <= mask < 0x80):
+            return encode(m, seq)  # not float64, or an odd mask: the general path
+        if m.frame_id != self._frame_id or m.source_id != self._source_id:
+            self._new_template(m.frame_id, m.source_id)
+        h = self._header
+        h.stamp_ns = m.stamp_ns
+        h.seq = seq
+        h.clock = m.clock  # type: ignore[assignment]
+        self._set_values(m.values.tolist())
+        out = self._template.SerializeToString() + w.cov_prefix + cov.tobytes()
+        if mask != w.full_mask:
+            out += bytes((w.mask_tag, mask))
+        return out
+
+
+def _value_setter(kind: MessageKind, pb: SensorProto) -> Callable[[list[float]], None]:
+    """Sets the values of ``pb`` (through sub-message wrappers taken once)."""
+    fields = _FIELDS_2D.get(kind)
+    if fields is not None:
+        a, b, c = fields
+
+        def set_2d(v: list[float]) -> None:
+            setattr(pb, a, v[0])
+            setattr(pb, b, v[1])
+            setattr(pb, c, v[2])
+
+        return set_2d
+    if isinstance(pb, sensor_pb2.Pose3D):
+        p, q = pb.position, pb.orientation
+
+        def set_pose3d(v: list[float]) -> None:
+            p.x, p.y, p.z = v[0], v[1], v[2]
+            q.w, q.x, q.y, q.z = v[3], v[4], v[5], v[6]
+
+        return set_pose3d
+    assert isinstance(pb, sensor_pb2.Twist3D | sensor_pb2.Accel3D)
+    lin, ang = pb.linear, pb.angular
+
+    def set_vector6(v: list[float]) -> None:
+        lin.x, lin.y, lin.z = v[0], v[1], v[2]
+        ang.x, ang.y, ang.z = v[3], v[4], v[5]
+
+    return set_vector6
 
 
 def _split(w: _Wire, payload: bytes) -> tuple[int, int]:

@@ -13,12 +13,15 @@ import dataclasses
 import logging
 import struct
 import time
+import types
+from collections.abc import Callable
 
 import zmq
+import zmq.backend
 from google.protobuf.message import Message
 
 from vind.errors import MessageError, ReceiveTimeout, TransportError
-from vind.msg import EstimateData, SensorMessage, encode, encode_estimate
+from vind.msg import EstimateData, SensorEncoder, SensorMessage, encode_estimate
 from vind.transport.codec import KindOrType, MessageType, message_type
 from vind.transport.framing import PUBLISHER_FRAME, check_node_name, topic_frame
 from vind.transport.options import TransportOptions
@@ -34,6 +37,7 @@ _SEQ = struct.Struct(">Q")
 # more than sending the four frames
 _MORE = int(zmq.SNDMORE | zmq.NOBLOCK)
 _LAST = int(zmq.NOBLOCK)
+_BACKEND_SEND = zmq.backend.Socket.send
 
 
 class Publisher:
@@ -79,6 +83,10 @@ class Publisher:
         self._type_frame = self.type.frame
         self._tail = PUBLISHER_FRAME.pack(0, instance)[8:] + node.encode()
         self._pack_seq = _SEQ.pack
+        # bytes of every frame but the payload (stats)
+        self._frames_bytes = len(self._topic_frame) + len(self._type_frame) + 8 + len(self._tail)
+        kind = self.type.kind
+        self._encoder = None if kind is None else SensorEncoder(kind)
         self._seq = 0
         self._subscribers = 0
         self.stats = StreamStats(topic, self.type.name, outgoing=True)
@@ -93,7 +101,9 @@ class Publisher:
             sock.close(0)
             raise
         self._sock: zmq.Socket[bytes] | None = sock
-        self._send = sock.send
+        # the Cython send itself: pyzmq's Socket.send is a Python wrapper (routing ids, groups)
+        # that doubles the cost of sending a small frame
+        self._send: Callable[[bytes, int], object] = types.MethodType(_BACKEND_SEND, sock)
         #: where subscribers connect (wildcard host replaced by the advertised host).
         self.endpoint = connectable(bound, self.options)
 
@@ -112,11 +122,12 @@ class Publisher:
         """
         seq = self._seq
         if isinstance(message, SensorMessage):
-            if message.kind is not self.type.kind:
+            encoder = self._encoder
+            if encoder is None or message.kind is not encoder.kind:
                 raise MessageError(
                     f"topic {self.topic!r} publishes {self.type.name}, got a {message.kind.value}"
                 )
-            payload = encode(message, seq)
+            payload = encoder.encode(message, seq)
             self.stats.last_stamp_ns = message.stamp_ns
         elif isinstance(message, EstimateData):
             if self.type.name != "vind.v1.Estimate":
@@ -176,7 +187,7 @@ class Publisher:
         self._seq = seq + 1
         st = self.stats
         st.messages += 1
-        st.bytes += len(payload) + len(tail) + len(self._topic_frame) + len(self._type_frame)
+        st.bytes += len(payload) + self._frames_bytes
 
     # --- subscribers --------------------------------------------------------------------------
 

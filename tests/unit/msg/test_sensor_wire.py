@@ -17,6 +17,7 @@ from vind.msg import (
     KIND_SPECS,
     ClockBase,
     MessageKind,
+    SensorEncoder,
     SensorMessage,
     decode,
     encode,
@@ -267,3 +268,26 @@ def test_encode_of_a_non_float64_covariance_falls_back_to_protobuf() -> None:
     got = decode(MessageKind.POSE3D, encode(m))
     assert np.array_equal(got.covariance, m.covariance.astype(np.float64))
     assert got.covariance.dtype == np.float64
+
+
+@pytest.mark.parametrize("kind", list(MessageKind))
+@settings(max_examples=25, deadline=None)
+@given(data=st.data())
+def test_encoder_writes_what_encode_writes(kind: MessageKind, data: st.DataObject) -> None:
+    encoder = SensorEncoder(kind)
+    for seq in range(data.draw(st.integers(1, 5))):  # one template, changing fields and ids
+        m = data.draw(messages(kind))
+        assert encoder.encode(m, seq) == encode(m, seq)
+        assert decode(kind, encoder.encode(m, seq)).equals(m.with_seq(seq))
+
+
+def test_encoder_rejects_another_kind_and_falls_back_for_odd_arrays() -> None:
+    encoder = SensorEncoder(MessageKind.POSE3D)
+    m2 = sensor_message(MessageKind.POSE2D, 1, [0, 0, 0], np.eye(3))
+    with pytest.raises(MessageError, match="encoder of Pose3D got a Pose2D"):
+        encoder.encode(m2, 0)
+    base = pose3d()
+    odd = SensorMessage(base.kind, 1, base.values, base.covariance.astype(np.float32), 63)
+    assert encoder.encode(odd, 4) == encode(odd, 4)
+    zeros = SensorMessage(base.kind, 0, np.zeros(7), np.zeros((6, 6)), 0b000111)
+    assert encoder.encode(zeros, 0) == to_proto(zeros).SerializeToString()
