@@ -273,17 +273,15 @@ def _omni_data(steps: int, seed: int) -> dict[str, Any]:
     return {"dt": dt, "zs": np.array(zs), "x0": x0, "P0": P0, "Qc": Qc, "R": R}
 
 
-def _race(
-    vind: Callable[[], object], ref: Callable[[], object], steps: int, repeats: int
-) -> tuple[float, float]:
-    """Best µs/step of each, the two runs interleaved so that load swings hit both alike."""
-    best = [math.inf, math.inf]
+def _race(*fns: Callable[[], object], steps: int, repeats: int) -> list[float]:
+    """Best µs/step of each, the runs interleaved so that load swings hit all alike."""
+    best = [math.inf] * len(fns)
     for _ in range(repeats):
-        for i, fn in enumerate((vind, ref)):
+        for i, fn in enumerate(fns):
             t = time.perf_counter()
             fn()
             best[i] = min(best[i], time.perf_counter() - t)
-    return best[0] / steps * 1e6, best[1] / steps * 1e6
+    return [b / steps * 1e6 for b in best]
 
 
 def _maxdiff(
@@ -298,6 +296,13 @@ def _maxdiff(
             d[i] = _wrap(d[i])
         m = max(m, float(np.abs(d).max()), float(np.abs(Pa - Pb).max()))
     return m
+
+
+def _same(a: list[tuple[FloatArray, FloatArray]], b: list[tuple[FloatArray, FloatArray]]) -> None:
+    """Vind's one-call step and its predict + update give the same beliefs, bit for bit."""
+    for (xa, Pa), (xb, Pb) in zip(a, b, strict=True):
+        if not (np.array_equal(xa, xb) and np.array_equal(Pa, Pb)):
+            raise AssertionError("step differs from predict + update")
 
 
 def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str, float]:
@@ -318,6 +323,14 @@ def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str,
     ekf = ExtendedKalmanFilter()
 
     def vind_ekf() -> list[tuple[FloatArray, FloatArray]]:
+        b: Belief = b0
+        hist = []
+        for k in range(steps):
+            b = ekf.step(b, motion, us[k], dt, gnss, zs3[k], R3).belief
+            hist.append((b.x, b.P))
+        return hist
+
+    def vind_ekf_pu() -> list[tuple[FloatArray, FloatArray]]:
         b: Belief = b0
         hist = []
         for k in range(steps):
@@ -344,16 +357,27 @@ def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str,
             hist.append((f.x.copy(), f.P.copy()))
         return hist
 
+    _same(vind_ekf(), vind_ekf_pu())
     out["planar_ekf_maxdiff"] = _maxdiff(vind_ekf(), fp_ekf(), (4,))
-    out["planar_ekf_vind_us"], out["planar_ekf_filterpy_us"] = _race(
-        vind_ekf, fp_ekf, steps, repeats
-    )
+    (
+        out["planar_ekf_vind_us"],
+        out["planar_ekf_filterpy_us"],
+        out["planar_ekf_vind_pu_us"],
+    ) = _race(vind_ekf, fp_ekf, vind_ekf_pu, steps=steps, repeats=repeats)
 
     # --- UKF
     ukf = UnscentedKalmanFilter(ALPHA, BETA, KAPPA)
     residual_x, state_add, x_mean = _angle_fns((4,))
 
     def vind_ukf() -> list[tuple[FloatArray, FloatArray]]:
+        b: Belief = b0
+        hist = []
+        for k in range(steps):
+            b = ukf.step(b, motion, us[k], dt, gnss, zs3[k], R3).belief
+            hist.append((b.x, b.P))
+        return hist
+
+    def vind_ukf_pu() -> list[tuple[FloatArray, FloatArray]]:
         b: Belief = b0
         hist = []
         for k in range(steps):
@@ -378,10 +402,13 @@ def bench_planar(steps: int = 200, repeats: int = 5, seed: int = 1) -> dict[str,
             hist.append((f.x.copy(), f.P.copy()))
         return hist
 
+    _same(vind_ukf(), vind_ukf_pu())
     out["planar_ukf_maxdiff"] = _maxdiff(vind_ukf(), fp_ukf(), (4,))
-    out["planar_ukf_vind_us"], out["planar_ukf_filterpy_us"] = _race(
-        vind_ukf, fp_ukf, steps, repeats
-    )
+    (
+        out["planar_ukf_vind_us"],
+        out["planar_ukf_filterpy_us"],
+        out["planar_ukf_vind_pu_us"],
+    ) = _race(vind_ukf, fp_ukf, vind_ukf_pu, steps=steps, repeats=repeats)
     return out
 
 
@@ -398,6 +425,14 @@ def bench_omni(steps: int = 200, repeats: int = 5, seed: int = 2) -> dict[str, f
     ekf = ExtendedKalmanFilter()
 
     def vind_ekf() -> list[tuple[FloatArray, FloatArray]]:
+        b: Belief = b0
+        hist = []
+        for k in range(steps):
+            b = ekf.step(b, motion, None, dt, pose, zs[k], R).belief
+            hist.append((b.x, b.P))
+        return hist
+
+    def vind_ekf_pu() -> list[tuple[FloatArray, FloatArray]]:
         b: Belief = b0
         hist = []
         for k in range(steps):
@@ -435,12 +470,25 @@ def bench_omni(steps: int = 200, repeats: int = 5, seed: int = 2) -> dict[str, f
             hist.append((f.x.copy(), f.P.copy()))
         return hist
 
+    _same(vind_ekf(), vind_ekf_pu())
     out["omni_ekf_maxdiff"] = _maxdiff(vind_ekf(), fp_ekf(), angles)
-    out["omni_ekf_vind_us"], out["omni_ekf_filterpy_us"] = _race(vind_ekf, fp_ekf, steps, repeats)
+    (
+        out["omni_ekf_vind_us"],
+        out["omni_ekf_filterpy_us"],
+        out["omni_ekf_vind_pu_us"],
+    ) = _race(vind_ekf, fp_ekf, vind_ekf_pu, steps=steps, repeats=repeats)
 
     ukf = UnscentedKalmanFilter(ALPHA, BETA, KAPPA)
 
     def vind_ukf() -> list[tuple[FloatArray, FloatArray]]:
+        b: Belief = b0
+        hist = []
+        for k in range(steps):
+            b = ukf.step(b, motion, None, dt, pose, zs[k], R).belief
+            hist.append((b.x, b.P))
+        return hist
+
+    def vind_ukf_pu() -> list[tuple[FloatArray, FloatArray]]:
         b: Belief = b0
         hist = []
         for k in range(steps):
@@ -469,8 +517,13 @@ def bench_omni(steps: int = 200, repeats: int = 5, seed: int = 2) -> dict[str, f
             hist.append((f.x.copy(), f.P.copy()))
         return hist
 
+    _same(vind_ukf(), vind_ukf_pu())
     out["omni_ukf_maxdiff"] = _maxdiff(vind_ukf(), fp_ukf(), angles)
-    out["omni_ukf_vind_us"], out["omni_ukf_filterpy_us"] = _race(vind_ukf, fp_ukf, steps, repeats)
+    (
+        out["omni_ukf_vind_us"],
+        out["omni_ukf_filterpy_us"],
+        out["omni_ukf_vind_pu_us"],
+    ) = _race(vind_ukf, fp_ukf, vind_ukf_pu, steps=steps, repeats=repeats)
     return out
 
 
@@ -483,6 +536,7 @@ def run(steps: int = 100, repeats: int = 9) -> dict[str, float]:
         for flt in ("ekf", "ukf"):
             k = f"{model}_{flt}"
             out[f"{k}_ratio"] = out[f"{k}_vind_us"] / out[f"{k}_filterpy_us"]
+            out[f"{k}_pu_ratio"] = out[f"{k}_vind_pu_us"] / out[f"{k}_filterpy_us"]
     return out
 
 
@@ -490,14 +544,15 @@ def main() -> None:
     t = time.perf_counter()
     res = run()
     targets = {"ekf": 0.2, "ukf": 0.1}
-    head = ("case", "vind µs", "filterpy µs", "ratio", "target", "max |Δ|")
-    print("{:12s} {:>9s} {:>12s} {:>7s} {:>7s} {:>9s}".format(*head))
+    head = ("case", "vind µs", "filterpy µs", "ratio", "target", "max |Δ|", "p+u µs", "p+u ratio")
+    print("{:12s} {:>9s} {:>12s} {:>7s} {:>7s} {:>9s} {:>8s} {:>10s}".format(*head))
     for model in ("planar", "omni"):
         for flt in ("ekf", "ukf"):
             k = f"{model}_{flt}"
             print(
                 f"{k:12s} {res[k + '_vind_us']:9.1f} {res[k + '_filterpy_us']:12.1f} "
-                f"{res[k + '_ratio']:7.3f} {targets[flt]:7.2f} {res[k + '_maxdiff']:9.1e}"
+                f"{res[k + '_ratio']:7.3f} {targets[flt]:7.2f} {res[k + '_maxdiff']:9.1e} "
+                f"{res[k + '_vind_pu_us']:8.1f} {res[k + '_pu_ratio']:10.3f}"
             )
     print(f"(total {time.perf_counter() - t:.1f} s including numba warm-up)")
 

@@ -19,12 +19,19 @@ import numpy as np
 from numba import njit
 
 from vind.models._kernels import (
+    FP_T_BS,
+    IP_IS3D,
+    IP_KIND,
+    K_P,
+    K_TH,
+    MEAS_POSE,
     OK,
     P_NOT_PD,
     S_NOT_PD,
     boxminus,
     boxplus,
     dot,
+    kinematics,
     lin2,
     meas_noise,
     meas_residual,
@@ -464,3 +471,183 @@ def ukf_update(
     st, xn, Pn, nis, gated = _gain_update(mid, x, P, y, S, Pxz, Reff, H, gate)
     m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used)
     return st, m_used, nis, gated
+
+
+# ---------------------------------------------------------------------------------------------
+# one Bayes step (predict then update) in one call: one numba boundary instead of two
+#
+# The step kernels compute exactly what the predict kernel followed by the update kernel
+# computes, operation for operation (the tests compare them bit for bit), with fewer
+# temporaries: the predicted covariance is formed in place, and a position-only pose
+# measurement (the GNSS/mocap position case) takes a residual that evaluates only the rows it
+# uses instead of the generic one (the same sums, in the same order, skipping the same zeros).
+
+
+@njit(cache=True)
+def _predict_cov(F: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """symmetrize(mlin2(sandwich(F, P), 1, Q, 1)) as :func:`ekf_predict` forms it, with two
+    buffers instead of five."""
+    n, k = F.shape
+    AP = np.zeros((n, n))  # mm(F, P)
+    for i in range(n):
+        for q in range(k):
+            a = F[i, q]
+            if a != 0.0:
+                for j in range(n):
+                    AP[i, j] += a * P[q, j]
+    out = np.zeros((n, n))  # sandwich: (F P) Fᵀ
+    for j in range(n):
+        for q in range(k):
+            a = F[j, q]
+            if a != 0.0:
+                for i in range(n):
+                    out[i, j] += AP[i, q] * a
+    for i in range(n):  # + Q, symmetrised (in place: (i, j) and (j, i) are read before written)
+        for j in range(i + 1):
+            v = 0.5 * ((1.0 * out[i, j] + 1.0 * Q[i, j]) + (1.0 * out[j, i] + 1.0 * Q[j, i]))
+            out[i, j] = v
+            out[j, i] = v
+    return out
+
+
+@njit(cache=True)
+def _position_only(iprm: np.ndarray, used: np.ndarray) -> bool:
+    """True for a pose measurement of which only position components are used."""
+    if iprm[IP_KIND] != MEAS_POSE:
+        return False
+    lim = 3 if iprm[IP_IS3D] == 1 else 2
+    for r in range(used.size):  # noqa: SIM110 (a loop: numba compiles it without a generator)
+        if used[r] >= lim:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _position_residual(
+    mid: int, ndx: int, iprm: np.ndarray, fprm: np.ndarray, x: np.ndarray, z: np.ndarray,
+    used: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`meas_residual` of a pose measurement on its position rows only: y = z − (p + R t),
+    H = ∂(p + R t)/∂δx through the kinematic Jacobian (the rows the generic code would select,
+    with its sums and zero skips)."""
+    p, Rwb, _, _, _, J = kinematics(mid, x, ndx)
+    t = np.empty(3)
+    nt = np.empty(3)
+    for j in range(3):
+        t[j] = fprm[FP_T_BS + j]
+        nt[j] = -1.0 * t[j]
+    Sk = np.zeros((3, 3))  # skew(−t)
+    Sk[0, 1] = -nt[2]
+    Sk[0, 2] = nt[1]
+    Sk[1, 0] = nt[2]
+    Sk[1, 2] = -nt[0]
+    Sk[2, 0] = -nt[1]
+    Sk[2, 1] = nt[0]
+    is3d = iprm[IP_IS3D]
+    m = used.size
+    y = np.empty(m)
+    H = np.zeros((m, ndx))
+    g = np.empty(3)
+    for r in range(m):
+        i = used[r]
+        acc = 0.0  # (R_wb t)_i
+        for j in range(3):
+            acc += Rwb[i, j] * t[j]
+        ps = 1.0 * p[i] + 1.0 * acc  # p_sensor = p + R_wb t_bs
+        y[r] = (z[i] if (is3d == 1 or i < 2) else 0.0) - ps
+        for j in range(3):  # row i of G = R_wb [−t×] = ∂p_sensor/∂δθ
+            g[j] = 0.0
+        for q in range(3):
+            a = Rwb[i, q]
+            if a != 0.0:
+                for j in range(3):
+                    g[j] += a * Sk[q, j]
+        # H row = D_i J with D_i = (e_i on K_P, g on K_TH), zeros skipped in ascending order
+        for c in range(ndx):
+            H[r, c] += 1.0 * J[K_P + i, c]
+        for j in range(3):
+            a = g[j]
+            if a != 0.0:
+                for c in range(ndx):
+                    H[r, c] += a * J[K_TH + j, c]
+    return y, H
+
+
+@njit(cache=True)
+def ekf_step(
+    mid: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """:func:`ekf_predict` then :func:`ekf_update` on its result, bit for bit."""
+    ndx = P.shape[0]
+    xp, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
+    Pp = _predict_cov(F, P, motion_Q(mid, prm, Qc, x, u, dt))  # P = F P Fᵀ + Q
+    used = meas_select(iprm, z, R, mask)
+    Ru = meas_noise(R, used)
+    if _position_only(iprm, used):
+        y, H = _position_residual(mid, ndx, iprm, fprm, xp, z, used)
+    else:
+        y, H = meas_residual(mid, ndx, iprm, fprm, xp, z, used, bool(1))  # y = z ⊟ h(x), H
+    if used.size == 0:
+        m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xp, Pp, y, Ru, used)
+        return OK, m_used, 0.0, False
+    PHt = mmt(Pp, H)
+    S = symmetrize(mlin2(mm(H, PHt), 1.0, Ru, 1.0))  # S = H P Hᵀ + R
+    st, xn, Pn, nis, gated = _gain_update(mid, xp, Pp, y, S, PHt, Ru, H, gate)
+    m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used)
+    return st, m_used, nis, gated
+
+
+@njit(cache=True)
+def ukf_step(
+    mid: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    alpha: float,
+    beta: float,
+    kappa: float,
+    mean_iters: int,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """:func:`ukf_predict` then :func:`ukf_update` on its result (the same calls). A failed
+    predict returns its status with m = −1."""
+    ndx = P.shape[0]
+    xp = np.empty(x.size)
+    Pp = np.empty((ndx, ndx))
+    st = ukf_predict(mid, prm, Qc, x, P, u, dt, alpha, beta, kappa, mean_iters, xp, Pp)
+    if st != OK:
+        return st, -1, math.nan, False
+    return ukf_update(
+        mid, ndx, iprm, fprm, xp, Pp, z, R, mask, gate, alpha, beta, kappa,
+        out_x, out_P, out_y, out_S, out_used,
+    )  # fmt: skip

@@ -84,6 +84,22 @@ class BayesFilter(Protocol):
         """Measurement update with z, its covariance R (message layout) and mask."""
         ...
 
+    def step(
+        self,
+        belief: Belief,
+        motion_model: MotionModel,
+        u: ArrayLike | None,
+        dt_s: float,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """One Bayes step: ``update(predict(belief, ...), ...)``, bit for bit, in one call."""
+        ...
+
 
 def belief_from(motion_model: MotionModel, x: ArrayLike, P: ArrayLike) -> Belief:
     """A validated :class:`Belief` for a motion model (shapes, finiteness, symmetric PD)."""
@@ -209,3 +225,101 @@ def update_result(
     if m < y.shape[0]:
         y, S, used = y[:m], S[:m, :m], used[:m]
     return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
+
+
+_EMPTY = np.empty
+_I64 = np.dtype(np.int64)
+_new_tuple = tuple.__new__  # a NamedTuple without its Python-level __new__
+
+
+def step_arrays(
+    belief: Belief,
+    motion_model: MotionModel,
+    measurement_model: MeasurementModel,
+    z: ArrayLike,
+    R: ArrayLike,
+    where: str,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(x, P, z, R) as the step kernels take them, checked (the slow path of a step)."""
+    if measurement_model.motion_model is not motion_model:
+        raise EstimationError(
+            f"{where}: the measurement model observes {measurement_model.motion_model.name!r}, "
+            f"not the motion model {motion_model.name!r} of the step"
+        )
+    x, P, za, Ra, _, _ = update_arrays(belief, measurement_model, z, R, None, None, where)
+    return x, P, za, Ra
+
+
+def step_inputs(
+    belief: Belief,
+    motion_model: MotionModel,
+    u: ArrayLike | None,
+    measurement_model: MeasurementModel,
+    z: ArrayLike,
+    R: ArrayLike,
+    where: str,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """(x, P, u, z, R) as the step kernels take them: the arrays themselves when they already
+    are float64 C arrays of the right shapes (every belief a filter returns is), else checked
+    copies (:func:`step_arrays`)."""
+    x, P = belief
+    if not (
+        type(x) is ND
+        and type(P) is ND
+        and type(z) is ND
+        and type(R) is ND
+        and x.dtype is F64
+        and P.dtype is F64
+        and z.dtype is F64
+        and R.dtype is F64
+        and measurement_model.motion_model is motion_model
+        and x.shape[0] == motion_model.dim_x
+        and P.shape[0] == motion_model.dim_dx
+        and z.shape == measurement_model._z_shape
+        and R.shape == measurement_model._R_shape
+        and z.flags.carray
+        and R.flags.carray
+    ):
+        x, P, z, R = step_arrays(belief, motion_model, measurement_model, z, R, where)
+    if not (type(u) is ND and u.dtype is F64 and u.shape == motion_model._u_shape):
+        u = motion_model.input_array(u)
+    return x, P, u, z, R
+
+
+def step_options(
+    measurement_model: MeasurementModel, mask: MaskLike | None, nis_gate: float | None
+) -> tuple[int, int, float]:
+    """(mask bits, k, gate): k, the number of components the masks allow, bounds the number
+    the kernel uses (non-finite ones drop out) and sizes the output buffers."""
+    if mask is None:
+        bits = -1
+        k = measurement_model.mask.bit_count()
+    else:
+        bits = mask_bits(mask, measurement_model.dim)
+        k = (bits & measurement_model.mask).bit_count()
+    return bits, k, (_INF if nis_gate is None else gate_value(nis_gate))
+
+
+def step_buffers(
+    motion_model: MotionModel, k: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    """Output buffers of a step kernel: posterior x, P; y, S, used for up to k components."""
+    n = motion_model.dim_dx
+    return _EMPTY(motion_model.dim_x), _EMPTY((n, n)), _EMPTY(k), _EMPTY((k, k)), _EMPTY(k, _I64)
+
+
+def step_result(
+    status: int,
+    m: int,
+    nis: float,
+    gated: bool,
+    outputs: tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]],
+    where: str,
+) -> UpdateResult:
+    """The :class:`UpdateResult` of a step kernel's outputs (sized by :func:`step_buffers`)."""
+    if status:
+        check_status(status, where)
+    xn, Pn, y, S, used = outputs
+    if m < y.shape[0]:
+        y, S, used = y[:m], S[:m, :m], used[:m]
+    return _new_tuple(UpdateResult, (_new_tuple(Belief, (xn, Pn)), y, S, nis, gated, used))

@@ -80,3 +80,26 @@ class KalmanFilter:
         if st:
             check_status(st, "KalmanFilter.update")
         return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
+
+    def step(
+        self,
+        belief: Belief,
+        motion_model: MotionModel,
+        u: ArrayLike | None,
+        dt_s: float,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """:meth:`predict` then :meth:`update` (the contract's one-call step)."""
+        if measurement_model.motion_model is not motion_model:
+            raise EstimationError(
+                f"KalmanFilter.step: the measurement model observes "
+                f"{measurement_model.motion_model.name!r}, not the motion model "
+                f"{motion_model.name!r} of the step"
+            )
+        prior = self.predict(belief, motion_model, u, dt_s)
+        return self.update(prior, measurement_model, z, R, mask=mask, nis_gate=nis_gate)

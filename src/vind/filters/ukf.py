@@ -7,12 +7,16 @@ from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
-from vind.filters._kernels import ukf_predict, ukf_update
+from vind.filters._kernels import ukf_predict, ukf_step, ukf_update
 from vind.filters.base import (
     Belief,
     UpdateResult,
     check_belief,
     check_status,
+    step_buffers,
+    step_inputs,
+    step_options,
+    step_result,
     update_arrays,
     update_result,
 )
@@ -136,3 +140,47 @@ class UnscentedKalmanFilter:
             *out,
         )
         return update_result(st, m, nis, gated, out, "UnscentedKalmanFilter.update")
+
+    def step(
+        self,
+        belief: Belief,
+        motion_model: MotionModel,
+        u: ArrayLike | None,
+        dt_s: float,
+        measurement_model: MeasurementModel,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> UpdateResult:
+        """:meth:`predict` then :meth:`update` in one kernel call (see
+        :meth:`ExtendedKalmanFilter.step`), bit for bit the same result."""
+        x, P, u, z, R = step_inputs(
+            belief, motion_model, u, measurement_model, z, R, "UnscentedKalmanFilter.step"
+        )
+        bits, k, gate = step_options(measurement_model, mask, nis_gate)
+        out = step_buffers(motion_model, k)
+        st, m, nis, gated = ukf_step(
+            motion_model.kernel_id,
+            motion_model.params,
+            motion_model.Qc,
+            x,
+            P,
+            u,
+            float(dt_s),
+            self.alpha,
+            self.beta,
+            self.kappa,
+            self.mean_iterations if motion_model.dim_x != motion_model.dim_dx else 1,
+            measurement_model.iparams,
+            measurement_model.fparams,
+            z,
+            R,
+            bits,
+            gate,
+            *out,
+        )
+        if st and m < 0:
+            check_status(st, "UnscentedKalmanFilter.step (predict)")
+        return step_result(st, m, nis, gated, out, "UnscentedKalmanFilter.step")
