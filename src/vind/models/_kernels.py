@@ -270,6 +270,33 @@ def eye_plus(a: float, K: np.ndarray, b: float, K2: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def m3(
+    a00: float,
+    a01: float,
+    a02: float,
+    a10: float,
+    a11: float,
+    a12: float,
+    a20: float,
+    a21: float,
+    a22: float,
+) -> np.ndarray:
+    """A 3x3 matrix from its entries, row by row (``np.array`` of nested lists builds lists
+    first: several times slower inside a kernel)."""
+    A = np.empty((3, 3))
+    A[0, 0] = a00
+    A[0, 1] = a01
+    A[0, 2] = a02
+    A[1, 0] = a10
+    A[1, 1] = a11
+    A[1, 2] = a12
+    A[2, 0] = a20
+    A[2, 1] = a21
+    A[2, 2] = a22
+    return A
+
+
+@njit(cache=True)
 def wrap(a: float) -> float:
     """Angle wrapped to [-π, π)."""
     return a - _TWO_PI * math.floor((a + _PI) / _TWO_PI)
@@ -657,21 +684,19 @@ def _omni3d(
     cy = math.cos(y)
     sy = math.sin(y)
     # ∂R/∂roll, ∂R/∂pitch, ∂R/∂yaw applied to d
-    Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    dRx = np.array([[0.0, 0.0, 0.0], [0.0, -sr, -cr], [0.0, cr, -sr]])
-    dRy = np.array([[-sp, 0.0, cp], [0.0, 0.0, 0.0], [-cp, 0.0, -sp]])
-    dRz = np.array([[-sy, -cy, 0.0], [cy, -sy, 0.0], [0.0, 0.0, 0.0]])
+    Rx = m3(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr)
+    Ry = m3(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp)
+    Rz = m3(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0)
+    dRx = m3(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr)
+    dRy = m3(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp)
+    dRz = m3(-sy, -cy, 0.0, cy, -sy, 0.0, 0.0, 0.0, 0.0)
     col_r = mv(Rz, mv(Ry, mv(dRx, d)))
     col_p = mv(Rz, mv(dRy, mv(Rx, d)))
     col_y = mv(dRz, mv(Ry, mv(Rx, d)))
     tp = sp / cp
     sec2 = 1.0 / (cp * cp)
-    dTr = np.array([[0.0, cr * tp, -sr * tp], [0.0, -sr, -cr], [0.0, cr / cp, -sr / cp]])
-    dTp = np.array(
-        [[0.0, sr * sec2, cr * sec2], [0.0, 0.0, 0.0], [0.0, sr * sp * sec2, cr * sp * sec2]]
-    )
+    dTr = m3(0.0, cr * tp, -sr * tp, 0.0, -sr, -cr, 0.0, cr / cp, -sr / cp)
+    dTp = m3(0.0, sr * sec2, cr * sec2, 0.0, 0.0, 0.0, 0.0, sr * sp * sec2, cr * sp * sec2)
     er = mv(dTr, w)
     ep = mv(dTp, w)
     for i in range(3):
@@ -1088,7 +1113,9 @@ def meas_residual(
         Gw = mlin2(skew(wt), -1.0, mm(skew(wb), skew(t)), -1.0)  # ∂(ω × (ω × t))/∂ω
         B = np.zeros((3, 3))
         if iprm[IP_GRAVITY_REMOVED] == 0:
-            gb = mtv(Rwb, np.array([0.0, 0.0, -fprm[FP_GRAVITY]]))
+            g_w = np.zeros(3)
+            g_w[2] = -fprm[FP_GRAVITY]
+            gb = mtv(Rwb, g_w)
             ac = lin2(ac, 1.0, gb, -1.0)  # specific force f = a − R_wbᵀ g_w
             B = skew(vscale(gb, -1.0))  # ∂(−R_wbᵀ g_w)/∂δθ
         As = mv(RbsT, ac)
