@@ -574,6 +574,102 @@ def _position_residual(
 
 
 @njit(cache=True)
+def _ekf_gain_step(
+    mid: int,
+    x: np.ndarray,
+    P: np.ndarray,
+    y: np.ndarray,
+    H: np.ndarray,
+    Ru: np.ndarray,
+    used: np.ndarray,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """The rest of :func:`ekf_update` after the residual (S, gate, gain, Joseph update and
+    :func:`emit_update`), operation for operation, writing the posterior into the caller's
+    buffers instead of copying it there."""
+    n = P.shape[0]
+    m = y.size
+    PHt = mmt(P, H)  # P Hᵀ
+    S = np.zeros((m, m))  # S = H P Hᵀ + R, symmetrised (mm, mlin2, symmetrize)
+    for i in range(m):
+        for q in range(n):
+            a = H[i, q]
+            if a != 0.0:
+                for j in range(m):
+                    S[i, j] += a * PHt[q, j]
+    for i in range(m):
+        for j in range(i + 1):
+            v = 0.5 * ((1.0 * S[i, j] + 1.0 * Ru[i, j]) + (1.0 * S[j, i] + 1.0 * Ru[j, i]))
+            S[i, j] = v
+            S[j, i] = v
+    for i in range(m):
+        out_y[i] = y[i]
+        out_used[i] = used[i]
+        for j in range(m):
+            out_S[i, j] = S[i, j]
+    ok, L = chol(S)
+    if not ok:
+        emit_belief(out_x, out_P, x, P)
+        return S_NOT_PD, m, math.nan, False
+    w = chol_solve_vec(L, y)
+    nis = dot(y, w)  # NIS = yᵀ S⁻¹ y
+    if nis > gate:
+        emit_belief(out_x, out_P, x, P)
+        return OK, m, nis, True
+    K = np.empty((n, m))  # K = P Hᵀ S⁻¹: chol_solve(L, (P Hᵀ)ᵀ)ᵀ, column by column
+    for c in range(n):
+        for i in range(m):  # forward: L w = b
+            s = PHt[c, i]
+            for j in range(i):
+                s -= L[i, j] * K[c, j]
+            K[c, i] = s / L[i, i]
+        for i in range(m - 1, -1, -1):  # back: Lᵀ x = w
+            s = K[c, i]
+            for j in range(i + 1, m):
+                s -= L[j, i] * K[c, j]
+            K[c, i] = s / L[i, i]
+    put(out_x, boxplus(mid, x, mv(K, y)))  # x = x ⊞ K y
+    A = np.zeros((n, n))  # Joseph: A = I − K H (as joseph)
+    for i in range(n):
+        A[i, i] = 1.0
+        for r in range(m):
+            kir = K[i, r]
+            for j in range(n):
+                A[i, j] -= kir * H[r, j]
+    AP = np.zeros((n, n))  # sandwich(A, P): (A P) Aᵀ
+    for i in range(n):
+        for q in range(n):
+            a = A[i, q]
+            if a != 0.0:
+                for j in range(n):
+                    AP[i, j] += a * P[q, j]
+    for i in range(n):
+        for j in range(n):
+            out_P[i, j] = 0.0
+    for j in range(n):
+        for q in range(n):
+            a = A[j, q]
+            if a != 0.0:
+                for i in range(n):
+                    out_P[i, j] += AP[i, q] * a
+    KR = mm(K, Ru)
+    for i in range(n):  # + K R Kᵀ, symmetrised
+        for j in range(i + 1):
+            acc = 0.0
+            for r in range(m):
+                acc += KR[i, r] * K[j, r]
+            v = 0.5 * (out_P[i, j] + out_P[j, i]) + acc
+            out_P[i, j] = v
+            out_P[j, i] = v
+    return OK, m, nis, False
+
+
+@njit(cache=True)
 def ekf_step(
     mid: int,
     prm: np.ndarray,
@@ -607,11 +703,9 @@ def ekf_step(
     if used.size == 0:
         m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xp, Pp, y, Ru, used)
         return OK, m_used, 0.0, False
-    PHt = mmt(Pp, H)
-    S = symmetrize(mlin2(mm(H, PHt), 1.0, Ru, 1.0))  # S = H P Hᵀ + R
-    st, xn, Pn, nis, gated = _gain_update(mid, xp, Pp, y, S, PHt, Ru, H, gate)
-    m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used)
-    return st, m_used, nis, gated
+    return _ekf_gain_step(
+        mid, xp, Pp, y, H, Ru, used, gate, out_x, out_P, out_y, out_S, out_used
+    )  # fmt: skip
 
 
 @njit(cache=True)
