@@ -36,6 +36,7 @@ __all__ = [
     "encode",
     "from_proto",
     "proto_class",
+    "sensor_decoder",
     "sensor_message",
     "to_proto",
     "validate_proto",
@@ -800,15 +801,34 @@ def _decode_fast(w: _Wire, payload: bytes) -> SensorMessage | None:
     )
 
 
-def decode(kind: MessageKind, payload: bytes) -> SensorMessage:
-    """Parse and validate wire bytes of a known kind; raises MessageError (never DecodeError)."""
-    if type(payload) is bytes and _LITTLE_ENDIAN:
-        m = _decode_fast(_WIRE[kind], payload)
-        if m is not None:
-            return m
+def _decode_general(kind: MessageKind, payload: bytes) -> SensorMessage:
     pb = _PROTO_CLASSES[kind]()
     try:
         pb.ParseFromString(payload)
     except DecodeError as err:
         raise MessageError(f"{kind.value}: cannot parse {len(payload)} bytes: {err}") from err
     return from_proto(pb)
+
+
+def decode(kind: MessageKind, payload: bytes) -> SensorMessage:
+    """Parse and validate wire bytes of a known kind; raises MessageError (never DecodeError)."""
+    if type(payload) is bytes and _LITTLE_ENDIAN:
+        m = _decode_fast(_WIRE[kind], payload)
+        if m is not None:
+            return m
+    return _decode_general(kind, payload)
+
+
+def sensor_decoder(kind: MessageKind) -> Callable[[bytes], SensorMessage]:
+    """``decode`` bound to one kind (what a subscriber calls per message)."""
+    w = _WIRE[kind]
+    fast = _decode_fast if _LITTLE_ENDIAN else None
+
+    def decode_kind(payload: bytes) -> SensorMessage:
+        if fast is not None and type(payload) is bytes:
+            m = fast(w, payload)
+            if m is not None:
+                return m
+        return _decode_general(kind, payload)
+
+    return decode_kind

@@ -17,11 +17,11 @@ from google.protobuf.message import DecodeError, Message
 from vind.errors import MessageError, TransportError
 from vind.msg import (
     MessageKind,
-    decode,
     decode_estimate,
     kind_from_name,
     message_class,
     schema_of,
+    sensor_decoder,
 )
 
 __all__ = ["KindOrType", "MessageType", "message_type"]
@@ -99,7 +99,7 @@ def _by_name(name: str) -> MessageType:
     decoder: Callable[[bytes], object]
     seq_of: Callable[[Any], int]
     if kind is not None:
-        decoder = functools.partial(decode, kind)
+        decoder = sensor_decoder(kind)
         seq_of = _seq_attr
     elif name == "vind.v1.Estimate":
         decoder = decode_estimate

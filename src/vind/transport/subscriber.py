@@ -42,6 +42,7 @@ _SEQ_KEYS_MAX = 4096
 _NOBLOCK = int(zmq.NOBLOCK)  # plain ints: flag enums are slow in the hot path
 _POLLIN = int(zmq.POLLIN)
 _EVENTS = zmq.EVENTS
+_REJECTED = object()  # a message was read and rejected
 
 
 @dataclass(slots=True)
@@ -116,6 +117,7 @@ class Subscriber:
         self._poller = zmq.Poller()
         self._buffer: collections.deque[object] = collections.deque()
         self._closed = False
+        self._single: Connection | None = None
         self._unpack = PUBLISHER_FRAME.unpack_from
 
     # --- connections --------------------------------------------------------------------------
@@ -181,11 +183,18 @@ class Subscriber:
         )
         self._conns[sock] = conn
         self._by_endpoint[endpoint] = conn
+        self._update_single()
         self._poller.register(sock, zmq.POLLIN)
         if self._on_socket is not None:
             self._on_socket(sock, True)
         log.debug("topic %r: connected to %s (%s)", self.topic, endpoint, publisher or "?")
         return True
+
+    def _update_single(self) -> None:
+        # recv reads the only connection directly (not in latest-only mode, which drains)
+        conns = self._conns
+        only = len(conns) == 1 and not self.latest_only
+        self._single = next(iter(conns.values())) if only else None
 
     def disconnect(self, endpoint: str) -> bool:
         """Close the connection to ``endpoint``; returns False if there was none."""
@@ -193,6 +202,7 @@ class Subscriber:
         if conn is None:
             return False
         del self._conns[conn.socket]
+        self._update_single()
         self._poller.unregister(conn.socket)
         if self._on_socket is not None:
             self._on_socket(conn.socket, False)
@@ -334,36 +344,39 @@ class Subscriber:
         st.messages += 1
         return seq
 
-    def _deliver(self, frames: list[bytes], seq: int, conn: Connection, sink: Sink) -> None:
+    def _value(self, frames: list[bytes], seq: int, conn: Connection) -> object:
+        """The decoded value of a message that passed ``_check``, or ``_REJECTED``."""
         decode = self._decode
         if decode is None:
             f3 = frames[3]
-            sink(
-                RawMessage(
-                    self.topic,
-                    frames[1].decode(errors="replace"),
-                    frames[2],
-                    seq,
-                    f3[PUBLISHER_FRAME.size :].decode(errors="replace"),
-                    self._unpack(f3)[1],
-                )
+            return RawMessage(
+                self.topic,
+                frames[1].decode(errors="replace"),
+                frames[2],
+                seq,
+                f3[PUBLISHER_FRAME.size :].decode(errors="replace"),
+                self._unpack(f3)[1],
             )
-            return
         try:
             value = decode(frames[2])
         except MessageError as err:
             self.stats.messages -= 1
             self._reject(f"invalid payload: {err}", conn)
-            return
+            return _REJECTED
         header_seq = self._seq_of(value)  # type: ignore[misc]
         if header_seq != seq and header_seq >= 0:
             self.stats.messages -= 1
             self._reject(f"header.seq {header_seq} differs from the frame's seq {seq}", conn)
-            return
+            return _REJECTED
         stamp = getattr(value, "stamp_ns", None)
         if stamp is not None:
             self.stats.last_stamp_ns = stamp
-        sink(value)
+        return value
+
+    def _deliver(self, frames: list[bytes], seq: int, conn: Connection, sink: Sink) -> None:
+        value = self._value(frames, seq, conn)
+        if value is not _REJECTED:
+            sink(value)
 
     def drain(self, sock: zmq.Socket[bytes], sink: Sink, limit: int = 256) -> int:
         """Read what is queued on one of this subscriber's sockets (at most ``limit``).
@@ -428,9 +441,14 @@ class Subscriber:
             ReceiveTimeout: nothing valid arrived within ``timeout_s`` (default:
                 ``options.receive_timeout_s``).
         """
-        timeout = self.options.receive_timeout_s if timeout_s is None else timeout_s
-        deadline = time.monotonic() + timeout
         buf = self._buffer
+        if buf and not self.latest_only:
+            return buf.popleft()
+        timeout = self.options.receive_timeout_s if timeout_s is None else timeout_s
+        single = self._single
+        if single is not None and not buf:
+            return self._recv_single(single, timeout)
+        deadline = time.monotonic() + timeout
         while True:
             if buf:
                 if self.latest_only:
@@ -441,12 +459,53 @@ class Subscriber:
                 return buf.popleft()
             left = deadline - time.monotonic()
             if left < 0 or self._closed:
-                where = ", ".join(self._by_endpoint) or "no publisher connected"
-                raise ReceiveTimeout(
-                    f"topic {self.topic!r}: no valid message within {timeout} s ({where})"
-                )
+                raise self._timeout(timeout)
             for sock, _ in self._poller.poll(max(1, round(left * 1000))):
                 self.drain(sock, buf.append, limit=1_000_000 if self.latest_only else 256)
+
+    def _recv_single(self, conn: Connection, timeout: float) -> object:
+        """``recv`` from the only connection, one message at a time.
+
+        It reads first and waits only if nothing is queued: in a flood every call is one read,
+        and at sensor rates the read that finds nothing (an exception, the slow part) happens
+        before the wait, not between the message's arrival and its delivery. After a wake-up
+        the message is read and returned at once, without asking whether another is queued.
+        """
+        deadline = -1.0
+        recv = conn.socket.recv
+        check, value_of = self._check, self._value
+        while True:
+            try:
+                f = recv(_NOBLOCK, copy=False)
+                frames = [f.bytes]
+                while f.more:
+                    f = recv(_NOBLOCK, copy=False)
+                    frames.append(f.bytes)
+            except zmq.ZMQError as err:
+                if not isinstance(err, zmq.Again):
+                    self.stats.last_error = f"receive failed: {err}"
+                    log.warning(
+                        "topic %r: receive from %s failed: %s", self.topic, conn.endpoint, err
+                    )
+                now = time.monotonic()
+                if deadline < 0:
+                    deadline = now + timeout
+                left = deadline - now
+                if left < 0 or self._closed:
+                    raise self._timeout(timeout) from None
+                self._poller.poll(max(1, round(left * 1000)))
+                continue
+            seq = check(frames, conn)
+            if seq >= 0:
+                value = value_of(frames, seq, conn)
+                if value is not _REJECTED:
+                    return value
+
+    def _timeout(self, timeout: float) -> ReceiveTimeout:
+        where = ", ".join(self._by_endpoint) or "no publisher connected"
+        return ReceiveTimeout(
+            f"topic {self.topic!r}: no valid message within {timeout} s ({where})"
+        )
 
     def recv_raw(self, timeout_s: float | None = None) -> RawMessage:
         """The next message of a generic subscriber (``kind_or_type=None``)."""
