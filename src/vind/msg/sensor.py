@@ -386,6 +386,13 @@ def _validated(
         and min(_DIAGONAL[dim](cov)) >= 0.0
     ):
         _check_covariance(name, cov, dim)
+    return _validated_values(name, kind, values, mask)
+
+
+def _validated_values(
+    name: str, kind: MessageKind, values: Sequence[float], mask: int
+) -> Sequence[float]:
+    """The values part of :func:`_validated`."""
     if _isfinite(sum(values)):
         if kind is not MessageKind.POSE3D:
             return values
@@ -758,6 +765,13 @@ def _split(w: _Wire, payload: bytes) -> tuple[int, int]:
     return -1, -1
 
 
+# per kind: the covariance bytes of the last message decoded by the fast path whose covariance
+# passed the checks, and its array (the checks depend on the covariance alone)
+_LAST_COVARIANCE: dict[MessageKind, tuple[bytes, NDArray[np.float64]]] = {
+    kind: (b"\xff" * (8 * w.size + 3), np.zeros((w.dim, w.dim))) for kind, w in _WIRE.items()
+}
+
+
 def _decode_fast(w: _Wire, payload: bytes) -> SensorMessage | None:
     """:func:`decode` for payloads laid out as ``encode`` writes them; None for any other
     layout (the general path then decides).
@@ -786,13 +800,23 @@ def _decode_fast(w: _Wire, payload: bytes) -> SensorMessage | None:
     stamp_ns = h.stamp_ns
     if stamp_ns < 0:
         _check_stamp(name, stamp_ns)
-    cov = np.frombuffer(payload, _F8, w.size, at + len(w.cov_prefix))  # read-only view
-    values = _validated(name, kind, w.values_of(pb), cov.tolist(), mask)
+    start = at + len(w.cov_prefix)
+    cached = _LAST_COVARIANCE[kind]  # one read: (bytes, array) stay a consistent pair
+    if payload.startswith(cached[0], start):
+        # the same covariance bytes as the last valid message of this kind (a sensor with a
+        # fixed covariance): the same read-only array, already checked
+        cov = cached[1]
+        values = _validated_values(name, kind, w.values_of(pb), mask)
+    else:
+        flat = np.frombuffer(payload, _F8, w.size, start)  # a read-only view of the payload
+        values = _validated(name, kind, w.values_of(pb), flat.tolist(), mask)
+        cov = flat.reshape(dim, dim)
+        _LAST_COVARIANCE[kind] = (payload[start : start + 8 * w.size], cov)
     return _new_message(
         kind,
         stamp_ns,
         w.values_array(values),
-        cov.reshape(dim, dim),
+        cov,
         mask,
         h.frame_id,
         h.source_id,

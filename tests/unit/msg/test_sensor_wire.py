@@ -291,3 +291,24 @@ def test_encoder_rejects_another_kind_and_falls_back_for_odd_arrays() -> None:
     assert encoder.encode(odd, 4) == encode(odd, 4)
     zeros = SensorMessage(base.kind, 0, np.zeros(7), np.zeros((6, 6)), 0b000111)
     assert encoder.encode(zeros, 0) == to_proto(zeros).SerializeToString()
+
+
+def test_a_repeated_covariance_is_checked_once_and_shared() -> None:
+    a, b = pose3d(), pose3d(seq=1)
+    da = decode(MessageKind.POSE3D, encode(a))
+    db = decode(MessageKind.POSE3D, encode(b))
+    assert db.covariance is da.covariance  # the same bytes: the array checked for da
+    assert db.equals(b)
+    other = sensor_message(MessageKind.POSE3D, 1, a.values, np.eye(6) * 0.2)
+    assert decode(MessageKind.POSE3D, encode(other)).covariance[0, 0] == 0.2
+    # the cached covariance does not let bad values through
+    pb = to_proto(other)
+    pb.position.y = math.inf
+    with pytest.raises(MessageError, match=r"position.y: expected a finite value"):
+        decode(MessageKind.POSE3D, pb.SerializeToString())
+    assert_same(MessageKind.POSE3D, pb.SerializeToString())
+    # nor is a bad covariance remembered
+    bad = _covariance_with(MessageKind.POSE3D, 1, 0.5)
+    for _ in range(2):
+        with pytest.raises(MessageError, match="symmetric"):
+            decode(MessageKind.POSE3D, bad)
