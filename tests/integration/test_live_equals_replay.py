@@ -1,5 +1,6 @@
 """The live filter node and the offline replay give bit-identical results on the same messages,
-even when the live messages arrive out of order (within the lag window)."""
+even when the live messages arrive out of order (within the lag window); so does the replay's
+compiled pass (FusionCore.run_sequence)."""
 
 from __future__ import annotations
 
@@ -57,3 +58,11 @@ def test_live_filter_node_equals_replay() -> None:
     assert np.array_equal(live.core.belief.x, offline.core.belief.x)
     assert np.array_equal(live.core.belief.P, offline.core.belief.P)
     assert live.core.stamp_ns == offline.core.stamp_ns
+    # and `vind replay`'s compiled pass over the same recording gives the same belief
+    fast = build_fusion(cfg, "ekf")
+    period_ns = round(1e9 / fast.output_rate_hz)
+    out = fast.core.run_sequence(streams, output_period_ns=period_ns, predict_to_now=True)
+    assert out is not None
+    assert np.array_equal(fast.core.belief.x, live.core.belief.x)
+    assert np.array_equal(fast.core.belief.P, live.core.belief.P)
+    assert fast.core.stamp_ns == live.core.stamp_ns
