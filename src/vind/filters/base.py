@@ -5,6 +5,8 @@ Every filter implements :class:`BayesFilter`::
     belief = flt.predict(belief, motion_model, u, dt_s)
     result = flt.update(belief, measurement_model, z, R, mask=msg.mask, nis_gate=11.3)
     belief = result.belief
+    # or both at once (one kernel call; bit for bit the same result):
+    result = flt.step(belief, motion_model, u, dt_s, measurement_model, z, R, mask=msg.mask)
 
 Filters hold configuration only (sigma-point parameters, nothing that changes per step), so one
 filter object serves any number of beliefs and threads.
@@ -63,7 +65,8 @@ class UpdateResult(NamedTuple):
 
 @runtime_checkable
 class BayesFilter(Protocol):
-    """What a filter of the bank provides; implement these two methods to add one."""
+    """What a filter of the bank provides; implement these three methods to add one (``step``
+    may simply be ``update(predict(...), ...)``)."""
 
     def predict(
         self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
