@@ -23,8 +23,9 @@ keys from a temporary keys folder, the subscriber pinning the publisher's key). 
 * **ratios**: Vind/raw throughput (target ≥ 0.8) and Vind's added p50 latency (target
   ≤ 50 µs), plain and CURVE.
 * **per-message costs in one process** (best of several loops): raw parse, ``vind.msg.decode``
-  (parse + validation + numpy view), the receive-path checks, encode on both sides; they say
-  where Vind's time goes.
+  (parse + validation + numpy view; with the benchmark's fixed covariance, and with one that
+  changes every message), the receive-path checks, encode on both sides (Vind: the
+  ``SensorEncoder`` a publisher uses); they say where Vind's time goes.
 
 The machine is shared: raw and Vind trials alternate (both see the same moment's load), every
 figure is the best of ``repeats`` trials (highest throughput, lowest percentiles), and the
@@ -50,7 +51,14 @@ from typing import Any
 import numpy as np
 import zmq
 
-from vind.msg import MessageKind, SensorMessage, decode, encode, sensor_message, to_proto
+from vind.msg import (
+    MessageKind,
+    SensorEncoder,
+    SensorMessage,
+    decode,
+    encode,
+    sensor_message,
+)
 from vind.transport import (
     CurveContext,
     Publisher,
@@ -462,16 +470,25 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
         pb.ParseFromString(payload)
         return pb
 
+    encoder = SensorEncoder(MessageKind.POSE3D)  # what a Publisher encodes with
+
     def vind_encode() -> object:
-        pb = to_proto(make(5))
-        pb.header.seq = 1
-        return pb.SerializeToString()
+        return encoder.encode(make(5), 1)
+
+    # a covariance that changes with every message: decode cannot reuse the last one's check
+    other = encode(sensor_message(MessageKind.POSE3D, 1, [*_POSITION, *_Q_WXYZ], np.eye(6) * 0.02))
+    alternate = [payload, other]
+
+    def decode_changing_covariance() -> object:
+        alternate.reverse()
+        return decode(MessageKind.POSE3D, alternate[0])
 
     out = {
         "cost_raw_encode_us": _best_us(lambda: _raw_payload(5, 1), loops),
         "cost_vind_encode_us": _best_us(vind_encode, loops),
         "cost_raw_parse_us": _best_us(parse, loops),
         "cost_vind_decode_us": _best_us(lambda: decode(MessageKind.POSE3D, payload), loops),
+        "cost_vind_decode_changing_covariance_us": _best_us(decode_changing_covariance, loops),
     }
     ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
     inproc = TransportOptions(kind="inproc", hwm=HWM)

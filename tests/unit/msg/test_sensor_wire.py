@@ -27,6 +27,7 @@ from vind.msg import (
     to_proto,
 )
 from vind.msg import sensor as sensor_mod
+from vind.v1 import sensor_pb2
 
 # the same messages as test_sensor.py
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e9, max_value=1e9)
@@ -303,6 +304,7 @@ def test_a_repeated_covariance_is_checked_once_and_shared() -> None:
     assert decode(MessageKind.POSE3D, encode(other)).covariance[0, 0] == 0.2
     # the cached covariance does not let bad values through
     pb = to_proto(other)
+    assert isinstance(pb, sensor_pb2.Pose3D)
     pb.position.y = math.inf
     with pytest.raises(MessageError, match=r"position.y: expected a finite value"):
         decode(MessageKind.POSE3D, pb.SerializeToString())
