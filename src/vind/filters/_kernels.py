@@ -709,6 +709,40 @@ def ekf_step(
 
 
 @njit(cache=True)
+def ekf_update_into(
+    mid: int,
+    ndx: int,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """:func:`ekf_update`, bit for bit, with the update half of :func:`ekf_step` (the
+    position-only residual, the gain and Joseph update written into the caller's buffers).
+    The buffers hold the prior whenever the update is not applied (gated, nothing usable,
+    S not positive definite)."""
+    used = meas_select(iprm, z, R, mask)
+    Ru = meas_noise(R, used)
+    if _position_only(iprm, used):
+        y, H = _position_residual(mid, ndx, iprm, fprm, x, z, used)
+    else:
+        y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
+    if used.size == 0:
+        m_used = emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, Ru, used)
+        return OK, m_used, 0.0, False
+    return _ekf_gain_step(mid, x, P, y, H, Ru, used, gate, out_x, out_P, out_y, out_S, out_used)
+
+
+@njit(cache=True)
 def ukf_step(
     mid: int,
     prm: np.ndarray,

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from vind.filters._common import F64, ND, state_array
-from vind.filters._kernels import ekf_predict, ekf_step, ekf_update
+from vind.filters._kernels import ekf_predict, ekf_step, ekf_update_into
 from vind.filters.base import (
     _EMPTY,
     _I64,
@@ -104,7 +104,7 @@ class ExtendedKalmanFilter:
             np.empty((d, d)),
             np.empty(d, dtype=np.int64),
         )
-        st, m, nis, gated = ekf_update(
+        st, m, nis, gated = ekf_update_into(
             mm.kernel_id,
             mm.dim_dx,
             measurement_model.iparams,
