@@ -606,18 +606,64 @@ class ProducerOptions(_Model):
 
 
 class RangeModel(_Model):
-    """How a Range sensor's readings relate to the true distance: r = scale · d + bias_m."""
+    """How a Range sensor's readings relate to the true distance: r = scale · d + bias_m.
+
+    Fixed (the default), a reading is corrected to (r − bias_m) / scale before fusion. With
+    ``estimate_scale`` / ``estimate_bias`` the scale and bias become states of the filter
+    (appended to the motion model's, named ``<sensor>.range_scale`` and
+    ``<sensor>.range_bias_m``), starting at ``scale`` / ``bias_m`` with the given sigmas and
+    following a random walk, and the raw readings are fused with h = scale · d + bias.
+    """
 
     scale: PositiveNumber = Field(
         default=1.0,
-        description="Range scale: a reading r is corrected to (r - bias_m) / scale before fusion.",
+        description="Range scale: a reading r is corrected to (r - bias_m) / scale before fusion; "
+        "the initial value of the scale state when estimate_scale is true.",
     )
-    bias_m: Number = Field(default=0.0, description="Range bias (m) subtracted from each reading.")
+    bias_m: Number = Field(
+        default=0.0,
+        description="Range bias (m) subtracted from each reading; the initial value of the bias "
+        "state when estimate_bias is true.",
+    )
     height_difference_m: Number = Field(
         default=0.0,
         description="Height of the beacons above the antenna (m) for beacons given in the plane "
         "([x, y], and a recording's planar beacons); the range is the 3D distance.",
     )
+    estimate_scale: Bool = Field(
+        default=False,
+        description="Estimate the range scale online as a filter state (initial value scale).",
+    )
+    estimate_bias: Bool = Field(
+        default=False,
+        description="Estimate the range bias online as a filter state (initial value bias_m).",
+    )
+    scale_sigma: PositiveNumber = Field(
+        default=0.1,
+        description="Initial standard deviation of the estimated scale (0.1 = 10 %).",
+    )
+    bias_sigma_m: PositiveNumber = Field(
+        default=0.5, description="Initial standard deviation of the estimated bias (m)."
+    )
+    scale_random_walk: NonNegativeNumber = Field(
+        default=0.0,
+        description="Random-walk density of the estimated scale (1/sqrt(s)); 0 = a constant.",
+    )
+    bias_random_walk_m: NonNegativeNumber = Field(
+        default=0.0,
+        description="Random-walk density of the estimated bias (m/sqrt(s)); 0 = a constant.",
+    )
+    robust: Literal["none", "huber"] = Field(
+        default="none",
+        description="What the sensor's mahalanobis_threshold does to a range beyond it: none = "
+        "reject it, huber = fuse it down-weighted (R inflated so that its innovation "
+        "covariance grows by sqrt(NIS / threshold)); huber needs mahalanobis_threshold.",
+    )
+
+    @property
+    def estimated(self) -> bool:
+        """True if the scale or the bias is a filter state."""
+        return self.estimate_scale or self.estimate_bias
 
 
 class SensorParams(_Model):
@@ -684,6 +730,15 @@ class SensorParams(_Model):
     def _differential_or_relative(self) -> SensorParams:
         if self.differential and self.relative:
             raise ValueError("expected at most one of differential, relative, got both true")
+        if (
+            self.range_model is not None
+            and self.range_model.robust == "huber"
+            and self.mahalanobis_threshold is None
+        ):
+            raise ValueError(
+                "range_model.robust: huber down-weights the ranges beyond "
+                "mahalanobis_threshold: give mahalanobis_threshold (e.g. 9.0), or robust: none"
+            )
         return self
 
 

@@ -24,6 +24,7 @@ from vind.models.measurement import (
 from vind.models.motion import (
     KINEMATIC_QUANTITIES,
     MOTION_MODELS,
+    Augmented,
     Cv2D,
     Imu3D,
     LinearMotionModel,
@@ -40,6 +41,7 @@ __all__ = [
     "MOTION_MODELS",
     "Accel2DMeasurement",
     "Accel3DMeasurement",
+    "Augmented",
     "Cv2D",
     "Imu3D",
     "LinearMeasurement",

@@ -38,6 +38,13 @@ MOTION_IMU3D = 2
 MOTION_OMNI3D = 3
 MOTION_CV2D = 4
 MOTION_UNICYCLE2D = 5
+#: offset of an augmented model's id: ``base id + MOTION_AUGMENTED`` is the base model with k
+#: random-walk states appended to x and δx (calibration states, e.g. a range scale and bias).
+#: Its ``prm`` is the base's followed by the k random-walk densities σ and (nb_x, nb_dx, k);
+#: its ``Qc`` is the base's. F = blockdiag(F_base, I), Q = blockdiag(Q_base, diag(σ² dt)), ⊞/⊟
+#: are the base's on the head and vector arithmetic on the tail, and the kinematics are the
+#: base's with zero Jacobian columns for the extra states.
+MOTION_AUGMENTED = 100
 
 MEAS_LINEAR = 0
 MEAS_POSE = 1
@@ -52,14 +59,20 @@ IP_DIM = 2  # number of covariance components of the message (3 or 6; m for line
 IP_MASK = 3  # configured mask, bit i = component i
 IP_GRAVITY_REMOVED = 4  # accelerometer: 1 if the message has gravity removed
 IP_NX = 5  # linear: number of state entries (columns of H)
-IP_SIZE = 6
+IP_RANGE_SCALE_X = 6  # range: index in x of an estimated scale state (-1: fixed scale)
+IP_RANGE_SCALE_DX = 7  # range: its index in δx
+IP_RANGE_BIAS_X = 8  # range: index in x of an estimated bias state (-1: fixed bias)
+IP_RANGE_BIAS_DX = 9  # range: its index in δx
+IP_SIZE = 10
 
 # layout of a measurement model's float parameters ``fprm`` (rigid-body kinds)
 FP_R_BS = 0  # 9 entries, R_body_sensor row-major
 FP_T_BS = 9  # 3 entries, t_body_sensor [m]
 FP_GRAVITY = 12  # g [m/s²]
 FP_BEACON = 13  # range: beacon position in the world frame [m], 3 entries
-FP_SIZE = 16
+FP_RANGE_SCALE = 16  # range: the fixed scale when only the bias is estimated
+FP_RANGE_BIAS = 17  # range: the fixed bias [m] when only the scale is estimated
+FP_SIZE = 18
 
 # rows of the kinematic Jacobian J = ∂k/∂δx returned by ``kinematics``
 K_P = 0  # position of the body origin in the world frame (3)
@@ -763,10 +776,44 @@ def _unicycle2d(x: np.ndarray, dt: float, want_F: bool) -> tuple[np.ndarray, np.
 
 
 @njit(cache=True)
+def base_id(mid: int) -> int:
+    """The base model's id of an augmented model's (the id itself otherwise)."""
+    return mid - MOTION_AUGMENTED if mid >= MOTION_AUGMENTED else mid
+
+
+@njit(cache=True)
+def augmented_sizes(prm: np.ndarray) -> tuple[int, int, int]:
+    """(nb_x, nb_dx, k) of an augmented model: base state and error sizes, extra states."""
+    n = prm.size
+    return int(prm[n - 3]), int(prm[n - 2]), int(prm[n - 1])
+
+
+@njit(cache=True)
 def motion_f(
     mid: int, prm: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, want_F: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """x' = f(x, u, dt) and (if ``want_F``) F = ∂(f(x ⊞ δx) ⊟ f(x))/∂δx."""
+    if mid < MOTION_AUGMENTED:
+        return _motion_f_base(mid, prm, x, u, dt, want_F)
+    # augmented: the base on the head (its kernels read only the leading entries of prm), the
+    # random-walk tail held: x_tail' = x_tail, F = blockdiag(F_base, I)
+    nb_x, nb_dx, k = augmented_sizes(prm)
+    xh, Fh = _motion_f_base(mid - MOTION_AUGMENTED, prm, x[0:nb_x].copy(), u, dt, want_F)
+    xn = x.copy()
+    put(xn[0:nb_x], xh)
+    if not want_F:
+        return xn, Fh
+    F = np.eye(nb_dx + k)
+    for i in range(nb_dx):
+        for j in range(nb_dx):
+            F[i, j] = Fh[i, j]
+    return xn, F
+
+
+@njit(cache=True)
+def _motion_f_base(
+    mid: int, prm: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float, want_F: bool
+) -> tuple[np.ndarray, np.ndarray]:
     if mid == MOTION_PLANAR_IMU:
         return _planar_imu(x, u, dt, want_F)
     if mid == MOTION_IMU3D:
@@ -790,6 +837,26 @@ def motion_Q(
     mid: int, prm: np.ndarray, Qc: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float
 ) -> np.ndarray:
     """Discrete process noise Q of one step of length dt (error-state dimension)."""
+    if mid < MOTION_AUGMENTED:
+        return _motion_Q_base(mid, prm, Qc, x, u, dt)
+    # augmented: Q = blockdiag(Q_base, diag(σ² dt)), σ the random-walk densities [unit/√s]
+    nb_x, nb_dx, k = augmented_sizes(prm)
+    Qh = _motion_Q_base(mid - MOTION_AUGMENTED, prm, Qc, x[0:nb_x].copy(), u, dt)
+    Q = np.zeros((nb_dx + k, nb_dx + k))
+    for i in range(nb_dx):
+        for j in range(nb_dx):
+            Q[i, j] = Qh[i, j]
+    base = prm.size - 3 - k
+    for i in range(k):
+        s = prm[base + i]
+        Q[nb_dx + i, nb_dx + i] = s * s * dt
+    return Q
+
+
+@njit(cache=True)
+def _motion_Q_base(
+    mid: int, prm: np.ndarray, Qc: np.ndarray, x: np.ndarray, u: np.ndarray, dt: float
+) -> np.ndarray:
     if mid == MOTION_LINEAR:
         return Qc.copy()  # given per step
     if mid == MOTION_IMU3D:
@@ -821,6 +888,7 @@ def motion_Q(
 @njit(cache=True)
 def _wrap_indices(mid: int) -> tuple[int, int]:
     """Range [lo, hi) of the angle components of a vector-state model (hi = lo if none)."""
+    mid = base_id(mid)
     if mid == MOTION_PLANAR_IMU:
         return 4, 5
     if mid == MOTION_OMNI3D:
@@ -832,13 +900,16 @@ def _wrap_indices(mid: int) -> tuple[int, int]:
 
 @njit(cache=True)
 def boxplus(mid: int, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
-    """x ⊞ δx: vector addition, angles wrapped, quaternion q ⊗ Exp(δθ)."""
-    if mid == MOTION_IMU3D:
-        xn = np.empty(16)
+    """x ⊞ δx: vector addition, angles wrapped, quaternion q ⊗ Exp(δθ).
+
+    An augmented model's tail (after the base's entries) is a vector: for imu3d it continues
+    the bias block, otherwise the whole state is a vector whose angles are the base's."""
+    if base_id(mid) == MOTION_IMU3D:
+        xn = np.empty(x.size)
         put(xn[0:6], lin2(x[0:6], 1.0, dx[0:6], 1.0))
         q = quat_mul(x[6:10], quat_exp(dx[6:9]))
         put(xn[6:10], vscale(q, 1.0 / math.sqrt(dot(q, q))))
-        put(xn[10:16], lin2(x[10:16], 1.0, dx[9:15], 1.0))
+        put(xn[10:], lin2(x[10:], 1.0, dx[9:], 1.0))
         return xn
     xn = lin2(x, 1.0, dx, 1.0)
     lo, hi = _wrap_indices(mid)
@@ -850,11 +921,11 @@ def boxplus(mid: int, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
 @njit(cache=True)
 def boxminus(mid: int, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """x1 ⊟ x2 (so that x2 ⊞ (x1 ⊟ x2) = x1): angles wrapped, quaternion Log(q2⁻¹ ⊗ q1)."""
-    if mid == MOTION_IMU3D:
-        d = np.empty(15)
+    if base_id(mid) == MOTION_IMU3D:
+        d = np.empty(x1.size - 1)
         put(d[0:6], lin2(x1[0:6], 1.0, x2[0:6], -1.0))
         put(d[6:9], quat_log(quat_mul(quat_conj(x2[6:10]), x1[6:10])))
-        put(d[9:15], lin2(x1[10:16], 1.0, x2[10:16], -1.0))
+        put(d[9:], lin2(x1[10:], 1.0, x2[10:], -1.0))
         return d
     d = lin2(x1, 1.0, x2, -1.0)
     lo, hi = _wrap_indices(mid)
@@ -875,8 +946,10 @@ def kinematics(
 
     Returns p_world (3), R_world_body (3, 3), v_body (3), ω_body (3), a_body (3) and
     J = ∂(p, δθ, v_b, ω_b, a_b)/∂δx, shape (15, ndx). Quantities a model does not hold are zero
-    with zero rows (the Python layer refuses masks that would need them).
+    with zero rows (the Python layer refuses masks that would need them). An augmented model's
+    are its base's, with zero columns for the extra states.
     """
+    mid = base_id(mid)
     p = np.zeros(3)
     vb = np.zeros(3)
     wb = np.zeros(3)
@@ -1033,8 +1106,17 @@ def meas_residual(
     if kind == MEAS_RANGE:
         d = lin3(p, 1.0, mv(Rwb, t), 1.0, fprm[FP_BEACON : FP_BEACON + 3], -1.0)
         rng = math.sqrt(dot(d, d))
-        e[0] = z[0] - rng  # h = ‖p + R t − b‖
-        uvec = vscale(d, 1.0 / max(rng, 1e-12))
+        si = iprm[IP_RANGE_SCALE_X]
+        bi = iprm[IP_RANGE_BIAS_X]
+        estimated = si >= 0 or bi >= 0 or fprm[FP_RANGE_SCALE] != 1.0 or fprm[FP_RANGE_BIAS] != 0.0
+        sc = 1.0
+        if estimated:  # h = s ‖p + R t − b‖ + bias, s and bias states or fixed values
+            sc = x[si] if si >= 0 else fprm[FP_RANGE_SCALE]
+            bias = x[bi] if bi >= 0 else fprm[FP_RANGE_BIAS]
+            e[0] = z[0] - (sc * rng + bias)
+        else:
+            e[0] = z[0] - rng  # h = ‖p + R t − b‖
+        uvec = vscale(d, sc / max(rng, 1e-12))
         G = mm(Rwb, skew(vscale(t, -1.0)))
         gu = mtv(G, uvec)
         for j in range(3):
@@ -1044,6 +1126,11 @@ def meas_residual(
         D1 = np.zeros((1, K_SIZE))
         put(D1[0], D[0])
         H = mm(D1, J) if want_H else np.empty((0, 0))
+        if want_H and estimated:
+            if si >= 0:
+                H[0, iprm[IP_RANGE_SCALE_DX]] += rng  # ∂h/∂s = ‖·‖
+            if bi >= 0:
+                H[0, iprm[IP_RANGE_BIAS_DX]] += 1.0  # ∂h/∂bias = 1
         return y, H
     RbsT = np.ascontiguousarray(Rbs.T)
     if kind == MEAS_POSE:

@@ -16,7 +16,9 @@ What each rigid-body model predicts (k = the motion model's body kinematics, see
 * Accel: a_s = R_bsᵀ (a_b + ω × (ω × t_bs)) with gravity removed, or the specific force
   f_s = R_bsᵀ (a_b + ω × (ω × t_bs) − R_wbᵀ g_w) (g_w = (0, 0, −g)) as an accelerometer reads it.
   No motion model holds angular acceleration, so the angular components cannot be used.
-* Range: ‖p + R_wb t_bs − b‖ to a beacon b known in the world frame.
+* Range: s ‖p + R_wb t_bs − b‖ + c to a beacon b known in the world frame, with the range
+  scale s and bias c either fixed (default 1 and 0) or states of an augmented motion model
+  (:class:`~vind.models.Augmented`), estimated with the rest.
 * Linear: z = H x.
 
 At each update the components used are those in both the model's mask and the message's mask
@@ -26,6 +28,7 @@ measurement instead of poisoning it).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
@@ -156,6 +159,7 @@ class MeasurementModel:
         iprm[_k.IP_MASK] = bits
         iprm[_k.IP_GRAVITY_REMOVED] = 1 if gravity_removed else 0
         iprm[_k.IP_NX] = motion_model.dim_x
+        iprm[_k.IP_RANGE_SCALE_X : _k.IP_RANGE_BIAS_DX + 1] = -1  # no range scale/bias states
         self.iparams: NDArray[np.int64] = iprm
         self._R_shape = (dim, dim)
         self._z_shape = (self.value_size,)
@@ -352,7 +356,20 @@ class Accel2DMeasurement(Accel3DMeasurement):
 
 
 class RangeMeasurement(MeasurementModel):
-    """Range [m] from the sensor (at t_body_sensor) to a beacon at a known world position."""
+    """Range [m] from the sensor (at t_body_sensor) to a beacon at a known world position.
+
+    h(x) = s ‖p + R_wb t_bs − b‖ + c: the range scale s and bias c [m] are fixed values
+    (``scale``, ``bias_m``) or states of the motion model, named by ``scale_state`` and
+    ``bias_state`` (e.g. an :class:`~vind.models.Augmented` model's ``radio.range_scale``);
+    H then has the columns ∂h/∂s = ‖·‖ and ∂h/∂c = 1 besides the geometry's.
+
+    Args:
+        motion_model: the motion model whose state is observed.
+        beacon_world: the beacon's position in the world frame [m].
+        t_body_sensor: the antenna's lever arm in the body frame [m].
+        scale, bias_m: the fixed scale (> 0) and bias used when not estimated.
+        scale_state, bias_state: names of the states holding the scale and the bias, or None.
+    """
 
     kind = _k.MEAS_RANGE
     components = ("range",)
@@ -364,6 +381,11 @@ class RangeMeasurement(MeasurementModel):
         motion_model: MotionModel,
         beacon_world: ArrayLike,
         t_body_sensor: ArrayLike | None = None,
+        *,
+        scale: float = 1.0,
+        bias_m: float = 0.0,
+        scale_state: str | None = None,
+        bias_state: str | None = None,
     ) -> None:
         b = np.array(beacon_world, dtype=np.float64).reshape(-1)
         if b.size != 3 or not np.all(np.isfinite(b)):
@@ -376,8 +398,47 @@ class RangeMeasurement(MeasurementModel):
             and "orientation" not in motion_model.kinematics
         ):
             raise EstimationError("RangeMeasurement: a lever arm needs the orientation")
+        if not (math.isfinite(scale) and scale > 0.0):
+            raise EstimationError(f"RangeMeasurement.scale: expected a value > 0, got {scale}")
+        if not math.isfinite(bias_m):
+            raise EstimationError(f"RangeMeasurement.bias_m: expected a finite value, got {bias_m}")
         super().__init__(motion_model, None, None, t_body_sensor, extra=b.tolist())
         self.beacon_world = b
+        self.scale = float(scale)
+        self.bias_m = float(bias_m)
+        self.scale_state = scale_state
+        self.bias_state = bias_state
+        self.fparams[_k.FP_RANGE_SCALE] = self.scale
+        self.fparams[_k.FP_RANGE_BIAS] = self.bias_m
+        for name, ix, idx in (
+            (scale_state, _k.IP_RANGE_SCALE_X, _k.IP_RANGE_SCALE_DX),
+            (bias_state, _k.IP_RANGE_BIAS_X, _k.IP_RANGE_BIAS_DX),
+        ):
+            if name is None:
+                self.iparams[ix] = self.iparams[idx] = -1
+                continue
+            if name not in motion_model.state_names or name not in motion_model.error_names:
+                raise EstimationError(
+                    f"RangeMeasurement: motion model {motion_model.name!r} has no state "
+                    f"{name!r} (an Augmented model holds calibration states); states are "
+                    + ", ".join(motion_model.state_names)
+                )
+            self.iparams[ix] = motion_model.state_names.index(name)
+            self.iparams[idx] = motion_model.error_names.index(name)
+        if scale_state is not None and scale_state == bias_state:
+            raise EstimationError("RangeMeasurement: the scale and the bias need two states")
+
+    @property
+    def models_scale_and_bias(self) -> bool:
+        """True if h includes a scale or bias (estimated, or fixed other than 1 and 0): the
+        readings are then fused raw, not corrected by the range stream."""
+        ip = self.iparams
+        return bool(
+            ip[_k.IP_RANGE_SCALE_X] >= 0
+            or ip[_k.IP_RANGE_BIAS_X] >= 0
+            or self.scale != 1.0
+            or self.bias_m != 0.0
+        )
 
 
 class LinearMeasurement(MeasurementModel):

@@ -15,12 +15,15 @@ State layouts (``state_names``; ``error_names`` when the covariance is smaller t
 * ``cv2d``: [x, y, yaw, vx, vy, yaw_rate] (velocity in the body frame); no input.
 * ``unicycle2d``: [x, y, yaw, v, yaw_rate]; no input.
 * ``linear``: x' = F x + B u with fixed per-step F, B, Q.
+
+:class:`Augmented` appends random-walk states (sensor calibration: a range scale and bias) to
+any of these: the base's layout followed by the extra states, in x and in δx.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,6 +34,7 @@ from vind.models import _kernels as _k
 __all__ = [
     "KINEMATIC_QUANTITIES",
     "MOTION_MODELS",
+    "Augmented",
     "Cv2D",
     "Imu3D",
     "LinearMotionModel",
@@ -103,8 +107,8 @@ class MotionModel:
             Q for ``linear``, unused by ``imu3d`` (which builds Q from its noise densities).
     """
 
-    name: ClassVar[str] = ""
-    kernel_id: ClassVar[int] = -1
+    name: str = ""
+    kernel_id: int = -1
     state_names: tuple[str, ...] = ()
     error_names: tuple[str, ...] = ()
     angle_indices: tuple[int, ...] = ()
@@ -408,6 +412,86 @@ class LinearMotionModel(MotionModel):
         self.B_matrix: FloatArray = np.ascontiguousarray(Bm)
         prm = np.concatenate([[n, Bm.shape[1]], Fm.reshape(-1), Bm.reshape(-1)])
         super().__init__(prm, _noise_matrix(Q, [0.0] * n, "linear.Q"))
+
+
+class Augmented(MotionModel):
+    """A motion model with k random-walk states appended (calibration states).
+
+    x = [x_base, c₁ … c_k], δx = [δx_base, δc₁ … δc_k]; the base model's time update, inputs,
+    kinematics and angles apply to the head, the extra states follow a random walk:
+
+        c' = c,   F = blockdiag(F_base, I_k),   Q = blockdiag(Q_base, diag(σ² dt))
+
+    with σ the random-walk density of each extra state [unit/√s]. Measurement models read the
+    extra states by index (e.g. :class:`~vind.models.RangeMeasurement`'s scale and bias); the
+    kernels see the base's id plus ``MOTION_AUGMENTED``.
+
+    Args:
+        base: the motion model to extend (not itself augmented).
+        extra_names: names of the extra states, e.g. ``("radio.range_scale",
+            "radio.range_bias_m")``; they must differ from the base's state names.
+        random_walk: σ of each extra state [unit/√s], ≥ 0.
+        initial: neutral value of each extra state (``initial_state``), default 0.
+    """
+
+    def __init__(
+        self,
+        base: MotionModel,
+        extra_names: Sequence[str],
+        random_walk: ArrayLike,
+        initial: ArrayLike | None = None,
+    ) -> None:
+        if isinstance(base, Augmented) or base.kernel_id >= _k.MOTION_AUGMENTED:
+            raise EstimationError("Augmented: the base model is already augmented")
+        names = tuple(str(n) for n in extra_names)
+        k = len(names)
+        if k == 0:
+            raise EstimationError("Augmented: expected at least one extra state")
+        clash = sorted(
+            set(names) & set(base.state_names) | {n for n in names if names.count(n) > 1}
+        )
+        if clash:
+            raise EstimationError(f"Augmented: state names must be unique, repeated: {clash}")
+        sigma = _vector(random_walk, k, "Augmented.random_walk")
+        if np.any(sigma < 0.0):
+            raise EstimationError(
+                f"Augmented.random_walk: expected densities ≥ 0, got {sigma.tolist()}"
+            )
+        self.base = base
+        self.extra_names = names
+        self.random_walk: FloatArray = sigma
+        self.extra_initial: FloatArray = (
+            np.zeros(k) if initial is None else _vector(initial, k, "Augmented.initial")
+        )
+        self.name = base.name
+        self.kernel_id = base.kernel_id + _k.MOTION_AUGMENTED
+        self.state_names = base.state_names + names
+        self.error_names = base.error_names + names
+        self.angle_indices = base.angle_indices
+        self.input_names = base.input_names
+        self.kinematics = base.kinematics
+        self.two_d = bool(getattr(base, "two_d", False))
+        prm = np.concatenate([base.params, sigma, [base.dim_x, base.dim_dx, k]])
+        super().__init__(prm, base.Qc)
+
+    def extra_index(self, name: str) -> tuple[int, int]:
+        """(index in x, index in δx) of an extra state."""
+        if name not in self.extra_names:
+            raise EstimationError(
+                f"Augmented: no extra state {name!r}; extra states are "
+                + ", ".join(self.extra_names)
+            )
+        i = self.extra_names.index(name)
+        return self.base.dim_x + i, self.base.dim_dx + i
+
+    def initial_state(self) -> FloatArray:
+        return np.concatenate([self.base.initial_state(), self.extra_initial])
+
+    def __repr__(self) -> str:
+        return (
+            f"Augmented({self.base!r}, extra={list(self.extra_names)}, "
+            f"random_walk={self.random_walk.tolist()})"
+        )
 
 
 MOTION_MODELS: dict[str, Callable[..., MotionModel]] = {

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vind.filters._kernels import ekf_predict, ekf_update, ukf_predict, ukf_update
+from vind.filters._kernels import ekf_predict, ekf_update, ekf_update_into, ukf_predict, ukf_update
 from vind.models._kernels import OK, kinematics, mv
 
 ROLE_ACCEL = 0
@@ -117,7 +117,7 @@ def run_sequence(
     s_noise_on: np.ndarray,  # (S,) 0/1: configured noise replaces the message's
     s_noise: np.ndarray,  # (S, 6, 6)
     s_gate: np.ndarray,
-    s_range: np.ndarray,  # (S, 4): scale, bias, has variance (0/1), variance
+    s_range: np.ndarray,  # (S, 5): scale, bias, has variance (0/1), variance, Huber (0/1)
     m_iprm: np.ndarray,
     m_fprm: np.ndarray,
     period_ns: int,
@@ -126,7 +126,7 @@ def run_sequence(
     out_x: np.ndarray,
     out_P: np.ndarray,
     ev_outcome: np.ndarray,
-    s_nis: np.ndarray,  # (S, 3) out: sum, count, last
+    s_nis: np.ndarray,  # (S, 4) out: sum, count, last, down-weighted (Huber) updates
     fin_x: np.ndarray,
     fin_P: np.ndarray,
     fin_in: np.ndarray,  # (2, 3) out: latest accel, gyro
@@ -273,7 +273,7 @@ def run_sequence(
                     oS = np.empty((d, d))
                     ou = np.empty(d, dtype=np.int64)
                     if fkind == FILTER_EKF:
-                        st, m_used, nis, gated = ekf_update(
+                        st, m_used, nis, gated = ekf_update_into(
                             mid, ndx, m_iprm[mrow], m_fprm[mrow], xp, Pp, z, R, bits,
                             s_gate[k], ox, oP, oy, oS, ou,
                         )  # fmt: skip
@@ -289,7 +289,30 @@ def run_sequence(
                         s_nis[k, 0] += nis
                         s_nis[k, 1] += 1.0
                         s_nis[k, 2] = nis
-                        if gated:
+                        if gated and role == ROLE_RANGE and s_range[k, 4] == 1.0:
+                            # Huber (FusionCore._apply_range): R' = R + (d/c − 1) S
+                            w = math.sqrt(nis / s_gate[k])
+                            R2 = np.empty((1, 1))
+                            R2[0, 0] = R[0, 0] + (w - 1.0) * oS[0, 0]
+                            if fkind == FILTER_EKF:
+                                st, m_used, _nis2, gated = ekf_update(
+                                    mid, ndx, m_iprm[mrow], m_fprm[mrow], xp, Pp, z, R2, bits,
+                                    math.inf, ox, oP, oy, oS, ou,
+                                )  # fmt: skip
+                            else:
+                                st, m_used, _nis2, gated = ukf_update(
+                                    mid, ndx, m_iprm[mrow], m_fprm[mrow], xp, Pp, z, R2, bits,
+                                    math.inf, ukf_prm[0], ukf_prm[1], ukf_prm[2], ox, oP, oy,
+                                    oS, ou,
+                                )  # fmt: skip
+                            if st != OK or m_used == 0:
+                                ev_outcome[i] = UNUSABLE
+                            else:
+                                s_nis[k, 3] += 1.0
+                                fused += 1
+                                x, P = ox, oP
+                                ev_outcome[i] = APPLIED
+                        elif gated:
                             rejected += 1
                             ev_outcome[i] = GATED
                         else:

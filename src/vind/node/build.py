@@ -8,7 +8,11 @@ node and ``vind replay`` are configured by the same code.
 A ``Range`` sensor becomes one :class:`~vind.node.fusion.RangeStream` with a range model per
 beacon (its ``producer_options.beacons``, else the beacons of the recording it is replayed
 from, passed in as ``beacons``), bound by a :class:`RangeBinding` (ranges come from recordings
-only: no transport topic).
+only: no transport topic). A Range sensor whose ``range_model`` estimates its scale or bias
+adds those states to the filter: the motion model becomes an
+:class:`~vind.models.Augmented` one (states ``<sensor>.range_scale``, ``<sensor>.range_bias_m``
+after the base's), every stream is built against it, and the initial belief gets the
+configured initial values and sigmas.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from vind.geometry import quat_from_rotvec
 from vind.models import (
     Accel2DMeasurement,
     Accel3DMeasurement,
+    Augmented,
     Imu3D,
     MeasurementModel,
     MotionModel,
@@ -55,6 +60,7 @@ __all__ = [
     "build_fusion",
     "build_motion_model",
     "range_recording_topic",
+    "range_state_names",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -232,6 +238,43 @@ def range_recording_topic(sensor: Sensor) -> str:
     return str(sensor.params.driver.options.get("topic", sensor.topic))
 
 
+def range_state_names(sensor: Sensor) -> tuple[str | None, str | None]:
+    """Names of a Range sensor's estimated scale and bias states (None: fixed)."""
+    rm = sensor.params.range_model or RangeModel()
+    return (
+        f"{sensor.name}.range_scale" if rm.estimate_scale else None,
+        f"{sensor.name}.range_bias_m" if rm.estimate_bias else None,
+    )
+
+
+def _calibration_states(
+    f: Filter, config: VindConfig
+) -> tuple[list[str], list[float], list[float], list[float]]:
+    """The estimated range scales and biases of a filter's Range sensors: names, random-walk
+    densities, initial values and initial sigmas."""
+    names: list[str] = []
+    walk: list[float] = []
+    init: list[float] = []
+    sigma: list[float] = []
+    for sensor_name in (*f.inputs, *f.measurements):
+        sensor = config.sensor(sensor_name)
+        rm = sensor.params.range_model
+        if sensor.message != RANGE_MESSAGE or rm is None:
+            continue
+        scale_state, bias_state = range_state_names(sensor)
+        if scale_state is not None:
+            names.append(scale_state)
+            walk.append(rm.scale_random_walk)
+            init.append(rm.scale)
+            sigma.append(rm.scale_sigma)
+        if bias_state is not None:
+            names.append(bias_state)
+            walk.append(rm.bias_random_walk_m)
+            init.append(rm.bias_m)
+            sigma.append(rm.bias_sigma_m)
+    return names, walk, init, sigma
+
+
 def _range_stream(
     mm: MotionModel,
     sensor: Sensor,
@@ -241,6 +284,7 @@ def _range_stream(
     """A Range sensor's core stream: one range model per beacon."""
     p = sensor.params
     rm = p.range_model or RangeModel()
+    scale_state, bias_state = range_state_names(sensor)
     given = p.producer_options.beacons if p.producer_options is not None else None
     if given is not None:  # the checks made the keys integer ids
         where = {int(k): tuple(v) for k, v in given.items()}
@@ -258,7 +302,18 @@ def _range_stream(
         # leaves the antenna at height t_z)
         b = [*pos, rm.height_difference_m + float(t[2])] if len(pos) == 2 else list(pos)
         try:
-            models[beacon] = RangeMeasurement(mm, b, t)
+            if rm.estimated:  # the model holds h = scale · d + bias: raw readings are fused
+                models[beacon] = RangeMeasurement(
+                    mm,
+                    b,
+                    t,
+                    scale=1.0 if rm.estimate_scale else rm.scale,
+                    bias_m=0.0 if rm.estimate_bias else rm.bias_m,
+                    scale_state=scale_state,
+                    bias_state=bias_state,
+                )
+            else:
+                models[beacon] = RangeMeasurement(mm, b, t)
         except EstimationError as err:
             raise ConfigError(f"sensors.{sensor.name}: beacon {beacon}: {err}") from err
     try:
@@ -267,11 +322,12 @@ def _range_stream(
             sensor.name,
             models,
             variance_m2=None if p.use_message_covariance else float(stream.covariance()[0, 0]),
-            scale=rm.scale,
-            bias_m=rm.bias_m,
+            scale=1.0 if rm.estimated else rm.scale,
+            bias_m=0.0 if rm.estimated else rm.bias_m,
             nis_gate=p.mahalanobis_threshold,
             time_offset_ns=round(p.time_offset_s * 1e9),
             timeout_s=p.timeout_s,
+            huber=rm.robust == "huber",
         )
     except EstimationError as err:
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
@@ -327,7 +383,14 @@ def build_fusion(
             component the motion model cannot predict), naming the sensor.
     """
     f = config.filter(filter_name)
-    mm = build_motion_model(f, config)
+    base = build_motion_model(f, config)
+    extra, walk, extra_x0, extra_sigma = _calibration_states(f, config)
+    mm: MotionModel = base
+    if extra:
+        try:
+            mm = Augmented(base, extra, walk, extra_x0)
+        except EstimationError as err:
+            raise ConfigError(f"filters.{f.name}: {err}") from err
     flt = build_filter(f)
     inputs: list[InputStream] = []
     measurements: list[MeasurementStream] = []
@@ -381,7 +444,14 @@ def build_fusion(
                         relative=p.relative,
                     )
                 )
-    x0, P0 = _initial_belief(f, mm)
+    x0, P0 = _initial_belief(f, base)
+    if extra:  # the calibration states: configured initial values, independent of the rest
+        nb = P0.shape[0]
+        k = len(extra)
+        P = np.zeros((nb + k, nb + k))
+        P[:nb, :nb] = P0
+        P[nb:, nb:] = np.diag(np.square(extra_sigma))
+        x0, P0 = np.concatenate([x0, extra_x0]), P
     for key, value in (initial_state or {}).items():
         if key not in mm.state_names:
             raise ConfigError(

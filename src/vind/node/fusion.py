@@ -171,7 +171,13 @@ class RangeStream:
     A reading r to beacon b is corrected to z = (r − bias_m) / scale with variance
     σ² / scale² (σ² the configured variance, or the reading's own), then fused with
     ``models[b]`` (h(x) = ‖p + R_wb t_bs − b‖). Readings of unknown beacons, or without a
-    variance when none is configured, are unusable.
+    variance when none is configured, are unusable. When the range models hold the scale and
+    bias themselves (estimated as states, see :class:`~vind.models.RangeMeasurement`), the
+    stream's scale and bias are 1 and 0: the raw reading r with its variance σ² is fused.
+
+    With ``huber``, a reading whose NIS exceeds the gate is down-weighted instead of dropped
+    (Huber's weight on the Mahalanobis distance d = √NIS with threshold c = √gate): it is fused
+    with R' = R + (d/c − 1) S, i.e. with its innovation covariance inflated to S' = (d/c) S.
 
     Attributes:
         name: stream name (unique in the core).
@@ -182,6 +188,8 @@ class RangeStream:
         nis_gate: Mahalanobis (NIS) threshold; None = no gating.
         time_offset_ns: added to the stamps.
         timeout_s: missing after this long without data.
+        huber: down-weight the readings beyond the gate instead of rejecting them (needs
+            ``nis_gate``).
     """
 
     name: str
@@ -193,10 +201,27 @@ class RangeStream:
     nis_gate: float | None = None
     time_offset_ns: int = 0
     timeout_s: float = 1.0
+    huber: bool = False
 
     def __post_init__(self) -> None:
         if not self.models:
             raise EstimationError(f"fusion: range stream {self.name!r} has no beacons")
+        raw = {bool(getattr(m, "models_scale_and_bias", False)) for m in self.models.values()}
+        if len(raw) > 1:
+            raise EstimationError(
+                f"fusion: range stream {self.name!r}: either every beacon's range model holds "
+                "the scale and bias or none does"
+            )
+        if raw == {True} and (self.scale != 1.0 or self.bias_m != 0.0):
+            raise EstimationError(
+                f"fusion: range stream {self.name!r}: its range models hold the scale and bias "
+                f"(estimated or fixed), so the stream must not correct the readings too "
+                f"(expected scale 1 and bias 0, got {self.scale} and {self.bias_m})"
+            )
+        if self.huber and self.nis_gate is None:
+            raise EstimationError(
+                f"fusion: range stream {self.name!r}: Huber down-weighting needs a NIS gate"
+            )
         if not (math.isfinite(self.scale) and self.scale > 0):
             raise EstimationError(
                 f"fusion: range stream {self.name!r}: expected a scale > 0, got {self.scale}"
@@ -219,6 +244,8 @@ class StreamStats:
     waiting: int = 0
     unusable: int = 0
     duplicate: int = 0
+    #: applied updates down-weighted (Huber) because their NIS exceeded the gate
+    downweighted: int = 0
     last_stamp_ns: int | None = None
     last_nis: float = math.nan
     nis_sum: float = 0.0
@@ -561,7 +588,7 @@ class FusionCore:
         noise_on = np.zeros(n_streams, dtype=np.int64)
         noise = np.zeros((n_streams, 6, 6))
         gate = np.full(n_streams, math.inf)
-        rng = np.zeros((n_streams, 4))
+        rng = np.zeros((n_streams, 5))
         rng[:, 0] = 1.0
         models: list[MeasurementModel] = []
         model_row = np.full(n_streams, -1, dtype=np.int64)
@@ -588,7 +615,13 @@ class FusionCore:
             size[i] = (1, 1)
             gate[i] = gate_value(r.nis_gate)
             has_var = r.variance_m2 is not None
-            rng[i] = (r.scale, r.bias_m, 1.0 if has_var else 0.0, r.variance_m2 or 0.0)
+            rng[i] = (
+                r.scale,
+                r.bias_m,
+                1.0 if has_var else 0.0,
+                r.variance_m2 or 0.0,
+                1.0 if r.huber else 0.0,
+            )
             beacon_rows[i] = {}
             for beacon, model in r.models.items():
                 beacon_rows[i][beacon] = len(models)
@@ -670,7 +703,7 @@ class FusionCore:
         out_x = np.zeros((cap, mm.dim_x))
         out_P = np.zeros((cap, mm.dim_dx, mm.dim_dx))
         outcome = np.zeros(total, dtype=np.int64)
-        s_nis = np.zeros((n_streams, 3))
+        s_nis = np.zeros((n_streams, 4))
         s_nis[:, 2] = math.nan
         fin_x = np.zeros(mm.dim_x)
         fin_P = np.zeros((mm.dim_dx, mm.dim_dx))
@@ -721,6 +754,7 @@ class FusionCore:
             st.waiting += int(counts[i, 3])
             st.unusable += int(counts[i, 4])
             st.duplicate += int(counts[i, 5])
+            st.downweighted += int(s_nis[i, 3])
             if s_nis[i, 1]:
                 st.nis_sum += float(s_nis[i, 0])
                 st.nis_count += int(s_nis[i, 1])
@@ -913,14 +947,28 @@ class FusionCore:
             st.last_nis = res.nis
             st.nis_sum += res.nis
             st.nis_count += 1
-        if res.gated:
+        belief = res.belief
+        if res.gated and spec.huber and spec.nis_gate is not None:
+            # Huber: R' = R + (d/c − 1) S so that S' = (d/c) S, d = √NIS, c = √gate
+            w = math.sqrt(res.nis / float(spec.nis_gate))
+            R2 = R + (w - 1.0) * float(res.S[0, 0])
+            try:
+                res2 = self.filter.update(prior, model, [z], [[R2]])
+            except EstimationError:
+                return unchanged, Outcome.UNUSABLE
+            if res2.used.size == 0:
+                return unchanged, Outcome.UNUSABLE
+            if not replay:
+                st.downweighted += 1
+            belief = res2.belief
+        elif res.gated:
             if not replay:
                 self.rejected += 1
             return unchanged, Outcome.GATED
         if not replay:
             self.fused += 1
         return _State(
-            stamp, res.belief, s.accel, s.gyro, s.previous_pose, s.first_pose
+            stamp, belief, s.accel, s.gyro, s.previous_pose, s.first_pose
         ), Outcome.APPLIED
 
     def warm_up(self) -> None:

@@ -11,6 +11,7 @@ from vind.errors import EstimationError
 from vind.models import (
     Accel2DMeasurement,
     Accel3DMeasurement,
+    Augmented,
     Cv2D,
     Imu3D,
     LinearMeasurement,
@@ -77,6 +78,32 @@ for _mm in (PlanarImu(), Imu3D()):
 CASES.append(("accel3d-sf", Accel3DMeasurement(Omni3D(), 0b111, R_BS, T_BS, gravity_removed=False)))
 CASES.append(("accel3d", Accel3DMeasurement(Omni3D(), None, R_BS, T_BS)))
 CASES.append(("accel2d", Accel2DMeasurement(Omni3D(), None, R_BS, T_BS, gravity_removed=False)))
+# ranges with the scale and bias as states of an augmented model (and the other model kinds on
+# an augmented state: zero columns for the calibration states)
+_CAL = ("radio.range_scale", "radio.range_bias_m")
+for _base in (PlanarImu(), Imu3D(), Omni3D(), Cv2D(), Unicycle2D()):
+    _aug = Augmented(_base, _CAL, [1e-3, 1e-2], [1.0, 0.0])
+    CASES.append(
+        (
+            f"range-estimated-{_base.name}",
+            RangeMeasurement(_aug, [3.0, -1.0, 2.0], T_BS, scale_state=_CAL[0], bias_state=_CAL[1]),
+        )
+    )
+    CASES.append((f"pose3d-augmented-{_base.name}", Pose3DMeasurement(_aug, None, R_BS, T_BS)))
+_AUG = Augmented(Cv2D(), ("b",), [1e-2])
+CASES.append(
+    ("range-bias-only", RangeMeasurement(_AUG, [3.0, -1.0, 2.0], scale=1.07, bias_state="b"))
+)
+_AUG_S = Augmented(Omni3D(), ("s",), [1e-2], [1.0])
+CASES.append(
+    (
+        "range-scale-only",
+        RangeMeasurement(_AUG_S, [3.0, -1.0, 2.0], T_BS, bias_m=0.2, scale_state="s"),
+    )
+)
+CASES.append(
+    ("range-fixed-affine", RangeMeasurement(Cv2D(), [3.0, -1.0, 2.0], scale=1.1, bias_m=-0.4))
+)
 
 
 @pytest.mark.parametrize(("name", "meas"), CASES, ids=[c[0] for c in CASES])
@@ -226,3 +253,39 @@ def test_registry_by_message_name() -> None:
     assert isinstance(measurement_model_from_name("twist2d", mm, mask=0b011), Twist2DMeasurement)
     with pytest.raises(EstimationError, match="unknown measurement model 'Imu'"):
         measurement_model_from_name("Imu", mm)
+
+
+def test_range_scale_and_bias_states() -> None:
+    """h = s d + c with s, c read from the state; fixed values reproduce the plain model."""
+    aug = Augmented(Cv2D(), _CAL, [0.0, 0.0], [1.0, 0.0])
+    est = RangeMeasurement(aug, [3.0, 4.0, 0.0], scale_state=_CAL[0], bias_state=_CAL[1])
+    x = np.array([0.0, 0.0, 0.3, 1.0, 0.0, 0.0, 1.05, 0.3])
+    y, H, _, _ = est.linearize(x, [5.0], [[0.01]])
+    assert y[0] == pytest.approx(5.0 - (1.05 * 5.0 + 0.3))
+    assert H[0, 6] == pytest.approx(5.0) and H[0, 7] == 1.0  # ∂h/∂s = d, ∂h/∂c = 1
+    np.testing.assert_allclose(H[0, :2], -1.05 * np.array([3.0, 4.0]) / 5.0)
+    # fixed scale 1 and bias 0: exactly the plain range model (same bits)
+    lever = [0.3, -0.2, 0.0]
+    plain = RangeMeasurement(Cv2D(), [3.0, 4.0, 0.0], lever)
+    same = RangeMeasurement(aug, [3.0, 4.0, 0.0], lever)
+    assert not plain.models_scale_and_bias and not same.models_scale_and_bias
+    assert est.models_scale_and_bias
+    xb = x[:6]
+    yp, Hp, _, _ = plain.linearize(xb, [5.0], [[0.01]])
+    ys, Hs, _, _ = same.linearize(np.r_[xb, 1.3, 0.7], [5.0], [[0.01]])
+    assert np.array_equal(yp, ys) and np.array_equal(Hp, Hs[:, :6]) and not Hs[:, 6:].any()
+    # the fixed affine model: h = 1.1 d − 0.4
+    fixed = RangeMeasurement(Cv2D(), [3.0, 4.0, 0.0], scale=1.1, bias_m=-0.4)
+    assert fixed.linearize(xb, [5.0], [[0.01]])[0][0] == pytest.approx(5.0 - (5.5 - 0.4))
+
+
+def test_range_state_errors() -> None:
+    aug = Augmented(Cv2D(), _CAL, [0.0, 0.0])
+    with pytest.raises(EstimationError, match="no state 'radio.scale'"):
+        RangeMeasurement(aug, [0.0, 0.0, 0.0], scale_state="radio.scale")
+    with pytest.raises(EstimationError, match="two states"):
+        RangeMeasurement(aug, [0.0, 0.0, 0.0], scale_state=_CAL[0], bias_state=_CAL[0])
+    with pytest.raises(EstimationError, match="scale: expected a value > 0"):
+        RangeMeasurement(aug, [0.0, 0.0, 0.0], scale=0.0)
+    with pytest.raises(EstimationError, match="bias_m: expected a finite value"):
+        RangeMeasurement(aug, [0.0, 0.0, 0.0], bias_m=float("nan"))

@@ -10,6 +10,7 @@ from vind import geometry as geo
 from vind.errors import EstimationError
 from vind.models import (
     MOTION_MODELS,
+    Augmented,
     Cv2D,
     Imu3D,
     LinearMotionModel,
@@ -19,6 +20,7 @@ from vind.models import (
     Unicycle2D,
     motion_model_from_name,
 )
+from vind.models import _kernels as _k
 
 FloatArray = NDArray[np.float64]
 
@@ -55,12 +57,18 @@ def fd_jacobian(model: MotionModel, x: FloatArray, u: FloatArray | None, dt: flo
     return J
 
 
-MODELS = [PlanarImu(), Imu3D(), Omni3D(), Omni3D(two_d=True), Cv2D(), Unicycle2D()]
+BASES = [PlanarImu(), Imu3D(), Omni3D(), Omni3D(two_d=True), Cv2D(), Unicycle2D()]
+_CAL = ("radio.range_scale", "radio.range_bias_m")
+AUGMENTED = [Augmented(m, _CAL, [2e-3, 3e-2], [1.0, 0.0]) for m in BASES]
+MODELS = BASES + AUGMENTED
 
 
-@pytest.mark.parametrize(
-    "model", MODELS, ids=lambda m: f"{m.name}{'_2d' if getattr(m, 'two_d', False) else ''}"
-)
+def _id(m: MotionModel) -> str:
+    two_d = "_2d" if getattr(m, "two_d", False) else ""
+    return f"{'augmented_' if isinstance(m, Augmented) else ''}{m.name}{two_d}"
+
+
+@pytest.mark.parametrize("model", MODELS, ids=_id)
 def test_jacobian_matches_finite_differences(model: MotionModel) -> None:
     rng = np.random.default_rng(10)
     for _ in range(5):
@@ -71,7 +79,7 @@ def test_jacobian_matches_finite_differences(model: MotionModel) -> None:
             np.testing.assert_allclose(F, fd_jacobian(model, x, u, dt), atol=2e-6, rtol=1e-5)
 
 
-@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+@pytest.mark.parametrize("model", MODELS, ids=_id)
 def test_layout_and_noise(model: MotionModel) -> None:
     assert model.dim_x == len(model.state_names)
     assert model.dim_dx == len(model.error_names)
@@ -85,7 +93,7 @@ def test_layout_and_noise(model: MotionModel) -> None:
     assert np.linalg.eigvalsh(Q).min() > 0.0
 
 
-@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+@pytest.mark.parametrize("model", MODELS, ids=_id)
 def test_boxplus_boxminus_round_trip(model: MotionModel) -> None:
     rng = np.random.default_rng(12)
     for _ in range(10):
@@ -232,3 +240,74 @@ def test_body_kinematics() -> None:
     np.testing.assert_allclose(wb, [0.0, 0.0, 0.3])
     np.testing.assert_allclose(ab, 0.0)
     assert J.shape == (15, 6) and J[5, 2] == 1.0
+
+
+@pytest.mark.parametrize(
+    "aug",
+    [*AUGMENTED, Augmented(LinearMotionModel(np.eye(2) * 0.9, np.eye(2) * 0.1), ("c",), [0.5])],
+    ids=_id,
+)
+def test_augmented_model_is_the_base_plus_random_walks(aug: Augmented) -> None:
+    """f, F, Q, ⊞, ⊟ and the kinematics of the augmented model against the base's, bit for bit
+    on the head; the tail is a random walk (x' = x, F = I, Q = σ² dt)."""
+    base = aug.base
+    nb, nbd, k = base.dim_x, base.dim_dx, len(aug.extra_names)
+    assert aug.state_names == base.state_names + aug.extra_names
+    assert aug.error_names == base.error_names + aug.extra_names
+    assert aug.kernel_id == base.kernel_id + _k.MOTION_AUGMENTED
+    assert (aug.input_names, aug.kinematics, aug.angle_indices) == (
+        base.input_names, base.kinematics, base.angle_indices,
+    )  # fmt: skip
+    assert aug.two_d == getattr(base, "two_d", False)
+    x0 = aug.initial_state()
+    assert np.array_equal(x0[:nb], base.initial_state())
+    np.testing.assert_array_equal(x0[nb:], aug.extra_initial)
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        x = _random_state(aug, rng)
+        u = _random_input(aug, rng)
+        dt = 0.05
+        xn, F, Q = aug.transition(x, u, dt)
+        xb, Fb, Qb = base.transition(x[:nb], u, dt)
+        assert np.array_equal(xn[:nb], xb) and np.array_equal(xn[nb:], x[nb:])
+        assert np.array_equal(F[:nbd, :nbd], Fb)
+        assert np.array_equal(F[nbd:, nbd:], np.eye(k))
+        assert not F[:nbd, nbd:].any() and not F[nbd:, :nbd].any()
+        assert np.array_equal(Q[:nbd, :nbd], Qb)
+        np.testing.assert_array_equal(np.diag(Q)[nbd:], aug.random_walk**2 * dt)
+        assert not Q[:nbd, nbd:].any() and np.count_nonzero(Q[nbd:, nbd:]) <= k
+        dx = rng.normal(scale=0.3, size=aug.dim_dx)
+        xp = aug.boxplus(x, dx)
+        assert np.array_equal(xp[:nb], base.boxplus(x[:nb], dx[:nbd]))
+        assert np.array_equal(xp[nb:], x[nb:] + dx[nbd:])
+        d = aug.boxminus(xp, x)
+        assert np.array_equal(d[:nbd], base.boxminus(xp[:nb], x[:nb]))
+        assert np.array_equal(d[nbd:], xp[nb:] - x[nb:])
+        if isinstance(base, LinearMotionModel):
+            continue
+        ka = aug.body_kinematics(x)
+        kb = base.body_kinematics(x[:nb])
+        for a, b in zip(ka[:5], kb[:5], strict=True):
+            assert np.array_equal(a, b)
+        assert ka[5].shape == (_k.K_SIZE, aug.dim_dx)
+        assert np.array_equal(ka[5][:, :nbd], kb[5]) and not ka[5][:, nbd:].any()
+
+
+def test_augmented_errors() -> None:
+    cv = Cv2D()
+    with pytest.raises(EstimationError, match="repeated"):
+        Augmented(cv, ("x",), [0.1])
+    with pytest.raises(EstimationError, match="repeated"):
+        Augmented(cv, ("c", "c"), [0.1, 0.1])
+    with pytest.raises(EstimationError, match="at least one"):
+        Augmented(cv, (), [])
+    with pytest.raises(EstimationError, match="densities ≥ 0"):
+        Augmented(cv, ("c",), [-1.0])
+    with pytest.raises(EstimationError, match="expected 2 values"):
+        Augmented(cv, ("c", "d"), [0.1])
+    with pytest.raises(EstimationError, match="already augmented"):
+        Augmented(Augmented(cv, ("c",), [0.1]), ("d",), [0.1])
+    aug = Augmented(cv, ("c", "d"), [0.1, 0.2])
+    assert aug.extra_index("d") == (7, 7)
+    with pytest.raises(EstimationError, match="no extra state 'e'"):
+        aug.extra_index("e")

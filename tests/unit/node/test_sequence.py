@@ -10,6 +10,7 @@ from vind.errors import EstimationError
 from vind.filters import ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
 from vind.interop import RangeBatch
 from vind.models import (
+    Augmented,
     Cv2D,
     LinearMeasurement,
     LinearMotionModel,
@@ -203,22 +204,43 @@ def test_configured_noise_is_used() -> None:
     _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
 
 
-def _range_core(flt: object) -> FusionCore:
-    mm = Cv2D(Qc=np.full(6, 1e-3))
+def _range_core(flt: object, mode: str = "fixed") -> FusionCore:
+    """Odometry and ranges; ``mode``: fixed scale/bias correction, scale and bias ``estimated``
+    as states, or estimated with Huber down-weighting (``huber``)."""
+    base = Cv2D(Qc=np.full(6, 1e-3))
     beacons = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0)}
-    models = {b: RangeMeasurement(mm, [*p, 0.0]) for b, p in beacons.items()}
+    x0 = [2.0, 2.0, 0.0, 0.0, 0.0, 0.0]
+    P0 = [4.0, 4.0, 0.1, 0.01, 0.01, 0.01]
+    if mode == "fixed":
+        mm: Cv2D | Augmented = base
+        models = {b: RangeMeasurement(mm, [*p, 0.0]) for b, p in beacons.items()}
+        stream = RangeStream("radio", "radio", models, None, 1.05, 0.3, 16.0, 3 * MS)
+    else:
+        names = ("radio.range_scale", "radio.range_bias_m")
+        mm = Augmented(base, names, [1e-4, 1e-3], [1.0, 0.0])
+        models = {
+            b: RangeMeasurement(mm, [*p, 0.0], scale_state=names[0], bias_state=names[1])
+            for b, p in beacons.items()
+        }
+        stream = RangeStream(
+            "radio", "radio", models, None, nis_gate=16.0, time_offset_ns=3 * MS,
+            huber=mode == "huber",
+        )  # fmt: skip
+        x0 += [1.0, 0.0]
+        P0 += [0.01, 0.25]
     return FusionCore(
         flt,  # type: ignore[arg-type]
         mm,
-        [2.0, 2.0, 0.0, 0.0, 0.0, 0.0],
-        [4.0, 4.0, 0.1, 0.01, 0.01, 0.01],
+        x0,
+        P0,
         measurements=[MeasurementStream("odom", "odom", Twist2DMeasurement(mm))],
-        ranges=[RangeStream("radio", "radio", models, None, 1.05, 0.3, 16.0, 3 * MS)],
+        ranges=[stream],
     )
 
 
 @pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter()])
-def test_ranges_and_twists_equal_pushing(flt: object) -> None:
+@pytest.mark.parametrize("mode", ["fixed", "estimated", "huber"])
+def test_ranges_and_twists_equal_pushing(flt: object, mode: str) -> None:
     rng = np.random.default_rng(3)
     n = 200
     t = np.arange(n, dtype=np.int64) * 50 * MS
@@ -227,7 +249,7 @@ def test_ranges_and_twists_equal_pushing(flt: object) -> None:
     pos = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0), 4: (5.0, 5.0)}
     d = np.array([np.hypot(*(robot[i] - pos[int(b)])) for i, b in enumerate(beacon)])
     r = 1.05 * d + 0.3 + rng.normal(0, 0.05, n)
-    r[17] = 40.0  # an outlier: gated
+    r[17] = 40.0  # an outlier: gated (down-weighted with Huber)
     var = np.full(n, 0.05**2)
     var[22] = np.nan  # no variance and none configured: unusable
     ranges = RangeBatch.build(t, r, var, beacon, pos)
@@ -238,12 +260,19 @@ def test_ranges_and_twists_equal_pushing(flt: object) -> None:
         np.diag([1e-3, 1e-3, 1e-3]),
     )
     streams: list[tuple[str, MessageBatch | RangeBatch]] = [("odom", odom), ("radio", ranges)]
-    fast_core, ref_core = _range_core(flt), _range_core(flt)
+    fast_core, ref_core = _range_core(flt, mode), _range_core(flt, mode)
     fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
     assert fast is not None
     _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
     st = fast_core.stats["radio"]
-    assert st.gated >= 1 and st.unusable == n // 4 + 1
+    assert st.unusable == n // 4 + 1
+    if mode == "huber":
+        assert st.gated == 0 and st.downweighted >= 1
+        assert st.applied == st.received - st.unusable
+    else:
+        assert st.gated >= 1 and st.downweighted == 0
+    if mode != "fixed":  # the calibration states were updated
+        assert fast_core.belief.x[6] != 1.0 and fast_core.belief.x[7] != 0.0
 
 
 def test_not_taken_leaves_the_core_untouched() -> None:
