@@ -4,6 +4,11 @@ Each example (wheel odometry + ranges to 4 beacons, fused directly with the offl
 range model) must stay close to the ground truth over its whole run. The bounds are the ATEs
 measured when the examples were written (Plaza 1: 0.39 m RMS over 1.9 km, Plaza 2: 0.41 m over
 1.4 km, Labyrinth: 0.061 m over 9 m) with a margin of about 50 %.
+
+``plaza1_ekf_selfcal`` estimates the range scale and bias online from scale 1, bias 0 instead
+of taking the offline fit: measured 0.385 m RMS (0.387 m with the offline fit), so it is held to
+the offline configuration's own bound, and its final scale must agree with the offline fit
+(1.0693) within 0.5 % (measured 1.0665 ± 0.0013).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ EXAMPLES = ROOT / "examples" / "range_beacons"
 
 CASES = [
     ("plaza1_ekf", "plaza_cmu/Plaza1_.mat", "Plaza1", 0.6),
+    ("plaza1_ekf_selfcal", "plaza_cmu/Plaza1_.mat", "Plaza1", 0.6),
     ("plaza2_ekf", "plaza_cmu/Plaza2_.mat", "Plaza2", 0.6),
     ("labyrinth_ekf", "labyrinth_tuc", "Indoor_UWB", 0.1),
 ]
@@ -49,3 +55,21 @@ def test_range_example_tracks_the_ground_truth(
     ranges = next(s for n, s in streams.items() if n in {"radio", "uwb"})
     assert ranges["applied"] > 0.95 * ranges["received"]  # the gate drops only outliers
     assert 0.5 < ranges["mean_nis"] < 2.0  # consistent: NIS ≈ χ²(1) on average
+
+
+@pytest.mark.slow
+def test_online_range_calibration_agrees_with_the_offline_fit(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    recording = shared_data / "range_beacons" / "plaza_cmu" / "Plaza1_.mat"
+    out = tmp_path / "selfcal"
+    config = EXAMPLES / "plaza1_ekf_selfcal.yaml"
+    assert cli.main(["replay", str(config), str(recording), "-o", str(out), "-q"]) == 0
+    header = (out / "ekf_state.csv").read_text().splitlines()[0].split(",")
+    last = np.loadtxt(out / "ekf_state.csv", delimiter=",", skiprows=1)[-1]
+    scale = last[header.index("radio.range_scale")]
+    bias = last[header.index("radio.range_bias_m")]
+    sigma_scale = last[header.index("sigma_radio.range_scale")]
+    assert abs(scale - 1.0693) < 0.005, scale  # calibrate_ranges.py's fit on the ground truth
+    assert -0.3 < bias < 0.4, bias  # the fit's 0.032 m; the filter's σ is 0.045 m
+    assert sigma_scale < 0.005  # learnt from 0.1
