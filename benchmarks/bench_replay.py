@@ -3,7 +3,10 @@
 Target (issue "Estimation"): the whole run in one process under 1 s on a 2-core machine, i.e.
 over 400x faster than real time. Measured two ways in the same run: in-process stages
 (read + decode, filter, write) best of N after a warm-up, and the `vind replay` command end to
-end as a fresh process (interpreter start, imports and the numba cache load included).
+end as a fresh process (interpreter start, imports and the numba cache load included). Two
+reference figures say what the command's fixed start-up is: a fresh interpreter importing
+Vind's replay modules, and any numba program's floor (import numba, first call of a trivial
+cached kernel).
 """
 
 from __future__ import annotations
@@ -52,6 +55,12 @@ def run(repeats: int = 3) -> dict[str, float]:
         check=True,
     )
     command = time.perf_counter() - t0
+    floor = _numba_floor_s()
+    t0 = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-c", "import vind.config, vind.interop, vind.node.replay"], check=True
+    )
+    imports = time.perf_counter() - t0
     return {
         "recording_s": duration,
         "messages_fused_or_applied": float(messages),
@@ -63,7 +72,24 @@ def run(repeats: int = 3) -> dict[str, float]:
         "filter_us_per_message": best["filter_s"] / messages * 1e6,
         "command_end_to_end_s": command,
         "command_x_real_time": duration / command,
+        "command_imports_s": imports,
+        "numba_floor_s": floor,
     }
+
+
+def _numba_floor_s() -> float:
+    """What any numba program pays at start: a fresh interpreter importing numba and making the
+    first call of a trivial cached ``@njit`` function (its cache already on disk)."""
+    with tempfile.TemporaryDirectory(prefix="vind-bench-numba-") as tmp:
+        Path(tmp, "trivial_kernel.py").write_text(
+            "from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n",
+            encoding="utf-8",
+        )
+        code = "import trivial_kernel; trivial_kernel.f(1)"
+        subprocess.run([sys.executable, "-c", code], cwd=tmp, check=True)  # writes the cache
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], cwd=tmp, check=True)
+        return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

@@ -73,3 +73,7 @@ def test_online_range_calibration_agrees_with_the_offline_fit(
     assert abs(scale - 1.0693) < 0.005, scale  # calibrate_ranges.py's fit on the ground truth
     assert -0.3 < bias < 0.4, bias  # the fit's 0.032 m; the filter's σ is 0.045 m
     assert sigma_scale < 0.005  # learnt from 0.1
+    summary = json.loads((out / "summary.json").read_text())
+    radio = summary["ekf"]["streams"]["radio"]
+    assert 0 < radio["downweighted"] < 0.05 * radio["received"]  # Huber: the outliers only
+    assert "down-weighted" in (out / "summary.txt").read_text()

@@ -235,6 +235,7 @@ def stats_table(core: FusionCore) -> dict[str, dict[str, float]]:
             "waiting": s.waiting,
             "unusable": s.unusable,
             "duplicate": s.duplicate,
+            "downweighted": s.downweighted,
             "mean_nis": s.mean_nis,
         }
         for name, s in core.stats.items()
@@ -393,9 +394,11 @@ def write_outputs(result: ReplayResult, out_dir: str | Path) -> list[Path]:
             "streams": tr.stats,
         }
         lines.append(f"filter {name} ({tr.motion_model}): {len(tr.stamps_ns)} estimates")
+        robust = any(s.get("downweighted", 0) for s in tr.stats.values())
         lines.append(
             f"  {'stream':32s} {'received':>9s} {'used':>9s} {'rejected':>9s} "
             f"{'late':>6s} {'dropped':>8s} {'mean NIS':>9s}"
+            + (f" {'down-weighted':>13s}" if robust else "")
         )
         for stream, s in tr.stats.items():
             dropped = s["waiting"] + s["unusable"] + s["duplicate"]
@@ -403,6 +406,7 @@ def write_outputs(result: ReplayResult, out_dir: str | Path) -> list[Path]:
             lines.append(
                 f"  {stream:32s} {s['received']:9.0f} {s['applied']:9.0f} {s['gated']:9.0f} "
                 f"{s['late']:6.0f} {dropped:8.0f} {'' if math.isnan(nis) else f'{nis:9.3f}'}"
+                + (f" {s.get('downweighted', 0):13.0f}" if robust else "")
             )
     js = out / "summary.json"
     js.write_text(json.dumps(summary, indent=2, default=float) + "\n", encoding="utf-8")
