@@ -52,10 +52,12 @@ import numpy as np
 import zmq
 
 from vind.msg import (
+    MessageBatch,
     MessageKind,
     SensorEncoder,
     SensorMessage,
     decode,
+    decode_rows,
     encode,
     sensor_message,
 )
@@ -73,6 +75,8 @@ TOPIC = "pose3d"
 PUB_NAME, SUB_NAME = "bench-pub", "bench-sub"
 RATE_HZ = 1000.0
 HWM = 1_000_000
+#: raw pyzmq; Vind with Subscriber.recv (one message per call); Vind with recv_batch
+MODES = ("raw", "vind", "vind-batch")
 
 # one Pose3D: position, unit quaternion, a symmetric 6x6 covariance
 _POSITION = (1.0, 2.0, 3.0)
@@ -171,6 +175,17 @@ def _receiver(ns: argparse.Namespace) -> int:
             m = sub_recv(timeout_ms / 1000)
             assert isinstance(m, SensorMessage)
             return m.stamp_ns
+
+        if ns.mode == "vind-batch":
+            # Subscriber.recv_batch: what is queued, validated together, as a MessageBatch;
+            # its stamps are handed out one by one so the loops below stay the same
+            recv_batch = sub.recv_batch
+            pending: list[int] = []
+
+            def receive() -> int:
+                if not pending:
+                    pending.extend(reversed(recv_batch(256, timeout_ms / 1000).stamps_ns.tolist()))
+                return pending.pop()
 
         def close() -> None:
             _emit(event="stats", lost=sub.stats.lost, rejected=sub.stats.rejected)
@@ -371,7 +386,7 @@ class _Pair:
         self.p99s.append(done["p99_us"])
 
     def figures(self) -> dict[str, float]:
-        if self.mode == "vind" and self._child is not None:
+        if self.mode != "raw" and self._child is not None:
             stats = self._child.line("stats")
             if stats["lost"] or stats["rejected"]:
                 raise RuntimeError(f"vind receiver lost or rejected messages: {stats}")
@@ -401,7 +416,7 @@ def _run_pairs(secure: bool, flood: int, paced: int, repeats: int) -> dict[str, 
     """Raw and Vind side by side: their trials alternate, so both see the same machine load."""
     pairs: dict[str, _Pair] = {}
     try:
-        for mode in ("raw", "vind"):
+        for mode in MODES:
             pairs[mode] = _Pair(mode, secure, flood, paced, repeats)
         for pair in pairs.values():
             pair.wait_subscribed()
@@ -412,16 +427,18 @@ def _run_pairs(secure: bool, flood: int, paced: int, repeats: int) -> dict[str, 
             for pair in pairs.values():
                 pair.paced_trial()
         out = {mode: pair.figures() for mode, pair in pairs.items()}
-        raw, vind = pairs["raw"], pairs["vind"]
+        raw = pairs["raw"]
         # trial by trial (the same moment's load on both), then the median
-        out["paired"] = {
-            "throughput_ratio": statistics.median(
-                v / r for v, r in zip(vind.rates, raw.rates, strict=True)
-            ),
-            "added_p50_us": statistics.median(
-                v - r for v, r in zip(vind.p50s, raw.p50s, strict=True)
-            ),
-        }
+        for mode in MODES[1:]:
+            vind = pairs[mode]
+            out[f"paired_{mode}"] = {
+                "throughput_ratio": statistics.median(
+                    v / r for v, r in zip(vind.rates, raw.rates, strict=True)
+                ),
+                "added_p50_us": statistics.median(
+                    v - r for v, r in zip(vind.p50s, raw.p50s, strict=True)
+                ),
+            }
         return out
     finally:
         for pair in pairs.values():
@@ -483,12 +500,18 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
         alternate.reverse()
         return decode(MessageKind.POSE3D, alternate[0])
 
+    payloads = [payload] * 256
+
+    def decode_256() -> object:
+        return decode_rows(MessageKind.POSE3D, payloads)
+
     out = {
         "cost_raw_encode_us": _best_us(lambda: _raw_payload(5, 1), loops),
         "cost_vind_encode_us": _best_us(vind_encode, loops),
         "cost_raw_parse_us": _best_us(parse, loops),
         "cost_vind_decode_us": _best_us(lambda: decode(MessageKind.POSE3D, payload), loops),
         "cost_vind_decode_changing_covariance_us": _best_us(decode_changing_covariance, loops),
+        "cost_vind_decode_rows_us": _best_us(decode_256, loops // 256 + 1) / 256,
     }
     ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
     inproc = TransportOptions(kind="inproc", hwm=HWM)
@@ -533,6 +556,18 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
             send_us, recv_us = _best_batch_us(vind_fill, vind_drain, loops)
             out["cost_vind_publish_us"] = send_us
             out[f"cost_vind_recv_{label}_us"] = recv_us
+            if kind is not None:
+
+                def vind_drain_batch(
+                    n: int, recv_batch: Callable[[int, float], MessageBatch] = vsub.recv_batch
+                ) -> None:
+                    got = 0
+                    while got < n:
+                        got += len(recv_batch(256, 5.0))
+
+                out["cost_vind_recv_batch_us"] = _best_batch_us(vind_fill, vind_drain_batch, loops)[
+                    1
+                ]
             vsub.close()
             pub.close()
         xpub.close(0)
@@ -549,7 +584,8 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
 
 
 def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, float]:
-    """Runs the four pairs (raw / vind, plain / CURVE) and the in-process costs.
+    """Runs the six pairs (raw / vind recv / vind recv_batch, plain / CURVE) and the in-process
+    costs.
 
     Args:
         flood: messages per throughput trial.
@@ -557,26 +593,28 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, 
         repeats: trials per pair (best taken: the machine is shared and noisy).
 
     Returns:
-        Figures per pair (``plain_raw_throughput_msg_s``, ``curve_vind_latency_p99_us``...),
-        the ratios of the bests ``<mode>_throughput_ratio_vind_over_raw`` and
-        ``<mode>_added_p50_latency_us``, the medians of the trial-by-trial ratios
-        (``<mode>_paired_median_...``), and the per-message costs.
+        Figures per pair (``plain_raw_throughput_msg_s``, ``curve_vind_batch_latency_p99_us``...),
+        the ratios of the bests ``<label>_<vind|vind_batch>_throughput_ratio_over_raw`` and
+        ``..._added_p50_latency_us``, the medians of the trial-by-trial ratios
+        (``..._paired_median_...``), and the per-message costs.
     """
     figures: dict[str, float] = {"flood": flood, "paced": paced, "repeats": repeats}
     for label, secure in (("plain", False), ("curve", True)):
         pair = _run_pairs(secure, flood, paced, repeats)
-        paired = pair.pop("paired")
-        for mode, res in pair.items():
-            for key, value in res.items():
-                figures[f"{label}_{mode}_{key}"] = value
-        figures[f"{label}_paired_median_throughput_ratio"] = paired["throughput_ratio"]
-        figures[f"{label}_paired_median_added_p50_us"] = paired["added_p50_us"]
-        figures[f"{label}_throughput_ratio_vind_over_raw"] = (
-            pair["vind"]["throughput_msg_s"] / pair["raw"]["throughput_msg_s"]
-        )
-        figures[f"{label}_added_p50_latency_us"] = (
-            pair["vind"]["latency_p50_us"] - pair["raw"]["latency_p50_us"]
-        )
+        for mode in MODES:
+            for key, value in pair[mode].items():
+                figures[f"{label}_{mode.replace('-', '_')}_{key}"] = value
+        for mode in MODES[1:]:
+            m = mode.replace("-", "_")
+            paired = pair[f"paired_{mode}"]
+            figures[f"{label}_{m}_paired_median_throughput_ratio"] = paired["throughput_ratio"]
+            figures[f"{label}_{m}_paired_median_added_p50_us"] = paired["added_p50_us"]
+            figures[f"{label}_{m}_throughput_ratio_over_raw"] = (
+                pair[mode]["throughput_msg_s"] / pair["raw"]["throughput_msg_s"]
+            )
+            figures[f"{label}_{m}_added_p50_latency_us"] = (
+                pair[mode]["latency_p50_us"] - pair["raw"]["latency_p50_us"]
+            )
     figures.update(_costs())
     return figures
 
@@ -584,7 +622,7 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, 
 def main() -> int:
     """Prints the figures of :func:`run` and whether the targets are met."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--serve", choices=("raw", "vind"), help=argparse.SUPPRESS)
+    parser.add_argument("--serve", choices=("raw", "vind", "vind-batch"), help=argparse.SUPPRESS)
     parser.add_argument("--endpoint", help=argparse.SUPPRESS)
     parser.add_argument("--keys-dir", help=argparse.SUPPRESS)
     parser.add_argument("--flood", type=int, default=30_000, help="messages per throughput trial")
@@ -598,13 +636,14 @@ def main() -> int:
     for key, value in figures.items():
         print(f"{key:48s} {value:14.6g}")
     for label in ("plain", "curve"):
-        ratio = figures[f"{label}_throughput_ratio_vind_over_raw"]
-        added = figures[f"{label}_added_p50_latency_us"]
-        print(
-            f"{label}: throughput Vind/raw {ratio:.2f} (target ≥ 0.8: "
-            f"{'met' if ratio >= 0.8 else 'NOT met'}), added p50 latency {added:.1f} µs "
-            f"(target ≤ 50 µs: {'met' if added <= 50 else 'NOT met'})"
-        )
+        for mode, api in (("vind", "recv"), ("vind_batch", "recv_batch")):
+            ratio = figures[f"{label}_{mode}_throughput_ratio_over_raw"]
+            added = figures[f"{label}_{mode}_added_p50_latency_us"]
+            print(
+                f"{label}, {api}: throughput Vind/raw {ratio:.2f} (target ≥ 0.8: "
+                f"{'met' if ratio >= 0.8 else 'NOT met'}), added p50 latency {added:.1f} µs "
+                f"(target ≤ 50 µs: {'met' if added <= 50 else 'NOT met'})"
+            )
     return 0
 
 

@@ -19,9 +19,11 @@ from vind.msg.registry import (
 )
 from vind.msg.sensor import (
     ClockBase,
+    DecodedRows,
     SensorEncoder,
     SensorMessage,
     decode,
+    decode_rows,
     encode,
     from_proto,
     proto_class,
@@ -44,6 +46,7 @@ __all__ = [
     "KIND_SPECS",
     "MESSAGE_TYPES",
     "ClockBase",
+    "DecodedRows",
     "Estimate",
     "EstimateData",
     "EstimateFlag",
@@ -61,6 +64,7 @@ __all__ = [
     "StreamCounters",
     "decode",
     "decode_estimate",
+    "decode_rows",
     "encode",
     "encode_estimate",
     "from_proto",

@@ -16,7 +16,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.msg.kinds import KIND_SPECS, MessageKind
-from vind.msg.sensor import QUATERNION_NORM_TOLERANCE, SYMMETRY_TOLERANCE, SensorMessage
+from vind.msg.sensor import (
+    QUATERNION_NORM_TOLERANCE,
+    SYMMETRY_TOLERANCE,
+    ClockBase,
+    SensorMessage,
+)
 
 __all__ = ["MessageBatch", "merge_batches"]
 
@@ -33,6 +38,7 @@ class MessageBatch:
         mask: (N,) int64 bitfields.
         frame_id, source_id: shared by every message of the batch.
         seq: (N,) uint64 sequence numbers (default 0..N-1).
+        clock: ``ClockBase`` of the stamps, shared by every message of the batch.
     """
 
     kind: MessageKind
@@ -43,6 +49,7 @@ class MessageBatch:
     frame_id: str = ""
     source_id: str = ""
     seq: NDArray[np.uint64] | None = None
+    clock: int = ClockBase.EPOCH
 
     def __len__(self) -> int:
         return int(self.stamps_ns.shape[0])
@@ -127,6 +134,7 @@ class MessageBatch:
             messages[0].frame_id,
             messages[0].source_id,
             np.array([msg.seq for msg in messages], dtype=np.uint64),
+            messages[0].clock,
         )
 
     def message(self, i: int) -> SensorMessage:
@@ -144,6 +152,7 @@ class MessageBatch:
             self.frame_id,
             self.source_id,
             int(self.seq[i]) if self.seq is not None else i,
+            self.clock,
         )
 
     def __iter__(self) -> Iterator[SensorMessage]:
@@ -160,6 +169,7 @@ class MessageBatch:
             self.frame_id,
             self.source_id,
             None if self.seq is None else self.seq[start:stop],
+            self.clock,
         )
 
     def shifted(self, offset_ns: int) -> MessageBatch:
@@ -173,6 +183,7 @@ class MessageBatch:
             self.frame_id,
             self.source_id,
             self.seq,
+            self.clock,
         )
 
 

@@ -29,10 +29,12 @@ __all__ = [
     "QUATERNION_NORM_TOLERANCE",
     "SYMMETRY_TOLERANCE",
     "ClockBase",
+    "DecodedRows",
     "SensorEncoder",
     "SensorMessage",
     "SensorProto",
     "decode",
+    "decode_rows",
     "encode",
     "from_proto",
     "proto_class",
@@ -856,3 +858,140 @@ def sensor_decoder(kind: MessageKind) -> Callable[[bytes], SensorMessage]:
         return _decode_general(kind, payload)
 
     return decode_kind
+
+
+# --- many payloads at once --------------------------------------------------------------------
+
+
+class DecodedRows(NamedTuple):
+    """N payloads of one kind decoded by :func:`decode_rows`, as columns.
+
+    Row i is what :func:`decode` gives for payload i (the same values, covariance, mask...), or
+    ``errors[i]`` is the ``MessageError`` it raises (the row's other entries are then zeros).
+
+    Attributes:
+        stamps_ns, seqs, masks, clocks: per row.
+        values: (N, value_size) float64.
+        covariance: (N, dim, dim) float64, read-only.
+        frame_ids, source_ids: per row.
+        errors: per row, None or the error.
+    """
+
+    stamps_ns: list[int]
+    seqs: list[int]
+    masks: list[int]
+    clocks: list[int]
+    values: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    frame_ids: list[str]
+    source_ids: list[str]
+    errors: list[MessageError | None]
+
+
+# per kind: row-major indices of the covariance's upper and lower triangles and diagonal
+_TRIANGLES = {
+    d: (
+        np.array([r * d + c for r in range(d) for c in range(r + 1, d)]),
+        np.array([c * d + r for r in range(d) for c in range(r + 1, d)]),
+        np.array([r * d + r for r in range(d)]),
+    )
+    for d in (3, 6)
+}
+# values below this cannot overflow when summed (the per-message check sums them in Python)
+_SAFE_MAGNITUDE = 1e300
+
+
+def decode_rows(kind: MessageKind, payloads: Sequence[bytes]) -> DecodedRows:
+    """:func:`decode` of many payloads of one kind, validated in one vectorised pass.
+
+    Each payload laid out as :func:`encode` writes it has the part before its covariance parsed
+    by protobuf; the covariances and values of all of them are then checked together with the
+    per-message path's sufficient conditions (finite, upper triangle equal to the lower one,
+    variances ≥ 0, unit quaternion to 2e-12, no overflow). A payload failing any of them, or
+    with another layout, a negative stamp or an odd mask, is decoded alone by :func:`decode`:
+    its row, or its error, is exactly the per-message path's.
+    """
+    w = _WIRE[kind]
+    n = len(payloads)
+    vsize = KIND_SPECS[kind].value_size
+    cls, values_of, split = w.cls, w.values_of, _split
+    full_mask, cov_at, nbytes = w.full_mask, len(w.cov_prefix), 8 * w.size
+    stamps, seqs, masks, clocks = [0] * n, [0] * n, [0] * n, [0] * n
+    frame_ids, source_ids = [""] * n, [""] * n
+    errors: list[MessageError | None] = [None] * n
+    flat: list[float] = []
+    covs: list[bytes] = []
+    slow: list[int] = []
+    zero_values = (0.0,) * vsize
+    zero_cov = bytes(nbytes)
+    fast = _LITTLE_ENDIAN
+    for i, p in enumerate(payloads):
+        at, mask = split(w, p) if fast and type(p) is bytes else (-1, -1)
+        if at >= 0:
+            pb = cls()
+            try:
+                pb.ParseFromString(p[:at])
+            except DecodeError:
+                at = -1
+            else:
+                h = pb.header
+                stamp = h.stamp_ns
+                if pb.covariance or pb.HasField("mask") or mask > full_mask or stamp < 0:
+                    at = -1
+        if at < 0:
+            slow.append(i)
+            flat.extend(zero_values)
+            covs.append(zero_cov)
+            continue
+        stamps[i] = stamp
+        seqs[i] = h.seq
+        clocks[i] = h.clock
+        frame_ids[i] = h.frame_id
+        source_ids[i] = h.source_id
+        masks[i] = full_mask if mask < 0 else mask
+        flat.extend(values_of(pb))
+        start = at + cov_at
+        covs.append(p[start : start + nbytes])
+    values = np.array(flat, dtype=np.float64).reshape(n, vsize)
+    cov = np.frombuffer(b"".join(covs), _F8).reshape(n, w.size)
+    if n:
+        upper, lower, diag = _TRIANGLES[w.dim]
+        ok = (
+            np.isfinite(cov.sum(axis=1))
+            & (cov[:, upper] == cov[:, lower]).all(axis=1)
+            & (cov[:, diag].min(axis=1) >= 0.0)
+            & (np.abs(values).max(axis=1) < _SAFE_MAGNITUDE)
+        )
+        if kind is MessageKind.POSE3D:
+            qw, qx, qy, qz = values[:, 3], values[:, 4], values[:, 5], values[:, 6]
+            # the per-message test's own expression, in the same order: the same doubles
+            ok &= np.abs(qw * qw + qx * qx + qy * qy + qz * qz - 1.0) < 2e-12
+        ok[slow] = False
+        redo = np.flatnonzero(~ok).tolist()
+        if redo:
+            cov = cov.copy()
+            for i in redo:
+                try:
+                    m = decode(kind, payloads[i])
+                except MessageError as err:
+                    errors[i] = err
+                    values[i] = 0.0
+                    cov[i] = 0.0
+                    continue
+                stamps[i], seqs[i], masks[i], clocks[i] = m.stamp_ns, m.seq, m.mask, m.clock
+                frame_ids[i], source_ids[i] = m.frame_id, m.source_id
+                values[i] = m.values
+                cov[i] = m.covariance.reshape(-1)
+            cov.flags.writeable = False
+    values.flags.writeable = False
+    return DecodedRows(
+        stamps,
+        seqs,
+        masks,
+        clocks,
+        values,
+        cov.reshape(n, w.dim, w.dim),
+        frame_ids,
+        source_ids,
+        errors,
+    )

@@ -23,7 +23,7 @@ from google.protobuf.message import Message
 from vind.errors import MessageError, ReceiveTimeout, TransportError
 from vind.msg import EstimateData, SensorEncoder, SensorMessage, encode_estimate
 from vind.transport.codec import KindOrType, MessageType, message_type
-from vind.transport.framing import PUBLISHER_FRAME, check_node_name, topic_frame
+from vind.transport.framing import META, check_node_name, message_prefix, topic_frame
 from vind.transport.options import TransportOptions
 from vind.transport.security import CurveContext
 from vind.transport.sockets import bind, bind_address, configure, connectable
@@ -33,10 +33,8 @@ __all__ = ["Publisher"]
 
 log = logging.getLogger(__name__)
 _SEQ = struct.Struct(">Q")
-# plain ints: combining flag enums (SNDMORE | NOBLOCK) per call, as send_multipart does, costs
-# more than sending the four frames
-_MORE = int(zmq.SNDMORE | zmq.NOBLOCK)
-_LAST = int(zmq.NOBLOCK)
+# a plain int: a flag enum per call costs about as much as sending the frame
+_NOBLOCK = int(zmq.NOBLOCK)
 _BACKEND_SEND = zmq.backend.Socket.send
 
 
@@ -80,11 +78,13 @@ class Publisher:
         self.hwm = hwm if hwm is not None else self.options.hwm_of(topic)
         self.secure = security is not None and self.options.kind != "inproc"
         self._topic_frame = topic_frame(topic)
-        self._type_frame = self.type.frame
-        self._tail = PUBLISHER_FRAME.pack(0, instance)[8:] + node.encode()
+        self._prefix = message_prefix(topic, self.type.name)
+        name = node.encode()
+        # the metadata after seq: instance, name length, name
+        self._tail = META.pack(0, instance, len(name))[8:] + name
         self._pack_seq = _SEQ.pack
-        # bytes of every frame but the payload (stats)
-        self._frames_bytes = len(self._topic_frame) + len(self._type_frame) + 8 + len(self._tail)
+        # bytes of the frame but the payload (stats)
+        self._frames_bytes = len(self._prefix) + 8 + len(self._tail)
         kind = self.type.kind
         self._encoder = None if kind is None else SensorEncoder(kind)
         self._seq = 0
@@ -172,14 +172,8 @@ class Publisher:
     def _emit(self, payload: bytes, seq: int) -> None:
         if self._sock is None:
             raise TransportError(f"publisher of {self.topic!r} is closed")
-        tail = self._pack_seq(seq) + self._tail
-        send = self._send
         try:
-            # the parts of a message are queued together: if the first goes, all go
-            send(self._topic_frame, _MORE)
-            send(self._type_frame, _MORE)
-            send(payload, _MORE)
-            send(tail, _LAST)
+            self._send(b"".join((self._prefix, self._pack_seq(seq), self._tail, payload)), _NOBLOCK)
         except zmq.Again:  # XPUB does not block; be safe if a transport ever pushes back
             self.stats.dropped += 1
         except zmq.ZMQError as err:

@@ -19,11 +19,13 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+import numpy as np
 import zmq
 
 from vind.errors import MessageError, ReceiveTimeout, SecurityError, TransportError
+from vind.msg import MessageBatch, MessageKind, SensorMessage, decode_rows
 from vind.transport.codec import KindOrType, MessageType, message_type
-from vind.transport.framing import FRAME_COUNT, PUBLISHER_FRAME, RawMessage, topic_frame
+from vind.transport.framing import FRAME_COUNT, META, RawMessage, message_prefix, topic_frame
 from vind.transport.options import TransportOptions
 from vind.transport.records import PublisherEntry
 from vind.transport.security import CurveContext
@@ -43,6 +45,11 @@ _NOBLOCK = int(zmq.NOBLOCK)  # plain ints: flag enums are slow in the hot path
 _POLLIN = int(zmq.POLLIN)
 _EVENTS = zmq.EVENTS
 _REJECTED = object()  # a message was read and rejected
+_META_SIZE = META.size
+
+
+def _position_of(reject: tuple[int, str, Connection, bool]) -> int:
+    return reject[0]
 
 
 @dataclass(slots=True)
@@ -106,7 +113,11 @@ class Subscriber:
         self.secure = security is not None
         self._on_socket = on_socket
         self._topic_frame = topic_frame(topic)
-        self._type_frame = None if self.type is None else self.type.frame
+        # what every message must start with: topic and type (generic mode: topic only)
+        self._prefix = (
+            self._topic_frame if self.type is None else message_prefix(topic, self.type.name)
+        )
+        self._typed = self.type is not None
         self._decode = None if self.type is None else self.type.decode
         self._seq_of = None if self.type is None else self.type.seq_of
         self.stats = StreamStats(topic, self.type.name if self.type else "", outgoing=False)
@@ -118,7 +129,12 @@ class Subscriber:
         self._buffer: collections.deque[object] = collections.deque()
         self._closed = False
         self._single: Connection | None = None
-        self._unpack = PUBLISHER_FRAME.unpack_from
+        self._unpack = META.unpack_from
+        self._meta_at = len(self._prefix)
+        # scratch of the receive path: where the message just checked has its metadata and
+        # payload; position in the batch being read and its rejections (recv_batch)
+        self._at = self._start = self._position = self._read_count = 0
+        self._deferred: list[tuple[int, str, Connection, bool]] | None = None
 
     # --- connections --------------------------------------------------------------------------
 
@@ -268,6 +284,10 @@ class Subscriber:
     # --- the receive path ---------------------------------------------------------------------
 
     def _reject(self, reason: str, conn: Connection, *, unauthorised: bool = False) -> None:
+        deferred = self._deferred
+        if deferred is not None:  # recv_batch: applied in message order once the batch is read
+            deferred.append((self._position, reason, conn, unauthorised))
+            return
         st = self.stats
         if unauthorised:
             st.rejected_unauthorised += 1
@@ -288,30 +308,58 @@ class Subscriber:
                 st.rejected_unauthorised,
             )
 
-    def _check(self, frames: list[bytes], conn: Connection) -> int:
-        """Framing, identity and sequence checks; returns the seq, or -1 if rejected."""
+    def _read_rest(self, recv: Callable[..., zmq.Frame], first: int) -> str:
+        """Read the other frames of a multipart message (malformed: a message is one frame);
+        returns the reason to reject it. Its frames arrive together, so none is left behind."""
+        count, size = 1, first
+        while True:
+            f = recv(_NOBLOCK, copy=False)
+            count += 1
+            size += len(f.bytes)
+            if not f.more:
+                break
+        self.stats.bytes += size
+        return f"expected {FRAME_COUNT} frame, got {count}"
+
+    def _prefix_problem(self, data: bytes) -> str:
+        topic0 = self._topic_frame
+        if not data.startswith(topic0):
+            end = data.find(b"\0")
+            return f"topic {data[: end + 1 if 0 <= end < 60 else 60]!r}, expected {topic0!r}"
+        at = len(topic0)
+        end = data.find(b"\0", at)
+        got = data[at : end if 0 <= end - at < 60 else at + 60].decode(errors="replace")
+        return f"type {got!r}, expected {self.type.name!r}"  # type: ignore[union-attr]
+
+    def _check(self, data: bytes, conn: Connection) -> int:
+        """Framing, identity and sequence checks; returns the seq, or -1 if rejected.
+
+        Sets ``_at`` (where the metadata starts) and ``_start`` (where the payload starts) for
+        the message just checked.
+        """
         st = self.stats
-        st.bytes += sum(map(len, frames))
-        if len(frames) != FRAME_COUNT:
-            self._reject(f"expected {FRAME_COUNT} frames, got {len(frames)}", conn)
+        st.bytes += len(data)
+        if not data.startswith(self._prefix):
+            self._reject(self._prefix_problem(data), conn)
             return -1
-        f0, f1, _f2, f3 = frames
-        if f0 != self._topic_frame:
-            self._reject(f"topic frame {f0[:60]!r}, expected {self._topic_frame!r}", conn)
-            return -1
-        if self._type_frame is not None:
-            if f1 != self._type_frame:
-                self._reject(
-                    f"type {f1[:60].decode(errors='replace')!r}, expected {self.type.name!r}",  # type: ignore[union-attr]
-                    conn,
-                )
+        at = self._meta_at
+        if not self._typed:
+            end = data.find(b"\0", at)
+            if end <= at:
+                why = "empty type" if end == at else "no NUL-terminated type after the topic"
+                self._reject(why, conn)
                 return -1
-        elif not f1:
-            self._reject("empty type frame", conn)
+            at = end + 1
+        size = len(data)
+        if size < at + _META_SIZE:
+            self._reject(f"metadata of {size - at} bytes, expected ≥ {_META_SIZE}", conn)
             return -1
-        if len(f3) < PUBLISHER_FRAME.size:
+        seq: int
+        seq, _instance, n = self._unpack(data, at)
+        start = at + _META_SIZE + n
+        if size < start:
             self._reject(
-                f"publisher frame of {len(f3)} bytes, expected ≥ {PUBLISHER_FRAME.size}", conn
+                f"node name of {n} bytes, only {size - at - _META_SIZE} left in the message", conn
             )
             return -1
         if self.secure:
@@ -322,8 +370,8 @@ class Subscriber:
                     unauthorised=True,
                 )
                 return -1
-            if conn.name_bytes and f3[PUBLISHER_FRAME.size :] != conn.name_bytes:
-                claimed = f3[PUBLISHER_FRAME.size :].decode(errors="replace")
+            if conn.name_bytes and data[at + _META_SIZE : start] != conn.name_bytes:
+                claimed = data[at + _META_SIZE : start].decode(errors="replace")
                 self._reject(
                     f"message claims publisher {claimed!r} on the connection authenticated as "
                     f"{conn.publisher!r}",
@@ -331,8 +379,7 @@ class Subscriber:
                     unauthorised=True,
                 )
                 return -1
-        seq: int = self._unpack(f3)[0]
-        key = f3[8:]
+        key = data[at + 8 : start]  # instance and node name
         seqs = self._last_seq
         last = seqs.get(key)
         if last is not None:
@@ -342,23 +389,24 @@ class Subscriber:
             seqs.clear()
         seqs[key] = seq
         st.messages += 1
+        self._at = at
+        self._start = start
         return seq
 
-    def _value(self, frames: list[bytes], seq: int, conn: Connection) -> object:
+    def _value(self, data: bytes, seq: int, at: int, start: int, conn: Connection) -> object:
         """The decoded value of a message that passed ``_check``, or ``_REJECTED``."""
         decode = self._decode
         if decode is None:
-            f3 = frames[3]
             return RawMessage(
                 self.topic,
-                frames[1].decode(errors="replace"),
-                frames[2],
+                data[len(self._topic_frame) : at - 1].decode(errors="replace"),
+                data[start:],
                 seq,
-                f3[PUBLISHER_FRAME.size :].decode(errors="replace"),
-                self._unpack(f3)[1],
+                data[at + _META_SIZE : start].decode(errors="replace"),
+                self._unpack(data, at)[1],
             )
         try:
-            value = decode(frames[2])
+            value = decode(data[start:])
         except MessageError as err:
             self.stats.messages -= 1
             self._reject(f"invalid payload: {err}", conn)
@@ -373,11 +421,6 @@ class Subscriber:
             self.stats.last_stamp_ns = stamp
         return value
 
-    def _deliver(self, frames: list[bytes], seq: int, conn: Connection, sink: Sink) -> None:
-        value = self._value(frames, seq, conn)
-        if value is not _REJECTED:
-            sink(value)
-
     def drain(self, sock: zmq.Socket[bytes], sink: Sink, limit: int = 256) -> int:
         """Read what is queued on one of this subscriber's sockets (at most ``limit``).
 
@@ -388,10 +431,9 @@ class Subscriber:
         if conn is None:
             return 0
         recv = sock.recv
-        check = self._check
+        check, value_of = self._check, self._value
         latest = self.latest_only
-        newest: list[bytes] | None = None
-        newest_seq = -1
+        newest: tuple[bytes, int, int, int] | None = None
         n = 0
         while n < limit:
             # One message is the common case at sensor rates: ask whether another is queued
@@ -400,15 +442,9 @@ class Subscriber:
             if n == 1 and not int(sock.getsockopt(_EVENTS)) & _POLLIN:
                 break
             try:
-                # frame by frame rather than recv_multipart: Frame.more is read in C, while
-                # recv_multipart asks getsockopt(RCVMORE) per frame through an enum (twice the
-                # cost of the whole read for four small frames). The parts of a message arrive
-                # together, so only the first read can find nothing.
+                # a Frame rather than bytes: Frame.more (read in C) tells a message of more
+                # than one frame, whose other frames must not be taken for the next message
                 f = recv(_NOBLOCK, copy=False)
-                frames = [f.bytes]
-                while f.more:
-                    f = recv(_NOBLOCK, copy=False)
-                    frames.append(f.bytes)
             except zmq.Again:
                 break
             except zmq.ZMQError as err:
@@ -416,17 +452,25 @@ class Subscriber:
                 log.warning("topic %r: receive from %s failed: %s", self.topic, conn.endpoint, err)
                 break
             n += 1
-            seq = check(frames, conn)
+            data = f.bytes
+            if f.more:
+                self._reject(self._read_rest(recv, len(data)), conn)
+                continue
+            seq = check(data, conn)
             if seq < 0:
                 continue
             if latest:
                 if newest is not None:
                     self.stats.dropped += 1
-                newest, newest_seq = frames, seq
+                newest = (data, seq, self._at, self._start)
             else:
-                self._deliver(frames, seq, conn, sink)
+                value = value_of(data, seq, self._at, self._start, conn)
+                if value is not _REJECTED:
+                    sink(value)
         if newest is not None:
-            self._deliver(newest, newest_seq, conn, sink)
+            value = value_of(*newest, conn)
+            if value is not _REJECTED:
+                sink(value)
         return n
 
     # --- blocking use (without a node) --------------------------------------------------------
@@ -477,10 +521,6 @@ class Subscriber:
         while True:
             try:
                 f = recv(_NOBLOCK, copy=False)
-                frames = [f.bytes]
-                while f.more:
-                    f = recv(_NOBLOCK, copy=False)
-                    frames.append(f.bytes)
             except zmq.ZMQError as err:
                 if not isinstance(err, zmq.Again):
                     self.stats.last_error = f"receive failed: {err}"
@@ -495,11 +535,231 @@ class Subscriber:
                     raise self._timeout(timeout) from None
                 self._poller.poll(max(1, round(left * 1000)))
                 continue
-            seq = check(frames, conn)
+            data = f.bytes
+            if f.more:
+                self._reject(self._read_rest(recv, len(data)), conn)
+                continue
+            seq = check(data, conn)
             if seq >= 0:
-                value = value_of(frames, seq, conn)
+                value = value_of(data, seq, self._at, self._start, conn)
                 if value is not _REJECTED:
                     return value
+
+    # --- batches ------------------------------------------------------------------------------
+
+    def recv_batch(self, max_messages: int = 256, timeout_s: float | None = None) -> MessageBatch:
+        """The valid messages queued now, at most ``max_messages``, as one :class:`MessageBatch`.
+
+        Waits up to ``timeout_s`` for the first message, then takes what is queued without
+        waiting more. Every message gets the checks of :meth:`recv` (framing, identity, the
+        sequence gap count, the payload's validation): the payloads are decoded together
+        (:func:`vind.msg.decode_rows`, one vectorised validation), and a bad message is rejected,
+        counted and logged with the reason :meth:`recv` would give, in message order. A
+        ``MessageBatch`` shares its frame id, source id and clock base and has non-decreasing
+        stamps: the batch ends before the first valid message that would break this, which
+        (with the ones after it) the next call returns first. In latest-only mode the batch is
+        the newest message alone. Only for sensor kinds.
+
+        Raises:
+            ReceiveTimeout: nothing valid arrived within ``timeout_s`` (default:
+                ``options.receive_timeout_s``).
+            TransportError: the subscriber's type is not a sensor kind.
+            ValueError: ``max_messages`` < 1.
+        """
+        kind = None if self.type is None else self.type.kind
+        if kind is None:
+            what = "the generic mode" if self.type is None else self.type.name
+            raise TransportError(
+                f"recv_batch on the subscriber of {self.topic!r} ({what}): batches are of "
+                "sensor kinds; use recv"
+            )
+        if max_messages < 1:
+            raise ValueError(f"recv_batch: max_messages must be ≥ 1, got {max_messages}")
+        if self.latest_only:
+            value = self.recv(timeout_s)
+            assert isinstance(value, SensorMessage)
+            return MessageBatch.from_messages([value])
+        if self._buffer:
+            return self._batch_of_buffer(max_messages)
+        timeout = self.options.receive_timeout_s if timeout_s is None else timeout_s
+        deadline = -1.0
+        while True:
+            batch = self._read_batch(kind, max_messages)
+            if batch is not None:
+                return batch
+            if self._buffer:  # everything read was rejected but a split left messages
+                return self._batch_of_buffer(max_messages)
+            if self._read_count:  # read something, all rejected: more may be queued
+                continue
+            now = time.monotonic()
+            if deadline < 0:
+                deadline = now + timeout
+            left = deadline - now
+            if left < 0 or self._closed:
+                raise self._timeout(timeout)
+            self._poller.poll(max(1, round(left * 1000)))
+
+    def _read_batch(self, kind: MessageKind, limit: int) -> MessageBatch | None:
+        """Read up to ``limit`` queued messages from every connection and decode them together;
+        None if none was valid (``_read_count`` says how many were read)."""
+        payloads: list[bytes] = []
+        seqs: list[int] = []
+        positions: list[int] = []
+        conns: list[Connection] = []
+        deferred: list[tuple[int, str, Connection, bool]] = []
+        self._deferred = deferred
+        check = self._check
+        n = 0
+        try:
+            for conn in list(self._conns.values()):
+                sock = conn.socket
+                recv = sock.recv
+                first = n
+                while n < limit:
+                    # as in drain: after the first message ask whether another is queued, so
+                    # that at sensor rates no failing read (an exception) delays the delivery
+                    if n == first + 1 and not int(sock.getsockopt(_EVENTS)) & _POLLIN:
+                        break
+                    try:
+                        f = recv(_NOBLOCK, copy=False)
+                    except zmq.Again:
+                        break
+                    except zmq.ZMQError as err:
+                        self.stats.last_error = f"receive failed: {err}"
+                        log.warning(
+                            "topic %r: receive from %s failed: %s", self.topic, conn.endpoint, err
+                        )
+                        break
+                    self._position = n
+                    n += 1
+                    data = f.bytes
+                    if f.more:
+                        self._reject(self._read_rest(recv, len(data)), conn)
+                        continue
+                    seq = check(data, conn)
+                    if seq < 0:
+                        continue
+                    payloads.append(data[self._start :])
+                    seqs.append(seq)
+                    positions.append(n - 1)
+                    conns.append(conn)
+        finally:
+            self._deferred = None
+        self._read_count = n
+        if not payloads:
+            self._apply_rejects(deferred)
+            return None
+        rows = decode_rows(kind, payloads)
+        st = self.stats
+        errors, header_seqs = rows.errors, rows.seqs
+        good: list[int] = []
+        for i, seq in enumerate(seqs):
+            error = errors[i]
+            if error is not None:
+                deferred.append((positions[i], f"invalid payload: {error}", conns[i], False))
+            elif header_seqs[i] != seq:
+                deferred.append(
+                    (
+                        positions[i],
+                        f"header.seq {header_seqs[i]} differs from the frame's seq {seq}",
+                        conns[i],
+                        False,
+                    )
+                )
+            else:
+                good.append(i)
+                continue
+            st.messages -= 1
+        if deferred:
+            deferred.sort(key=_position_of)
+            self._apply_rejects(deferred)
+        if not good:
+            return None
+        stamps = rows.stamps_ns
+        st.last_stamp_ns = stamps[good[-1]]
+        # the batch: the first valid messages sharing frame, source and clock, stamps in order
+        g0 = good[0]
+        frame_ids, source_ids, clocks = rows.frame_ids, rows.source_ids, rows.clocks
+        frame_id, source_id, clock = frame_ids[g0], source_ids[g0], clocks[g0]
+        k, last = 1, stamps[g0]
+        for i in good[1:]:
+            t = stamps[i]
+            if (
+                t < last
+                or frame_ids[i] != frame_id
+                or source_ids[i] != source_id
+                or clocks[i] != clock
+            ):
+                break
+            last = t
+            k += 1
+        masks = rows.masks
+        if k < len(good):  # the rest waits for the next call, as messages
+            values, cov = rows.values, rows.covariance
+            self._buffer.extend(
+                SensorMessage(
+                    kind,
+                    stamps[i],
+                    values[i],
+                    cov[i],
+                    masks[i],
+                    frame_ids[i],
+                    source_ids[i],
+                    header_seqs[i],
+                    clocks[i],
+                )
+                for i in good[k:]
+            )
+        idx = good[:k]
+        if k == len(payloads):
+            return MessageBatch(
+                kind,
+                np.array(stamps, dtype=np.int64),
+                rows.values,
+                rows.covariance,
+                np.array(masks, dtype=np.int64),
+                frame_id,
+                source_id,
+                np.array(header_seqs, dtype=np.uint64),
+                clock,
+            )
+        return MessageBatch(
+            kind,
+            np.array([stamps[i] for i in idx], dtype=np.int64),
+            rows.values[idx],
+            rows.covariance[idx],
+            np.array([masks[i] for i in idx], dtype=np.int64),
+            frame_id,
+            source_id,
+            np.array([header_seqs[i] for i in idx], dtype=np.uint64),
+            clock,
+        )
+
+    def _apply_rejects(self, rejects: list[tuple[int, str, Connection, bool]]) -> None:
+        for _pos, reason, conn, unauthorised in rejects:
+            self._reject(reason, conn, unauthorised=unauthorised)
+
+    def _batch_of_buffer(self, limit: int) -> MessageBatch:
+        """A batch of the buffered messages (left by a split, or by ``recv`` with several
+        connections), under the same rules as a batch read from the sockets."""
+        buf = self._buffer
+        first = buf.popleft()
+        assert isinstance(first, SensorMessage)
+        out = [first]
+        last = first.stamp_ns
+        while buf and len(out) < limit:
+            m = buf[0]
+            assert isinstance(m, SensorMessage)
+            if (
+                m.stamp_ns < last
+                or m.frame_id != first.frame_id
+                or m.source_id != first.source_id
+                or m.clock != first.clock
+            ):
+                break
+            out.append(buf.popleft())  # type: ignore[arg-type]
+            last = m.stamp_ns
+        return MessageBatch.from_messages(out)
 
     def _timeout(self, timeout: float) -> ReceiveTimeout:
         where = ", ".join(self._by_endpoint) or "no publisher connected"

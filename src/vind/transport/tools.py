@@ -35,7 +35,7 @@ from google.protobuf.message import Message
 
 from vind.errors import DirectoryError, MessageError
 from vind.transport.client import DirectoryClient, DirectoryInfo
-from vind.transport.framing import PUBLISHER_FRAME, RawMessage, check_topic
+from vind.transport.framing import META, RawMessage, check_topic
 from vind.transport.options import (
     DEFAULT_DIRECTORY_ENDPOINT,
     STATUS_TOPIC,
@@ -480,15 +480,17 @@ def graph_dot(graph: SystemGraph) -> str:
 
 
 def wire_size(raw: RawMessage) -> int:
-    """Bytes of the four frames of a message (what a subscriber's ``stats.bytes`` counts)."""
-    return (
+    """Bytes of the frame of a message (what a subscriber's ``stats.bytes`` counts)."""
+    size: int = (
         len(raw.topic.encode())
         + 1
         + len(raw.type_name.encode())
-        + len(raw.payload)
-        + PUBLISHER_FRAME.size
+        + 1
+        + META.size
         + len(raw.publisher.encode())
+        + len(raw.payload)
     )
+    return size
 
 
 @dataclass(frozen=True, slots=True)
@@ -617,7 +619,7 @@ class RateMonitor:
 @dataclass(frozen=True, slots=True)
 class BandwidthReport:
     """What ``vind topic bw`` prints: bytes/s over the window and the message sizes [bytes]
-    (the four frames: topic, type, payload, publisher frame)."""
+    (the whole frame: topic, type, metadata, payload)."""
 
     bytes_per_s: float
     mean_bytes: float

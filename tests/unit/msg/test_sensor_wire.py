@@ -20,6 +20,7 @@ from vind.msg import (
     SensorEncoder,
     SensorMessage,
     decode,
+    decode_rows,
     encode,
     from_proto,
     proto_class,
@@ -314,3 +315,79 @@ def test_a_repeated_covariance_is_checked_once_and_shared() -> None:
     for _ in range(2):
         with pytest.raises(MessageError, match="symmetric"):
             decode(MessageKind.POSE3D, bad)
+
+
+# --- decode_rows: many payloads at once, row for row what decode gives -------------------------
+
+
+def assert_rows_equal_decode(kind: MessageKind, payloads: list[bytes]) -> None:
+    rows = decode_rows(kind, payloads)
+    spec = KIND_SPECS[kind]
+    assert rows.values.shape == (len(payloads), spec.value_size)
+    assert rows.covariance.shape == (len(payloads), spec.dim, spec.dim)
+    assert not rows.values.flags.writeable and not rows.covariance.flags.writeable
+    for i, p in enumerate(payloads):
+        kind_of, one = outcome(decode, kind, p)
+        if kind_of == "error":
+            assert str(rows.errors[i]) == one
+            continue
+        assert rows.errors[i] is None
+        assert isinstance(one, SensorMessage)
+        got = SensorMessage(
+            kind,
+            rows.stamps_ns[i],
+            rows.values[i],
+            rows.covariance[i],
+            rows.masks[i],
+            rows.frame_ids[i],
+            rows.source_ids[i],
+            rows.seqs[i],
+            rows.clocks[i],
+        )
+        assert got.equals(one)
+        # bit for bit, NaN included
+        assert rows.values[i].tobytes() == one.values.tobytes()
+        assert rows.covariance[i].tobytes() == one.covariance.tobytes()
+
+
+@pytest.mark.parametrize("kind", list(MessageKind))
+@settings(max_examples=30, deadline=None)
+@given(data=st.data())
+def test_decode_rows_equals_decode_row_for_row(kind: MessageKind, data: st.DataObject) -> None:
+    payloads = []
+    for _ in range(data.draw(st.integers(0, 6))):
+        payload = bytearray(encode(data.draw(messages(kind))))
+        if data.draw(st.booleans()):  # corrupted: any outcome, the same as decode's
+            for _ in range(data.draw(st.integers(1, 3))):
+                payload[data.draw(st.integers(0, len(payload) - 1))] = data.draw(
+                    st.integers(0, 255)
+                )
+        payloads.append(bytes(payload))
+    assert_rows_equal_decode(kind, payloads)
+
+
+def test_decode_rows_takes_each_odd_message_through_decode() -> None:
+    kind = MessageKind.POSE3D
+    good = pose3d()
+    odd_quaternion = to_proto(good)
+    assert isinstance(odd_quaternion, sensor_pb2.Pose3D)
+    odd_quaternion.orientation.w = 1.0004  # within tolerance: normalised, as decode does
+    nan_masked = to_proto(good)
+    assert isinstance(nan_masked, sensor_pb2.Pose3D)
+    nan_masked.position.x = math.nan
+    nan_masked.mask = 0b111110
+    payloads = [
+        encode(good),
+        odd_quaternion.SerializeToString(),
+        nan_masked.SerializeToString(),
+        _covariance_with(kind, 1, 0.5),  # asymmetric: rejected
+        _covariance_with(kind, 1, 1e308),  # overflows the sum: the detailed check decides
+        b"\xff\xff",  # not protobuf
+        encode(good, 7),
+        encode(sensor_message(kind, 6, [1e200, 0, 0, 1, 0, 0, 0], np.eye(6))),  # large values
+    ]
+    assert_rows_equal_decode(kind, payloads)
+    rows = decode_rows(kind, payloads)
+    assert [e is None for e in rows.errors] == [True, True, True, False, False, False, True, True]
+    assert rows.values[1, 3] != 1.0004  # normalised
+    assert rows.seqs[6] == 7

@@ -29,7 +29,7 @@ from vind.transport import (
     TransportOptions,
     generate_keys,
 )
-from vind.transport.framing import publisher_frame, topic_frame
+from vind.transport.framing import message_frame
 
 FAST = TransportOptions(
     reconnect_ivl_s=0.05,
@@ -177,10 +177,9 @@ def test_malformed_input_does_not_stop_the_node() -> None:
         sub = node.subscribe("imu0", got.append, MessageKind.POSE2D, endpoints=[endpoint])
         assert xpub.poll(5000)
         xpub.recv()
-        pf = publisher_frame(0, 1, b"x")
-        xpub.send_multipart([topic_frame("imu0"), b"vind.v1.Pose2D", b"\x01\x02", pf])
-        xpub.send_multipart([topic_frame("imu0"), b"garbage"])
-        xpub.send_multipart([topic_frame("imu0"), b"vind.v1.Pose2D", encode(pose()), pf])
+        xpub.send(message_frame("imu0", "vind.v1.Pose2D", b"\x01\x02", 0, 1, "x"))
+        xpub.send_multipart([b"imu0\0vind.v1.Pose2D\0", b"garbage"])  # two frames
+        xpub.send(message_frame("imu0", "vind.v1.Pose2D", encode(pose()), 0, 1, "x"))
         node.spin_until(lambda: len(got) == 1, 5.0)
         assert sub.stats.rejected_malformed == 2
     finally:

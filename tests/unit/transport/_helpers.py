@@ -8,9 +8,9 @@ from collections.abc import Callable
 import numpy as np
 import zmq
 
-from vind.msg import MessageKind, SensorMessage, sensor_message
+from vind.msg import MessageKind, SensorMessage, encode, sensor_message
 from vind.transport import Subscriber, TransportOptions
-from vind.transport.framing import publisher_frame, topic_frame
+from vind.transport.framing import message_frame
 
 #: Fast reconnects and heartbeats for tests.
 FAST = TransportOptions(
@@ -71,12 +71,31 @@ class RawSender:
         node: str = "raw",
         instance: int = 1,
     ) -> None:
-        self.send(
-            topic_frame(topic),
-            type_name.encode(),
-            payload,
-            publisher_frame(seq, instance, node.encode()),
-        )
+        self.send(message_frame(topic, type_name, payload, seq, instance, node))
 
     def close(self) -> None:
         self.sock.close(0)
+
+
+def malformed_messages(topic: str = "imu0") -> list[list[bytes]]:
+    """One message (a list of frames) per kind of malformation a typed Pose2D subscriber of
+    ``topic`` rejects: frame count, type, metadata, node name, payload, header seq."""
+    from vind.msg import to_proto
+    from vind.transport.framing import META, message_prefix
+
+    good = encode(pose())
+    asym = to_proto(pose())
+    asym.covariance[1] = 0.5  # no longer symmetric: fails vind.msg validation
+    whole = message_frame(topic, "vind.v1.Pose2D", good, 0, 1, "raw")
+    prefix = message_prefix(topic, "vind.v1.Pose2D")
+    return [
+        [whole[:12], whole[12:]],  # 2 frames
+        [whole, b"x", b"y"],  # 3 frames
+        [message_frame(topic, "vind.v1.Nope", good, 0, 1, "raw")],  # unknown type
+        [message_frame(topic, "vind.v1.Twist2D", good, 0, 1, "raw")],  # another type
+        [message_frame(topic, "vind.v1.Pose2D", b"\xff\xff\xff", 0, 1, "raw")],  # not protobuf
+        [message_frame(topic, "vind.v1.Pose2D", asym.SerializeToString(), 0, 1, "raw")],
+        [prefix + b"short"],  # metadata too short
+        [prefix + META.pack(0, 1, 90) + b"raw"],  # node name longer than the message
+        [message_frame(topic, "vind.v1.Pose2D", encode(pose().with_seq(3)), 0, 1, "raw")],
+    ]

@@ -11,9 +11,11 @@ from vind.errors import TransportError
 from vind.msg import MessageKind, encode
 from vind.transport import Subscriber, check_topic
 from vind.transport.framing import (
+    META,
+    RawMessage,
     check_node_name,
-    publisher_frame,
-    split_publisher_frame,
+    message_frame,
+    split_message,
     topic_frame,
 )
 
@@ -49,11 +51,29 @@ def test_node_names() -> None:
         check_node_name("a/b")
 
 
-def test_publisher_frame_round_trip() -> None:
-    f = publisher_frame(2**63 + 5, 77, b"ekf0")
-    assert split_publisher_frame(f) == (2**63 + 5, 77, "ekf0")
-    with pytest.raises(TransportError, match="at least 16 bytes"):
-        split_publisher_frame(b"short")
+def test_message_frame_round_trip() -> None:
+    f = message_frame("imu0", "vind.v1.Pose2D", b"\x01payload\0", 2**63 + 5, 77, "ekf0")
+    assert f.startswith(b"imu0\0vind.v1.Pose2D\0")
+    assert split_message(f) == RawMessage(
+        "imu0", "vind.v1.Pose2D", b"\x01payload\0", 2**63 + 5, "ekf0", 77
+    )
+
+
+@pytest.mark.parametrize(
+    ("frame", "why"),
+    [
+        (b"imu0", "no NUL-terminated topic"),
+        (b"\0vind.v1.Pose2D\0", "no NUL-terminated topic"),
+        (b"imu0\0vind.v1.Pose2D", "no NUL-terminated type"),
+        (b"imu0\0\0" + META.pack(0, 1, 0), "no NUL-terminated type"),
+        (b"imu0\0vind.v1.Pose2D\0short", "metadata of 5 bytes, expected ≥ 17"),
+        (b"imu0\0vind.v1.Pose2D\0" + META.pack(0, 1, 9) + b"ekf", "node name of 9 bytes"),
+        (b"imu0\0vind.v1.Pose2D\0" + META.pack(0, 1, 1) + b"\xff", "not UTF-8"),
+    ],
+)
+def test_split_message_names_what_is_malformed(frame: bytes, why: str) -> None:
+    with pytest.raises(TransportError, match=why):
+        split_message(frame)
 
 
 def test_no_prefix_collision_between_imu0_and_imu0_raw(
@@ -66,15 +86,15 @@ def test_no_prefix_collision_between_imu0_and_imu0_raw(
         assert sender.wait_subscription() == b"\x01imu0\0"
         payload = encode(pose())
         sender.send_valid("imu0_raw", payload, 0)  # filtered out by ZeroMQ (prefix imu0\0)
-        sender.send(b"imu0", b"vind.v1.Pose2D", payload, publisher_frame(0, 1, b"raw"))
-        sender.send(b"imu0\0extra", b"vind.v1.Pose2D", payload, publisher_frame(0, 1, b"raw"))
+        tail = b"vind.v1.Pose2D\0" + META.pack(0, 1, 3) + b"raw" + payload
+        sender.send(b"imu0" + tail)  # no NUL after the topic: filtered out too
+        sender.send(b"imu0\0extra\0" + tail)  # passes the filter: "extra" is not the type
         sender.send_valid("imu0", payload, 0)
         assert recv_sensor(sub).seq == 0
-        # only the one with the exact frame passed; "imu0\0extra" passed the filter and was
-        # rejected by the equality check
+        # only the exact one passed; "imu0\0extra" passed the filter and was rejected
         assert sub.stats.messages == 1
         assert sub.stats.rejected_malformed == 1
-        assert "topic frame" in sub.stats.last_error
+        assert "type 'extra', expected 'vind.v1.Pose2D'" in sub.stats.last_error
     finally:
         sub.close()
         sender.close()

@@ -28,9 +28,8 @@ from vind.transport import (
     Subscriber,
     TransportOptions,
 )
-from vind.transport.framing import publisher_frame, topic_frame
 
-from ._helpers import FAST, RawSender, pose, recv_sensor, wait_until
+from ._helpers import FAST, RawSender, malformed_messages, pose, recv_sensor, wait_until
 
 Ctx = zmq.Context[zmq.Socket[bytes]]
 
@@ -111,25 +110,10 @@ def test_malformed_messages_are_rejected_counted_and_the_subscriber_goes_on(
     sender = RawSender(ctx)
     sub = Subscriber(ctx, "imu0", MessageKind.POSE2D, options=FAST)
     good = encode(pose())
-    asym = sensor_message(MessageKind.POSE2D, 1, [1, 2, 3], np.eye(3))
-    from vind.msg import to_proto
-
-    pb = to_proto(asym)
-    pb.covariance[1] = 0.5  # no longer symmetric: fails vind.msg validation
-    pf = publisher_frame(0, 1, b"raw")
     try:
         sub.connect(sender.endpoint)
         sender.wait_subscription()
-        bad = [
-            [topic_frame("imu0"), b"vind.v1.Pose2D", good],  # 3 frames
-            [topic_frame("imu0"), b"vind.v1.Pose2D", good, pf, b"x"],  # 5 frames
-            [topic_frame("imu0"), b"vind.v1.Nope", good, pf],  # unknown type
-            [topic_frame("imu0"), b"vind.v1.Twist2D", good, pf],  # another type
-            [topic_frame("imu0"), b"vind.v1.Pose2D", b"\xff\xff\xff", pf],  # not protobuf
-            [topic_frame("imu0"), b"vind.v1.Pose2D", pb.SerializeToString(), pf],  # invalid
-            [topic_frame("imu0"), b"vind.v1.Pose2D", good, b"short"],  # publisher frame
-            [topic_frame("imu0"), b"vind.v1.Pose2D", encode(pose().with_seq(3)), pf],  # seq
-        ]
+        bad = malformed_messages()
         with caplog.at_level("WARNING", logger="vind.transport.subscriber"):
             for frames in bad:
                 sender.send(*frames)

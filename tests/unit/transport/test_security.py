@@ -185,3 +185,35 @@ def test_directory_registers_only_authenticated_names(ctx: Ctx, keys: Path) -> N
         cam.close()
         plain.close()
         server.stop()
+
+
+def test_batch_receive_checks_the_publisher_allow_list_per_message(ctx: Ctx, keys: Path) -> None:
+    policy = {"pose": ("cam",)}
+    cam = CurveContext(_sec(keys, "cam"), "cam", ctx)
+    rogue = CurveContext(_sec(keys, "rogue"), "rogue", ctx)
+    ekf = CurveContext(_sec(keys, "ekf", topic_publishers=policy), "ekf", ctx)
+    good = _secure_pub(ctx, keys, "cam", cam)
+    bad = _secure_pub(ctx, keys, "rogue", rogue)
+    sub = Subscriber(ctx, "pose", MessageKind.POSE2D, options=FAST, security=ekf)
+    try:
+        sub.connect(good.endpoint, publisher="cam")
+        sub.connect(bad.endpoint, publisher="rogue")
+        good.wait_for_subscribers(1, 5)
+        bad.wait_for_subscribers(1, 5)
+        for i in range(20):
+            bad.publish(pose(2))
+            good.publish(pose(i + 10))
+        got: list[int] = []
+        while len(got) < 20:
+            got.extend(int(t) for t in sub.recv_batch(64, 2.0).stamps_ns)
+        assert got == list(range(10, 30))
+        with pytest.raises(ReceiveTimeout):
+            sub.recv_batch(64, 0.2)
+        assert sub.stats.rejected_unauthorised == 20
+        assert sub.stats.messages == 20
+        assert "'rogue' may not publish 'pose'" in sub.stats.last_error
+    finally:
+        for x in (good, bad, sub):
+            x.close()
+        for c in (cam, rogue, ekf):
+            c.close()

@@ -17,6 +17,7 @@ from vind.errors import DirectoryError
 from vind.msg import Health, MessageKind, NodeStatus, encode, schema_of, sensor_message
 from vind.transport import STATUS_TOPIC, RawMessage
 from vind.transport._testproc import LiveSystem
+from vind.transport.framing import message_frame
 from vind.transport.records import NodeEntry, PublicationEntry
 from vind.transport.tools import (
     BandwidthMonitor,
@@ -114,9 +115,10 @@ def test_bandwidth_of_a_synthetic_stream() -> None:
     assert (rep.min_bytes, rep.max_bytes, rep.messages, rep.new) == (100, 300, 11, 11)
 
 
-def test_wire_size_counts_the_four_frames() -> None:
+def test_wire_size_counts_the_whole_frame() -> None:
     raw = RawMessage("pose", "vind.v1.Pose2D", b"x" * 40, 3, "cam", 9)
-    assert wire_size(raw) == len(b"pose\0") + len(b"vind.v1.Pose2D") + 40 + 16 + len(b"cam")
+    frame = message_frame("pose", "vind.v1.Pose2D", b"x" * 40, 3, 9, "cam")
+    assert wire_size(raw) == len(frame) == len(b"pose\0vind.v1.Pose2D\0") + 17 + 3 + 40
 
 
 # --- schemas and rendering --------------------------------------------------------------------
