@@ -899,6 +899,37 @@ _TRIANGLES = {
 }
 # values below this cannot overflow when summed (the per-message check sums them in Python)
 _SAFE_MAGNITUDE = 1e300
+# fewer payloads than this are decoded one by one: the vectorised pass costs a dozen numpy
+# calls whatever N is (tens of µs just after a wake-up), more than it saves on a few messages
+_VECTOR_MIN = 8
+
+
+def _rows_one_by_one(kind: MessageKind, payloads: Sequence[bytes]) -> DecodedRows:
+    w = _WIRE[kind]
+    n = len(payloads)
+    stamps, seqs, masks, clocks = [0] * n, [0] * n, [0] * n, [0] * n
+    frame_ids, source_ids = [""] * n, [""] * n
+    errors: list[MessageError | None] = [None] * n
+    zero_values = np.zeros(KIND_SPECS[kind].value_size)
+    zero_cov = np.zeros((w.dim, w.dim))
+    values, covs = [zero_values] * n, [zero_cov] * n
+    for i, p in enumerate(payloads):
+        try:
+            m = decode(kind, p)
+        except MessageError as err:
+            errors[i] = err
+            continue
+        stamps[i], seqs[i], masks[i], clocks[i] = m.stamp_ns, m.seq, m.mask, m.clock
+        frame_ids[i], source_ids[i] = m.frame_id, m.source_id
+        values[i], covs[i] = m.values, m.covariance
+    if n == 1:  # views, no copy
+        v, c = values[0][None], covs[0][None]
+        v.flags.writeable = c.flags.writeable = False
+    elif n == 0:
+        v, c = _readonly(np.zeros((0, zero_values.size))), _readonly(zero_cov[None][:0])
+    else:
+        v, c = _readonly(np.stack(values)), _readonly(np.stack(covs))
+    return DecodedRows(stamps, seqs, masks, clocks, v, c, frame_ids, source_ids, errors)
 
 
 def decode_rows(kind: MessageKind, payloads: Sequence[bytes]) -> DecodedRows:
@@ -911,8 +942,10 @@ def decode_rows(kind: MessageKind, payloads: Sequence[bytes]) -> DecodedRows:
     with another layout, a negative stamp or an odd mask, is decoded alone by :func:`decode`:
     its row, or its error, is exactly the per-message path's.
     """
-    w = _WIRE[kind]
     n = len(payloads)
+    if n < _VECTOR_MIN:
+        return _rows_one_by_one(kind, payloads)
+    w = _WIRE[kind]
     vsize = KIND_SPECS[kind].value_size
     cls, values_of, split = w.cls, w.values_of, _split
     full_mask, cov_at, nbytes = w.full_mask, len(w.cov_prefix), 8 * w.size

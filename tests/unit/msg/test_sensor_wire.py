@@ -363,7 +363,8 @@ def test_decode_rows_equals_decode_row_for_row(kind: MessageKind, data: st.DataO
                     st.integers(0, 255)
                 )
         payloads.append(bytes(payload))
-    assert_rows_equal_decode(kind, payloads)
+    assert_rows_equal_decode(kind, payloads)  # few: one by one
+    assert_rows_equal_decode(kind, payloads * 8)  # the vectorised pass (≥ 8 payloads)
 
 
 def test_decode_rows_takes_each_odd_message_through_decode() -> None:
@@ -386,6 +387,7 @@ def test_decode_rows_takes_each_odd_message_through_decode() -> None:
         encode(good, 7),
         encode(sensor_message(kind, 6, [1e200, 0, 0, 1, 0, 0, 0], np.eye(6))),  # large values
     ]
+    assert len(payloads) >= sensor_mod._VECTOR_MIN  # the vectorised pass
     assert_rows_equal_decode(kind, payloads)
     rows = decode_rows(kind, payloads)
     assert [e is None for e in rows.errors] == [True, True, True, False, False, False, True, True]
