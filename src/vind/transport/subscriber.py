@@ -127,6 +127,10 @@ class Subscriber:
         self._last_log = -_LOG_EVERY_S
         self._poller = zmq.Poller()
         self._buffer: collections.deque[object] = collections.deque()
+        #: the sensor kind ``recv`` reads ahead in batches (None: not a typed sensor subscriber)
+        self._batch_kind: MessageKind | None = (
+            None if self.type is None or self.type.kind is None else self.type.kind
+        )
         self._closed = False
         self._single: Connection | None = None
         self._unpack = META.unpack_from
@@ -514,10 +518,17 @@ class Subscriber:
         and at sensor rates the read that finds nothing (an exception, the slow part) happens
         before the wait, not between the message's arrival and its delivery. After a wake-up
         the message is read and returned at once, without asking whether another is queued.
+
+        A backlog (a message already queued when ``recv`` is called, i.e. the consumer is behind)
+        is read ahead: up to 255 more queued messages are decoded together, as
+        :meth:`recv_batch` decodes them (one vectorised validation, the same checks, rejections
+        and gap counts, in message order), and handed out one by one by the next calls. A
+        consumer that keeps up never waits for that: after a wake-up nothing is read ahead.
         """
         deadline = -1.0
         recv = conn.socket.recv
         check, value_of = self._check, self._value
+        waited = False
         while True:
             try:
                 f = recv(_NOBLOCK, copy=False)
@@ -534,6 +545,7 @@ class Subscriber:
                 if left < 0 or self._closed:
                     raise self._timeout(timeout) from None
                 self._poller.poll(max(1, round(left * 1000)))
+                waited = True
                 continue
             data = f.bytes
             if f.more:
@@ -543,7 +555,29 @@ class Subscriber:
             if seq >= 0:
                 value = value_of(data, seq, self._at, self._start, conn)
                 if value is not _REJECTED:
+                    if not waited and self._batch_kind is not None:
+                        self._read_ahead(self._batch_kind)
                     return value
+
+    def _read_ahead(self, kind: MessageKind) -> None:
+        """Decode what is queued together (:meth:`_read_batch`) into the buffer, in order."""
+        batch = self._read_batch(kind, 255)
+        if batch is None:
+            return
+        buf = self._buffer
+        rest = list(buf)  # what the batch left (a frame, source, clock or stamp-order change)
+        buf.clear()
+        values, cov = batch.values, batch.covariance
+        values.flags.writeable = False  # as every SensorMessage's arrays
+        cov.flags.writeable = False
+        stamps, masks = batch.stamps_ns.tolist(), batch.mask.tolist()
+        seqs = batch.seq.tolist() if batch.seq is not None else list(range(len(stamps)))
+        frame, source, clock = batch.frame_id, batch.source_id, batch.clock
+        buf.extend(
+            SensorMessage(kind, t, values[i], cov[i], masks[i], frame, source, seqs[i], clock)
+            for i, t in enumerate(stamps)
+        )
+        buf.extend(rest)
 
     # --- batches ------------------------------------------------------------------------------
 
@@ -583,8 +617,15 @@ class Subscriber:
             return self._batch_of_buffer(max_messages)
         timeout = self.options.receive_timeout_s if timeout_s is None else timeout_s
         deadline = -1.0
+        woke = False
         while True:
-            batch = self._read_batch(kind, max_messages)
+            single = self._single
+            if woke and single is not None:
+                # after a wake-up (a consumer that keeps up) the message is delivered at once,
+                # decoded alone, as recv delivers it; a backlog is read together
+                batch = self._read_one(single)
+            else:
+                batch = self._read_batch(kind, max_messages)
             if batch is not None:
                 return batch
             if self._buffer:  # everything read was rejected but a split left messages
@@ -598,6 +639,42 @@ class Subscriber:
             if left < 0 or self._closed:
                 raise self._timeout(timeout)
             self._poller.poll(max(1, round(left * 1000)))
+            woke = True
+
+    def _read_one(self, conn: Connection) -> MessageBatch | None:
+        """One queued message of the only connection as a batch of one, through the per-message
+        checks and decode of :meth:`recv`; None if nothing valid was read (``_read_count`` says
+        whether something was)."""
+        self._read_count = 0
+        try:
+            f = conn.socket.recv(_NOBLOCK, copy=False)
+        except zmq.ZMQError as err:
+            if not isinstance(err, zmq.Again):
+                self.stats.last_error = f"receive failed: {err}"
+                log.warning("topic %r: receive from %s failed: %s", self.topic, conn.endpoint, err)
+            return None
+        self._read_count = 1
+        data = f.bytes
+        if f.more:
+            self._reject(self._read_rest(conn.socket.recv, len(data)), conn)
+            return None
+        seq = self._check(data, conn)
+        if seq < 0:
+            return None
+        m = self._value(data, seq, self._at, self._start, conn)
+        if not isinstance(m, SensorMessage):
+            return None
+        return MessageBatch(
+            m.kind,
+            np.array([m.stamp_ns], dtype=np.int64),
+            m.values[None],
+            m.covariance[None],
+            np.array([m.mask], dtype=np.int64),
+            m.frame_id,
+            m.source_id,
+            np.array([m.seq], dtype=np.uint64),
+            m.clock,
+        )
 
     def _read_batch(self, kind: MessageKind, limit: int) -> MessageBatch | None:
         """Read up to ``limit`` queued messages from every connection and decode them together;

@@ -4,6 +4,8 @@ handed on as one validated ``MessageBatch``."""
 from __future__ import annotations
 
 import dataclasses
+import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -231,4 +233,38 @@ def test_batch_from_several_publishers_and_after_recv(ctx: Ctx) -> None:
     finally:
         for p in pubs:
             p.close()
+        sub.close()
+
+
+def test_recv_reads_a_backlog_ahead_in_order(ctx: Ctx) -> None:
+    pub, sub = _pair(ctx)
+    try:
+        # a consumer behind: 40 messages queued, with a frame change in the middle
+        sent = [pose(i + 1, x=float(i)) for i in range(40)]
+        sent[25] = dataclasses.replace(sent[25], frame_id="other")
+        for m in sent:
+            pub.publish(m)
+        wait_until(lambda: sub._single is not None)
+        time.sleep(0.05)  # all queued
+        first = recv_sensor(sub)
+        assert len(sub._buffer) == 39  # the rest was read ahead and decoded together
+        got = [first] + [recv_sensor(sub) for _ in range(39)]
+        for a, b in zip(got, sent, strict=True):
+            assert a.equals(b.with_seq(a.seq))
+        assert [m.frame_id for m in got].count("other") == 1
+        assert sub.stats.messages == 40 and sub.stats.lost == 0 and sub.stats.rejected == 0
+
+        # a consumer that keeps up: after a wake-up nothing is read ahead
+        def later() -> None:  # the only user of the publisher meanwhile
+            pub.publish(pose(100))
+            pub.publish(pose(101))
+
+        timer = threading.Timer(0.05, later)
+        timer.start()
+        assert recv_sensor(sub).stamp_ns == 100
+        timer.join()
+        assert not sub._buffer
+        assert recv_sensor(sub).stamp_ns == 101
+    finally:
+        pub.close()
         sub.close()
