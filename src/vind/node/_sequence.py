@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.misc.special import literally
 
 from vind.filters._kernels import ekf_predict, ekf_update, ekf_update_into, ukf_predict, ukf_update
 from vind.models._kernels import OK, kinematics, mv
@@ -60,6 +61,7 @@ def _predict_to(
     u: np.ndarray,
 ) -> tuple[int, np.ndarray, np.ndarray]:
     """FusionCore._predict: (status, x, P) predicted from ``stamp`` to ``target``."""
+    literally(fkind)  # one specialisation per filter: the other filter's branch is not compiled
     if not stamp_set or target <= stamp:
         return OK, x, P
     dt = (target - stamp) * 1e-9
@@ -132,7 +134,11 @@ def run_sequence(
     fin_in: np.ndarray,  # (2, 3) out: latest accel, gyro
     fin_i: np.ndarray,  # out: stamp set, stamp, have accel, have gyro, fused, rejected
 ) -> tuple[int, int, int]:
-    """Fuse every event; returns (status, outputs written, index of the failing event)."""
+    """Fuse every event; returns (status, outputs written, index of the failing event).
+
+    ``fkind`` is dispatched as a literal: each filter compiles a specialisation of its own
+    without the other filter's kernels (half the cold compile of a run that uses one)."""
+    literally(fkind)
     x = x0
     P = P0
     stamp_set = False
