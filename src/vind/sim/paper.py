@@ -190,10 +190,9 @@ def run_paper_experiment(
     pose0 = {"x": x0, "y": y0, "yaw": float(start.yaw_rad[0])}
     jobs = [(stem, imu, aiding, folder, rec, pose0, out) for stem, imu, aiding in chosen]
     if workers > 1 and len(jobs) > 1:
-        # compile the kernels once here, then fork: the workers inherit them compiled (the
-        # replay's compiled pass too: an empty run compiles it for the same argument types)
+        # compile the replay's compiled pass once here, then fork: the workers inherit it
+        # compiled (an empty run compiles it for the argument types of a real one)
         warm = load_config(folder / f"{chosen[0][0]}.yaml")
-        build_fusion(warm, "ekf").core.warm_up()
         build_fusion(warm, "ekf").core.run_sequence([], output_period_ns=1, predict_to_now=True)
         ctx = multiprocessing.get_context("fork")
         with ctx.Pool(min(workers, len(jobs))) as pool:
