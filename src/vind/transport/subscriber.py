@@ -24,6 +24,7 @@ import zmq
 
 from vind.errors import MessageError, ReceiveTimeout, SecurityError, TransportError
 from vind.msg import MessageBatch, MessageKind, SensorMessage, decode_rows
+from vind.msg.sensor import _new_message
 from vind.transport.codec import KindOrType, MessageType, message_type
 from vind.transport.framing import FRAME_COUNT, META, RawMessage, message_prefix, topic_frame
 from vind.transport.options import TransportOptions
@@ -573,9 +574,10 @@ class Subscriber:
         stamps, masks = batch.stamps_ns.tolist(), batch.mask.tolist()
         seqs = batch.seq.tolist() if batch.seq is not None else list(range(len(stamps)))
         frame, source, clock = batch.frame_id, batch.source_id, batch.clock
+        new = _new_message  # the dataclass constructor without its frozen __init__ (0.8 µs less)
         buf.extend(
-            SensorMessage(kind, t, values[i], cov[i], masks[i], frame, source, seqs[i], clock)
-            for i, t in enumerate(stamps)
+            new(kind, t, v, c, mask, frame, source, seq, clock)
+            for t, v, c, mask, seq in zip(stamps, list(values), list(cov), masks, seqs, strict=True)
         )
         buf.extend(rest)
 
