@@ -670,45 +670,6 @@ def _ekf_gain_step(
 
 
 @njit(cache=True)
-def ekf_step(
-    mid: int,
-    prm: np.ndarray,
-    Qc: np.ndarray,
-    x: np.ndarray,
-    P: np.ndarray,
-    u: np.ndarray,
-    dt: float,
-    iprm: np.ndarray,
-    fprm: np.ndarray,
-    z: np.ndarray,
-    R: np.ndarray,
-    mask: int,
-    gate: float,
-    out_x: np.ndarray,
-    out_P: np.ndarray,
-    out_y: np.ndarray,
-    out_S: np.ndarray,
-    out_used: np.ndarray,
-) -> tuple[int, int, float, bool]:
-    """:func:`ekf_predict` then :func:`ekf_update` on its result, bit for bit."""
-    ndx = P.shape[0]
-    xp, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
-    Pp = _predict_cov(F, P, motion_Q(mid, prm, Qc, x, u, dt))  # P = F P Fᵀ + Q
-    used = meas_select(iprm, z, R, mask)
-    Ru = meas_noise(R, used)
-    if _position_only(iprm, used):
-        y, H = _position_residual(mid, ndx, iprm, fprm, xp, z, used)
-    else:
-        y, H = meas_residual(mid, ndx, iprm, fprm, xp, z, used, bool(1))  # y = z ⊟ h(x), H
-    if used.size == 0:
-        m_used = emit_update(out_x, out_P, out_y, out_S, out_used, xp, Pp, y, Ru, used)
-        return OK, m_used, 0.0, False
-    return _ekf_gain_step(
-        mid, xp, Pp, y, H, Ru, used, gate, out_x, out_P, out_y, out_S, out_used
-    )  # fmt: skip
-
-
-@njit(cache=True)
 def ekf_update_into(
     mid: int,
     ndx: int,
@@ -740,6 +701,36 @@ def ekf_update_into(
         m_used = emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, Ru, used)
         return OK, m_used, 0.0, False
     return _ekf_gain_step(mid, x, P, y, H, Ru, used, gate, out_x, out_P, out_y, out_S, out_used)
+
+
+@njit(cache=True)
+def ekf_step(
+    mid: int,
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """:func:`ekf_predict` then :func:`ekf_update` on its result, bit for bit."""
+    ndx = P.shape[0]
+    xp, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
+    Pp = _predict_cov(F, P, motion_Q(mid, prm, Qc, x, u, dt))  # P = F P Fᵀ + Q
+    return ekf_update_into(
+        mid, ndx, iprm, fprm, xp, Pp, z, R, mask, gate, out_x, out_P, out_y, out_S, out_used
+    )  # fmt: skip
 
 
 @njit(cache=True)

@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 from numba.misc.special import literally
 
-from vind.filters._kernels import ekf_predict, ekf_update, ekf_update_into, ukf_predict, ukf_update
+from vind.filters._kernels import ekf_predict, ekf_update_into, ukf_predict, ukf_update
 from vind.models._kernels import OK, kinematics, mv
 
 ROLE_ACCEL = 0
@@ -301,7 +301,7 @@ def run_sequence(
                             R2 = np.empty((1, 1))
                             R2[0, 0] = R[0, 0] + (w - 1.0) * oS[0, 0]
                             if fkind == FILTER_EKF:
-                                st, m_used, _nis2, gated = ekf_update(
+                                st, m_used, _nis2, gated = ekf_update_into(
                                     mid, ndx, m_iprm[mrow], m_fprm[mrow], xp, Pp, z, R2, bits,
                                     math.inf, ox, oP, oy, oS, ou,
                                 )  # fmt: skip

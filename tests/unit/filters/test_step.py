@@ -180,3 +180,46 @@ def test_ukf_step_reports_a_failed_predict() -> None:
     b = belief_from(motion, np.zeros(6), np.eye(6))._replace(P=-np.eye(6))
     with pytest.raises(EstimationError, match=r"UnscentedKalmanFilter.step \(predict\): covari"):
         UnscentedKalmanFilter().step(b, motion, None, 0.1, meas, np.zeros(3), np.eye(3))
+
+
+@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: f"{m.name}{m.dim_x}")
+def test_lean_ekf_update_equals_the_reference_kernel(motion: MotionModel) -> None:
+    """``ExtendedKalmanFilter.update`` runs ``ekf_update_into`` (the lean residual, the in-place
+    gain and Joseph update); ``ekf_update`` is the plain reference form: the same bytes."""
+    from vind.filters._kernels import ekf_update, ekf_update_into
+
+    rng = np.random.default_rng(11)
+    A = rng.normal(size=(motion.dim_dx, motion.dim_dx))
+    b = belief_from(motion, motion.initial_state(), 0.05 * A @ A.T + 0.1 * np.eye(motion.dim_dx))
+    for meas in _measurements(motion):
+        for k in range(8):
+            z = _z(meas, rng)
+            if k == 5:
+                z[0] = np.nan
+            R = np.diag(10.0 ** rng.uniform(-3, 0, meas.dim))
+            mask = -1 if k % 3 else int(rng.integers(0, 1 << meas.dim))
+            gate = np.inf if k % 4 else 5.0
+            outs = []
+            for kernel in (ekf_update, ekf_update_into):
+                d = meas.dim
+                out = (
+                    np.zeros(motion.dim_x),
+                    np.zeros((motion.dim_dx, motion.dim_dx)),
+                    np.zeros(d),
+                    np.zeros((d, d)),
+                    np.zeros(d, dtype=np.int64),
+                )
+                res = kernel(
+                    motion.kernel_id, motion.dim_dx, meas.iparams, meas.fparams, b.x, b.P, z,
+                    R, mask, gate, *out,
+                )  # fmt: skip
+                outs.append((res, out))
+            (ra, oa), (rb, ob) = outs
+            assert ra[:2] == rb[:2] and ra[3] == rb[3]
+            assert ra[2] == rb[2] or (np.isnan(ra[2]) and np.isnan(rb[2]))
+            m = ra[1]
+            for a, c in zip(oa[:2], ob[:2], strict=True):
+                assert a.tobytes() == c.tobytes()
+            assert oa[2][:m].tobytes() == ob[2][:m].tobytes()
+            assert oa[3][:m, :m].tobytes() == ob[3][:m, :m].tobytes()
+            assert oa[4][:m].tobytes() == ob[4][:m].tobytes()
