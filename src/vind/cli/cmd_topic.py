@@ -7,6 +7,8 @@
 * ``vind topic hz TOPIC [--window N] [--duration-s S]`` — rate, interval min/max/std (jitter)
   and messages lost (sequence gaps), once per second.
 * ``vind topic bw TOPIC`` — bytes/s and message sizes, once per second.
+* ``vind topic pub TOPIC TYPE VALUE... [--variance V] [-n N] [--rate-hz R]`` — publish sensor
+  messages from the command line, as a node registered at the directory.
 
 Common options (also used by ``vind node`` and ``vind graph``): ``--directory`` (default
 ``$VIND_DIRECTORY``, else the default endpoint of ``DirectoryOptions``), ``--timeout-s``,
@@ -177,6 +179,38 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="one JSON object per report")
     add_common_options(p)
     p.set_defaults(func=_bw)
+
+    p = actions.add_parser(
+        "pub",
+        help="publish sensor messages on a topic from the command line",
+        description="Publish a sensor message (Pose2D, Pose3D, Twist2D, Twist3D, Accel2D, "
+        "Accel3D) on a topic, registered at the directory like any node: once (default), "
+        "--count times or until Ctrl-C (--count 0) at --rate-hz, stamped with the wall clock. "
+        "Values in the message's order (Pose3D: x y z qw qx qy qz).",
+    )
+    p.add_argument("topic", metavar="TOPIC")
+    p.add_argument("type", metavar="TYPE", help="message type, e.g. Pose2D")
+    p.add_argument("values", metavar="VALUE", type=float, nargs="+", help="the values")
+    noise = p.add_mutually_exclusive_group()
+    noise.add_argument("--variance", type=float, default=None, help="one variance for all")
+    noise.add_argument(
+        "--covariance-diagonal", type=float, nargs="+", default=None, metavar="V",
+        help="the covariance's diagonal (default: --variance 0.01)",
+    )  # fmt: skip
+    p.add_argument("--frame-id", default="", help="header frame id")
+    p.add_argument("--source-id", default="", help="header source id")
+    p.add_argument("--rate-hz", type=float, default=1.0, help="rate (default: %(default)s)")
+    p.add_argument(
+        "-n", "--count", type=int, default=1,
+        help="messages to publish, 0 = until Ctrl-C (default: %(default)s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--wait-s", type=float, default=2.0,
+        help="wait this long for a first subscriber before publishing (default: %(default)s)",
+    )  # fmt: skip
+    p.add_argument("--name", default="vind-topic-pub", help="node name (default: %(default)s)")
+    add_common_options(p)
+    p.set_defaults(func=_pub)
 
     def _help(_: argparse.Namespace) -> int:
         parser.print_help()
@@ -397,3 +431,86 @@ def _hz(args: argparse.Namespace) -> int:
 
 def _bw(args: argparse.Namespace) -> int:
     return _measure(args, bandwidth=True)
+
+
+# --- pub --------------------------------------------------------------------------------------
+
+
+def _pub(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    import numpy as np
+
+    from vind.errors import ConfigError, ReceiveTimeout
+    from vind.msg import KIND_SPECS, MessageKind, sensor_message
+    from vind.node import Node, NodeOptions
+    from vind.transport import DirectoryOptions, SecurityOptions
+    from vind.transport.tools import default_directory
+
+    kinds = {k.value.lower(): k for k in MessageKind}
+    kind = kinds.get(str(args.type).lower())
+    if kind is None:
+        raise ConfigError(
+            f"TYPE: expected one of {', '.join(k.value for k in MessageKind)}, got {args.type!r}"
+        )
+    _positive("--rate-hz", args.rate_hz)
+    _positive("--timeout-s", args.timeout_s)
+    if args.count < 0:
+        raise ConfigError(f"--count: expected ≥ 0 (0: until Ctrl-C), got {args.count}")
+    if args.wait_s < 0:
+        raise ConfigError(f"--wait-s: expected ≥ 0 s, got {args.wait_s}")
+    spec = KIND_SPECS[kind]
+    if args.covariance_diagonal is not None:
+        diagonal = list(args.covariance_diagonal)
+        if len(diagonal) != spec.dim:
+            raise ConfigError(
+                f"--covariance-diagonal: {kind.value} has {spec.dim} components "
+                f"({', '.join(spec.components)}), got {len(diagonal)} values"
+            )
+    else:
+        diagonal = [0.01 if args.variance is None else args.variance] * spec.dim
+    # validated now (MessageError names the field), stamped again at each publish
+    template = sensor_message(
+        kind, 0, args.values, np.diag(diagonal), frame_id=args.frame_id, source_id=args.source_id
+    )
+    keys_dir = args.keys_dir or (Path(os.environ[_KEYS_ENV]) if os.environ.get(_KEYS_ENV) else None)
+    security = SecurityOptions()
+    if keys_dir is not None:
+        security = SecurityOptions(enabled=True, keys_dir=keys_dir, key_name=args.key_name)
+    else:
+        print(
+            "vind: plain mode (no CURVE keys: --keys-dir or $VIND_KEYS_DIR): traffic is "
+            "neither encrypted nor authenticated",
+            file=sys.stderr,
+        )
+    directory = DirectoryOptions(
+        endpoint=args.directory or default_directory(), request_timeout_s=args.timeout_s
+    )
+    node = Node(args.name, NodeOptions(directory=directory, security=security, status_period_s=0))
+    try:
+        pub = node.publisher(args.topic, kind)
+        if args.wait_s > 0:
+            try:
+                node.spin_until(lambda: pub.subscriber_count() > 0, timeout_s=args.wait_s)
+            except ReceiveTimeout:
+                print(
+                    f"vind: no subscriber of {args.topic!r} after {args.wait_s:g} s; publishing",
+                    file=sys.stderr,
+                )
+        period_s = 1.0 / args.rate_hz
+        sent = 0
+        next_s = time.monotonic()
+        try:
+            while args.count == 0 or sent < args.count:
+                pub.publish(dataclasses.replace(template, stamp_ns=node.clock.now_ns()))
+                sent += 1
+                next_s += period_s
+                while (left := next_s - time.monotonic()) > 0:
+                    node.spin_once(min(left, 0.1))
+            node.spin_once(0.05)  # let the last message leave before the sockets close
+        except KeyboardInterrupt:
+            pass
+        print(f"published {sent} {kind.value} message{'s' * (sent != 1)} on {args.topic!r}")
+    finally:
+        node.close()
+    return 0

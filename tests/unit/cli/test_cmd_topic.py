@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import queue
 import re
 import socket
 import threading
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 from vind.cli.main import main
-from vind.msg import MessageKind, sensor_message
+from vind.msg import MessageKind, SensorMessage, sensor_message
 from vind.node import Node, NodeOptions
 from vind.transport import (
     DirectoryOptions,
@@ -258,3 +259,55 @@ def test_secure_mode_with_keys(tmp_path: Path, capsys: pytest.CaptureFixture[str
         stop.set()
         cam.close()
         server.stop()
+
+
+def test_pub_reaches_a_subscriber(live: LiveSystem, capsys: pytest.CaptureFixture[str]) -> None:
+    got: queue.Queue[object] = queue.Queue()
+    options = NodeOptions(
+        directory=DirectoryOptions(endpoint=live.endpoint, refresh_s=0.2), status_period_s=0
+    )
+    listener = Node("listener", options)
+    listener.subscribe("cmd_pose", got, MessageKind.POSE3D)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: listener.spin_until(stop.is_set, timeout_s=30))
+    spinner.start()
+    try:
+        argv = ["topic", "pub", "cmd_pose", "pose3d", "1", "2", "3", "1", "0", "0", "0"]
+        argv += ["--covariance-diagonal", "1", "2", "3", "4", "5", "6", "--frame-id", "map"]
+        argv += ["-n", "3", "--rate-hz", "50", "--wait-s", "10", "--directory", live.endpoint]
+        code, out, err = run(capsys, *argv)
+        assert code == 0, err
+        assert out.strip() == "published 3 Pose3D messages on 'cmd_pose'"
+        assert PLAIN in err
+        msgs = [got.get(timeout=5) for _ in range(3)]
+    finally:
+        stop.set()
+        spinner.join()
+        listener.close()
+    for i, m in enumerate(msgs):
+        assert isinstance(m, SensorMessage)
+        assert m.values.tolist() == [1.0, 2.0, 3.0, 1.0, 0.0, 0.0, 0.0]
+        assert np.diag(m.covariance).tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        assert m.frame_id == "map" and m.seq == i
+        assert abs(m.stamp_ns - time.time_ns()) < 10e9  # the wall clock
+
+
+def test_pub_bad_input_is_one_line_and_exit_1(
+    live: LiveSystem, capsys: pytest.CaptureFixture[str]
+) -> None:
+    base = ["--directory", live.endpoint, "--wait-s", "0"]
+    cases = [
+        (["topic", "pub", "x", "Lidar", "1"], "TYPE: expected one of Pose2D"),
+        (["topic", "pub", "x", "Pose2D", "1", "2"], "Pose2D.values: expected 3 values"),
+        (
+            ["topic", "pub", "x", "Pose2D", "1", "2", "3", "--covariance-diagonal", "1"],
+            "--covariance-diagonal: Pose2D has 3 components (x, y, yaw), got 1 values",
+        ),
+        (["topic", "pub", "x", "Pose2D", "1", "2", "3", "--rate-hz", "0"], "--rate-hz"),
+        (["topic", "pub", "x", "Pose2D", "1", "2", "3", "-n", "-1"], "--count: expected ≥ 0"),
+    ]
+    for argv, expected in cases:
+        code, out, err = run(capsys, *argv, *base)
+        assert code == 1 and out == "", argv
+        last = err.strip().splitlines()[-1]
+        assert last.startswith("vind: error: ") and expected in last, (argv, last)
