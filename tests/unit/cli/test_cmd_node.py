@@ -59,3 +59,30 @@ def test_node_list_unreachable_directory(capsys: pytest.CaptureFixture[str]) -> 
     assert main(["node", "list", "--directory", endpoint, "--timeout-s", "0.2"]) == 1
     err = capsys.readouterr().err
     assert err.splitlines()[-1] == f"vind: error: directory {endpoint}: no answer within 0.2 s"
+
+
+def test_node_info(live: LiveSystem, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["node", "info", "cam", "--directory", live.endpoint]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0].split() == ["node:", "cam"]
+    assert lines[1].startswith(f"host, pid:   {socket.gethostname()}, {os.getpid()} (instance ")
+    assert "security:    plain" in lines
+    health = next(line for line in lines if line.startswith("health:")).split()[1]
+    assert health in ("OK", "DEGRADED")
+    pub = next(line for line in lines if line.strip().startswith("pose "))
+    assert pub.split()[1] == "vind.v1.Pose2D" and pub.split()[2].startswith("tcp://")
+    streams = lines[lines.index("streams (from its last status):") + 2 :]
+    pose = next(s.split() for s in streams if s.split()[0] == "pose")
+    assert pose[1] == "out" and int(pose[2]) > 0
+
+
+def test_node_info_json_and_unknown(live: LiveSystem, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["node", "info", "ekf", "--json", "--directory", live.endpoint]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["name"] == "ekf" and doc["registration"]["expires_in_s"] > 0
+    assert sorted(doc["subscribes"]) == ["imu0", "pose"]
+    assert {s["topic"] for s in doc["streams"]} >= {"pose", "imu0"}
+    assert main(["node", "info", "nobody", "--directory", live.endpoint]) == 1
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err == "vind: error: no node 'nobody' is registered; the nodes are: cam, ekf"
