@@ -25,9 +25,11 @@ from vind.models._kernels import (
     K_P,
     K_TH,
     MEAS_POSE,
+    MOTION_IMU3D,
     OK,
     P_NOT_PD,
     S_NOT_PD,
+    base_id,
     boxminus,
     boxplus,
     dot,
@@ -44,6 +46,7 @@ from vind.models._kernels import (
     mtv,
     mv,
     put,
+    reset_covariance,
     sandwich,
     vscale,
 )
@@ -252,8 +255,9 @@ def _gain_update(
     if nis > gate:
         return OK, x.copy(), P.copy(), nis, True
     K = chol_solve(L, Pxz.T.copy()).T.copy()  # K = P Hᵀ S⁻¹ (S Kᵀ = H P)
-    xn = boxplus(mid, x, mv(K, y))  # x = x ⊞ K y
-    return OK, xn, joseph(P, K, H, HPHt_or_R), nis, False
+    dx = mv(K, y)
+    xn = boxplus(mid, x, dx)  # x = x ⊞ K y
+    return OK, xn, reset_covariance(mid, dx, joseph(P, K, H, HPHt_or_R)), nis, False
 
 
 @njit(cache=True)
@@ -633,7 +637,8 @@ def _ekf_gain_step(
             for j in range(i + 1, m):
                 s -= L[j, i] * K[c, j]
             K[c, i] = s / L[i, i]
-    put(out_x, boxplus(mid, x, mv(K, y)))  # x = x ⊞ K y
+    dx = mv(K, y)
+    put(out_x, boxplus(mid, x, dx))  # x = x ⊞ K y
     A = np.zeros((n, n))  # Joseph: A = I − K H (as joseph)
     for i in range(n):
         A[i, i] = 1.0
@@ -666,6 +671,11 @@ def _ekf_gain_step(
             v = 0.5 * (out_P[i, j] + out_P[j, i]) + acc
             out_P[i, j] = v
             out_P[j, i] = v
+    if base_id(mid) == MOTION_IMU3D:  # the error-state reset, as _gain_update applies it
+        Pr = reset_covariance(mid, dx, out_P)
+        for i in range(n):
+            for j in range(n):
+                out_P[i, j] = Pr[i, j]
     return OK, m, nis, False
 
 

@@ -34,7 +34,8 @@ class ExtendedKalmanFilter:
               P = (I − K H) P (I − K H)ᵀ + K R Kᵀ   (Joseph form)
 
     For a manifold state (``imu3d``) δx lives in the tangent space and ⊞ injects the rotation
-    error into the quaternion; the covariance reset Jacobian (≈ I − ½[δθ×]) is taken as I.
+    error into the quaternion, and the covariance is reset with G = I − ½[δθ̂×] on that block
+    (P ← G P Gᵀ).
     The filter holds no state: the caller passes and keeps the belief.
     """
 

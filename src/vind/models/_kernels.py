@@ -919,6 +919,41 @@ def boxplus(mid: int, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def reset_covariance(mid: int, dx: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """The error-state reset after ``x ⊞ δx``: P ← G P Gᵀ with G = I − ½[δθ×] on the
+    orientation block (imu3d's quaternion; an error δθ about the old nominal becomes one about
+    the new, δθ⁺ ≈ δθ − δθ̂ − ½ δθ̂ × δθ); every other model's P is returned as it is."""
+    if base_id(mid) != MOTION_IMU3D:
+        return P
+    n = P.shape[0]
+    G = np.eye(3)
+    Sk = skew(dx[6:9])
+    for i in range(3):
+        for j in range(3):
+            G[i, j] -= 0.5 * Sk[i, j]
+    A = P.copy()  # rows 6..8: G P
+    for i in range(3):
+        for c in range(n):
+            acc = 0.0
+            for j in range(3):
+                acc += G[i, j] * P[6 + j, c]
+            A[6 + i, c] = acc
+    B = A.copy()  # columns 6..8: (G P) Gᵀ
+    for r in range(n):
+        for i in range(3):
+            acc = 0.0
+            for j in range(3):
+                acc += A[r, 6 + j] * G[i, j]
+            B[r, 6 + i] = acc
+    for i in range(n):  # symmetric to the last bit
+        for j in range(i):
+            v = 0.5 * (B[i, j] + B[j, i])
+            B[i, j] = v
+            B[j, i] = v
+    return B
+
+
+@njit(cache=True)
 def boxminus(mid: int, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
     """x1 ⊟ x2 (so that x2 ⊞ (x1 ⊟ x2) = x1): angles wrapped, quaternion Log(q2⁻¹ ⊗ q1)."""
     if base_id(mid) == MOTION_IMU3D:

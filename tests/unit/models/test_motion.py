@@ -311,3 +311,28 @@ def test_augmented_errors() -> None:
     assert aug.extra_index("d") == (7, 7)
     with pytest.raises(EstimationError, match="no extra state 'e'"):
         aug.extra_index("e")
+
+
+def test_error_state_reset_of_the_quaternion_model() -> None:
+    """P ← G P Gᵀ, G = I − ½[δθ̂×] on imu3d's orientation block (also augmented); other models'
+    covariances are returned untouched (the same object)."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(15, 15))
+    P = A @ A.T + np.eye(15)
+    dx = rng.normal(scale=0.05, size=15)
+    G = np.eye(15)
+    G[6:9, 6:9] -= 0.5 * geo.skew(dx[6:9])
+    expected = G @ P @ G.T
+    got = _k.reset_covariance(Imu3D().kernel_id, dx, P)
+    np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-13)
+    assert np.array_equal(got, got.T)
+    aug = Augmented(Imu3D(), ["c"], [0.0])
+    P16 = np.eye(16)
+    P16[:15, :15] = P
+    dx16 = np.append(dx, 0.3)
+    got16 = _k.reset_covariance(aug.kernel_id, dx16, P16)
+    np.testing.assert_allclose(got16[:15, :15], expected, rtol=1e-13, atol=1e-13)
+    assert got16[15, 15] == 1.0 and not np.any(got16[15, :15])
+    for model in (PlanarImu(), Omni3D(), Cv2D()):
+        Pm = np.eye(model.dim_dx)
+        assert _k.reset_covariance(model.kernel_id, np.ones(model.dim_dx), Pm) is Pm

@@ -6,16 +6,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vind import geometry as geo
 from vind.errors import EstimationError
 from vind.filters import ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
 from vind.interop import RangeBatch
 from vind.models import (
     Augmented,
     Cv2D,
+    Imu3D,
     LinearMeasurement,
     LinearMotionModel,
     PlanarImu,
     Pose2DMeasurement,
+    Pose3DMeasurement,
     RangeMeasurement,
     Twist2DMeasurement,
 )
@@ -322,3 +325,57 @@ def test_wrong_streams_are_errors() -> None:
         )
     with pytest.raises(EstimationError, match="output period"):
         core.run_sequence(streams, output_period_ns=0, predict_to_now=True)
+
+
+def _imu3d_core(flt: object) -> FusionCore:
+    mm = Imu3D()
+    x0 = mm.initial_state()
+    return FusionCore(
+        flt,  # type: ignore[arg-type]
+        mm,
+        x0,
+        np.full(15, 0.1),
+        inputs=[
+            InputStream("imu#accel", "imu", InputPart.ACCEL),
+            InputStream("imu#gyro", "imu", InputPart.GYRO),
+        ],
+        measurements=[
+            MeasurementStream(
+                "mocap",
+                "mocap",
+                Pose3DMeasurement(mm, t_body_sensor=[0.05, -0.02, 0.1]),
+            )
+        ],
+    )
+
+
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter(alpha=0.5)])
+def test_quaternion_model_with_the_error_state_reset_equals_pushing(flt: object) -> None:
+    """imu3d: the manifold boxplus and the covariance reset after each pose update."""
+    rng = np.random.default_rng(9)
+    n = 200
+    t = T0 + np.arange(n, dtype=np.int64) * 5 * MS
+    accel = np.column_stack([rng.normal(0, 0.2, (n, 2)), 9.81 + rng.normal(0, 0.2, n)])
+    gyro = rng.normal(0, 0.3, (n, 3))
+    eye6 = np.eye(6) * 1e-3
+    a = MessageBatch.build(MessageKind.ACCEL3D, t, np.column_stack([accel, np.zeros((n, 3))]), eye6)
+    w = MessageBatch.build(MessageKind.TWIST3D, t, np.column_stack([np.zeros((n, 3)), gyro]), eye6)
+    k = n // 10
+    angles = rng.normal(0, 0.1, (k, 3))
+    q = np.array([geo.quat_from_rotvec(v) for v in angles])
+    poses = MessageBatch.build(
+        MessageKind.POSE3D,
+        t[::10] + 2 * MS,
+        np.column_stack([rng.normal(0, 0.05, (k, 3)), q]),
+        np.diag([1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3]),
+    )
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [
+        ("imu#accel", a),
+        ("imu#gyro", w),
+        ("mocap", poses),
+    ]
+    fast_core, ref_core = _imu3d_core(flt), _imu3d_core(flt)
+    fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
+    assert fast is not None
+    _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
+    assert fast_core.stats["mocap"].applied == k
