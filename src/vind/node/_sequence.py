@@ -43,6 +43,11 @@ DUPLICATE = 5
 
 MIN_VARIANCE = 1e-9  # = vind.node.fusion.MIN_VARIANCE
 
+# what FusionCore._pose_events decided for an event of a differential/relative stream
+PRE_NONE = 0  # fuse the row ev_row points at
+PRE_HELD = 1  # a differential stream's first pose: applied, nothing fused
+PRE_UNUSABLE = 2  # a differential pose at its predecessor's stamp
+
 
 @njit(cache=True)
 def _predict_to(
@@ -110,6 +115,7 @@ def run_sequence(
     ev_seq: np.ndarray,
     ev_row: np.ndarray,
     ev_model: np.ndarray,
+    ev_pre: np.ndarray,
     vals: np.ndarray,
     cov: np.ndarray,
     masks: np.ndarray,
@@ -221,6 +227,10 @@ def run_sequence(
                     ev_outcome[i] = APPLIED
             elif not ready:
                 ev_outcome[i] = WAITING
+            elif ev_pre[i] == PRE_HELD:
+                ev_outcome[i] = APPLIED
+            elif ev_pre[i] == PRE_UNUSABLE:
+                ev_outcome[i] = UNUSABLE
             else:
                 if role == ROLE_MEAS:
                     vs = s_size[k, 0]

@@ -561,9 +561,12 @@ class FusionCore:
         Afterwards the core holds the final belief with its history collapsed: a message older
         than the last one fused here is late.
 
+        Differential and relative pose streams are turned into what is fused first, in Python,
+        with the functions :meth:`push` uses (about 20 µs a pose); the rest is compiled.
+
         Returns None, leaving the core untouched, when the pass does not apply: a core that has
-        already been fed, a linear KF, a differential or relative stream, or a batch whose
-        shape does not fit its stream; the caller then pushes message by message.
+        already been fed, a linear KF, or a batch whose shape does not fit its stream; the
+        caller then pushes message by message.
         """
         from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
         from vind.filters.base import check_status, gate_value
@@ -578,8 +581,11 @@ class FusionCore:
             ukf = np.array([self.filter.alpha, self.filter.beta, self.filter.kappa])
         else:
             return None
-        if any(m.differential or m.relative for m in self.measurements):
-            return None
+        pose_streams = {
+            self._n_inputs + j
+            for j, m in enumerate(self.measurements)
+            if m.differential or m.relative
+        }
         mm = self.motion_model
         n_streams = len(self._index)
         role = np.full(n_streams, seq.ROLE_MEAS, dtype=np.int64)
@@ -643,6 +649,7 @@ class FusionCore:
         vals = np.full((total, 7), np.nan)
         cov = np.zeros((total, 6, 6))
         masks = np.zeros(total, dtype=np.int64)
+        pose_batches: dict[int, tuple[MessageBatch, int]] = {}  # differential/relative streams
         off = 0
         for name, b in streams:
             idx = self._index.get(name)
@@ -671,6 +678,13 @@ class FusionCore:
                 if idx < self._n_inputs:
                     if n and vs < 6:
                         return None
+                elif idx in pose_streams:
+                    if (
+                        b.kind not in (MessageKind.POSE2D, MessageKind.POSE3D)
+                        or idx in pose_batches
+                    ):
+                        return None
+                    pose_batches[idx] = (b, off)  # turned into what is fused after sorting
                 elif n and (vs, d) != tuple(size[idx]):
                     return None
                 if n:
@@ -692,6 +706,11 @@ class FusionCore:
         ev_stamp, ev_stream, ev_seq = ev_stamp[order], ev_stream[order], ev_seq[order]
         ev_model = np.ascontiguousarray(ev_model[order])
         ev_row = order.astype(np.int64)
+        ev_pre = np.zeros(total, dtype=np.int64)
+        if pose_batches:
+            vals, cov, masks = self._pose_events(
+                pose_batches, ev_stamp, ev_stream, ev_seq, ev_row, ev_pre, vals, cov, masks
+            )
         names = ("a_x", "a_y", "a_z", "omega_x", "omega_y", "omega_z")
         u_src = np.array([names.index(u) for u in mm.input_names], dtype=np.int64)
         needs = np.array([self._needs_accel, self._needs_gyro], dtype=np.int64)
@@ -714,7 +733,7 @@ class FusionCore:
         status, n_out, failed = seq.run_sequence(
             fkind, ukf, int(iters), mm.kernel_id, mm.dim_dx, mm.params, mm.Qc, u_src, needs,
             self.max_dt_s, np.array(x0), np.array(P0), ev_stamp, ev_stream, ev_seq, ev_row,
-            ev_model, vals, cov, masks, role, rot, size, noise_on, noise, gate, rng, m_iprm,
+            ev_model, ev_pre, vals, cov, masks, role, rot, size, noise_on, noise, gate, rng, m_iprm,
             m_fprm, period, bool(predict_to_now), out_t, out_x, out_P, outcome, s_nis, fin_x,
             fin_P, fin_in, fin_i,
         )  # fmt: skip
@@ -724,6 +743,103 @@ class FusionCore:
         self._absorb_sequence(ev_stamp, ev_stream, ev_seq, outcome, s_nis, fin_x, fin_P, fin_in,
                               fin_i)  # fmt: skip
         return SequenceOutput(out_t[:n_out].copy(), out_x[:n_out].copy(), out_P[:n_out].copy())
+
+    def _pose_events(
+        self,
+        pose_batches: Mapping[int, tuple[MessageBatch, int]],
+        ev_stamp: NDArray[np.int64],
+        ev_stream: NDArray[np.int64],
+        ev_seq: NDArray[np.int64],
+        ev_row: NDArray[np.int64],
+        ev_pre: NDArray[np.int64],
+        vals: FloatArray,
+        cov: FloatArray,
+        masks: NDArray[np.int64],
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+        """Differential and relative poses for :meth:`run_sequence`: each stream's poses turned
+        into what :meth:`_apply_measurement` fuses (the same functions on the same messages, in
+        the same order), appended to the value tables; ``ev_row`` then points at them, and
+        ``ev_pre`` marks a differential stream's first pose (1: applied, nothing fused) and a
+        pose at its predecessor's stamp (2: unusable). A pose before the inputs are complete
+        (waiting) or a duplicate is left to the pass, which counts it as :meth:`push` does."""
+        from vind.node import _sequence as seq
+
+        n = ev_stamp.size
+        dup = np.zeros(n, dtype=bool)
+        if n > 1:
+            dup[1:] = (
+                (ev_stamp[1:] == ev_stamp[:-1])
+                & (ev_stream[1:] == ev_stream[:-1])
+                & (ev_seq[1:] == ev_seq[:-1])
+            )
+        # the first event after which the inputs are complete (as the pass finds it)
+        ready_from = 0
+        if self._needs_accel or self._needs_gyro:
+            first = {InputPart.ACCEL: -1, InputPart.GYRO: -1}
+            for i in np.flatnonzero((ev_stream < self._n_inputs) & ~dup).tolist():
+                spec = self.inputs[int(ev_stream[i])]
+                if first[spec.part] >= 0:
+                    continue
+                r = int(ev_row[i])
+                v = vals[r, :3] if spec.part is InputPart.ACCEL else vals[r, 3:6]
+                rot = np.ascontiguousarray(spec.R_body_sensor, dtype=np.float64)
+                if np.all(np.isfinite(_mv(rot, np.array(v, dtype=np.float64)))):
+                    first[spec.part] = i
+                if (first[InputPart.ACCEL] >= 0 or not self._needs_accel) and (
+                    first[InputPart.GYRO] >= 0 or not self._needs_gyro
+                ):
+                    break
+            needed = [first[InputPart.ACCEL]] if self._needs_accel else []
+            needed += [first[InputPart.GYRO]] if self._needs_gyro else []
+            ready_from = n if min(needed) < 0 else max(needed) + 1
+        new_vals: list[FloatArray] = []
+        new_cov: list[FloatArray] = []
+        new_masks: list[int] = []
+        base = vals.shape[0]
+        for idx, (batch, off) in pose_batches.items():
+            stream = self.measurements[idx - self._n_inputs]
+            shift = stream.time_offset_ns
+            first_pose: SensorMessage | None = None
+            prev: SensorMessage | None = None
+            for i in np.flatnonzero((ev_stream == idx) & ~dup).tolist():
+                if i < ready_from:
+                    continue  # waiting
+                msg = batch.message(int(ev_row[i]) - off)
+                if shift:
+                    msg = SensorMessage(
+                        msg.kind, msg.stamp_ns + shift, msg.values, msg.covariance, msg.mask,
+                        msg.frame_id, msg.source_id, msg.seq, msg.clock,
+                    )  # fmt: skip
+                if stream.relative:
+                    if first_pose is None:
+                        first_pose = msg
+                    msg = _relative_pose(first_pose, msg)
+                if stream.differential:
+                    a, prev = prev, msg
+                    if a is None:
+                        ev_pre[i] = seq.PRE_HELD
+                        continue
+                    twist = _velocity_between(a, msg)
+                    if twist is None:
+                        ev_pre[i] = seq.PRE_UNUSABLE
+                        continue
+                    msg = twist
+                d = msg.covariance.shape[0]
+                row = np.full(7, np.nan)
+                row[: msg.values.size] = msg.values
+                c = np.zeros((6, 6))
+                c[:d, :d] = msg.covariance
+                ev_row[i] = base + len(new_vals)
+                new_vals.append(row)
+                new_cov.append(c)
+                new_masks.append(msg.mask)
+        if not new_vals:
+            return vals, cov, masks
+        return (
+            np.concatenate([vals, np.array(new_vals)]),
+            np.concatenate([cov, np.array(new_cov)]),
+            np.concatenate([masks, np.array(new_masks, dtype=np.int64)]),
+        )
 
     def _absorb_sequence(
         self,

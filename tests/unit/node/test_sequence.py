@@ -16,11 +16,15 @@ from vind.models import (
     Imu3D,
     LinearMeasurement,
     LinearMotionModel,
+    MeasurementModel,
+    MotionModel,
+    Omni3D,
     PlanarImu,
     Pose2DMeasurement,
     Pose3DMeasurement,
     RangeMeasurement,
     Twist2DMeasurement,
+    Twist3DMeasurement,
 )
 from vind.msg import MessageBatch, MessageKind, SensorMessage, sensor_message
 from vind.node.fusion import (
@@ -287,24 +291,6 @@ def test_not_taken_leaves_the_core_untouched() -> None:
     assert core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True) is None
     assert core.belief is before and core.stats["imu#accel"].received == 1
 
-    mm = PlanarImu(Qc=np.full(8, 1e-2))
-    diff = FusionCore(
-        ExtendedKalmanFilter(),
-        mm,
-        np.zeros(8),
-        np.full(8, 1.0),
-        inputs=[
-            InputStream("imu#accel", "imu", InputPart.ACCEL),
-            InputStream("imu#gyro", "imu", InputPart.GYRO),
-        ],
-        measurements=[
-            MeasurementStream("mocap", "mocap", Twist2DMeasurement(mm), differential=True),
-            MeasurementStream("hex", "hex", Pose2DMeasurement(mm)),
-        ],
-    )
-    assert diff.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True) is None
-    assert diff.stats["mocap"].received == 0
-
     lin = LinearMotionModel(np.eye(2), np.eye(2) * 1e-3)
     kf = FusionCore(
         KalmanFilter(),  # type: ignore[arg-type, unused-ignore]
@@ -379,3 +365,88 @@ def test_quaternion_model_with_the_error_state_reset_equals_pushing(flt: object)
     assert fast is not None
     _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
     assert fast_core.stats["mocap"].applied == k
+
+
+def _pose_core(flt: object, *, three_d: bool, imu: bool) -> FusionCore:
+    """Differential and relative pose streams (one with a time offset) beside a plain one."""
+    mm: MotionModel
+    diff: MeasurementModel
+    pose: MeasurementModel
+    if three_d:
+        mm = Omni3D(Qc=np.full(15, 0.01))
+        diff, pose = Twist3DMeasurement(mm), Pose3DMeasurement(mm)
+    elif imu:  # planar_imu has no yaw-rate state: the differences' linear part only
+        mm = PlanarImu(Qc=np.full(8, 1e-2))
+        diff, pose = Twist2DMeasurement(mm, mask=[True, True, False]), Pose2DMeasurement(mm)
+    else:
+        mm = Cv2D(Qc=np.full(6, 1e-2))
+        diff, pose = Twist2DMeasurement(mm), Pose2DMeasurement(mm)
+    inputs = []
+    if imu:
+        inputs = [
+            InputStream("imu#accel", "imu", InputPart.ACCEL),
+            InputStream("imu#gyro", "imu", InputPart.GYRO),
+        ]
+    return FusionCore(
+        flt,  # type: ignore[arg-type]
+        mm,
+        mm.initial_state(),
+        np.full(mm.dim_dx, 0.5),
+        inputs=inputs,
+        measurements=[
+            MeasurementStream("odom", "odom", diff, differential=True, time_offset_ns=3 * MS),
+            MeasurementStream("slam", "slam", pose, relative=True),
+            MeasurementStream("wheels", "wheels", diff, differential=True, relative=True),
+            MeasurementStream("gps", "gps", pose),
+        ],
+        max_dt_s=0.02,
+    )
+
+
+def _pose_batch(kind: MessageKind, t: np.ndarray, rng: np.random.Generator) -> MessageBatch:
+    k = t.size
+    xy = np.cumsum(rng.normal(0.05, 0.01, (k, 2)), axis=0)
+    yaw = np.cumsum(rng.normal(0.01, 0.005, k))
+    if kind is MessageKind.POSE2D:
+        return MessageBatch.build(kind, t, np.column_stack([xy, yaw]), np.diag([1e-3] * 3))
+    q = np.array([geo.quat_from_rotvec([0.0, 0.0, float(a)]) for a in yaw])
+    values = np.column_stack([xy, np.zeros(k), q])
+    return MessageBatch.build(kind, t, values, np.diag([1e-3, 1e-3, 1e-2, 1e-2, 1e-2, 1e-3]))
+
+
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter(alpha=0.5)])
+@pytest.mark.parametrize(("three_d", "imu"), [(False, True), (False, False), (True, False)])
+def test_differential_and_relative_poses_equal_pushing(
+    flt: object, three_d: bool, imu: bool
+) -> None:
+    rng = np.random.default_rng(4)
+    kind = MessageKind.POSE3D if three_d else MessageKind.POSE2D
+    t = T0 + np.arange(60, dtype=np.int64) * 20 * MS
+    odom_t = t.copy()
+    odom_t[30] = odom_t[29]  # two poses at one stamp: the second is unusable (dt = 0)
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [
+        ("odom", _pose_batch(kind, odom_t - 3 * MS, rng)),
+        ("slam", _pose_batch(kind, t + 5 * MS, rng)),
+        ("wheels", _pose_batch(kind, t + 11 * MS, rng)),
+        ("gps", _pose_batch(kind, t[::5] + 7 * MS, rng)),
+    ]
+    if imu:
+        ti = T0 + 100 * MS + np.arange(80, dtype=np.int64) * 20 * MS  # poses before wait
+        a = np.column_stack([rng.normal(0, 0.1, (80, 2)), np.full(80, 9.81), np.zeros((80, 3))])
+        w = np.column_stack([np.zeros((80, 5)), rng.normal(0, 0.05, 80)])
+        a[0, 0] = np.nan  # the first accelerometer sample is unusable
+        streams.append(
+            ("imu#accel", MessageBatch.build(MessageKind.ACCEL3D, ti + 60 * MS, a, np.eye(6)))
+        )
+        streams.append(
+            ("imu#gyro", MessageBatch.build(MessageKind.TWIST3D, ti + 50 * MS, w, np.eye(6)))
+        )
+    fast_core = _pose_core(flt, three_d=three_d, imu=imu)
+    ref_core = _pose_core(flt, three_d=three_d, imu=imu)
+    fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
+    assert fast is not None
+    _assert_same(fast_core, ref_core, fast, _push_all(ref_core, streams, True))
+    odom = fast_core.stats["odom"]
+    assert odom.unusable == 1 and odom.applied >= 50
+    if imu:
+        assert fast_core.stats["slam"].waiting > 0
