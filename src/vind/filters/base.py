@@ -220,19 +220,31 @@ def update_result(
     outputs: tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]],
     where: str,
 ) -> UpdateResult:
-    """The :class:`UpdateResult` of an update kernel's outputs (xn, Pn, y, S, used), trimmed to
-    the ``m`` components used (views: the arrays are the call's own)."""
+    """The :class:`UpdateResult` of an update or step kernel's outputs (xn, Pn, y, S, used;
+    from :func:`output_buffers`), trimmed to the ``m`` components used (views: the arrays are
+    the call's own)."""
     if status:
         check_status(status, where)
     xn, Pn, y, S, used = outputs
     if m < y.shape[0]:
         y, S, used = y[:m], S[:m, :m], used[:m]
-    return UpdateResult(Belief(xn, Pn), y, S, nis, gated, used)
+    return _new_tuple(UpdateResult, (_new_tuple(Belief, (xn, Pn)), y, S, nis, gated, used))
 
 
 _EMPTY = np.empty
 _I64 = np.dtype(np.int64)
 _new_tuple = tuple.__new__  # a NamedTuple without its Python-level __new__
+
+
+def check_step_models(
+    motion_model: MotionModel, measurement_model: MeasurementModel, where: str
+) -> None:
+    """A step's measurement model must observe the step's motion model."""
+    if measurement_model.motion_model is not motion_model:
+        raise EstimationError(
+            f"{where}: the measurement model observes {measurement_model.motion_model.name!r}, "
+            f"not the motion model {motion_model.name!r} of the step"
+        )
 
 
 def step_arrays(
@@ -244,11 +256,7 @@ def step_arrays(
     where: str,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(x, P, z, R) as the step kernels take them, checked (the slow path of a step)."""
-    if measurement_model.motion_model is not motion_model:
-        raise EstimationError(
-            f"{where}: the measurement model observes {measurement_model.motion_model.name!r}, "
-            f"not the motion model {motion_model.name!r} of the step"
-        )
+    check_step_models(motion_model, measurement_model, where)
     x, P, za, Ra, _, _ = update_arrays(belief, measurement_model, z, R, None, None, where)
     return x, P, za, Ra
 
@@ -303,26 +311,10 @@ def step_options(
     return bits, k, (_INF if nis_gate is None else gate_value(nis_gate))
 
 
-def step_buffers(
+def output_buffers(
     motion_model: MotionModel, k: int
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
-    """Output buffers of a step kernel: posterior x, P; y, S, used for up to k components."""
+    """Output buffers of an update or step kernel: posterior x, P; y, S, used for up to k
+    components."""
     n = motion_model.dim_dx
     return _EMPTY(motion_model.dim_x), _EMPTY((n, n)), _EMPTY(k), _EMPTY((k, k)), _EMPTY(k, _I64)
-
-
-def step_result(
-    status: int,
-    m: int,
-    nis: float,
-    gated: bool,
-    outputs: tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[np.int64]],
-    where: str,
-) -> UpdateResult:
-    """The :class:`UpdateResult` of a step kernel's outputs (sized by :func:`step_buffers`)."""
-    if status:
-        check_status(status, where)
-    xn, Pn, y, S, used = outputs
-    if m < y.shape[0]:
-        y, S, used = y[:m], S[:m, :m], used[:m]
-    return _new_tuple(UpdateResult, (_new_tuple(Belief, (xn, Pn)), y, S, nis, gated, used))

@@ -8,14 +8,11 @@ from numpy.typing import ArrayLike
 from vind.filters._common import F64, ND, state_array
 from vind.filters._kernels import ekf_predict, ekf_step, ekf_update_into
 from vind.filters.base import (
-    _EMPTY,
-    _I64,
     Belief,
     UpdateResult,
-    _new_tuple,
     check_belief,
-    check_status,
-    step_arrays,
+    output_buffers,
+    step_inputs,
     step_options,
     update_arrays,
     update_result,
@@ -97,14 +94,7 @@ class ExtendedKalmanFilter:
         x, P, z, R, bits, gate = update_arrays(
             belief, measurement_model, z, R, mask, nis_gate, "ExtendedKalmanFilter.update"
         )
-        d = measurement_model.dim
-        out = (
-            np.empty(mm.dim_x),
-            np.empty((mm.dim_dx, mm.dim_dx)),
-            np.empty(d),
-            np.empty((d, d)),
-            np.empty(d, dtype=np.int64),
-        )
+        out = output_buffers(mm, measurement_model.dim)
         st, m, nis, gated = ekf_update_into(
             mm.kernel_id,
             mm.dim_dx,
@@ -138,38 +128,11 @@ class ExtendedKalmanFilter:
         ``update(predict(belief, motion_model, u, dt_s), measurement_model, z, R, mask=mask,
         nis_gate=nis_gate)`` (arguments as theirs); the predicted belief is not returned.
         """
-        x, P = belief
-        # Fast path: the arrays a filter returns and a caller's float64 arrays pass through
-        # (each check is a few tens of ns; this runs on every step).
-        if not (
-            type(x) is ND
-            and type(P) is ND
-            and type(z) is ND
-            and type(R) is ND
-            and x.dtype is F64
-            and P.dtype is F64
-            and z.dtype is F64
-            and R.dtype is F64
-            and measurement_model.motion_model is motion_model
-            and x.shape[0] == motion_model.dim_x
-            and P.shape[0] == motion_model.dim_dx
-            and z.shape == measurement_model._z_shape
-            and R.shape == measurement_model._R_shape
-            and z.flags.carray
-            and R.flags.carray
-        ):
-            x, P, z, R = step_arrays(
-                belief, motion_model, measurement_model, z, R, "ExtendedKalmanFilter.step"
-            )
-        if not (type(u) is ND and u.dtype is F64 and u.shape == motion_model._u_shape):
-            u = motion_model.input_array(u)
+        x, P, u, z, R = step_inputs(
+            belief, motion_model, u, measurement_model, z, R, "ExtendedKalmanFilter.step"
+        )
         bits, k, gate = step_options(measurement_model, mask, nis_gate)
-        n = P.shape[0]
-        xn = _EMPTY(x.shape[0])
-        Pn = _EMPTY((n, n))
-        y = _EMPTY(k)
-        S = _EMPTY((k, k))
-        used = _EMPTY(k, _I64)
+        out = output_buffers(motion_model, k)
         st, m, nis, gated = ekf_step(
             motion_model.kernel_id,
             motion_model.params,
@@ -184,14 +147,6 @@ class ExtendedKalmanFilter:
             R,
             bits,
             gate,
-            xn,
-            Pn,
-            y,
-            S,
-            used,
+            *out,
         )
-        if st:
-            check_status(st, "ExtendedKalmanFilter.step")
-        if m < k:
-            y, S, used = y[:m], S[:m, :m], used[:m]
-        return _new_tuple(UpdateResult, (_new_tuple(Belief, (xn, Pn)), y, S, nis, gated, used))
+        return update_result(st, m, nis, gated, out, "ExtendedKalmanFilter.step")

@@ -8,7 +8,14 @@ from numpy.typing import ArrayLike
 from vind.errors import EstimationError
 from vind.filters._common import state_array
 from vind.filters._kernels import kf_predict, kf_update
-from vind.filters.base import Belief, UpdateResult, check_belief, check_status, gate_value
+from vind.filters.base import (
+    Belief,
+    UpdateResult,
+    check_belief,
+    check_status,
+    check_step_models,
+    gate_value,
+)
 from vind.models._kernels import meas_noise, meas_select
 from vind.models.measurement import LinearMeasurement, MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import LinearMotionModel, MotionModel
@@ -95,11 +102,6 @@ class KalmanFilter:
         nis_gate: float | None = None,
     ) -> UpdateResult:
         """:meth:`predict` then :meth:`update` (the contract's one-call step)."""
-        if measurement_model.motion_model is not motion_model:
-            raise EstimationError(
-                f"KalmanFilter.step: the measurement model observes "
-                f"{measurement_model.motion_model.name!r}, not the motion model "
-                f"{motion_model.name!r} of the step"
-            )
+        check_step_models(motion_model, measurement_model, "KalmanFilter.step")
         prior = self.predict(belief, motion_model, u, dt_s)
         return self.update(prior, measurement_model, z, R, mask=mask, nis_gate=nis_gate)

@@ -13,10 +13,9 @@ from vind.filters.base import (
     UpdateResult,
     check_belief,
     check_status,
-    step_buffers,
+    output_buffers,
     step_inputs,
     step_options,
-    step_result,
     update_arrays,
     update_result,
 )
@@ -115,14 +114,7 @@ class UnscentedKalmanFilter:
         x, P, z, R, bits, gate = update_arrays(
             belief, measurement_model, z, R, mask, nis_gate, "UnscentedKalmanFilter.update"
         )
-        d = measurement_model.dim
-        out = (
-            np.empty(mm.dim_x),
-            np.empty((mm.dim_dx, mm.dim_dx)),
-            np.empty(d),
-            np.empty((d, d)),
-            np.empty(d, dtype=np.int64),
-        )
+        out = output_buffers(mm, measurement_model.dim)
         st, m, nis, gated = ukf_update(
             mm.kernel_id,
             mm.dim_dx,
@@ -160,7 +152,7 @@ class UnscentedKalmanFilter:
             belief, motion_model, u, measurement_model, z, R, "UnscentedKalmanFilter.step"
         )
         bits, k, gate = step_options(measurement_model, mask, nis_gate)
-        out = step_buffers(motion_model, k)
+        out = output_buffers(motion_model, k)
         st, m, nis, gated = ukf_step(
             motion_model.kernel_id,
             motion_model.params,
@@ -183,4 +175,4 @@ class UnscentedKalmanFilter:
         )
         if st and m < 0:
             check_status(st, "UnscentedKalmanFilter.step (predict)")
-        return step_result(st, m, nis, gated, out, "UnscentedKalmanFilter.step")
+        return update_result(st, m, nis, gated, out, "UnscentedKalmanFilter.step")

@@ -63,12 +63,16 @@ def _predict_to(
     stamp_set: bool,
     stamp: int,
     target: int,
-    u: np.ndarray,
+    u_src: np.ndarray,
+    accel: np.ndarray,
+    gyro: np.ndarray,
 ) -> tuple[int, np.ndarray, np.ndarray]:
-    """FusionCore._predict: (status, x, P) predicted from ``stamp`` to ``target``."""
+    """FusionCore._predict: (status, x, P) predicted from ``stamp`` to ``target`` with the
+    latest inputs held (zero-order)."""
     literally(fkind)  # one specialisation per filter: the other filter's branch is not compiled
     if not stamp_set or target <= stamp:
         return OK, x, P
+    u = _input_vector(u_src, accel, gyro)
     dt = (target - stamp) * 1e-9
     steps = max(1, math.ceil(dt / max_dt_s - 1e-9))
     h = dt / steps
@@ -160,8 +164,6 @@ def run_sequence(
     n_out = 0
     fused = 0
     rejected = 0
-    dim_u = u_src.size
-    u0 = np.zeros(0)
     n = ev_stamp.size
     for i in range(n):
         t = ev_stamp[i]
@@ -172,10 +174,9 @@ def run_sequence(
                 if predict_to_now:
                     bx, bP = x, P
                     if ready:
-                        uu = _input_vector(u_src, accel, gyro) if dim_u else u0
                         st, bx, bP = _predict_to(
                             fkind, ukf_prm, pred_iters, mid, mprm, Qc, max_dt_s, x, P,
-                            stamp_set, stamp, next_out, uu,
+                            stamp_set, stamp, next_out, u_src, accel, gyro,
                         )  # fmt: skip
                         if st != OK:
                             return st, n_out, i
@@ -208,10 +209,9 @@ def run_sequence(
                     ev_outcome[i] = UNUSABLE
                 else:
                     if ready:
-                        uu = _input_vector(u_src, accel, gyro) if dim_u else u0
                         st, x, P = _predict_to(
                             fkind, ukf_prm, pred_iters, mid, mprm, Qc, max_dt_s, x, P,
-                            stamp_set, stamp, t, uu,
+                            stamp_set, stamp, t, u_src, accel, gyro,
                         )  # fmt: skip
                         if st != OK:
                             return st, n_out, i
@@ -272,10 +272,9 @@ def run_sequence(
                 if not usable:
                     ev_outcome[i] = UNUSABLE
                 else:
-                    uu = _input_vector(u_src, accel, gyro) if dim_u else u0
                     st, xp, Pp = _predict_to(
                         fkind, ukf_prm, pred_iters, mid, mprm, Qc, max_dt_s, x, P,
-                        stamp_set, stamp, t, uu,
+                        stamp_set, stamp, t, u_src, accel, gyro,
                     )  # fmt: skip
                     if st != OK:
                         return st, n_out, i

@@ -494,17 +494,7 @@ class FusionCore:
         if spec.time_offset_ns and isinstance(msg, RangeReading):
             msg = dataclasses.replace(msg, stamp_ns=stamp)
         elif spec.time_offset_ns and isinstance(msg, SensorMessage):
-            msg = SensorMessage(
-                msg.kind,
-                stamp,
-                msg.values,
-                msg.covariance,
-                msg.mask,
-                msg.frame_id,
-                msg.source_id,
-                msg.seq,
-                msg.clock,
-            )
+            msg = _shifted(msg, spec.time_offset_ns)
         key = (stamp, idx, msg.seq)
         last = self._sensor_last.get(spec.sensor)
         if last is None or stamp > last:
@@ -806,10 +796,7 @@ class FusionCore:
                     continue  # waiting
                 msg = batch.message(int(ev_row[i]) - off)
                 if shift:
-                    msg = SensorMessage(
-                        msg.kind, msg.stamp_ns + shift, msg.values, msg.covariance, msg.mask,
-                        msg.frame_id, msg.source_id, msg.seq, msg.clock,
-                    )  # fmt: skip
+                    msg = _shifted(msg, shift)
                 if stream.relative:
                     if first_pose is None:
                         first_pose = msg
@@ -1183,6 +1170,21 @@ class FusionCore:
 
 
 # --- helpers -------------------------------------------------------------------------------
+
+
+def _shifted(msg: SensorMessage, offset_ns: int) -> SensorMessage:
+    """``msg`` with its stamp shifted by a stream's time offset (the arrays shared)."""
+    return SensorMessage(
+        msg.kind,
+        msg.stamp_ns + offset_ns,
+        msg.values,
+        msg.covariance,
+        msg.mask,
+        msg.frame_id,
+        msg.source_id,
+        msg.seq,
+        msg.clock,
+    )
 
 
 def _floored(cov: FloatArray, mask: int) -> FloatArray:
