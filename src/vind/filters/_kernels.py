@@ -25,11 +25,9 @@ from vind.models._kernels import (
     K_P,
     K_TH,
     MEAS_POSE,
-    MOTION_IMU3D,
     OK,
     P_NOT_PD,
     S_NOT_PD,
-    base_id,
     boxminus,
     boxplus,
     dot,
@@ -304,8 +302,29 @@ def ekf_update(
     out_used: np.ndarray,
 ) -> tuple[int, int, float, bool]:
     used = meas_select(iprm, z, R, mask)
-    Ru = meas_noise(R, used)
     y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
+    return _ekf_tail(mid, x, P, y, H, meas_noise(R, used), used, gate, out_x, out_P, out_y,
+                     out_S, out_used)  # fmt: skip
+
+
+@njit(cache=True)
+def _ekf_tail(
+    mid: int,
+    x: np.ndarray,
+    P: np.ndarray,
+    y: np.ndarray,
+    H: np.ndarray,
+    Ru: np.ndarray,
+    used: np.ndarray,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """An EKF update after its residual: S, gate, gain, Joseph update (and the error-state
+    reset), written into the caller's buffers (the prior when nothing is applied)."""
     if used.size == 0:
         m_used = emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, Ru, used)
         return OK, m_used, 0.0, False
@@ -480,38 +499,11 @@ def ukf_update(
 # ---------------------------------------------------------------------------------------------
 # one Bayes step (predict then update) in one call: one numba boundary instead of two
 #
-# The step kernels compute exactly what the predict kernel followed by the update kernel
-# computes, operation for operation (the tests compare them bit for bit), with fewer
-# temporaries: the predicted covariance is formed in place, and a position-only pose
-# measurement (the GNSS/mocap position case) takes a residual that evaluates only the rows it
-# uses instead of the generic one (the same sums, in the same order, skipping the same zeros).
-
-
-@njit(cache=True)
-def _predict_cov(F: np.ndarray, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """symmetrize(mlin2(sandwich(F, P), 1, Q, 1)) as :func:`ekf_predict` forms it, with two
-    buffers instead of five."""
-    n, k = F.shape
-    AP = np.zeros((n, n))  # mm(F, P)
-    for i in range(n):
-        for q in range(k):
-            a = F[i, q]
-            if a != 0.0:
-                for j in range(n):
-                    AP[i, j] += a * P[q, j]
-    out = np.zeros((n, n))  # sandwich: (F P) Fᵀ
-    for j in range(n):
-        for q in range(k):
-            a = F[j, q]
-            if a != 0.0:
-                for i in range(n):
-                    out[i, j] += AP[i, q] * a
-    for i in range(n):  # + Q, symmetrised (in place: (i, j) and (j, i) are read before written)
-        for j in range(i + 1):
-            v = 0.5 * ((1.0 * out[i, j] + 1.0 * Q[i, j]) + (1.0 * out[j, i] + 1.0 * Q[j, i]))
-            out[i, j] = v
-            out[j, i] = v
-    return out
+# The step kernels are the predict kernel followed by the update kernel inside one call (the
+# tests compare them bit for bit with the two calls). The EKF's update takes, for a
+# position-only pose measurement (the GNSS/mocap position case), a residual that evaluates only
+# the rows it uses instead of the generic one (the same sums, in the same order, skipping the
+# same zeros); the rest of the update is ekf_update's own (_ekf_tail).
 
 
 @njit(cache=True)
@@ -578,108 +570,6 @@ def _position_residual(
 
 
 @njit(cache=True)
-def _ekf_gain_step(
-    mid: int,
-    x: np.ndarray,
-    P: np.ndarray,
-    y: np.ndarray,
-    H: np.ndarray,
-    Ru: np.ndarray,
-    used: np.ndarray,
-    gate: float,
-    out_x: np.ndarray,
-    out_P: np.ndarray,
-    out_y: np.ndarray,
-    out_S: np.ndarray,
-    out_used: np.ndarray,
-) -> tuple[int, int, float, bool]:
-    """The rest of :func:`ekf_update` after the residual (S, gate, gain, Joseph update and
-    :func:`emit_update`), operation for operation, writing the posterior into the caller's
-    buffers instead of copying it there."""
-    n = P.shape[0]
-    m = y.size
-    PHt = mmt(P, H)  # P Hᵀ
-    S = np.zeros((m, m))  # S = H P Hᵀ + R, symmetrised (mm, mlin2, symmetrize)
-    for i in range(m):
-        for q in range(n):
-            a = H[i, q]
-            if a != 0.0:
-                for j in range(m):
-                    S[i, j] += a * PHt[q, j]
-    for i in range(m):
-        for j in range(i + 1):
-            v = 0.5 * ((1.0 * S[i, j] + 1.0 * Ru[i, j]) + (1.0 * S[j, i] + 1.0 * Ru[j, i]))
-            S[i, j] = v
-            S[j, i] = v
-    for i in range(m):
-        out_y[i] = y[i]
-        out_used[i] = used[i]
-        for j in range(m):
-            out_S[i, j] = S[i, j]
-    ok, L = chol(S)
-    if not ok:
-        emit_belief(out_x, out_P, x, P)
-        return S_NOT_PD, m, math.nan, False
-    w = chol_solve_vec(L, y)
-    nis = dot(y, w)  # NIS = yᵀ S⁻¹ y
-    if nis > gate:
-        emit_belief(out_x, out_P, x, P)
-        return OK, m, nis, True
-    K = np.empty((n, m))  # K = P Hᵀ S⁻¹: chol_solve(L, (P Hᵀ)ᵀ)ᵀ, column by column
-    for c in range(n):
-        for i in range(m):  # forward: L w = b
-            s = PHt[c, i]
-            for j in range(i):
-                s -= L[i, j] * K[c, j]
-            K[c, i] = s / L[i, i]
-        for i in range(m - 1, -1, -1):  # back: Lᵀ x = w
-            s = K[c, i]
-            for j in range(i + 1, m):
-                s -= L[j, i] * K[c, j]
-            K[c, i] = s / L[i, i]
-    dx = mv(K, y)
-    put(out_x, boxplus(mid, x, dx))  # x = x ⊞ K y
-    A = np.zeros((n, n))  # Joseph: A = I − K H (as joseph)
-    for i in range(n):
-        A[i, i] = 1.0
-        for r in range(m):
-            kir = K[i, r]
-            for j in range(n):
-                A[i, j] -= kir * H[r, j]
-    AP = np.zeros((n, n))  # sandwich(A, P): (A P) Aᵀ
-    for i in range(n):
-        for q in range(n):
-            a = A[i, q]
-            if a != 0.0:
-                for j in range(n):
-                    AP[i, j] += a * P[q, j]
-    for i in range(n):
-        for j in range(n):
-            out_P[i, j] = 0.0
-    for j in range(n):
-        for q in range(n):
-            a = A[j, q]
-            if a != 0.0:
-                for i in range(n):
-                    out_P[i, j] += AP[i, q] * a
-    KR = mm(K, Ru)
-    for i in range(n):  # + K R Kᵀ, symmetrised
-        for j in range(i + 1):
-            acc = 0.0
-            for r in range(m):
-                acc += KR[i, r] * K[j, r]
-            v = 0.5 * (out_P[i, j] + out_P[j, i]) + acc
-            out_P[i, j] = v
-            out_P[j, i] = v
-    if base_id(mid) == MOTION_IMU3D:  # the error-state reset, as _gain_update applies it
-        Pr = reset_covariance(mid, dx, out_P)
-        for i in range(n):
-            for j in range(n):
-                out_P[i, j] = Pr[i, j]
-    return OK, m, nis, False
-
-
-@njit(cache=True)
 def ekf_update_into(
     mid: int,
     ndx: int,
@@ -697,20 +587,16 @@ def ekf_update_into(
     out_S: np.ndarray,
     out_used: np.ndarray,
 ) -> tuple[int, int, float, bool]:
-    """:func:`ekf_update`, bit for bit, with the update half of :func:`ekf_step` (the
-    position-only residual, the gain and Joseph update written into the caller's buffers).
-    The buffers hold the prior whenever the update is not applied (gated, nothing usable,
-    S not positive definite)."""
+    """:func:`ekf_update`, bit for bit, with the lean residual of a position-only pose. The
+    buffers hold the prior whenever the update is not applied (gated, nothing usable, S not
+    positive definite)."""
     used = meas_select(iprm, z, R, mask)
-    Ru = meas_noise(R, used)
     if _position_only(iprm, used):
         y, H = _position_residual(mid, ndx, iprm, fprm, x, z, used)
     else:
         y, H = meas_residual(mid, ndx, iprm, fprm, x, z, used, bool(1))  # y = z ⊟ h(x), H
-    if used.size == 0:
-        m_used = emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, Ru, used)
-        return OK, m_used, 0.0, False
-    return _ekf_gain_step(mid, x, P, y, H, Ru, used, gate, out_x, out_P, out_y, out_S, out_used)
+    return _ekf_tail(mid, x, P, y, H, meas_noise(R, used), used, gate, out_x, out_P, out_y,
+                     out_S, out_used)  # fmt: skip
 
 
 @njit(cache=True)
@@ -736,8 +622,9 @@ def ekf_step(
 ) -> tuple[int, int, float, bool]:
     """:func:`ekf_predict` then :func:`ekf_update` on its result, bit for bit."""
     ndx = P.shape[0]
-    xp, F = motion_f(mid, prm, x, u, dt, bool(1))  # x = f(x, u, dt), F = ∂f/∂δx
-    Pp = _predict_cov(F, P, motion_Q(mid, prm, Qc, x, u, dt))  # P = F P Fᵀ + Q
+    xp = np.empty(x.size)
+    Pp = np.empty((ndx, ndx))
+    ekf_predict(mid, prm, Qc, x, P, u, dt, xp, Pp)
     return ekf_update_into(
         mid, ndx, iprm, fprm, xp, Pp, z, R, mask, gate, out_x, out_P, out_y, out_S, out_used
     )  # fmt: skip
