@@ -20,7 +20,6 @@ import math
 
 import numpy as np
 from numba import njit
-from numba.misc.special import literally
 
 from vind.filters._kernels import ekf_predict, ekf_update_into, ukf_predict, ukf_update
 from vind.models._kernels import OK, kinematics, mv
@@ -69,7 +68,6 @@ def _predict_to(
 ) -> tuple[int, np.ndarray, np.ndarray]:
     """FusionCore._predict: (status, x, P) predicted from ``stamp`` to ``target`` with the
     latest inputs held (zero-order)."""
-    literally(fkind)  # one specialisation per filter: the other filter's branch is not compiled
     if not stamp_set or target <= stamp:
         return OK, x, P
     u = _input_vector(u_src, accel, gyro)
@@ -146,9 +144,8 @@ def run_sequence(
 ) -> tuple[int, int, int]:
     """Fuse every event; returns (status, outputs written, index of the failing event).
 
-    ``fkind`` is dispatched as a literal: each filter compiles a specialisation of its own
-    without the other filter's kernels (half the cold compile of a run that uses one)."""
-    literally(fkind)
+    ``fkind`` is a plain argument, not a numba literal: a literal specialisation per filter
+    halved the cold compile but ran the pass about 1.5 times slower (measured on bag 1)."""
     x = x0
     P = P0
     stamp_set = False
