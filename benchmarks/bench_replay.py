@@ -25,9 +25,9 @@ CONFIG = ROOT / "examples" / "robot_localization" / "bag1_ekf.yaml"
 
 
 def run(repeats: int = 3) -> dict[str, float]:
+    from vind.apps.replay import replay, write_outputs
     from vind.config import load_config
     from vind.interop import open_recording
-    from vind.node.replay import replay, write_outputs
 
     if not BAG.exists():
         print(f"bench_replay: {BAG} not found; skipped")
@@ -58,7 +58,7 @@ def run(repeats: int = 3) -> dict[str, float]:
     floor = _numba_floor_s()
     t0 = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-c", "import vind.config, vind.interop, vind.node.replay"], check=True
+        [sys.executable, "-c", "import vind.config, vind.interop, vind.apps.replay"], check=True
     )
     imports = time.perf_counter() - t0
     return {

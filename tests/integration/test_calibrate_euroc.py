@@ -105,7 +105,7 @@ def test_euroc_halves_agree(shared_data: Path) -> None:
 def test_the_example_ekf_extends_the_result_and_runs(shared_data: Path) -> None:
     """examples/euroc/imu_vicon_ekf.yaml (extends result.yaml) over the first 4 s (the replay
     of all 117 s takes about a minute)."""
-    from vind.node.replay import replay
+    from vind.apps.replay import replay
 
     text = (EXAMPLE / "imu_vicon_ekf.yaml").read_text(encoding="utf-8")
     config = load_config_text(text, "imu_vicon_ekf.yaml", base_dir=EXAMPLE)

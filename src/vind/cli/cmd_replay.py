@@ -36,9 +36,9 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vind.apps.replay import replay, write_outputs
     from vind.config import load_config
     from vind.interop import open_recording
-    from vind.node.replay import replay, write_outputs
 
     t0 = time.perf_counter()
     config = load_config(args.config)

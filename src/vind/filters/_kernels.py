@@ -20,14 +20,17 @@ from numba import njit
 
 from vind.models._kernels import (
     FP_T_BS,
+    IP_DIM,
     IP_IS3D,
     IP_KIND,
+    IP_NX,
     K_P,
     K_TH,
     MEAS_POSE,
     OK,
     P_NOT_PD,
     S_NOT_PD,
+    _linear_matrices,
     boxminus,
     boxplus,
     dot,
@@ -46,6 +49,7 @@ from vind.models._kernels import (
     put,
     reset_covariance,
     sandwich,
+    unflatten,
     vscale,
 )
 
@@ -172,6 +176,64 @@ def kf_update(
     IKH = mlin2(np.eye(x.size), 1.0, mm(K, H), -1.0)
     Pn = mlin2(sandwich(IKH, P), 1.0, mmt(mm(K, R), K), 1.0)  # P = (I − K H) P (I − K H)ᵀ + K R Kᵀ
     return OK, xn, symmetrize(Pn), y, S, nis, False
+
+
+@njit(cache=True)
+def kf_predict_into(
+    prm: np.ndarray,
+    Qc: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    u: np.ndarray,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+) -> int:
+    """:func:`kf_predict` with the F and B of a linear motion model's parameter array,
+    written into the caller's buffers."""
+    F, B = _linear_matrices(prm)
+    xn, Pn = kf_predict(F, B, Qc, x, P, u)
+    emit_belief(out_x, out_P, xn, Pn)
+    return OK
+
+
+@njit(cache=True)
+def kf_update_into(
+    iprm: np.ndarray,
+    fprm: np.ndarray,
+    x: np.ndarray,
+    P: np.ndarray,
+    z: np.ndarray,
+    R: np.ndarray,
+    mask: int,
+    gate: float,
+    out_x: np.ndarray,
+    out_P: np.ndarray,
+    out_y: np.ndarray,
+    out_S: np.ndarray,
+    out_used: np.ndarray,
+) -> tuple[int, int, float, bool]:
+    """:func:`kf_update` of a linear measurement (H = fprm as (m, n)) on the components that
+    are in the mask and finite, written into the caller's buffers (the prior whenever the
+    update is not applied)."""
+    used = meas_select(iprm, z, R, mask)
+    m = used.size
+    if m == 0:
+        emit_update(out_x, out_P, out_y, out_S, out_used, x, P, np.zeros(0), np.zeros((0, 0)),
+                    used)  # fmt: skip
+        return OK, 0, 0.0, False
+    n = iprm[IP_NX]
+    H_all = unflatten(fprm, int(0), iprm[IP_DIM], n)  # noqa: UP018, RUF046 (non-literal)
+    H = np.empty((m, n))
+    zu = np.empty(m)
+    for i in range(m):
+        zu[i] = z[used[i]]
+        for j in range(n):
+            H[i, j] = H_all[used[i], j]
+    st, xn, Pn, y, S, nis, gated = kf_update(H, x, P, zu, meas_noise(R, used), gate)
+    if st != OK:
+        emit_update(out_x, out_P, out_y, out_S, out_used, x, P, y, S, used)
+        return st, m, nis, False
+    return OK, emit_update(out_x, out_P, out_y, out_S, out_used, xn, Pn, y, S, used), nis, gated
 
 
 # ---------------------------------------------------------------------------------------------

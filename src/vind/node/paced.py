@@ -3,7 +3,7 @@
 The recording's streams are published by one node at ``rate`` × real time over ZeroMQ (tcp on
 loopback) and fused by live :class:`~vind.node.runtime.FilterNode` s — the path a deployed
 system takes, timing and all — while ``vind replay`` without ``--rate`` feeds the same
-:class:`~vind.node.fusion.FusionCore` directly, as fast as the CPU allows.
+:class:`~vind.fusion.FusionCore` directly, as fast as the CPU allows.
 """
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vind.apps.replay import FilterTrack, ReplayResult, bind_streams, stats_table
 from vind.config import VindConfig
 from vind.errors import ConfigError
+from vind.fusion.plan import build_fusion
 from vind.interop import Recording
 from vind.msg import Estimate, EstimateData, SensorMessage
-from vind.node.build import build_fusion
-from vind.node.replay import FilterTrack, ReplayResult, bind_streams, stats_table
 
 __all__ = ["replay_paced"]
 

@@ -4,7 +4,7 @@
   onto the middleware's options.
 * :class:`FilterNode` runs one configured filter on a :class:`~vind.node.Node`: it subscribes to
   the sensors the configuration names, routes each by role into a
-  :class:`~vind.node.fusion.FusionCore` (the same core ``vind replay`` uses), publishes
+  :class:`~vind.fusion.FusionCore` (the same core ``vind replay`` uses), publishes
   ``Estimate`` at the output rate (optionally predicted to now), per-sensor
   ``FilterDiagnostics`` every second, and listens for set-pose (``<topic>/set_pose``, Pose3D)
   and reset (``<topic>/reset``, a Header).
@@ -30,6 +30,8 @@ import numpy as np
 
 from vind.config import Sensor, VindConfig
 from vind.errors import ConfigError, VindError
+from vind.fusion import FusionCore, Outcome
+from vind.fusion.plan import FusionPlan, build_fusion
 from vind.geometry import euler_zyx_from_quat
 from vind.msg import (
     Estimate,
@@ -40,8 +42,6 @@ from vind.msg import (
     SensorMessage,
     kind_from_name,
 )
-from vind.node.build import FusionPlan, build_fusion
-from vind.node.fusion import FusionCore, Outcome
 
 __all__ = [
     "DRIVERS",

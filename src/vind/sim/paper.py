@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from vind.apps.replay import FilterTrack, replay, write_outputs
 from vind.config import load_config
 from vind.errors import VindError
+from vind.fusion.plan import build_fusion
 from vind.interop import Recording
 from vind.msg import MessageBatch, MessageKind, SensorMessage
-from vind.node.build import build_fusion
-from vind.node.replay import FilterTrack, replay, write_outputs
 from vind.sim.recording import Recording as SimRecording
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario

@@ -7,8 +7,16 @@ import numpy as np
 import pytest
 
 from vind import geometry as geo
-from vind.errors import EstimationError
 from vind.filters import ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
+from vind.fusion import (
+    FusionCore,
+    InputPart,
+    InputStream,
+    MeasurementStream,
+    RangeReading,
+    RangeStream,
+    SequenceOutput,
+)
 from vind.interop import RangeBatch
 from vind.models import (
     Augmented,
@@ -27,15 +35,6 @@ from vind.models import (
     Twist3DMeasurement,
 )
 from vind.msg import MessageBatch, MessageKind, SensorMessage, sensor_message
-from vind.node.fusion import (
-    FusionCore,
-    InputPart,
-    InputStream,
-    MeasurementStream,
-    RangeReading,
-    RangeStream,
-    SequenceOutput,
-)
 
 MS = 1_000_000
 PERIOD_NS = 25 * MS
@@ -282,35 +281,73 @@ def test_ranges_and_twists_equal_pushing(flt: object, mode: str) -> None:
         assert fast_core.belief.x[6] != 1.0 and fast_core.belief.x[7] != 0.0
 
 
-def test_not_taken_leaves_the_core_untouched() -> None:
+def test_a_fed_core_is_refused_and_left_untouched() -> None:
     batches = _batches(_events(4, n=50))
     streams: list[tuple[str, MessageBatch | RangeBatch]] = [*batches]
     core = _imu_core(ExtendedKalmanFilter())
     core.push(batches[0][0], batches[0][1].message(0))
     before = core.belief
-    assert core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True) is None
-    assert core.belief is before and core.stats["imu#accel"].received == 1
+    with pytest.raises(ValueError, match="not been fed"):
+        core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
+    assert np.array_equal(core.belief.x, before.x) and core.stats["imu#accel"].received == 1
 
-    lin = LinearMotionModel(np.eye(2), np.eye(2) * 1e-3)
-    kf = FusionCore(
-        KalmanFilter(),  # type: ignore[arg-type, unused-ignore]
+
+def _kf_core() -> FusionCore:
+    F = np.eye(3)
+    F[0, 2] = 0.01
+    lin = LinearMotionModel(F, np.eye(3) * 1e-3)
+    return FusionCore(
+        KalmanFilter(),
         lin,
-        np.zeros(2),
-        np.ones(2),
-        measurements=[MeasurementStream("p", "p", LinearMeasurement(lin, np.eye(2)))],
+        np.zeros(3),
+        np.ones(3),
+        measurements=[
+            MeasurementStream("p", "p", LinearMeasurement(lin, np.eye(3))),
+            MeasurementStream("q", "q", LinearMeasurement(lin, np.eye(3)), nis_gate=9.0),
+        ],
+        max_dt_s=0.05,
     )
-    assert kf.run_sequence([], output_period_ns=PERIOD_NS, predict_to_now=True) is None
+
+
+@pytest.mark.parametrize("predict_to_now", [True, False])
+def test_linear_kf_equals_pushing(predict_to_now: bool) -> None:
+    rng = np.random.default_rng(8)
+    events: dict[str, list[SensorMessage]] = {"p": [], "q": []}
+    for i in range(120):
+        t = T0 + i * 20 * MS
+        events["p" if i % 3 else "q"].append(
+            _pose(t, 0.01 * i + rng.normal(0, 0.01), 0.5, float(rng.normal(0, 0.1)), 1e-3, seq=i)
+        )
+    events["q"][10] = _pose(events["q"][10].stamp_ns, 40.0, 0.5, 0.0, 1e-3, seq=10_000)  # gated
+    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(events)]
+    fast_core, slow_core = _kf_core(), _kf_core()
+    fast = fast_core.run_sequence(
+        streams, output_period_ns=PERIOD_NS, predict_to_now=predict_to_now
+    )
+    _assert_same(fast_core, slow_core, fast, _push_all(slow_core, streams, predict_to_now))
+    assert fast_core.stats["q"].gated >= 1 and fast_core.fused + fast_core.rejected == 120
 
 
 def test_wrong_streams_are_errors() -> None:
     core = _imu_core(ExtendedKalmanFilter())
     streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(5, n=20))]
-    with pytest.raises(EstimationError, match="unknown stream 'lidar'"):
+    with pytest.raises(KeyError, match="unknown stream 'lidar'"):
         core.run_sequence(
             [("lidar", streams[0][1])], output_period_ns=PERIOD_NS, predict_to_now=True
         )
-    with pytest.raises(EstimationError, match="output period"):
+    with pytest.raises(ValueError, match="output period"):
         core.run_sequence(streams, output_period_ns=0, predict_to_now=True)
+    with pytest.raises(ValueError, match="given twice"):
+        core.run_sequence([*streams, streams[0]], output_period_ns=PERIOD_NS, predict_to_now=True)
+    by_name = dict(streams)
+    with pytest.raises(TypeError, match="takes 3 values"):
+        core.run_sequence(
+            [("mocap", by_name["imu#accel"])], output_period_ns=PERIOD_NS, predict_to_now=True
+        )
+    with pytest.raises(TypeError, match="Accel3D or Twist3D"):
+        core.run_sequence(
+            [("imu#accel", by_name["mocap"])], output_period_ns=PERIOD_NS, predict_to_now=True
+        )
 
 
 def _imu3d_core(flt: object) -> FusionCore:

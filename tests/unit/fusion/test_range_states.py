@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from vind.config import load_config_text
-from vind.errors import ConfigError, EstimationError
+from vind.errors import ConfigError
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
+from vind.fusion import FusionCore, MeasurementStream, RangeReading, RangeStream
+from vind.fusion.plan import build_fusion
 from vind.interop import RangeBatch
 from vind.models import Augmented, RangeMeasurement, Twist2DMeasurement, Unicycle2D
 from vind.msg import MessageBatch, MessageKind
-from vind.node.build import build_fusion
-from vind.node.fusion import FusionCore, MeasurementStream, RangeReading, RangeStream
 
 MS = 1_000_000
 SCALE, BIAS = 1.05, 0.3
@@ -143,11 +143,11 @@ def test_stream_misuse() -> None:
     mm = Augmented(Unicycle2D(), CAL, [0.0, 0.0], [1.0, 0.0])
     est = RangeMeasurement(mm, [1.0, 0.0, 0.0], scale_state=CAL[0])
     plain = RangeMeasurement(mm, [1.0, 0.0, 0.0])
-    with pytest.raises(EstimationError, match="must not correct the readings too"):
+    with pytest.raises(ValueError, match="must not correct the readings too"):
         RangeStream("radio", "radio", {1: est}, 0.01, scale=1.07)
-    with pytest.raises(EstimationError, match="either every beacon"):
+    with pytest.raises(ValueError, match="either every beacon"):
         RangeStream("radio", "radio", {1: est, 2: plain}, 0.01)
-    with pytest.raises(EstimationError, match="needs a NIS gate"):
+    with pytest.raises(ValueError, match="needs a NIS gate"):
         RangeStream("radio", "radio", {1: est}, 0.01, huber=True)
 
 

@@ -1,6 +1,6 @@
 """Offline replay: a configuration's filters over a recording, as fast as the CPU allows.
 
-The same :class:`~vind.node.fusion.FusionCore` as the live filter node, fed with the recording's
+The same :class:`~vind.fusion.FusionCore` as the live filter node, fed with the recording's
 messages in stamp order; estimates are sampled on the filter's output grid
 (``output_rate_hz``). Each sensor stream of a filter is bound to a recording stream by the
 sensor's ``driver.options``: ``topic`` (the recorded topic or ASL sensor folder; default the
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,12 +26,12 @@ from numpy.typing import NDArray
 from vind.config import VindConfig
 from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
+from vind.fusion import FusionCore
+from vind.fusion.plan import FusionPlan, StreamBinding, build_fusion, range_recording_topic
+from vind.fusion.step import track_poses
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
-from vind.msg import MessageBatch, MessageKind, SensorMessage
-from vind.node._sequence import track_poses
-from vind.node.build import FusionPlan, StreamBinding, build_fusion, range_recording_topic
-from vind.node.fusion import FusionCore, RangeReading
+from vind.msg import MessageBatch, MessageKind
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
 
 __all__ = [
@@ -211,19 +211,6 @@ def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> Me
 # --- running --------------------------------------------------------------------------------------
 
 
-def _range_reader(batch: RangeBatch) -> Callable[[int], RangeReading]:
-    def reading(i: int) -> RangeReading:
-        return RangeReading(
-            int(batch.stamps_ns[i]),
-            float(batch.range_m[i]),
-            float(batch.variance_m2[i]),
-            int(batch.beacon_id[i]),
-            i,
-        )
-
-    return reading
-
-
 def stats_table(core: FusionCore) -> dict[str, dict[str, float]]:
     """The core's per-stream counters as a plain table (for the summary files)."""
     return {
@@ -254,13 +241,8 @@ def _run_plan(
     mm = core.motion_model
     period_ns = round(1e9 / plan.output_rate_hz)
     columns: list[tuple[str, MessageBatch | RangeBatch]] = [*streams, *ranges]
-    fast = core.run_sequence(
-        columns, output_period_ns=period_ns, predict_to_now=plan.predict_to_now
-    )
-    if fast is not None:
-        out_t, states, covs = fast.stamps_ns, fast.states, fast.covariances
-    else:
-        out_t, states, covs = _push_all(plan, streams, ranges, period_ns)
+    out = core.run_sequence(columns, output_period_ns=period_ns, predict_to_now=plan.predict_to_now)
+    out_t, states, covs = out.stamps_ns, out.states, out.covariances
     pos, rot = track_poses(mm.kernel_id, mm.dim_dx, np.ascontiguousarray(states, np.float64))
     quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
     stats = stats_table(core)
@@ -277,62 +259,6 @@ def _run_plan(
         stats,
         time.perf_counter() - t0,
     )
-
-
-def _push_all(
-    plan: FusionPlan,
-    streams: list[tuple[str, MessageBatch]],
-    ranges: Sequence[tuple[str, RangeBatch]],
-    period_ns: int,
-) -> tuple[NDArray[np.int64], FloatArray, FloatArray]:
-    """The replay message by message (what :meth:`FusionCore.run_sequence` does in one pass,
-    for the cores it does not take): events in the core's order, (stamp, stream, seq), the
-    belief sampled on the output grid."""
-    core = plan.core
-    mm = core.motion_model
-    sources: list[tuple[str, NDArray[np.int64], Callable[[int], SensorMessage | RangeReading]]]
-    sources = [(n, b.stamps_ns, b.message) for n, b in streams]
-    sources += [(n, r.stamps_ns, _range_reader(r)) for n, r in ranges]
-    names = [n for n, _, _ in sources]
-    stamps_of = [t + np.int64(core.time_offset_ns(n)) for n, t, _ in sources]
-    seqs = [
-        np.arange(len(b), dtype=np.int64) if b.seq is None else b.seq.astype(np.int64)
-        for _, b in streams
-    ] + [np.arange(len(r.stamps_ns), dtype=np.int64) for _, r in ranges]
-    readers = [f for _, _, f in sources]
-    which = np.concatenate([np.full(len(t), k, dtype=np.int64) for k, t in enumerate(stamps_of)])
-    rows = np.concatenate([np.arange(len(t), dtype=np.int64) for t in stamps_of])
-    index = np.array([core.stream_index(n) for n in names], dtype=np.int64)
-    order = np.lexsort((np.concatenate(seqs), index[which], np.concatenate(stamps_of)))
-    which, rows = which[order], rows[order]
-    out_t: list[int] = []
-    out_x: list[FloatArray] = []
-    out_P: list[FloatArray] = []
-    next_out: int | None = None
-    for k, r in zip(which.tolist(), rows.tolist(), strict=True):
-        stamp = int(stamps_of[k][r])
-        if next_out is not None:
-            while next_out < stamp:
-                if plan.predict_to_now:  # the belief predicted to the output time
-                    b = core.belief_at(next_out)
-                    out_t.append(next_out)
-                    out_x.append(b.x)
-                    out_P.append(b.P)
-                elif core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
-                    out_t.append(core.stamp_ns)  # the newest belief, at its own stamp
-                    out_x.append(core.belief.x)
-                    out_P.append(core.belief.P)
-                next_out += period_ns
-        core.push(names[k], readers[k](r))
-        if next_out is None and core.stamp_ns is not None:
-            next_out = (core.stamp_ns // period_ns + 1) * period_ns
-    if core.stamp_ns is not None and (not out_t or core.stamp_ns > out_t[-1]):
-        out_t.append(core.stamp_ns)
-        out_x.append(core.belief.x)
-        out_P.append(core.belief.P)
-    states = np.array(out_x).reshape(len(out_x), mm.dim_x)
-    covs = np.array(out_P).reshape(len(out_P), mm.dim_dx, mm.dim_dx)
-    return np.array(out_t, dtype=np.int64), states, covs
 
 
 def replay(

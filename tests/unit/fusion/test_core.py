@@ -7,11 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from vind.errors import EstimationError
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
+from vind.fusion import FusionCore, InputPart, InputStream, MeasurementStream, Outcome
 from vind.models import Cv2D, PlanarImu, Pose2DMeasurement, Twist2DMeasurement
 from vind.msg import EstimateFlag, MessageKind, SensorMessage, sensor_message
-from vind.node.fusion import FusionCore, InputPart, InputStream, MeasurementStream, Outcome
 
 MS = 1_000_000
 
@@ -209,10 +208,10 @@ def test_relative_pose_starts_at_zero() -> None:
 
 def test_configuration_errors() -> None:
     mm = PlanarImu()
-    with pytest.raises(EstimationError, match="driven by an IMU"):
+    with pytest.raises(ValueError, match="driven by an IMU"):
         FusionCore(ExtendedKalmanFilter(), mm, np.zeros(8), np.ones(8))
     cv = Cv2D()
-    with pytest.raises(EstimationError, match="takes no input"):
+    with pytest.raises(ValueError, match="takes no input"):
         FusionCore(
             ExtendedKalmanFilter(),
             cv,
@@ -221,8 +220,12 @@ def test_configuration_errors() -> None:
             [InputStream("a", "imu", InputPart.ACCEL)],
         )
     core, _ = _cv_core()
-    with pytest.raises(EstimationError, match="unknown stream 'nope'"):
+    with pytest.raises(KeyError, match="unknown stream 'nope'"):
         core.push("nope", _pose(0, 0, 0))
+    pose3 = sensor_message(MessageKind.POSE3D, 0, [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], np.eye(6))
+    with pytest.raises(TypeError, match="takes 3 values and a 3×3 covariance, got a Pose3D"):
+        core.push("pose", pose3)
+    assert core.stats["pose"].received == 0  # refused before anything is counted
 
 
 def test_estimate_views() -> None:
@@ -236,3 +239,51 @@ def test_estimate_views() -> None:
     assert est.status & EstimateFlag.INITIALISED
     later = core.estimate(200 * MS)
     assert later.stamp_ns == 200 * MS and later.status & EstimateFlag.PREDICTED
+
+
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter(alpha=0.5)])
+def test_core_equals_the_filter_bank_called_by_hand(flt: object) -> None:
+    """The compiled step against the filters' public predict/update: predicted in equal steps
+    of at most max_dt_s, updated with the message covariance (zero variances floored), gated
+    updates leaving the prediction — bit for bit."""
+    from vind.filters import Belief
+    from vind.fusion import MIN_VARIANCE
+
+    mm = Cv2D()
+    model = Pose2DMeasurement(mm)
+    core = FusionCore(
+        flt,  # type: ignore[arg-type]
+        mm,
+        np.zeros(6),
+        np.ones(6),
+        measurements=[MeasurementStream("pose", "pose", model, nis_gate=16.0)],
+        max_dt_s=0.03,
+    )
+    rng = np.random.default_rng(3)
+    belief = Belief(np.zeros(6), np.diag(np.ones(6)))
+    last: int | None = None
+    for i in range(60):
+        t = i * 70 * MS
+        var = 0.0 if i == 7 else 1e-2
+        x = 50.0 if i == 30 else 0.3 * i * 0.07 + rng.normal(0, 0.05)
+        msg = _pose(t, x, 0.1 * rng.normal(), 0.02 * i, var=var)
+        outcome = core.push("pose", msg)
+        if last is not None and t > last:
+            dt = (t - last) * 1e-9
+            steps = max(1, math.ceil(dt / 0.03 - 1e-9))
+            for _ in range(steps):
+                belief = flt.predict(belief, mm, None, dt / steps)  # type: ignore[attr-defined]
+        R = np.array(msg.covariance)
+        for j in range(3):
+            if not R[j, j] > 0:
+                R[j, :] = 0.0
+                R[:, j] = 0.0
+                R[j, j] = MIN_VARIANCE
+        res = flt.update(belief, model, msg.values, R, mask=msg.mask, nis_gate=16.0)  # type: ignore[attr-defined]
+        assert (outcome is Outcome.GATED) == res.gated
+        if not res.gated:
+            belief = res.belief
+        last = t
+        assert np.array_equal(core.belief.x, belief.x), i
+        assert np.array_equal(core.belief.P, belief.P), i
+    assert core.stats["pose"].gated == 1

@@ -8,15 +8,15 @@ import random
 import numpy as np
 import pytest
 
+from vind.apps.replay import replay
 from vind.config import load_config_text
-from vind.errors import ConfigError, EstimationError, InteropError
+from vind.errors import ConfigError, InteropError
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
+from vind.fusion import FusionCore, MeasurementStream, Outcome, RangeReading, RangeStream
+from vind.fusion.plan import build_fusion
 from vind.interop import RangeBatch, Recording
 from vind.models import Cv2D, RangeMeasurement, Twist2DMeasurement, Unicycle2D
 from vind.msg import MessageBatch, MessageKind, sensor_message
-from vind.node.build import build_fusion
-from vind.node.fusion import FusionCore, MeasurementStream, Outcome, RangeReading, RangeStream
-from vind.node.replay import replay
 
 MS = 1_000_000
 BEACONS = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0)}
@@ -162,14 +162,14 @@ def test_observability_and_misuse() -> None:
     assert core.unobservable([]) == ["heading"]  # ranges give the position only
     assert core.unobservable(["radio"]) == ["heading", "position"]
     twist = sensor_message(MessageKind.TWIST2D, 0, [0.0, 0.0, 0.0], np.eye(3))
-    with pytest.raises(EstimationError, match="takes a RangeReading, got a SensorMessage"):
+    with pytest.raises(TypeError, match="takes a RangeReading, got SensorMessage"):
         core.push("radio", twist)
     mm, other = Cv2D(), Cv2D()
-    with pytest.raises(EstimationError, match="has no beacons"):
+    with pytest.raises(ValueError, match="has no beacons"):
         RangeStream("r", "r", {})
-    with pytest.raises(EstimationError, match="expected a scale > 0"):
+    with pytest.raises(ValueError, match="expected a scale > 0"):
         RangeStream("r", "r", {1: RangeMeasurement(mm, [0, 0, 0])}, scale=0.0)
-    with pytest.raises(EstimationError, match="bound to another motion model"):
+    with pytest.raises(ValueError, match="bound to another motion model"):
         FusionCore(
             ExtendedKalmanFilter(), mm, np.zeros(6), np.ones(6),
             ranges=[RangeStream("r", "r", {1: RangeMeasurement(other, [0, 0, 0])})],

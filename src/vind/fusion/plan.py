@@ -5,7 +5,7 @@ tuning, and the sensors it consumes in which role) into a :class:`FusionCore` pl
 of each core stream to its transport topic and to a recording's stream, so that the live filter
 node and ``vind replay`` are configured by the same code.
 
-A ``Range`` sensor becomes one :class:`~vind.node.fusion.RangeStream` with a range model per
+A ``Range`` sensor becomes one :class:`~vind.fusion.RangeStream` with a range model per
 beacon (its ``producer_options.beacons``, else the beacons of the recording it is replayed
 from, passed in as ``beacons``), bound by a :class:`RangeBinding` (ranges come from recordings
 only: no transport topic). A Range sensor whose ``range_model`` estimates its scale or bias
@@ -34,6 +34,8 @@ from vind.filters import (
     KalmanFilter,
     UnscentedKalmanFilter,
 )
+from vind.fusion.core import FusionCore
+from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
 from vind.models import (
     Accel2DMeasurement,
@@ -50,7 +52,6 @@ from vind.models import (
     motion_model_from_name,
 )
 from vind.msg import MessageKind, kind_from_name
-from vind.node.fusion import FusionCore, InputPart, InputStream, MeasurementStream, RangeStream
 
 __all__ = [
     "FusionPlan",
