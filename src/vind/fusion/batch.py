@@ -149,8 +149,8 @@ def run_sequence(
     fin_si = np.zeros(4, dtype=np.int64)
     fin_sin = np.zeros((2, 3))
     fin_n = np.zeros(2, dtype=np.int64)
-    status, n_out, failed = table.run_events(
-        s0.x, s0.P, ev_stamp, ev_stream, ev_dup, ev_row, ev_model,
+    status, n_out, failed = step.run_events(
+        core._tab, s0.x, s0.P, ev_stamp, ev_stream, ev_dup, ev_row, ev_model,
         ev_pre, vals, cov, masks, period, bool(predict_to_now), out_t, out_x, out_P, outcome,
         s_nis, fin_x, fin_P, fin_si, fin_sin, fin_n,
     )  # fmt: skip
@@ -208,8 +208,7 @@ def _pose_events(
     at its predecessor's stamp (unusable). A pose before the inputs are complete (waiting) or
     a duplicate is left to the loop, which counts it as the core does."""
     t = core.table
-    ready_from = step.first_ready_event(t.needs, t.s_role, t.s_rot, ev_stream, ev_row, ev_dup,
-                                        vals)  # fmt: skip
+    ready_from = step.first_ready_event(core._tab, ev_stream, ev_row, ev_dup, vals)
     V, D = t.n_values, t.n_dim
     new_vals: list[FloatArray] = []
     new_cov: list[FloatArray] = []

@@ -156,6 +156,7 @@ class FusionCore:
         self.table: StreamTable = build_table(
             filter, motion_model, self.inputs, self.measurements, self.ranges, self.max_dt_s
         )
+        self._tab = self.table.kernel_table()
         self._z = np.full(self.table.n_values, math.nan)
         self._c = np.zeros((self.table.n_dim, self.table.n_dim))
         self._info = np.zeros(step.INFO_SIZE)
@@ -416,7 +417,7 @@ class FusionCore:
     # -- processing ------------------------------------------------------------------------
 
     def _ready(self, s: _State) -> bool:
-        return self.table.ready(s.si)
+        return bool(step.inputs_ready(self.table.needs, s.si))
 
     def _apply(self, s: _State, e: _Event, replay: bool = False) -> tuple[_State, Outcome]:
         k = e.stream
@@ -462,9 +463,10 @@ class FusionCore:
         osi = np.empty_like(s.si)
         osin = np.empty_like(s.sin)
         info = self._info
-        status, oc = self.table.fuse_event(
-            s.x, s.P, s.si, s.sin, e.key[0], k, z, c, bits, mrow, int(pre), ox, oP, osi, osin, info
-        )
+        status, oc = step.fuse_event(
+            self._tab, s.x, s.P, s.si, s.sin, e.key[0], k, z, c, bits, mrow, int(pre), ox, oP,
+            osi, osin, info,
+        )  # fmt: skip
         if status:
             check_status(status, f"{type(self.filter).__name__}.predict to {e.key[0]} ns")
         outcome = Outcome(oc)
@@ -489,12 +491,13 @@ class FusionCore:
         info = np.zeros(step.INFO_SIZE)
         for k in range(len(self._index)):
             with contextlib.suppress(EstimationError):
-                self.table.fuse_event(
+                step.fuse_event(
+                    self._tab,
                     scratch.x, scratch.P, scratch.si, scratch.sin, 0, k, z, c, -1,
                     int(self.table.model_row[k]), int(Pre.NONE), np.empty_like(s.x),
                     np.empty_like(s.P), np.empty_like(s.si), np.empty_like(s.sin), info,
                 )  # fmt: skip
-        self.table.predict_to(scratch.x, scratch.P, scratch.si, scratch.sin, 0)
+        step.predict_to(self._tab, scratch.x, scratch.P, scratch.si, scratch.sin, 0)
 
     # -- output ----------------------------------------------------------------------------
 
@@ -504,7 +507,7 @@ class FusionCore:
         s = self._current
         if not self._ready(s):
             return Belief(s.x, s.P)
-        status, x, P = self.table.predict_to(s.x, s.P, s.si, s.sin, int(stamp_ns))
+        status, x, P = step.predict_to(self._tab, s.x, s.P, s.si, s.sin, int(stamp_ns))
         if status:
             check_status(status, f"{type(self.filter).__name__}.predict to {stamp_ns} ns")
         return Belief(x, P)

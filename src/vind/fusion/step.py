@@ -56,19 +56,39 @@ __all__ = [
 #: entries of ``info``: NIS counted, NIS, down-weighted, fused, rejected
 INFO_SIZE = 5
 
+# the stream table tuple (:meth:`vind.fusion.table.StreamTable.kernel_table`), by position
+T_FKIND = 0  # FilterKind
+T_UKF = 1  # (3,) alpha, beta, kappa
+T_ITERS = 2  # Gauss-Newton iterations of the UKF's predicted mean
+T_MID = 3  # motion model kernel id
+T_MPRM = 4  # motion model parameters
+T_QC = 5  # motion model noise
+T_USRC = 6  # per model input: 0-2 accel x/y/z, 3-5 gyro x/y/z
+T_NEEDS = 7  # (2,) needs accel, needs gyro (0/1)
+T_MAXDT = 8  # longest prediction step [s]
+T_ROLE = 9  # (S,) Role
+T_ROT = 10  # (S, 3, 3) inputs: R_body_sensor
+T_SIZE = 11  # (S, 2): value size, covariance dimension
+T_NOISE_ON = 12  # (S,) 0/1: configured noise replaces the message's
+T_NOISE = 13  # (S, D, D)
+T_GATE = 14  # (S,) NIS gate
+T_RANGE = 15  # (S, 5): scale, bias, has variance (0/1), variance, Huber (0/1)
+T_IPRM = 16  # (M, ·) measurement model integer parameters
+T_FPRM = 17  # (M, ·) measurement model float parameters
 
-@njit(cache=True)
+
+@njit(cache=True, inline="always")
 def inputs_ready(needs: np.ndarray, si: np.ndarray) -> bool:
     """Can the model be predicted: every input it needs (``needs``: accel, gyro as 0/1) held?"""
     return bool((needs[0] == 0 or si[2] == 1) and (needs[1] == 0 or si[3] == 1))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _is_input(role: int) -> bool:
     return role == Role.ACCEL or role == Role.GYRO  # noqa: PLR1714 (numba: no tuple membership)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def body_input(role: int, R_body_sensor: np.ndarray, z: np.ndarray) -> tuple[bool, np.ndarray]:
     """An input message's reading in the body frame: the linear part (z[0:3]) of an
     accelerometer, the angular part (z[3:6]) of a gyro, rotated by R_body_sensor (the lever
@@ -84,7 +104,7 @@ def body_input(role: int, R_body_sensor: np.ndarray, z: np.ndarray) -> tuple[boo
     return True, vec
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _input_vector(u_src: np.ndarray, sin: np.ndarray) -> np.ndarray:
     """The motion model's input vector u from the held readings (u_src: 0-2 accel x/y/z,
     3-5 gyro x/y/z per entry of u)."""
@@ -95,16 +115,9 @@ def _input_vector(u_src: np.ndarray, sin: np.ndarray) -> np.ndarray:
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def predict_to(
-    fkind: int,
-    ukf_prm: np.ndarray,
-    pred_iters: int,
-    mid: int,
-    mprm: np.ndarray,
-    Qc: np.ndarray,
-    u_src: np.ndarray,
-    max_dt_s: float,
+    tab: tuple,  # type: ignore[type-arg]
     x: np.ndarray,
     P: np.ndarray,
     si: np.ndarray,
@@ -116,7 +129,13 @@ def predict_to(
     is not set or not before ``target`` (the core never predicts backwards)."""
     if si[0] == 0 or target <= si[1]:
         return OK, x, P
-    u = _input_vector(u_src, sin)
+    fkind = tab[T_FKIND]
+    ukf_prm = tab[T_UKF]
+    mid = tab[T_MID]
+    mprm = tab[T_MPRM]
+    Qc = tab[T_QC]
+    u = _input_vector(tab[T_USRC], sin)
+    max_dt_s = tab[T_MAXDT]
     dt = (target - si[1]) * 1e-9
     steps = max(1, math.ceil(dt / max_dt_s - 1e-9))
     h = dt / steps
@@ -127,7 +146,7 @@ def predict_to(
             st = ekf_predict(mid, mprm, Qc, x, P, u, h, xn, Pn)
         elif fkind == FilterKind.UKF:
             st = ukf_predict(
-                mid, mprm, Qc, x, P, u, h, ukf_prm[0], ukf_prm[1], ukf_prm[2], pred_iters, xn, Pn
+                mid, mprm, Qc, x, P, u, h, ukf_prm[0], ukf_prm[1], ukf_prm[2], tab[T_ITERS], xn, Pn
             )
         else:
             st = kf_predict_into(mprm, Qc, x, P, u, xn, Pn)
@@ -137,7 +156,7 @@ def predict_to(
     return OK, x, P
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update(
     fkind: int,
     ukf_prm: np.ndarray,
@@ -169,7 +188,7 @@ def _update(
     return kf_update_into(iprm, fprm, x, P, z, R, bits, gate, ox, oP, oy, oS, ou)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _emit(
     x: np.ndarray,
     P: np.ndarray,
@@ -194,26 +213,9 @@ def _emit(
             osin[i, j] = sin[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fuse_event(
-    fkind: int,
-    ukf_prm: np.ndarray,  # alpha, beta, kappa
-    pred_iters: int,
-    mid: int,
-    mprm: np.ndarray,
-    Qc: np.ndarray,
-    u_src: np.ndarray,
-    needs: np.ndarray,  # (needs accel, needs gyro) as 0/1
-    max_dt_s: float,
-    s_role: np.ndarray,
-    s_rot: np.ndarray,  # (S, 3, 3) inputs: R_body_sensor
-    s_size: np.ndarray,  # (S, 2): value size, covariance dimension
-    s_noise_on: np.ndarray,  # (S,) 0/1: configured noise replaces the message's
-    s_noise: np.ndarray,  # (S, D, D)
-    s_gate: np.ndarray,
-    s_range: np.ndarray,  # (S, 5): scale, bias, has variance (0/1), variance, Huber (0/1)
-    m_iprm: np.ndarray,
-    m_fprm: np.ndarray,
+    tab: tuple,  # type: ignore[type-arg]
     x: np.ndarray,
     P: np.ndarray,
     si: np.ndarray,
@@ -236,6 +238,19 @@ def fuse_event(
     output state is then the input state)."""
     for j in range(info.size):
         info[j] = 0.0
+    fkind = tab[T_FKIND]
+    ukf_prm = tab[T_UKF]
+    mid = tab[T_MID]
+    needs = tab[T_NEEDS]
+    s_role = tab[T_ROLE]
+    s_rot = tab[T_ROT]
+    s_size = tab[T_SIZE]
+    s_noise_on = tab[T_NOISE_ON]
+    s_noise = tab[T_NOISE]
+    s_gate = tab[T_GATE]
+    s_range = tab[T_RANGE]
+    m_iprm = tab[T_IPRM]
+    m_fprm = tab[T_FPRM]
     role = s_role[k]
     ready = inputs_ready(needs, si)
     if _is_input(role):
@@ -245,9 +260,7 @@ def fuse_event(
             return OK, Outcome.UNUSABLE
         xn, Pn = x, P
         if ready:
-            st, xn, Pn = predict_to(
-                fkind, ukf_prm, pred_iters, mid, mprm, Qc, u_src, max_dt_s, x, P, si, sin, t
-            )
+            st, xn, Pn = predict_to(tab, x, P, si, sin, t)
             if st != OK:
                 _emit(x, P, si, sin, ox, oP, osi, osin)
                 return st, Outcome.APPLIED
@@ -309,9 +322,7 @@ def fuse_event(
     if not usable:
         _emit(x, P, si, sin, ox, oP, osi, osin)
         return OK, Outcome.UNUSABLE
-    st, xp, Pp = predict_to(
-        fkind, ukf_prm, pred_iters, mid, mprm, Qc, u_src, max_dt_s, x, P, si, sin, t
-    )
+    st, xp, Pp = predict_to(tab, x, P, si, sin, t)
     if st != OK:
         _emit(x, P, si, sin, ox, oP, osi, osin)
         return st, Outcome.UNUSABLE
@@ -357,7 +368,7 @@ def fuse_event(
     return OK, Outcome.APPLIED
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put_output(
     out_t: np.ndarray,
     out_x: np.ndarray,
@@ -377,17 +388,9 @@ def _put_output(
     return n_out + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sample_grid(
-    fkind: int,
-    ukf_prm: np.ndarray,
-    pred_iters: int,
-    mid: int,
-    mprm: np.ndarray,
-    Qc: np.ndarray,
-    u_src: np.ndarray,
-    needs: np.ndarray,
-    max_dt_s: float,
+    tab: tuple,  # type: ignore[type-arg]
     x: np.ndarray,
     P: np.ndarray,
     si: np.ndarray,
@@ -405,15 +408,12 @@ def sample_grid(
     it, the belief predicted to that time (``predict_to_now``), or else the newest belief at
     its own stamp when it is newer than the last output. Returns (status, next grid time,
     outputs written)."""
-    ready = inputs_ready(needs, si)
+    ready = inputs_ready(tab[T_NEEDS], si)
     while next_out < until:
         if predict_to_now:
             bx, bP = x, P
             if ready:
-                st, bx, bP = predict_to(
-                    fkind, ukf_prm, pred_iters, mid, mprm, Qc, u_src, max_dt_s, x, P, si, sin,
-                    next_out,
-                )  # fmt: skip
+                st, bx, bP = predict_to(tab, x, P, si, sin, next_out)
                 if st != OK:
                     return st, next_out, n_out
             n_out = _put_output(out_t, out_x, out_P, n_out, next_out, bx, bP)
@@ -425,9 +425,7 @@ def sample_grid(
 
 @njit(cache=True)
 def first_ready_event(
-    needs: np.ndarray,
-    s_role: np.ndarray,
-    s_rot: np.ndarray,
+    tab: tuple,  # type: ignore[type-arg]
     ev_stream: np.ndarray,
     ev_row: np.ndarray,
     ev_dup: np.ndarray,
@@ -435,6 +433,9 @@ def first_ready_event(
 ) -> int:
     """Index of the first event after which the inputs are complete (as :func:`fuse_event`
     finds it going through the events in order); the number of events if never."""
+    needs = tab[T_NEEDS]
+    s_role = tab[T_ROLE]
+    s_rot = tab[T_ROT]
     si = np.zeros(4, dtype=np.int64)
     if inputs_ready(needs, si):
         return 0
@@ -453,24 +454,7 @@ def first_ready_event(
 
 @njit(cache=True)
 def run_events(
-    fkind: int,
-    ukf_prm: np.ndarray,
-    pred_iters: int,
-    mid: int,
-    mprm: np.ndarray,
-    Qc: np.ndarray,
-    u_src: np.ndarray,
-    needs: np.ndarray,
-    max_dt_s: float,
-    s_role: np.ndarray,
-    s_rot: np.ndarray,
-    s_size: np.ndarray,
-    s_noise_on: np.ndarray,
-    s_noise: np.ndarray,
-    s_gate: np.ndarray,
-    s_range: np.ndarray,
-    m_iprm: np.ndarray,
-    m_fprm: np.ndarray,
+    tab: tuple,  # type: ignore[type-arg]
     x0: np.ndarray,
     P0: np.ndarray,
     ev_stamp: np.ndarray,
@@ -519,8 +503,8 @@ def run_events(
         k = ev_stream[i]
         if next_set:
             st, next_out, n_out = sample_grid(
-                fkind, ukf_prm, pred_iters, mid, mprm, Qc, u_src, needs, max_dt_s, xa, Pa, sia,
-                sina, next_out, t, period_ns, predict_to_now, out_t, out_x, out_P, n_out,
+                tab, xa, Pa, sia, sina, next_out, t, period_ns, predict_to_now, out_t, out_x,
+                out_P, n_out,
             )  # fmt: skip
             if st != OK:
                 return st, n_out, i
@@ -529,10 +513,8 @@ def run_events(
         else:
             r = ev_row[i]
             st, oc = fuse_event(
-                fkind, ukf_prm, pred_iters, mid, mprm, Qc, u_src, needs, max_dt_s, s_role,
-                s_rot, s_size, s_noise_on, s_noise, s_gate, s_range, m_iprm, m_fprm, xa, Pa,
-                sia, sina, t, k, vals[r], cov[r], masks[r], ev_model[i], ev_pre[i], xb, Pb, sib,
-                sinb, info,
+                tab, xa, Pa, sia, sina, t, k, vals[r], cov[r], masks[r], ev_model[i], ev_pre[i],
+                xb, Pb, sib, sinb, info,
             )  # fmt: skip
             if st != OK:
                 return st, n_out, i

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -81,88 +82,12 @@ class StreamTable:
     n_values: int  # width of the value rows
     n_dim: int  # width of the covariance rows
 
-    def fuse_event(
-        self,
-        x: FloatArray,
-        P: FloatArray,
-        si: IntArray,
-        sin: FloatArray,
-        t_ns: int,
-        k: int,
-        z: FloatArray,
-        cov: FloatArray,
-        bits: int,
-        mrow: int,
-        pre: int,
-        ox: FloatArray,
-        oP: FloatArray,
-        osi: IntArray,
-        osin: FloatArray,
-        info: FloatArray,
-    ) -> tuple[int, int]:
-        """:func:`vind.fusion.step.fuse_event` with this table."""
-        from vind.fusion.step import fuse_event
-
-        return fuse_event(
+    def kernel_table(self) -> tuple[Any, ...]:
+        """The table as the tuple the kernels take (positions ``vind.fusion.step.T_*``)."""
+        return (
             int(self.fkind), self.ukf_prm, self.pred_iters, self.mid, self.mprm, self.Qc,
             self.u_src, self.needs, self.max_dt_s, self.s_role, self.s_rot, self.s_size,
             self.s_noise_on, self.s_noise, self.s_gate, self.s_range, self.m_iprm, self.m_fprm,
-            x, P, si, sin, t_ns, k, z, cov, bits, mrow, pre, ox, oP, osi, osin, info,
-        )  # fmt: skip
-
-    def predict_to(
-        self, x: FloatArray, P: FloatArray, si: IntArray, sin: FloatArray, target_ns: int
-    ) -> tuple[int, FloatArray, FloatArray]:
-        """:func:`vind.fusion.step.predict_to` with this table."""
-        from vind.fusion.step import predict_to
-
-        return predict_to(
-            int(self.fkind), self.ukf_prm, self.pred_iters, self.mid, self.mprm, self.Qc,
-            self.u_src, self.max_dt_s, x, P, si, sin, target_ns,
-        )  # fmt: skip
-
-    def ready(self, si: IntArray) -> bool:
-        """:func:`vind.fusion.step.inputs_ready` with this table."""
-        from vind.fusion.step import inputs_ready
-
-        return bool(inputs_ready(self.needs, si))
-
-    def run_events(
-        self,
-        x0: FloatArray,
-        P0: FloatArray,
-        ev_stamp: IntArray,
-        ev_stream: IntArray,
-        ev_dup: NDArray[np.bool_],
-        ev_row: IntArray,
-        ev_model: IntArray,
-        ev_pre: IntArray,
-        vals: FloatArray,
-        cov: FloatArray,
-        masks: IntArray,
-        period_ns: int,
-        predict_to_now: bool,
-        out_t: IntArray,
-        out_x: FloatArray,
-        out_P: FloatArray,
-        ev_outcome: IntArray,
-        s_nis: FloatArray,
-        fin_x: FloatArray,
-        fin_P: FloatArray,
-        fin_si: IntArray,
-        fin_sin: FloatArray,
-        fin_n: IntArray,
-    ) -> tuple[int, int, int]:
-        """:func:`vind.fusion.step.run_events` with this table."""
-        from vind.fusion.step import run_events
-
-        return run_events(
-            int(self.fkind), self.ukf_prm, self.pred_iters, self.mid, self.mprm, self.Qc,
-            self.u_src, self.needs, self.max_dt_s, self.s_role, self.s_rot, self.s_size,
-            self.s_noise_on, self.s_noise, self.s_gate, self.s_range, self.m_iprm, self.m_fprm,
-            x0, P0, ev_stamp, ev_stream, ev_dup, ev_row, ev_model, ev_pre, vals, cov, masks,
-            period_ns, predict_to_now, out_t, out_x, out_P, ev_outcome, s_nis, fin_x, fin_P,
-            fin_si, fin_sin, fin_n,
         )  # fmt: skip
 
 
