@@ -315,7 +315,7 @@ def _range_stream(
                 )
             else:
                 models[beacon] = RangeMeasurement(mm, b, t)
-        except EstimationError as err:
+        except (EstimationError, ValueError, TypeError) as err:
             raise ConfigError(f"sensors.{sensor.name}: beacon {beacon}: {err}") from err
     try:
         return RangeStream(
@@ -330,7 +330,7 @@ def _range_stream(
             timeout_s=p.timeout_s,
             huber=rm.robust == "huber",
         )
-    except EstimationError as err:
+    except (EstimationError, ValueError, TypeError) as err:
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
 
 
@@ -362,7 +362,7 @@ def _measurement_model(
         kwargs["gravity_removed"] = not sensor.params.remove_gravity
     try:
         return cls(mm, **kwargs)
-    except EstimationError as err:
+    except (EstimationError, ValueError, TypeError) as err:
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
 
 
@@ -390,7 +390,7 @@ def build_fusion(
     if extra:
         try:
             mm = Augmented(base, extra, walk, extra_x0)
-        except EstimationError as err:
+        except (EstimationError, ValueError, TypeError) as err:
             raise ConfigError(f"filters.{f.name}: {err}") from err
     flt = build_filter(f)
     inputs: list[InputStream] = []
@@ -471,7 +471,7 @@ def build_fusion(
             ranges,
             lag_window_s=f.params.lag_window_s,
         )
-    except EstimationError as err:
+    except (EstimationError, ValueError, TypeError) as err:
         raise ConfigError(f"filters.{f.name}: {err}") from err
     return FusionPlan(
         f.name,
