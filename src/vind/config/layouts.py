@@ -1,24 +1,23 @@
-"""Component and state layouts shared by the configuration, the messages and the filters.
+"""Component and state layouts as the configuration names them: a view of :mod:`vind.layouts`.
 
-Two tables live here so that every package agrees on one order:
+Two tables live here, both derived from the one layout table :mod:`vind.layouts`:
 
-* :data:`MESSAGE_COMPONENTS`: the components of each message type, in covariance order (the
-  order of the rows of its covariance matrix; ROS order for the 3D types). A *mask* selects a
-  subset of them and travels as a bitfield: bit ``i`` set means component ``i`` is used
-  (:func:`mask_from_names`, :func:`names_from_mask`).
-* :data:`MOTION_MODELS`: the state vector of each motion model (names, size, 2D or 3D, whether an
-  IMU drives its prediction, whether it is linear).
+* :data:`MESSAGE_COMPONENTS`: the components of each message type a sensor may declare, in
+  covariance order (the order of the rows of its covariance matrix; ROS order for the 3D
+  types). A *mask* selects a subset of them and travels as a bitfield: bit ``i`` set means
+  component ``i`` is used (:func:`mask_from_names`, :func:`names_from_mask`).
+* :data:`MOTION_MODELS`: the state layout of each motion model as a configuration file names it
+  (names, size, 2D or 3D, whether an IMU drives its prediction, whether it is linear).
 
 The pseudo message ``imu`` stands for a pair of streams published by one IMU sensor:
 ``<topic>/gyro`` (a ``Twist3D`` carrying the angular rates) and ``<topic>/accel`` (an
 ``Accel3D`` carrying the specific force). Its component list is the gyro triple followed by the
 accelerometer triple (:data:`IMU_STREAMS`).
 
-The pseudo message ``Range`` stands for ranges from the sensor (a radio or UWB antenna) to
-beacons at known positions, one beacon per range; it has one component, ``range`` [m]. Ranges
-come from recordings (``vind replay``) and are fused directly, never published as messages.
+``Range`` stands for ranges from the sensor (a radio or UWB antenna) to beacons at known
+positions, one beacon per range; it has one component, ``range`` [m].
 
-This module imports nothing but the standard library.
+This module imports nothing but the standard library and :mod:`vind.layouts`.
 """
 
 from __future__ import annotations
@@ -28,12 +27,16 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Final, Literal, get_args
 
+from vind.layouts import MESSAGE_LAYOUTS, MOTION_LAYOUTS, Quantity
+from vind.layouts import MessageKind as _Kind
+
 __all__ = [
     "IMU_STREAMS",
     "MESSAGE_COMPONENTS",
     "MESSAGE_DIM",
     "MOTION_MODELS",
     "RANGE_MESSAGE",
+    "ConfigMessageName",
     "MessageKind",
     "MotionModelKind",
     "MotionModelLayout",
@@ -50,50 +53,21 @@ __all__ = [
     "state_layout",
 ]
 
-#: The message types that travel between nodes (``imu`` is a pair of streams, see
-#: :data:`IMU_STREAMS`).
-MessageKind = Literal["Pose2D", "Twist2D", "Accel2D", "Pose3D", "Twist3D", "Accel3D", "imu"]
+#: The message type names of the streams a sensor publishes (``imu`` is a pair of streams, see
+#: :data:`IMU_STREAMS`). A static ``Literal`` for the schema's type checks; the assertions below
+#: tie it to the table.
+ConfigMessageName = Literal["Pose2D", "Twist2D", "Accel2D", "Pose3D", "Twist3D", "Accel3D", "imu"]
 
-#: Every message type a sensor can declare: those of :data:`MessageKind` and ``Range`` (ranges to
-#: beacons, read from recordings and fused directly, see :data:`RANGE_MESSAGE`).
+#: Every message type a sensor can declare: those of :data:`ConfigMessageName` and ``Range``.
 SensorMessageKind = Literal[
     "Pose2D", "Twist2D", "Accel2D", "Pose3D", "Twist3D", "Accel3D", "imu", "Range"
 ]
 
 #: The range sensor's message type: one range [m] to one of several beacons per reading.
-RANGE_MESSAGE: Final = "Range"
+RANGE_MESSAGE: Final = _Kind.RANGE.value
 
-#: The motion models a filter can use.
+#: The motion models a filter can use (the table's built-in models).
 MotionModelKind = Literal["planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d"]
-
-#: Components of every message type, in covariance order.
-MESSAGE_COMPONENTS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
-    {
-        "Pose2D": ("x", "y", "yaw"),
-        "Twist2D": ("vx", "vy", "yaw_rate"),
-        "Accel2D": ("ax", "ay", "yaw_accel"),
-        "Pose3D": ("x", "y", "z", "roll", "pitch", "yaw"),
-        "Twist3D": ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate"),
-        "Accel3D": ("ax", "ay", "az", "roll_accel", "pitch_accel", "yaw_accel"),
-        "imu": ("roll_rate", "pitch_rate", "yaw_rate", "ax", "ay", "az"),
-        "Range": ("range",),
-    }
-)
-
-#: Geometric dimension (2 or 3) of every message type (a range is a distance in space; planar
-#: models consume it too, see ``vind.config.checks``).
-MESSAGE_DIM: Final[Mapping[str, int]] = MappingProxyType(
-    {
-        "Pose2D": 2,
-        "Twist2D": 2,
-        "Accel2D": 2,
-        "Pose3D": 3,
-        "Twist3D": 3,
-        "Accel3D": 3,
-        "imu": 3,
-        "Range": 3,
-    }
-)
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,20 +85,46 @@ class StreamLayout:
     components: tuple[str, ...]
 
 
-#: The two streams of an ``imu`` sensor.
-IMU_STREAMS: Final[tuple[StreamLayout, StreamLayout]] = (
-    StreamLayout("/gyro", "Twist3D", ("roll_rate", "pitch_rate", "yaw_rate")),
-    StreamLayout("/accel", "Accel3D", ("ax", "ay", "az")),
+def _imu_streams() -> tuple[StreamLayout, StreamLayout]:
+    gyro = MESSAGE_LAYOUTS[_Kind.TWIST3D].components[3:]
+    accel = MESSAGE_LAYOUTS[_Kind.ACCEL3D].components[:3]
+    return (
+        StreamLayout("/gyro", _Kind.TWIST3D.value, gyro),
+        StreamLayout("/accel", _Kind.ACCEL3D.value, accel),
+    )
+
+
+#: The two streams of an ``imu`` sensor: the angular rates of a Twist3D, the linear part of an
+#: Accel3D.
+IMU_STREAMS: Final[tuple[StreamLayout, StreamLayout]] = _imu_streams()
+
+#: Components of every message type, in covariance order.
+MESSAGE_COMPONENTS: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType(
+    {
+        **{kind.value: layout.components for kind, layout in MESSAGE_LAYOUTS.items()},
+        "imu": IMU_STREAMS[0].components + IMU_STREAMS[1].components,
+    }
+)
+
+#: Geometric dimension (2 or 3) of every message type (a range is a distance in space; planar
+#: models consume it too, see ``vind.config.checks``).
+MESSAGE_DIM: Final[Mapping[str, int]] = MappingProxyType(
+    {
+        **{kind.value: 3 if layout.is_3d else 2 for kind, layout in MESSAGE_LAYOUTS.items()},
+        "imu": 3,
+    }
 )
 
 
 @dataclass(frozen=True, slots=True)
 class MotionModelLayout:
-    """State layout of a motion model.
+    """State layout of a motion model as a configuration names it (a view of the table's
+    :class:`vind.layouts.MotionLayout`).
 
     Attributes:
         name: the model's configuration name.
-        states: state names in state-vector order.
+        states: the configuration's names of the error states (initial state, process noise),
+            in covariance order.
         dim: 2 for planar models, 3 for spatial ones.
         imu_driven: the prediction is driven by IMU readings (sensors with role ``input``).
         linear: the transition and the usual measurement models are linear (a plain KF suffices).
@@ -144,64 +144,20 @@ class MotionModelLayout:
         return len(self.states)
 
 
+#: Every built-in motion model's configuration layout.
 MOTION_MODELS: Final[Mapping[str, MotionModelLayout]] = MappingProxyType(
     {
-        "planar_imu": MotionModelLayout(
-            "planar_imu",
-            ("x", "y", "vx", "vy", "yaw", "b_accx", "b_accy", "b_r"),
-            2,
-            True,
-            False,
-            "planar IMU-driven model: position, world velocity, yaw, accel and yaw-rate biases",
-        ),
-        "imu3d": MotionModelLayout(
-            "imu3d",
-            (
-                *("px", "py", "pz"),
-                *("vx", "vy", "vz"),
-                *("theta_x", "theta_y", "theta_z"),
-                *("b_ax", "b_ay", "b_az"),
-                *("b_gx", "b_gy", "b_gz"),
-            ),
-            3,
-            True,
-            False,
-            "3D IMU-driven error-state model: position, velocity, attitude error (rotation "
-            "vector), accel and gyro biases",
-        ),
-        "omni3d": MotionModelLayout(
-            "omni3d",
-            (
-                *("x", "y", "z", "roll", "pitch", "yaw"),
-                *("vx", "vy", "vz", "vroll", "vpitch", "vyaw"),
-                *("ax", "ay", "az"),
-            ),
-            3,
-            False,
-            False,
-            "3D omnidirectional model (robot_localization): pose, body velocities, body accels",
-        ),
-        "cv2d": MotionModelLayout(
-            "cv2d",
-            ("x", "y", "yaw", "vx", "vy", "yaw_rate"),
-            2,
-            False,
-            True,
-            "planar constant-velocity model with world-frame velocities",
-        ),
-        "unicycle2d": MotionModelLayout(
-            "unicycle2d",
-            ("x", "y", "yaw", "v", "yaw_rate"),
-            2,
-            False,
-            False,
-            "planar unicycle: forward speed along the heading and yaw rate",
-        ),
+        name: MotionModelLayout(name, m.configuration_states, m.dim, m.imu_driven, m.linear, m.doc)
+        for name, m in MOTION_LAYOUTS.items()
     }
 )
 
+#: Deprecated name of :data:`ConfigMessageName`, kept while ``vind.config.schema`` imports it;
+#: the message kinds themselves are the enum :class:`vind.layouts.MessageKind`.
+MessageKind = ConfigMessageName
+
 assert set(MESSAGE_COMPONENTS) == set(get_args(SensorMessageKind))
-assert set(get_args(SensorMessageKind)) == {*get_args(MessageKind), RANGE_MESSAGE}
+assert set(get_args(SensorMessageKind)) == {*get_args(ConfigMessageName), RANGE_MESSAGE}
 assert set(MOTION_MODELS) == set(get_args(MotionModelKind))
 
 
@@ -260,24 +216,31 @@ def names_from_mask(message: str, bits: int) -> tuple[str, ...]:
     return tuple(name for i, name in enumerate(order) if bits >> i & 1)
 
 
+def _quantity(message: str) -> Quantity | None:
+    for kind, layout in MESSAGE_LAYOUTS.items():
+        if kind.value == message:
+            return layout.quantity
+    return None
+
+
 def is_pose(message: str) -> bool:
     """True for ``Pose2D`` and ``Pose3D``."""
-    return message.startswith("Pose")
+    return _quantity(message) is Quantity.POSE
 
 
 def is_twist(message: str) -> bool:
     """True for ``Twist2D`` and ``Twist3D``."""
-    return message.startswith("Twist")
+    return _quantity(message) is Quantity.TWIST
 
 
 def is_range(message: str) -> bool:
     """True for ``Range`` (ranges to beacons)."""
-    return message == RANGE_MESSAGE
+    return _quantity(message) is Quantity.RANGE
 
 
 def is_accel(message: str) -> bool:
     """True for ``Accel2D`` and ``Accel3D``."""
-    return message.startswith("Accel")
+    return _quantity(message) is Quantity.ACCEL
 
 
 def position_components(message: str) -> tuple[str, ...]:
@@ -288,4 +251,4 @@ def position_components(message: str) -> tuple[str, ...]:
     """
     if not is_pose(message):
         raise ValueError(f"expected a pose message type, got {message!r}")
-    return ("x", "y") if MESSAGE_DIM[message] == 2 else ("x", "y", "z")
+    return MESSAGE_COMPONENTS[message][: MESSAGE_DIM[message]]

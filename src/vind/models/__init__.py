@@ -7,6 +7,7 @@ numba kernels shared by every filter of :mod:`vind.filters`.
 from __future__ import annotations
 
 from vind.models.measurement import (
+    MEASUREMENT_CLASSES,
     MEASUREMENT_MODELS,
     Accel2DMeasurement,
     Accel3DMeasurement,
@@ -19,11 +20,11 @@ from vind.models.measurement import (
     Twist2DMeasurement,
     Twist3DMeasurement,
     mask_bits,
+    measurement_class,
     measurement_model_from_name,
 )
 from vind.models.motion import (
     KINEMATIC_QUANTITIES,
-    MOTION_MODELS,
     Augmented,
     Cv2D,
     Imu3D,
@@ -32,13 +33,22 @@ from vind.models.motion import (
     Omni3D,
     PlanarImu,
     Unicycle2D,
+)
+from vind.models.registry import (
+    MOTION_MODEL_REGISTRY,
+    ModelParameter,
+    MotionModelRegistry,
+    MotionModelSpec,
     motion_model_from_name,
+    motion_model_spec,
+    register_motion_model,
 )
 
 __all__ = [
     "KINEMATIC_QUANTITIES",
+    "MEASUREMENT_CLASSES",
     "MEASUREMENT_MODELS",
-    "MOTION_MODELS",
+    "MOTION_MODEL_REGISTRY",
     "Accel2DMeasurement",
     "Accel3DMeasurement",
     "Augmented",
@@ -48,7 +58,10 @@ __all__ = [
     "LinearMotionModel",
     "MaskLike",
     "MeasurementModel",
+    "ModelParameter",
     "MotionModel",
+    "MotionModelRegistry",
+    "MotionModelSpec",
     "Omni3D",
     "PlanarImu",
     "Pose2DMeasurement",
@@ -58,6 +71,9 @@ __all__ = [
     "Twist3DMeasurement",
     "Unicycle2D",
     "mask_bits",
+    "measurement_class",
     "measurement_model_from_name",
     "motion_model_from_name",
+    "motion_model_spec",
+    "register_motion_model",
 ]

@@ -29,22 +29,24 @@ import math
 import numpy as np
 from numba import njit
 
-# ---------------------------------------------------------------------------------------------
-# model ids (stable numbers: they are baked into the cached kernels)
+from vind.layouts import MOTION_AUGMENTED_OFFSET, MOTION_LAYOUTS, MOTION_LINEAR_KERNEL_ID
 
-MOTION_LINEAR = 0
-MOTION_PLANAR_IMU = 1
-MOTION_IMU3D = 2
-MOTION_OMNI3D = 3
-MOTION_CV2D = 4
-MOTION_UNICYCLE2D = 5
+# ---------------------------------------------------------------------------------------------
+# model ids (stable numbers: they are baked into the cached kernels), from the layout table
+
+MOTION_LINEAR = MOTION_LINEAR_KERNEL_ID
+MOTION_PLANAR_IMU = MOTION_LAYOUTS["planar_imu"].kernel_id
+MOTION_IMU3D = MOTION_LAYOUTS["imu3d"].kernel_id
+MOTION_OMNI3D = MOTION_LAYOUTS["omni3d"].kernel_id
+MOTION_CV2D = MOTION_LAYOUTS["cv2d"].kernel_id
+MOTION_UNICYCLE2D = MOTION_LAYOUTS["unicycle2d"].kernel_id
 #: offset of an augmented model's id: ``base id + MOTION_AUGMENTED`` is the base model with k
 #: random-walk states appended to x and δx (calibration states, e.g. a range scale and bias).
 #: Its ``prm`` is the base's followed by the k random-walk densities σ and (nb_x, nb_dx, k);
 #: its ``Qc`` is the base's. F = blockdiag(F_base, I), Q = blockdiag(Q_base, diag(σ² dt)), ⊞/⊟
 #: are the base's on the head and vector arithmetic on the tail, and the kinematics are the
 #: base's with zero Jacobian columns for the extra states.
-MOTION_AUGMENTED = 100
+MOTION_AUGMENTED = MOTION_AUGMENTED_OFFSET
 
 MEAS_LINEAR = 0
 MEAS_POSE = 1
@@ -885,17 +887,25 @@ def _motion_Q_base(
     return Q
 
 
+def _angle_ranges() -> tuple[np.ndarray, np.ndarray]:
+    """Per base kernel id, [lo, hi) of the wrapped angles of a vector state (the table's)."""
+    lo = np.zeros(MOTION_AUGMENTED, dtype=np.int64)
+    hi = np.zeros(MOTION_AUGMENTED, dtype=np.int64)
+    for layout in MOTION_LAYOUTS.values():
+        lo[layout.kernel_id], hi[layout.kernel_id] = layout.angle_range
+    return lo, hi
+
+
+# global arrays are frozen into the compiled code as constants: a model's angles come from the
+# table, not from a branch per model
+_ANGLE_LO, _ANGLE_HI = _angle_ranges()
+
+
 @njit(cache=True)
 def _wrap_indices(mid: int) -> tuple[int, int]:
     """Range [lo, hi) of the angle components of a vector-state model (hi = lo if none)."""
     mid = base_id(mid)
-    if mid == MOTION_PLANAR_IMU:
-        return 4, 5
-    if mid == MOTION_OMNI3D:
-        return 3, 6
-    if mid in (MOTION_CV2D, MOTION_UNICYCLE2D):
-        return 2, 3
-    return 0, 0
+    return _ANGLE_LO[mid], _ANGLE_HI[mid]
 
 
 @njit(cache=True)

@@ -29,17 +29,20 @@ measurement instead of poisoning it).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Any, ClassVar
+from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
+from typing import Any, ClassVar, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
+from vind.layouts import MESSAGE_LAYOUTS, MessageKind, kind_from_name
 from vind.models import _kernels as _k
 from vind.models.motion import MotionModel
 
 __all__ = [
+    "MEASUREMENT_CLASSES",
     "MEASUREMENT_MODELS",
     "Accel2DMeasurement",
     "Accel3DMeasurement",
@@ -52,6 +55,7 @@ __all__ = [
     "Twist2DMeasurement",
     "Twist3DMeasurement",
     "mask_bits",
+    "measurement_class",
     "measurement_model_from_name",
 ]
 
@@ -63,6 +67,16 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 
 
 _F64 = np.dtype(np.float64)
+
+
+def _components(kind: MessageKind) -> tuple[str, ...]:
+    """A message kind's components, from the layout table."""
+    return MESSAGE_LAYOUTS[kind].components
+
+
+def _value_size(kind: MessageKind) -> int:
+    """A message kind's number of values, from the layout table."""
+    return MESSAGE_LAYOUTS[kind].value_size
 
 
 def _as_kernel_array(a: ArrayLike) -> FloatArray:
@@ -100,6 +114,8 @@ class MeasurementModel:
     """
 
     kind: ClassVar[int] = -1
+    #: the message kind this model measures (None: not bound to a kind, e.g. ``linear``)
+    message: ClassVar[MessageKind | None] = None
     components: tuple[str, ...] = ()
     value_size: int = 0
     #: kinematic quantity needed by each component (``None``: component never available)
@@ -229,8 +245,9 @@ class Pose3DMeasurement(MeasurementModel):
     """Pose3D: z = [x, y, z, qw, qx, qy, qz]; covariance (x, y, z, rotation error x, y, z)."""
 
     kind = _k.MEAS_POSE
-    components = ("x", "y", "z", "roll", "pitch", "yaw")
-    value_size = 7
+    message = MessageKind.POSE3D
+    components = _components(message)
+    value_size = _value_size(message)
     needs = ("position",) * 3 + ("orientation",) * 3
 
     def __init__(
@@ -247,8 +264,9 @@ class Pose2DMeasurement(MeasurementModel):
     """Pose2D: z = [x, y, yaw]."""
 
     kind = _k.MEAS_POSE
-    components = ("x", "y", "yaw")
-    value_size = 3
+    message = MessageKind.POSE2D
+    components = _components(message)
+    value_size = _value_size(message)
     needs = ("position", "position", "orientation")
 
     def __init__(
@@ -265,8 +283,9 @@ class Twist3DMeasurement(MeasurementModel):
     """Twist3D: z = [vx, vy, vz, roll_rate, pitch_rate, yaw_rate] in the sensor frame."""
 
     kind = _k.MEAS_TWIST
-    components: tuple[str, ...] = ("vx", "vy", "vz", "roll_rate", "pitch_rate", "yaw_rate")
-    value_size = 6
+    message = MessageKind.TWIST3D
+    components: tuple[str, ...] = _components(message)
+    value_size = _value_size(message)
     needs: tuple[str | None, ...] = ("linear_velocity",) * 3 + ("angular_velocity",) * 3
 
     def __init__(
@@ -296,8 +315,9 @@ class Twist3DMeasurement(MeasurementModel):
 class Twist2DMeasurement(Twist3DMeasurement):
     """Twist2D: z = [vx, vy, yaw_rate] in the sensor frame."""
 
-    components: tuple[str, ...] = ("vx", "vy", "yaw_rate")
-    value_size = 3
+    message = MessageKind.TWIST2D
+    components: tuple[str, ...] = _components(message)
+    value_size = _value_size(message)
     needs: tuple[str | None, ...] = ("linear_velocity", "linear_velocity", "angular_velocity")
 
     def __init__(
@@ -322,8 +342,9 @@ class Accel3DMeasurement(MeasurementModel):
     """
 
     kind = _k.MEAS_ACCEL
-    components: tuple[str, ...] = ("ax", "ay", "az", "roll_accel", "pitch_accel", "yaw_accel")
-    value_size = 6
+    message = MessageKind.ACCEL3D
+    components: tuple[str, ...] = _components(message)
+    value_size = _value_size(message)
     needs: tuple[str | None, ...] = ("linear_acceleration",) * 3 + (None,) * 3
 
     def __init__(
@@ -350,8 +371,9 @@ class Accel3DMeasurement(MeasurementModel):
 class Accel2DMeasurement(Accel3DMeasurement):
     """Accel2D: z = [ax, ay, ·] in the sensor frame (yaw acceleration unsupported)."""
 
-    components: tuple[str, ...] = ("ax", "ay", "yaw_accel")
-    value_size = 3
+    message = MessageKind.ACCEL2D
+    components: tuple[str, ...] = _components(message)
+    value_size = _value_size(message)
     needs: tuple[str | None, ...] = ("linear_acceleration", "linear_acceleration", None)
 
 
@@ -372,8 +394,11 @@ class RangeMeasurement(MeasurementModel):
     """
 
     kind = _k.MEAS_RANGE
-    components = ("range",)
-    value_size = 1
+    message = MessageKind.RANGE
+    components = _components(message)
+    # z is the range alone: the beacon's position is the model's (``beacon_world``), so the
+    # message's optional beacon position is not part of the measured vector
+    value_size = len(components)
     needs = ("position",)
 
     def __init__(
@@ -467,16 +492,48 @@ class LinearMeasurement(MeasurementModel):
         return (1 << len(self.components)) - 1
 
 
-MEASUREMENT_MODELS: dict[str, Callable[..., MeasurementModel]] = {
-    "pose3d": Pose3DMeasurement,
-    "pose2d": Pose2DMeasurement,
-    "twist3d": Twist3DMeasurement,
-    "twist2d": Twist2DMeasurement,
-    "accel3d": Accel3DMeasurement,
-    "accel2d": Accel2DMeasurement,
-    "range": RangeMeasurement,
-    "linear": LinearMeasurement,
-}
+#: The measurement model of each message kind (the one kind -> class map).
+MEASUREMENT_CLASSES: Final[Mapping[MessageKind, type[MeasurementModel]]] = MappingProxyType(
+    {
+        cls.message: cls
+        for cls in (
+            Pose2DMeasurement,
+            Pose3DMeasurement,
+            Twist2DMeasurement,
+            Twist3DMeasurement,
+            Accel2DMeasurement,
+            Accel3DMeasurement,
+            RangeMeasurement,
+        )
+        if cls.message is not None
+    }
+)
+assert set(MEASUREMENT_CLASSES) == set(MessageKind), "every message kind has a measurement model"
+
+
+def measurement_class(kind: MessageKind | str) -> type[MeasurementModel]:
+    """The measurement model class of a message kind (a :class:`MessageKind` or its name,
+    ``"Pose3D"`` or ``"vind.v1.Pose3D"``).
+
+    Raises:
+        EstimationError: not a message kind.
+    """
+    if not isinstance(kind, MessageKind):
+        try:
+            kind = kind_from_name(str(kind))
+        except ValueError as err:
+            raise EstimationError(str(err)) from None
+    return MEASUREMENT_CLASSES[kind]
+
+
+#: Measurement model constructors by lower-case name: every kind's (``pose3d``...) and
+#: ``linear``.
+MEASUREMENT_MODELS: Final[Mapping[str, Callable[..., MeasurementModel]]] = MappingProxyType(
+    {
+        **{kind.value.lower(): cls for kind, cls in MEASUREMENT_CLASSES.items()},
+        "linear": LinearMeasurement,
+    }
+)
 
 
 def measurement_model_from_name(

@@ -7,6 +7,9 @@ callers that need a single evaluation.
 
 State layouts (``state_names``; ``error_names`` when the covariance is smaller than the state):
 
+The state names, error-state names, angles, inputs and kernel ids of the built-in models come
+from the layout table (:data:`vind.layouts.MOTION_LAYOUTS`):
+
 * ``planar_imu``: [x, y, vx, vy, yaw, b_accx, b_accy, b_r]; u = [a_x, a_y, ω_z] (body IMU).
 * ``imu3d``: [px py pz, vx vy vz (world), qw qx qy qz, b_a xyz, b_g xyz]; 15-dim error state
   [δp, δv, δθ (body), δb_a, δb_g]; u = [a_x, a_y, a_z, ω_x, ω_y, ω_z] (body IMU).
@@ -22,18 +25,18 @@ any of these: the base's layout followed by the extra states, in x and in δx.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
+from vind.layouts import MOTION_LAYOUTS, MotionLayout
 from vind.models import _kernels as _k
 
 __all__ = [
     "KINEMATIC_QUANTITIES",
-    "MOTION_MODELS",
     "Augmented",
     "Cv2D",
     "Imu3D",
@@ -42,7 +45,6 @@ __all__ = [
     "Omni3D",
     "PlanarImu",
     "Unicycle2D",
-    "motion_model_from_name",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -114,6 +116,23 @@ class MotionModel:
     angle_indices: tuple[int, ...] = ()
     input_names: tuple[str, ...] = ()
     kinematics: frozenset[str] = frozenset()
+    #: the table's layout of a built-in model (None for ``linear`` and models without one)
+    layout: MotionLayout | None = None
+
+    def __init_subclass__(cls, layout: MotionLayout | None = None, **kwargs: Any) -> None:
+        """``class M(MotionModel, layout=MOTION_LAYOUTS["m"])`` takes its names, kernel id,
+        angles, inputs and kinematics from the layout table."""
+        super().__init_subclass__(**kwargs)
+        if layout is None:
+            return
+        cls.layout = layout
+        cls.name = layout.name
+        cls.kernel_id = layout.kernel_id
+        cls.state_names = layout.states
+        cls.error_names = layout.error_states
+        cls.angle_indices = layout.angle_indices
+        cls.input_names = layout.inputs
+        cls.kinematics = layout.kinematics
 
     def __init__(self, params: FloatArray, Qc: FloatArray) -> None:
         self.params: FloatArray = np.ascontiguousarray(params, dtype=np.float64)
@@ -219,7 +238,7 @@ class MotionModel:
         )
 
 
-class PlanarImu(MotionModel):
+class PlanarImu(MotionModel, layout=MOTION_LAYOUTS["planar_imu"]):
     """Planar IMU-driven model (x, y, velocity and heading driven by a body-frame IMU).
 
     Time update for one step with inputs held constant, heading taken at mid-interval
@@ -231,19 +250,11 @@ class PlanarImu(MotionModel):
     Process noise Q = Q_c dt with Q_c diagonal (8) [units²/s of each state], default 10⁻² I.
     """
 
-    name = "planar_imu"
-    kernel_id = _k.MOTION_PLANAR_IMU
-    state_names = ("x", "y", "vx", "vy", "yaw", "b_accx", "b_accy", "b_r")
-    error_names = state_names
-    angle_indices = (4,)
-    input_names = ("a_x", "a_y", "omega_z")
-    kinematics = frozenset({"position", "orientation", "linear_velocity"})
-
     def __init__(self, Qc: ArrayLike | None = None) -> None:
         super().__init__(np.zeros(1), _noise_matrix(Qc, [1e-2] * 8, "planar_imu.Qc"))
 
 
-class Imu3D(MotionModel):
+class Imu3D(MotionModel, layout=MOTION_LAYOUTS["imu3d"]):
     """3D IMU-driven strapdown model with a quaternion and a 15-dim error state.
 
     x = [p (3), v_world (3), q_wxyz (4), b_a (3), b_g (3)], δx = [δp, δv, δθ, δb_a, δb_g] with the
@@ -264,19 +275,6 @@ class Imu3D(MotionModel):
         gyro_bias_random_walk: σ_bg [rad/s²/√Hz].
         gravity_m_s2: g [m/s²].
     """
-
-    name = "imu3d"
-    kernel_id = _k.MOTION_IMU3D
-    state_names = (
-        "px", "py", "pz", "vx", "vy", "vz", "qw", "qx", "qy", "qz",
-        "b_ax", "b_ay", "b_az", "b_gx", "b_gy", "b_gz",
-    )  # fmt: skip
-    error_names = (
-        "px", "py", "pz", "vx", "vy", "vz", "rx", "ry", "rz",
-        "b_ax", "b_ay", "b_az", "b_gx", "b_gy", "b_gz",
-    )  # fmt: skip
-    input_names = ("a_x", "a_y", "a_z", "omega_x", "omega_y", "omega_z")
-    kinematics = frozenset({"position", "orientation", "linear_velocity"})
 
     def __init__(
         self,
@@ -316,7 +314,7 @@ _OMNI_DEFAULT_Q = (
 )  # fmt: skip
 
 
-class Omni3D(MotionModel):
+class Omni3D(MotionModel, layout=MOTION_LAYOUTS["omni3d"]):
     """robot_localization's omnidirectional 15-state model (constant body acceleration).
 
     x = [x y z, roll pitch yaw, vx vy vz, vroll vpitch vyaw, ax ay az]; velocities, angular rates
@@ -330,16 +328,6 @@ class Omni3D(MotionModel):
     robot_localization's two_d_mode.
     """
 
-    name = "omni3d"
-    kernel_id = _k.MOTION_OMNI3D
-    state_names = (
-        "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
-        "vroll", "vpitch", "vyaw", "ax", "ay", "az",
-    )  # fmt: skip
-    error_names = state_names
-    angle_indices = (3, 4, 5)
-    kinematics = frozenset(KINEMATIC_QUANTITIES)
-
     def __init__(self, Qc: ArrayLike | None = None, two_d: bool = False) -> None:
         super().__init__(
             np.array([1.0 if two_d else 0.0]), _noise_matrix(Qc, _OMNI_DEFAULT_Q, "omni3d.Qc")
@@ -347,18 +335,11 @@ class Omni3D(MotionModel):
         self.two_d = bool(two_d)
 
 
-class Cv2D(MotionModel):
+class Cv2D(MotionModel, layout=MOTION_LAYOUTS["cv2d"]):
     """Planar constant velocity with the velocity in the body frame (omni model in 2D).
 
     p' = p + R(ψ) v_b dt,   ψ' = wrap(ψ + ψ̇ dt),   v_b' = v_b,   ψ̇' = ψ̇;   Q = Q_c dt
     """
-
-    name = "cv2d"
-    kernel_id = _k.MOTION_CV2D
-    state_names = ("x", "y", "yaw", "vx", "vy", "yaw_rate")
-    error_names = state_names
-    angle_indices = (2,)
-    kinematics = frozenset({"position", "orientation", "linear_velocity", "angular_velocity"})
 
     def __init__(self, Qc: ArrayLike | None = None) -> None:
         super().__init__(
@@ -366,18 +347,11 @@ class Cv2D(MotionModel):
         )
 
 
-class Unicycle2D(MotionModel):
+class Unicycle2D(MotionModel, layout=MOTION_LAYOUTS["unicycle2d"]):
     """Unicycle: forward speed v and yaw rate, heading at mid-interval.
 
     x' = x + v cos(ψ + ½ψ̇dt) dt,   y' = y + v sin(ψ + ½ψ̇dt) dt,   ψ' = wrap(ψ + ψ̇ dt)
     """
-
-    name = "unicycle2d"
-    kernel_id = _k.MOTION_UNICYCLE2D
-    state_names = ("x", "y", "yaw", "v", "yaw_rate")
-    error_names = state_names
-    angle_indices = (2,)
-    kinematics = frozenset({"position", "orientation", "linear_velocity", "angular_velocity"})
 
     def __init__(self, Qc: ArrayLike | None = None) -> None:
         super().__init__(
@@ -492,31 +466,3 @@ class Augmented(MotionModel):
             f"Augmented({self.base!r}, extra={list(self.extra_names)}, "
             f"random_walk={self.random_walk.tolist()})"
         )
-
-
-MOTION_MODELS: dict[str, Callable[..., MotionModel]] = {
-    "planar_imu": PlanarImu,
-    "imu3d": Imu3D,
-    "omni3d": Omni3D,
-    "cv2d": Cv2D,
-    "unicycle2d": Unicycle2D,
-    "linear": LinearMotionModel,
-}
-
-
-def motion_model_from_name(name: str, **params: Any) -> MotionModel:
-    """A motion model by registry name, e.g. ``motion_model_from_name("omni3d", two_d=True)``.
-
-    Raises:
-        EstimationError: unknown name or parameters the model does not take.
-    """
-    try:
-        cls = MOTION_MODELS[name]
-    except KeyError:
-        raise EstimationError(
-            f"unknown motion model {name!r}; expected one of {', '.join(sorted(MOTION_MODELS))}"
-        ) from None
-    try:
-        return cls(**params)
-    except TypeError as err:
-        raise EstimationError(f"motion model {name!r}: {err}") from err

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 from vind import geometry as geo
 from vind.errors import EstimationError
 from vind.models import (
-    MOTION_MODELS,
+    MOTION_MODEL_REGISTRY,
     Augmented,
     Cv2D,
     Imu3D,
@@ -206,7 +206,8 @@ def test_linear_model() -> None:
 
 
 def test_registry() -> None:
-    assert set(MOTION_MODELS) == {"planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d", "linear"}
+    builtin = {"planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d", "linear"}
+    assert set(MOTION_MODEL_REGISTRY.names()) >= builtin
     m = motion_model_from_name("omni3d", two_d=True)
     assert isinstance(m, Omni3D) and m.two_d
     assert motion_model_from_name("planar_imu").state_names[4] == "yaw"
