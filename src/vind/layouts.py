@@ -17,7 +17,7 @@ Conventions:
   yaw). A mask is a bitfield, bit ``i`` set meaning component ``i`` may be used.
 * Values are the entries of a message's value vector; they equal the components except for
   Pose3D (position then the ``q_wxyz`` quaternion: 7 values for 6 components) and Range (the
-  range then the optional beacon position in the world frame).
+  range, the beacon's id, then the beacon's optional position in the world frame).
 * Motion-model states are the entries of x; error states are the entries of δx and the rows of
   P. Manifold blocks say which slices of δx are Euclidean, wrapped angles or an SO(3) rotation
   vector (whose state block is a ``q_wxyz`` quaternion, one entry longer).
@@ -94,6 +94,13 @@ class MessageLayout:
         value_units: unit of each value.
         optional_values: values that may be absent as a group (all NaN) whatever the mask:
             Range's beacon position.
+        required_values: values that must be finite whatever the mask (a Range without its
+            range or beacon is no message).
+        nonnegative_values: values that must be ≥ 0.
+        integer_values: values that hold an unsigned 32-bit integer (Range's beacon id: the
+            value vector is float64, which holds every such integer exactly).
+        variance_optional: the covariance may be NaN, meaning "not given" (a range without a
+            variance: the sensor's configured noise applies).
         doc: one-line description.
     """
 
@@ -106,6 +113,10 @@ class MessageLayout:
     value_fields: tuple[str, ...]
     value_units: tuple[str, ...]
     optional_values: tuple[str, ...] = ()
+    required_values: tuple[str, ...] = ()
+    nonnegative_values: tuple[str, ...] = ()
+    integer_values: tuple[str, ...] = ()
+    variance_optional: bool = False
     doc: str = ""
 
     def __post_init__(self) -> None:
@@ -113,6 +124,9 @@ class MessageLayout:
             raise ValueError(f"{self.kind.value}: one unit per component")
         if not len(self.value_names) == len(self.value_fields) == len(self.value_units):
             raise ValueError(f"{self.kind.value}: one field and one unit per value")
+        extra = {*self.optional_values, *self.required_values, *self.nonnegative_values}
+        if not extra | set(self.integer_values) <= set(self.value_names):
+            raise ValueError(f"{self.kind.value}: value rules must name values")
 
     @property
     def name(self) -> str:
@@ -273,10 +287,14 @@ MESSAGE_LAYOUTS: Final[Mapping[MessageKind, MessageLayout]] = MappingProxyType(
             True,
             ("range",),
             (_M,),
-            ("range", "beacon_x", "beacon_y", "beacon_z"),
-            ("range_m", *_xyz("beacon_position")),
-            (_M, _M, _M, _M),
+            ("range", "beacon_id", "beacon_x", "beacon_y", "beacon_z"),
+            ("range_m", "beacon_id", *_xyz("beacon_position")),
+            (_M, "", _M, _M, _M),
             optional_values=("beacon_x", "beacon_y", "beacon_z"),
+            required_values=("range", "beacon_id"),
+            nonnegative_values=("range", "beacon_id"),
+            integer_values=("beacon_id",),
+            variance_optional=True,
             doc="range from the sensor to one beacon (optional beacon position, world frame)",
         ),
     }

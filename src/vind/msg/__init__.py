@@ -1,13 +1,29 @@
-"""The data layer: the six sensor messages, estimates and node status, as numpy and protobuf.
+"""The data layer: the seven sensor messages, estimates and node status, as numpy and protobuf.
 
 ``vind.msg`` is the only place where numpy meets protobuf: the rest of Vind uses
 :class:`SensorMessage` and :class:`EstimateData` and the codec functions below. The generated
 classes for header-level and status messages are re-exported for the transport.
+
+By job: :mod:`vind.msg.message` (the message type, the validator, the trusted constructor),
+:mod:`vind.msg.proto` (protobuf conversion), :mod:`vind.msg.wire` (the fast wire codec),
+:mod:`vind.msg.batch` (columnar batches), :mod:`vind.msg.registry` (schemas by name); layouts
+come from :mod:`vind.layouts`.
 """
 
 from vind.msg.batch import MessageBatch, merge_batches, merge_order
 from vind.msg.estimate import EstimateData, EstimateFlag, decode_estimate, encode_estimate
 from vind.msg.kinds import KIND_SPECS, KindSpec, MessageKind, Quantity, kind_from_name
+from vind.msg.message import (
+    QUATERNION_NORM_TOLERANCE,
+    SYMMETRY_TOLERANCE,
+    ClockBase,
+    RowVerdict,
+    SensorMessage,
+    new_message,
+    sensor_message,
+    validate_rows,
+)
+from vind.msg.proto import SensorProto, from_proto, proto_class, to_proto, validate_proto
 from vind.msg.registry import (
     MESSAGE_TYPES,
     message_class,
@@ -17,20 +33,13 @@ from vind.msg.registry import (
     require_fast_backend,
     schema_of,
 )
-from vind.msg.sensor import (
-    ClockBase,
+from vind.msg.wire import (
     DecodedRows,
     SensorEncoder,
-    SensorMessage,
     decode,
     decode_rows,
     encode,
-    from_proto,
-    proto_class,
     sensor_decoder,
-    sensor_message,
-    to_proto,
-    validate_proto,
 )
 from vind.v1.estimate_pb2 import (
     Estimate,
@@ -45,6 +54,8 @@ from vind.v1.header_pb2 import Header
 __all__ = [
     "KIND_SPECS",
     "MESSAGE_TYPES",
+    "QUATERNION_NORM_TOLERANCE",
+    "SYMMETRY_TOLERANCE",
     "ClockBase",
     "DecodedRows",
     "Estimate",
@@ -58,9 +69,11 @@ __all__ = [
     "MessageKind",
     "NodeStatus",
     "Quantity",
+    "RowVerdict",
     "SensorDiagnostics",
     "SensorEncoder",
     "SensorMessage",
+    "SensorProto",
     "StreamCounters",
     "decode",
     "decode_estimate",
@@ -73,6 +86,7 @@ __all__ = [
     "merge_order",
     "message_class",
     "message_class_from_schema",
+    "new_message",
     "parse_with_schema",
     "proto_class",
     "protobuf_backend",
@@ -82,4 +96,5 @@ __all__ = [
     "sensor_message",
     "to_proto",
     "validate_proto",
+    "validate_rows",
 ]

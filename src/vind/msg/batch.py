@@ -15,13 +15,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
-from vind.msg.kinds import KIND_SPECS, MessageKind
-from vind.msg.sensor import (
-    QUATERNION_NORM_TOLERANCE,
-    SYMMETRY_TOLERANCE,
-    ClockBase,
-    SensorMessage,
-)
+from vind.layouts import MESSAGE_LAYOUTS, MessageKind
+from vind.msg.message import _RULES, ClockBase, SensorMessage, new_message, validate_rows
 
 __all__ = ["MessageBatch", "merge_batches"]
 
@@ -69,13 +64,14 @@ class MessageBatch:
         """Validated batch. ``covariance`` may be (dim, dim) (shared by every message).
 
         NaN values clear their component's mask bit (as :func:`sensor_message` does); a NaN
-        quaternion clears the three orientation bits. Quaternions within tolerance of unit norm
-        are normalised. ``sort`` orders the batch by stamp (stable).
+        quaternion clears the three orientation bits. The rows are then validated by
+        :func:`~vind.msg.message.validate_rows` (quaternions within tolerance of unit norm are
+        normalised). ``sort`` orders the batch by stamp (stable).
 
         Raises:
-            MessageError: naming the field, the row and the value.
+            MessageError: naming the row, the field and the value (``Pose2D[3].x: ...``).
         """
-        spec = KIND_SPECS[kind]
+        spec = MESSAGE_LAYOUTS[kind]
         name = kind.value
         t = np.asarray(stamps_ns)
         if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
@@ -102,13 +98,10 @@ class MessageBatch:
             m = np.full(n, spec.full_mask, dtype=np.int64)
         else:
             m = np.broadcast_to(np.asarray(mask, dtype=np.int64), (n,)).copy()
-        bad = np.flatnonzero((m < 0) | (m > spec.full_mask))
-        if bad.size:
-            raise MessageError(
-                f"{name}.mask[{bad[0]}]: expected a bitfield 0..{spec.full_mask}, got {m[bad[0]]}"
-            )
         _mask_nan(kind, v, m)
-        _validate(kind, t, v, c, m)
+        verdict = validate_rows(kind, t, v, c, m)
+        verdict.raise_first(kind)
+        v = verdict.values
         order = np.argsort(t, kind="stable") if sort and n > 1 else None
         if order is not None and not np.all(order[1:] > order[:-1]):
             t, v, c, m = t[order], v[order], c[order], m[order]
@@ -143,7 +136,7 @@ class MessageBatch:
         if self.values.flags.writeable or self.covariance.flags.writeable:
             self.values.flags.writeable = False
             self.covariance.flags.writeable = False
-        return SensorMessage(
+        return new_message(
             self.kind,
             int(self.stamps_ns[i]),
             self.values[i],
@@ -158,6 +151,36 @@ class MessageBatch:
     def __iter__(self) -> Iterator[SensorMessage]:
         for i in range(len(self)):
             yield self.message(i)
+
+    # -- a Range batch as the columns fusion reads (``vind.node.fusion.RangeColumns``) ---------
+
+    @property
+    def range_m(self) -> NDArray[np.float64]:
+        """Range: (N,) measured ranges [m]."""
+        self._require(MessageKind.RANGE, "range_m")
+        return self.values[:, 0]
+
+    @property
+    def variance_m2(self) -> NDArray[np.float64]:
+        """Range: (N,) range variances [m²] (NaN: not given)."""
+        self._require(MessageKind.RANGE, "variance_m2")
+        return self.covariance[:, 0, 0]
+
+    @property
+    def beacon_id(self) -> NDArray[np.int64]:
+        """Range: (N,) ids of the beacons."""
+        self._require(MessageKind.RANGE, "beacon_id")
+        return self.values[:, 1].astype(np.int64)
+
+    @property
+    def beacon_world_m(self) -> NDArray[np.float64]:
+        """Range: (N, 3) beacon positions in the world frame [m] (NaN rows: not given)."""
+        self._require(MessageKind.RANGE, "beacon_world_m")
+        return self.values[:, 2:5]
+
+    def _require(self, kind: MessageKind, what: str) -> None:
+        if self.kind is not kind:
+            raise MessageError(f"{what} exists only on {kind.value} batches, not {self.kind.value}")
 
     def slice(self, start: int, stop: int) -> MessageBatch:
         return MessageBatch(
@@ -188,74 +211,16 @@ class MessageBatch:
 
 
 def _mask_nan(kind: MessageKind, v: NDArray[np.float64], m: NDArray[np.int64]) -> None:
+    """Clear the mask bit of every component some of whose values are NaN (in rows whose mask
+    is a valid bitfield: the validator names the others as they came)."""
     nan = np.isnan(v)
     if not nan.any():
         return
-    if kind is MessageKind.POSE3D:
-        for i in range(3):
-            m[nan[:, i]] &= ~(1 << i)
-        m[nan[:, 3:].any(axis=1)] &= 0b000111
-    else:
-        for i in range(v.shape[1]):
-            m[nan[:, i]] &= ~(1 << i)
-
-
-def _validate(
-    kind: MessageKind,
-    t: NDArray[np.integer],
-    v: NDArray[np.float64],
-    c: NDArray[np.float64],
-    m: NDArray[np.int64],
-) -> None:
-    name = kind.value
-    if t.size and t.min() < 0:
-        i = int(np.argmin(t))
-        raise MessageError(f"{name}.stamps_ns[{i}]: expected a time ≥ 0 ns, got {t[i]}")
-    if not np.isfinite(c).all():
-        i, r, col = (int(a[0]) for a in np.nonzero(~np.isfinite(c)))
-        raise MessageError(
-            f"{name}.covariance[{i}] (row {r}, col {col}): expected a finite value, "
-            f"got {c[i, r, col]}"
-        )
-    diag = np.diagonal(c, axis1=1, axis2=2)
-    if (diag < 0).any():
-        i, r = (int(a[0]) for a in np.nonzero(diag < 0))
-        raise MessageError(
-            f"{name}.covariance[{i}] (variance of component {r}): expected ≥ 0, got {diag[i, r]}"
-        )
-    scale = np.maximum(1.0, np.abs(c).max(axis=(1, 2))) if c.size else np.zeros(0)
-    asym = np.abs(c - c.transpose(0, 2, 1)).max(axis=(1, 2)) if c.size else np.zeros(0)
-    bad = np.flatnonzero(asym > SYMMETRY_TOLERANCE * scale)
-    if bad.size:
-        raise MessageError(
-            f"{name}.covariance[{bad[0]}]: expected a symmetric matrix "
-            f"(max |C - Cᵀ| = {asym[bad[0]]:.3g})"
-        )
-    spec = KIND_SPECS[kind]
-    n_lin = 3 if kind is MessageKind.POSE3D else spec.dim
-    used = (m[:, None] >> np.arange(n_lin)) & 1 == 1
-    comp = v[:, :n_lin]
-    bad_v = (~np.isfinite(comp) & used) | np.isinf(comp)
-    if bad_v.any():
-        i, j = (int(a[0]) for a in np.nonzero(bad_v))
-        raise MessageError(
-            f"{name}.values[{i}] ({spec.value_names[j]}): expected a finite value "
-            f"(or NaN if masked out), got {comp[i, j]}"
-        )
-    if kind is MessageKind.POSE3D and v.shape[0]:
-        q = v[:, 3:]
-        orient_used = m & 0b111000 != 0
-        norm = np.linalg.norm(q, axis=1)
-        finite = np.isfinite(norm)
-        bad_q = orient_used & (~finite | (np.abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE))
-        if bad_q.any():
-            i = int(np.flatnonzero(bad_q)[0])
-            raise MessageError(
-                f"{name}.orientation[{i}]: expected a unit quaternion (|q| = 1 ± "
-                f"{QUATERNION_NORM_TOLERANCE:g}), got |q| = {norm[i]:.6g}"
-            )
-        fix = finite & (norm > 0) & (np.abs(norm - 1.0) > 1e-12)
-        q[fix] /= norm[fix, None]
+    bits = _RULES[kind].value_bits
+    valid = (m >= 0) & (m <= MESSAGE_LAYOUTS[kind].full_mask)
+    for j, b in enumerate(bits):
+        if b:
+            m[nan[:, j] & valid] &= ~b
 
 
 def merge_order(

@@ -13,14 +13,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.msg.kinds import MessageKind
-from vind.msg.sensor import (
-    SensorMessage,
-    _check_covariance,
-    _check_stamp,
-    _readonly,
-    from_proto,
-    to_proto,
-)
+from vind.msg.message import SensorMessage, _readonly, check_covariance, check_stamp
+from vind.msg.proto import from_proto, to_proto
 from vind.v1 import estimate_pb2, sensor_pb2
 
 __all__ = ["EstimateData", "EstimateFlag", "decode_estimate", "encode_estimate"]
@@ -115,7 +109,7 @@ _VIEW_KINDS = (
 
 
 def _validate(state: list[float], cov: list[float], est: EstimateData) -> None:
-    _check_stamp("Estimate", est.stamp_ns)
+    check_stamp("Estimate", est.stamp_ns)
     for field, kind in _VIEW_KINDS:
         view: SensorMessage | None = getattr(est, field)
         if view is not None and view.kind is not kind:
@@ -127,7 +121,7 @@ def _validate(state: list[float], cov: list[float], est: EstimateData) -> None:
             raise MessageError(
                 f"Estimate.state[{i}] ({est.state_names[i]}): expected a finite value, got {v}"
             )
-    _check_covariance("Estimate", cov, len(est.covariance_names))
+    check_covariance("Estimate", cov, len(est.covariance_names))
 
 
 def encode_estimate(est: EstimateData) -> bytes:

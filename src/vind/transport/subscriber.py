@@ -24,7 +24,7 @@ import zmq
 
 from vind.errors import MessageError, ReceiveTimeout, SecurityError, TransportError
 from vind.msg import MessageBatch, MessageKind, SensorMessage, decode_rows
-from vind.msg.sensor import _new_message
+from vind.msg import new_message as _new_message
 from vind.transport.codec import KindOrType, MessageType, message_type
 from vind.transport.framing import FRAME_COUNT, META, RawMessage, message_prefix, topic_frame
 from vind.transport.options import TransportOptions

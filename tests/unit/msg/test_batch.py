@@ -61,20 +61,20 @@ def test_sorted_by_stamp() -> None:
     ("kwargs", "match"),
     [
         ({"stamps_ns": [0.5]}, r"Pose2D\.stamps_ns: expected a 1-D array of integer nanoseconds"),
-        ({"stamps_ns": [-1]}, r"Pose2D\.stamps_ns\[0\]: expected a time ≥ 0 ns, got -1"),
+        ({"stamps_ns": [-1]}, r"Pose2D\[0\]\.header\.stamp_ns: expected a time ≥ 0 ns, got -1"),
         ({"values": [[1, 2]]}, r"Pose2D\.values: expected shape \(1, 3\)"),
         ({"covariance": np.eye(2)}, r"Pose2D\.covariance: expected shape \(1, 3, 3\)"),
         (
             {"covariance": np.diag([1, -2, 1])},
-            r"Pose2D\.covariance\[0\] \(variance of component 1\)",
+            r"Pose2D\[0\]\.covariance\[4\] \(variance of component 1\)",
         ),
         ({"covariance": [[1, 1, 0], [0, 1, 0], [0, 0, 1]]}, r"expected a symmetric matrix"),
         (
             {"covariance": np.diag([1, np.inf, 1])},
-            r"covariance\[0\] \(row 1, col 1\): expected a finite",
+            r"Pose2D\[0\]\.covariance\[4\] \(row 1, col 1\): expected a finite",
         ),
-        ({"values": [[np.inf, 0, 0]]}, r"Pose2D\.values\[0\] \(x\): expected a finite value"),
-        ({"mask": 9}, r"Pose2D\.mask\[0\]: expected a bitfield 0\.\.7, got 9"),
+        ({"values": [[np.inf, 0, 0]]}, r"Pose2D\[0\]\.x: expected a finite value"),
+        ({"mask": 9}, r"Pose2D\[0\]\.mask: expected a bitfield of 3 components \(0\.\.7\), got 9"),
     ],
 )
 def test_invalid_batches_name_field_and_row(kwargs: dict[str, object], match: str) -> None:
@@ -90,7 +90,7 @@ def test_invalid_batches_name_field_and_row(kwargs: dict[str, object], match: st
 
 
 def test_non_unit_quaternion_rejected() -> None:
-    with pytest.raises(MessageError, match=r"Pose3D\.orientation\[0\]: expected a unit quaternion"):
+    with pytest.raises(MessageError, match=r"Pose3D\[0\]\.orientation: expected a unit quaternion"):
         MessageBatch.build(MessageKind.POSE3D, [0], [[0, 0, 0, 2, 0, 0, 0]], np.eye(6))
 
 

@@ -47,6 +47,8 @@ def test_decode_through_schema_without_generated_code(kind: MessageKind) -> None
     values = [1.0, 2.0, 3.0] + ([4.0, 5.0, 6.0] if kind.spec.is_3d else [])
     if kind is MessageKind.POSE3D:
         values = [1.0, 2.0, 3.0, 1.0, 0.0, 0.0, 0.0]
+    if kind is MessageKind.RANGE:
+        values = [1.0, 2.0, 3.0, 4.0, 5.0]
     m = sensor_message(kind, 42, values, np.eye(kind.spec.dim), source_id="s")
     dyn = parse_with_schema(schema, kind.full_name, encode(m))
     assert dyn.DESCRIPTOR.full_name == kind.full_name

@@ -37,6 +37,15 @@ def messages(draw: st.DrawFn, kind: MessageKind) -> SensorMessage:
             q = np.array([1.0, 0.0, 0.0, 0.0])
         q = q / np.linalg.norm(q)
         values = np.concatenate([draw(st.lists(finite, min_size=3, max_size=3)), q])
+    elif kind is MessageKind.RANGE:
+        beacon = draw(st.one_of(st.none(), st.lists(finite, min_size=3, max_size=3)))
+        values = np.array(
+            [
+                draw(st.floats(0.0, 1e6)),
+                draw(st.integers(0, 2**32 - 1)),
+                *([math.nan] * 3 if beacon is None else beacon),
+            ]
+        )
     else:
         values = np.array(draw(st.lists(finite, min_size=spec.dim, max_size=spec.dim)))
     a = np.array(draw(st.lists(finite, min_size=spec.dim**2, max_size=spec.dim**2)))

@@ -27,7 +27,7 @@ from vind.msg import (
     sensor_message,
     to_proto,
 )
-from vind.msg import sensor as sensor_mod
+from vind.msg import wire as sensor_mod
 from vind.v1 import sensor_pb2
 
 # the same messages as test_sensor.py
@@ -44,6 +44,15 @@ def messages(draw: st.DrawFn, kind: MessageKind) -> SensorMessage:
             q = np.array([1.0, 0.0, 0.0, 0.0])
         q = q / np.linalg.norm(q)
         values = np.concatenate([draw(st.lists(finite, min_size=3, max_size=3)), q])
+    elif kind is MessageKind.RANGE:
+        beacon = draw(st.one_of(st.none(), st.lists(finite, min_size=3, max_size=3)))
+        values = np.array(
+            [
+                draw(st.floats(0.0, 1e6)),
+                draw(st.integers(0, 2**32 - 1)),
+                *([math.nan] * 3 if beacon is None else beacon),
+            ]
+        )
     else:
         values = np.array(draw(st.lists(finite, min_size=spec.dim, max_size=spec.dim)))
     a = np.array(draw(st.lists(finite, min_size=spec.dim**2, max_size=spec.dim**2)))
@@ -154,7 +163,7 @@ def _covariance_with(kind: MessageKind, i: int, value: float) -> bytes:
     return pb.SerializeToString()
 
 
-@pytest.mark.parametrize("kind", list(MessageKind))
+@pytest.mark.parametrize("kind", [k for k in MessageKind if k.spec.dim > 1])
 @pytest.mark.parametrize(
     ("index", "value", "match"),
     [
