@@ -519,13 +519,18 @@ def validate_rows(
     with np.errstate(invalid="ignore"):
         ok &= ~(cf[:, r.diagonal] < 0.0).any(axis=1)
         if r.upper.size:
-            scale = np.maximum(1.0, np.where(finite_c, np.abs(cf), 0.0).max(axis=1))
-            asym = np.abs(cf[:, r.upper] - cf[:, r.lower])
-            ok &= ~(asym > (SYMMETRY_TOLERANCE * scale)[:, None]).any(axis=1)
+            upper, lower = cf[:, r.upper], cf[:, r.lower]
+            inexact = np.flatnonzero(~(upper == lower).all(axis=1))
+            if inexact.size:  # symmetric within tolerance (exactly, in the common case)
+                c_in = cf[inexact]
+                scale = np.maximum(1.0, np.where(finite_c[inexact], np.abs(c_in), 0.0).max(axis=1))
+                asym = np.abs(upper[inexact] - lower[inexact])
+                ok[inexact] &= ~(asym > (SYMMETRY_TOLERANCE * scale)[:, None]).any(axis=1)
         # values
         finite_v = np.isfinite(v)
-        nan_v = np.isnan(v)
-        for i in r.plain:
+        all_finite = bool(finite_v.all())
+        nan_v = np.zeros_like(finite_v) if all_finite else np.isnan(v)
+        for i in () if all_finite else r.plain:
             used = (mi & r.value_bits[i]) != 0
             if i in r.required:
                 ok &= finite_v[:, i]
@@ -598,26 +603,30 @@ def _covariance_surely_valid(cov: Sequence[float]) -> bool:
     )
 
 
-def _values_surely_valid(kind: MessageKind, values: Sequence[float]) -> bool:
-    """Finite values (and a unit quaternion to 2e-12), or a Range with a finite non-negative
-    range, an integer beacon id and a beacon position given or not."""
-    if kind in _PLAIN_KINDS:
-        if not _isfinite(sum(values)):
-            return False
-        if kind is not MessageKind.POSE3D:
-            return True
-        w, x, y, z = values[3], values[4], values[5], values[6]
-        return abs(w * w + x * x + y * y + z * z - 1.0) < 2e-12
-    if kind is MessageKind.RANGE:
-        rng, bid, bx, by, bz = values
-        return (
-            _isfinite(rng)
-            and rng >= 0.0
-            and 0.0 <= bid <= _UINT32_MAX
-            and bid == math.floor(bid)
-            and (_isfinite(bx + by + bz) or (math.isnan(bx) and math.isnan(by) and math.isnan(bz)))
-        )
-    return False
+def _range_surely_valid(values: Sequence[float]) -> bool:
+    """A finite non-negative range, an integer beacon id, a beacon position given or not."""
+    rng, bid, bx, by, bz = values
+    return (
+        _isfinite(rng)
+        and rng >= 0.0
+        and 0.0 <= bid <= _UINT32_MAX
+        and bid == math.floor(bid)
+        and (_isfinite(bx + by + bz) or (math.isnan(bx) and math.isnan(by) and math.isnan(bz)))
+    )
+
+
+# per kind: (full mask, what the values' fast check is): 0 = finite values, 1 = finite values
+# and a unit quaternion at 3..6, 2 = a Range's rules
+_FAST: dict[MessageKind, tuple[int, int]] = {
+    kind: (
+        lay.full_mask,
+        2 if kind is MessageKind.RANGE else 1 if lay.has_quaternion else 0,
+    )
+    for kind, lay in MESSAGE_LAYOUTS.items()
+}
+assert all(kind in _PLAIN_KINDS or kind is MessageKind.RANGE for kind in MessageKind), (
+    "a kind with value rules needs its fast check"
+)
 
 
 def checked_values(
@@ -642,14 +651,22 @@ def checked_values(
     Raises:
         MessageError: ``Kind.field: expected ..., got ...``.
     """
-    r = _RULES[kind]
+    full_mask, how = _FAST[kind]
     if (
-        0 <= mask <= r.full_mask
+        0 <= mask <= full_mask
         and stamp_ns >= 0
         and (covariance_checked or _covariance_surely_valid(cov))
-        and _values_surely_valid(kind, values)
     ):
-        return values
+        if how == 0:
+            if _isfinite(sum(values)):
+                return values
+        elif how == 1:
+            if _isfinite(sum(values)):
+                w, x, y, z = values[3], values[4], values[5], values[6]
+                if abs(w * w + x * x + y * y + z * z - 1.0) < 2e-12:  # already a unit quaternion
+                    return values
+        elif _range_surely_valid(values):
+            return values
     verdict = validate_rows(
         kind,
         np.array([stamp_ns], dtype=np.int64),

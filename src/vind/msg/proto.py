@@ -8,7 +8,6 @@ Which protobuf field holds which value comes from the layout table
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Callable, Sequence
 from typing import Any, Union
 
@@ -63,78 +62,72 @@ def _groups(layout: MessageLayout) -> list[tuple[str, tuple[str, ...]]]:
     return [(p, tuple(leaves)) for p, leaves in out]
 
 
-def _tuple_getter(names: tuple[str, ...]) -> Callable[[Any], tuple[Any, ...]]:
-    get: Callable[[Any], Any] = operator.attrgetter(*names)
-    if len(names) == 1:
-        return lambda pb: (get(pb),)
-    return get
+def _optional_parents(layout: MessageLayout) -> set[str]:
+    return {
+        layout.value_fields[layout.value_names.index(n)].rpartition(".")[0]
+        for n in layout.optional_values
+    }
+
+
+def _compile(name: str, source: str) -> Any:
+    """A function compiled from generated source (the table's field paths written out, so a
+    decoder reads the values with plain attribute accesses, as hand-written code would)."""
+    namespace: dict[str, Any] = {"nan": math.nan, "isnan": math.isnan}
+    exec(compile(source, f"<vind.msg.proto {name}>", "exec"), namespace)
+    return namespace[name]
 
 
 def values_getter(kind: MessageKind) -> Callable[[SensorProto], Sequence[float]]:
-    """Reads the kind's values off a protobuf message (a field run of one sub-message is read
-    through the sub-message taken once; an optional sub-message absent reads as NaN)."""
+    """Reads the kind's values off a protobuf message, generated from the layout table: each
+    sub-message is taken once; an optional sub-message that is absent reads as NaN."""
     layout = MESSAGE_LAYOUTS[kind]
-    optional = {
-        layout.value_fields[layout.value_names.index(n)].rpartition(".")[0]
-        for n in layout.optional_values
-    }
-    parts: list[Callable[[Any], tuple[Any, ...]]] = []
-    for parent, leaves in _groups(layout):
-        leaf_get = _tuple_getter(leaves)
+    optional = _optional_parents(layout)
+    lines = ["def get_values(pb):"]
+    items: list[str] = []
+    for k, (parent, leaves) in enumerate(_groups(layout)):
         if not parent:
-            parts.append(leaf_get)
-        elif parent in optional:
-            nan = (math.nan,) * len(leaves)
-            sub = operator.attrgetter(parent)
-
-            def get_optional(
-                pb: Any, p: str = parent, g: Any = leaf_get, s: Any = sub, none: Any = nan
-            ) -> tuple[Any, ...]:
-                return g(s(pb)) if pb.HasField(p) else none  # type: ignore[no-any-return]
-
-            parts.append(get_optional)
+            items.append("".join(f"pb.{leaf}, " for leaf in leaves))
+            continue
+        var = f"s{k}"
+        if parent in optional:
+            lines.append(f"    {var} = pb.{parent} if pb.HasField({parent!r}) else None")
+            got = "".join(f"{var}.{leaf}, " for leaf in leaves)
+            items.append(f"*(({got}) if {var} is not None else {('nan',) * len(leaves)}), ")
         else:
-            sub = operator.attrgetter(parent)
-
-            def get_part(pb: Any, g: Any = leaf_get, s: Any = sub) -> tuple[Any, ...]:
-                return g(s(pb))  # type: ignore[no-any-return]
-
-            parts.append(get_part)
-    if len(parts) == 1:
-        return parts[0]
-    if len(parts) == 2:
-        a, b = parts
-        return lambda pb: a(pb) + b(pb)
-    return lambda pb: sum((p(pb) for p in parts), ())
+            lines.append(f"    {var} = pb.{parent}")
+            items.append("".join(f"{var}.{leaf}, " for leaf in leaves))
+    lines.append(f"    return ({''.join(items)})")
+    source = "\n".join(lines).replace("('nan', 'nan', 'nan')", "(nan, nan, nan)") + "\n"
+    return _compile("get_values", source)  # type: ignore[no-any-return]
 
 
 def values_setter(kind: MessageKind) -> Callable[[SensorProto, Sequence[float]], None]:
-    """Writes the kind's values into a protobuf message (integer fields as int; an optional
-    sub-message whose values are NaN is left absent)."""
+    """Writes the kind's values into a protobuf message, generated from the layout table
+    (integer fields as int; an optional sub-message whose values are NaN is left absent)."""
     layout = MESSAGE_LAYOUTS[kind]
     integer = {layout.value_fields[layout.value_names.index(n)] for n in layout.integer_values}
-    optional = {
-        layout.value_fields[layout.value_names.index(n)].rpartition(".")[0]
-        for n in layout.optional_values
-    }
-    plan: list[tuple[str, tuple[str, ...], int, tuple[bool, ...]]] = []
+    optional = _optional_parents(layout)
+    lines = ["def set_values(pb, v):"]
     at = 0
-    for parent, leaves in _groups(layout):
-        ints = tuple((f"{parent}.{leaf}" if parent else leaf) in integer for leaf in leaves)
-        plan.append((parent, leaves, at, ints))
+    for k, (parent, leaves) in enumerate(_groups(layout)):
+        indent = "    "
+        if parent in optional:
+            lines.append(f"    if isnan(v[{at}]):")
+            lines.append(f"        pb.ClearField({parent!r})")
+            lines.append("    else:")
+            indent = "        "
+        target = "pb"
+        if parent:
+            target = f"s{k}"
+            lines.append(f"{indent}{target} = pb.{parent}")
+        for n, leaf in enumerate(leaves):
+            path = f"{parent}.{leaf}" if parent else leaf
+            value = f"v[{at + n}]"
+            lines.append(
+                f"{indent}{target}.{leaf} = {'int(' + value + ')' if path in integer else value}"
+            )
         at += len(leaves)
-
-    def set_values(pb: SensorProto, v: Sequence[float]) -> None:
-        for parent, leaves, start, ints in plan:
-            if parent and parent in optional and math.isnan(v[start]):  # not given
-                pb.ClearField(parent)  # type: ignore[arg-type]
-                continue
-            target = getattr(pb, parent) if parent else pb
-            for k, leaf in enumerate(leaves):
-                x = v[start + k]
-                setattr(target, leaf, int(x) if ints[k] else x)
-
-    return set_values
+    return _compile("set_values", "\n".join(lines) + "\n")  # type: ignore[no-any-return]
 
 
 _VALUES_OF = {kind: values_getter(kind) for kind in MessageKind}
