@@ -167,6 +167,7 @@ class MotionModelRegistry:
         self._specs: dict[str, MotionModelSpec] = {}
         self._group = group
         self._loaded = group is None
+        self._broken: dict[str, str] = {}  # entry points that did not load, and why
         self._lock = threading.Lock()
 
     def register(
@@ -199,13 +200,12 @@ class MotionModelRegistry:
         for ep in entry_points(group=group):
             if ep.name in self._specs:
                 continue  # a registered model wins over a distribution's
+            where = f"motion model {ep.name!r} (entry point {ep.value!r} of {group})"
             try:
                 obj = ep.load()
-            except Exception as err:  # a broken plug-in must name itself, not break Vind
-                raise EstimationError(
-                    f"motion model {ep.name!r} (entry point {ep.value!r} of {group}): "
-                    f"cannot load: {err}"
-                ) from err
+            except Exception as err:  # a broken plug-in fails its own lookups, not Vind's
+                self._broken[ep.name] = f"{where}: cannot load: {type(err).__name__}: {err}"
+                continue
             if isinstance(obj, MotionModelSpec):
                 spec = (
                     obj
@@ -217,16 +217,18 @@ class MotionModelRegistry:
             elif isinstance(obj, type) and issubclass(obj, MotionModel):
                 spec = MotionModelSpec.of(obj, name=ep.name)
             else:
-                raise EstimationError(
-                    f"motion model {ep.name!r} (entry point {ep.value!r} of {group}): expected "
-                    f"a MotionModelSpec or a MotionModel subclass, got {type(obj).__name__}"
+                self._broken[ep.name] = (
+                    f"{where}: expected a MotionModelSpec or a MotionModel subclass, got "
+                    f"{type(obj).__name__}"
                 )
+                continue
             self.register(spec)
 
     def reload_entry_points(self) -> None:
         """Read the entry point group again on the next miss (after installing a plug-in)."""
         with self._lock:
             self._loaded = self._group is None
+            self._broken.clear()
 
     def get(self, name: str) -> MotionModelSpec:
         """The spec of a model by name.
@@ -239,6 +241,8 @@ class MotionModelRegistry:
             self._load_entry_points()
             spec = self._specs.get(name)
         if spec is None:
+            if name in self._broken:
+                raise EstimationError(self._broken[name])
             raise EstimationError(
                 f"unknown motion model {name!r}; expected one of {', '.join(self.names())}"
             )
