@@ -8,7 +8,9 @@ known positions in the world (on the ceiling). Each sample gives one range per r
 where ``p_e = p + R r`` is the emitter's world position. Outliers are positive (a reflection
 travels a longer path); a range is missing (NaN) with probability ``range_dropout_probability``.
 
-:meth:`UltrasoundBeacons.messages` turns the ranges into ``Pose2D`` messages (x, y of the
+:meth:`UltrasoundBeacons.range_messages` publishes the raw ranges as ``Range`` messages (one per
+range heard, the beacon id being the receiver's index); :meth:`UltrasoundBeacons.messages` turns
+the ranges into ``Pose2D`` messages (x, y of the
 emitter in the world, mask x, y) with :func:`trilaterate_batch`: a weighted Gauss-Newton solve
 vectorised over all samples, with a χ² gate and leave-one-out rejection of one outlier. For a
 single fix (range bias/scale models, GDOP checks) use :func:`vind.observers.trilaterate`, which
@@ -303,6 +305,35 @@ class UltrasoundBeacons(SensorBase):
             cov,
             mask=0b011,
             frame_id="map",
+            source_id=self.name,
+            clock=self.clock,
+        )
+
+    def range_messages(
+        self, samples: BeaconRanges, *, beacon_position: bool = True
+    ) -> list[SensorMessage]:
+        """The raw ranges as ``Range`` messages: one per range heard, beacon id = receiver index,
+        variance σ², in time order (a sample's ranges by beacon id).
+
+        Args:
+            samples: what :meth:`sample` returned.
+            beacon_position: carry each receiver's world position in its messages (else the
+                receiving side must know the beacons).
+        """
+        rho = samples.ranges_m
+        heard = np.isfinite(rho)
+        rows, beacon = np.nonzero(heard)  # row-major: by sample, then by beacon
+        m = rows.size
+        b = samples.receivers_m[beacon] if beacon_position else np.full((m, 3), np.nan)
+        # noise can push a range of a few millimetres below zero; a radio reports none
+        values = np.column_stack([np.maximum(rho[rows, beacon], 0.0), beacon, b])
+        return build_messages(
+            MessageKind.RANGE,
+            samples.stamps_ns[rows],
+            values,
+            np.array([[self.range_sigma_m**2]]),
+            mask=1,
+            frame_id=self.name,
             source_id=self.name,
             clock=self.clock,
         )

@@ -129,3 +129,29 @@ def test_invalid_configuration_is_named() -> None:
         UltrasoundBeacons(name="hx", rate_hz=10.0, receivers_m=((0.0, 0.0, 3.0),))
     with pytest.raises(ConfigError, match=r"hx\.outlier_probability: expected \[0, 1\)"):
         UltrasoundBeacons(name="hx", rate_hz=10.0, outlier_probability=1.5)
+
+
+@pytest.mark.parametrize("beacon_position", [True, False])
+def test_raw_ranges_as_range_messages(beacon_position: bool) -> None:
+    sensor = hexamite_hx19r()
+    samples = sensor.sample(pioneer_lab_path(), 0.0, 5.0, np.random.default_rng(3))
+    msgs = sensor.range_messages(samples, beacon_position=beacon_position)
+    heard = np.isfinite(samples.ranges_m)
+    assert len(msgs) == int(heard.sum()) > 0
+    assert all(m.kind is MessageKind.RANGE for m in msgs)
+    stamps = [m.stamp_ns for m in msgs]
+    assert stamps == sorted(stamps)
+    rows, beacon = np.nonzero(heard)
+    assert [m.beacon_id for m in msgs] == beacon.tolist()
+    np.testing.assert_array_equal(
+        [m.range_m for m in msgs], np.maximum(samples.ranges_m[rows, beacon], 0.0)
+    )
+    assert msgs[0].covariance[0, 0] == sensor.range_sigma_m**2
+    first = msgs[0].beacon_world_m
+    if beacon_position:
+        assert first is not None
+        np.testing.assert_array_equal(first, LAB_RECEIVERS_M[msgs[0].beacon_id])
+    else:
+        assert first is None
+    for m in msgs[:20]:
+        validate_proto(to_proto(m))  # what travels on the wire is valid
