@@ -616,17 +616,19 @@ def _range_surely_valid(values: Sequence[float]) -> bool:
 
 
 # per kind: (full mask, what the values' fast check is): 0 = finite values, 1 = finite values
-# and a unit quaternion at 3..6, 2 = a Range's rules
+# and a unit quaternion at 3..6, 2 = a Range's rules, 3 = none (a kind with value rules but no
+# fast check of its own: the validator decides every message, correct if slower)
 _FAST: dict[MessageKind, tuple[int, int]] = {
     kind: (
         lay.full_mask,
-        2 if kind is MessageKind.RANGE else 1 if lay.has_quaternion else 0,
+        2
+        if kind is MessageKind.RANGE
+        else (1 if lay.has_quaternion else 0)
+        if kind in _PLAIN_KINDS
+        else 3,
     )
     for kind, lay in MESSAGE_LAYOUTS.items()
 }
-assert all(kind in _PLAIN_KINDS or kind is MessageKind.RANGE for kind in MessageKind), (
-    "a kind with value rules needs its fast check"
-)
 
 
 def checked_values(
@@ -665,7 +667,7 @@ def checked_values(
                 w, x, y, z = values[3], values[4], values[5], values[6]
                 if abs(w * w + x * x + y * y + z * z - 1.0) < 2e-12:  # already a unit quaternion
                     return values
-        elif _range_surely_valid(values):
+        elif how == 2 and _range_surely_valid(values):
             return values
     verdict = validate_rows(
         kind,
