@@ -3,14 +3,15 @@
 Everything here is ``@njit(cache=True)``, typed on float64 C-contiguous arrays and int64
 scalars only, so that one compiled specialisation serves every model: a model is selected by
 an integer id (``MOTION_*``, ``MEAS_*``) that a branch inside the kernel dispatches on, and
-carries its parameters as plain arrays. Passing jitted functions as first-class arguments was
-measured as the alternative: ~7-11 µs per call in dispatch and never cached across processes
-(numba keys the cache on the dispatcher object), against ~0.4 µs and a warm cache for the id.
+carries its parameters as plain arrays. Jitted functions passed as first-class arguments
+instead would go through numba's dispatcher at every call and never be cached across processes
+(numba keys the cache on the dispatcher object); an integer id is a plain branch. The ids, and
+the angle ranges the ⊞/⊟ kernels wrap, come from the layout table (:mod:`vind.layouts`).
 
 Compile-time notes (cold cache): numba array expressions (``a + b * c`` on arrays) each become
 a kernel of their own, and ``reshape`` drags in string formatting for its error path, so the
-code below uses small loop helpers instead; ``inline="always"`` was measured slower to compile
-than plain calls. Boolean flags are passed as ``bool(1)``/``bool(0)``: a literal ``True``
+code below uses small loop helpers instead; ``inline="always"`` compiles slower than plain
+calls. Boolean flags are passed as ``bool(1)``/``bool(0)``: a literal ``True``
 argument compiles a separate specialisation of the callee.
 
 Conventions (see ``docs/estimation.md``):
@@ -296,8 +297,8 @@ def m3(
     a21: float,
     a22: float,
 ) -> np.ndarray:
-    """A 3x3 matrix from its entries, row by row (``np.array`` of nested lists builds lists
-    first: several times slower inside a kernel)."""
+    """A 3x3 matrix from its entries, row by row (``np.array`` of nested lists builds typed
+    lists first inside a kernel)."""
     A = np.empty((3, 3))
     A[0, 0] = a00
     A[0, 1] = a01

@@ -70,8 +70,8 @@ class _Wire(NamedTuple):
 
 
 def _array_maker(n: int) -> Callable[[Sequence[float]], NDArray[np.float64]]:
-    # packing the doubles and viewing the bytes costs half of np.array + clearing the
-    # writeable flag, and the view of immutable bytes is read-only for good
+    # packing the doubles and viewing the bytes is one C call where np.array then clearing the
+    # writeable flag are two, and the view of immutable bytes is read-only for good
     pack = struct.Struct(f"<{n}d").pack
     frombuffer = np.frombuffer
 
@@ -122,9 +122,8 @@ _LITTLE_ENDIAN = sys.byteorder == "little"  # a float64 array's bytes are the wi
 def encode(m: SensorMessage, seq: int | None = None) -> bytes:
     """Wire bytes of a sensor message (with ``header.seq`` = ``seq`` if given, else ``m.seq``).
 
-    The same bytes as ``to_proto(m).SerializeToString()``, in about a fifth of the time: the
-    covariance is written from the array's bytes, not converted to a list and copied into
-    protobuf's container.
+    The same bytes as ``to_proto(m).SerializeToString()``, without the covariance's round trip
+    through a list and protobuf's container: it is written from the array's bytes.
     """
     w = _WIRE[m.kind]
     pb = head(m, m.seq if seq is None else seq)
@@ -145,7 +144,7 @@ class SensorEncoder:
     """Encodes messages of one kind as :func:`encode` does (the same bytes), for a publisher.
 
     It keeps one protobuf message and sets only the fields that change (stamp, seq, clock,
-    values) on it, instead of building a new one per message: about a third cheaper. The frame
+    values) on it, instead of building a new one per message. The frame
     and source ids are set when they change (the message is then built anew, so protobuf's
     arena does not grow with every new string).
     """
@@ -332,7 +331,7 @@ class DecodedRows(NamedTuple):
 
 
 # fewer payloads than this are decoded one by one: the vectorised pass costs a dozen numpy
-# calls whatever N is (tens of µs just after a wake-up), more than it saves on a few messages
+# calls whatever N is, more than it saves on a few messages
 _VECTOR_MIN = 8
 
 
