@@ -22,7 +22,6 @@ import inspect
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from typing import Any, Final
 
 from vind.errors import EstimationError
@@ -197,6 +196,8 @@ class MotionModelRegistry:
             self._loaded = True
             group = self._group
         assert group is not None
+        from importlib.metadata import entry_points  # only when a plug-in may be needed
+
         for ep in entry_points(group=group):
             if ep.name in self._specs:
                 continue  # a registered model wins over a distribution's
