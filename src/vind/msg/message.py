@@ -467,6 +467,50 @@ class RowVerdict(NamedTuple):
             raise self.error(kind, int(bad[0]), row_prefix)
 
 
+def _all_surely_valid(
+    r: _Rules,
+    t: NDArray[np.integer],
+    v: NDArray[np.float64],
+    cf: NDArray[np.float64],
+    mi: NDArray[np.int64],
+) -> bool:
+    """True if every row passes sufficient conditions of the rules (masks and stamps in range,
+    all finite, exactly symmetric, variances ≥ 0, unit quaternions to 1e-12 that need no
+    normalising, a Range's value rules): the common case, in a dozen whole-array operations
+    instead of the per-rule pass."""
+    if not (
+        mi.min() >= 0
+        and mi.max() <= r.full_mask
+        and t.min() >= 0
+        and np.isfinite(cf).all()
+        and cf[:, r.diagonal].min() >= 0.0
+        and (r.upper.size == 0 or bool((cf[:, r.upper] == cf[:, r.lower]).all()))
+    ):
+        return False
+    if r.optional:  # a group that may be absent: the rest finite, the group all or nothing
+        rest = [i for i in range(v.shape[1]) if i not in r.optional]
+        if not np.isfinite(v[:, rest]).all():
+            return False
+        group = v[:, list(r.optional)]
+        if not (np.isfinite(group).all(axis=1) | np.isnan(group).all(axis=1)).all():
+            return False
+    elif not np.isfinite(v).all():
+        return False
+    for i in r.nonnegative:
+        if v[:, i].min() < 0.0:
+            return False
+    for i in r.integer:
+        if not ((v[:, i] == np.floor(v[:, i])).all() and v[:, i].max() <= _UINT32_MAX):
+            return False
+    if r.quaternion:
+        iw, ix, iy, iz = r.quaternion
+        qw, qx, qy, qz = v[:, iw], v[:, ix], v[:, iy], v[:, iz]
+        norm = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        if np.abs(norm - 1.0).max() > 1e-12:
+            return False
+    return True
+
+
 def validate_rows(
     kind: MessageKind,
     stamps_ns: ArrayLike,
@@ -509,6 +553,8 @@ def validate_rows(
         )
     cf = c.reshape(n, size)
     mi = m.astype(np.int64, copy=False)
+    if n and _all_surely_valid(r, t, v, cf, mi):
+        return RowVerdict(np.ones(n, dtype=bool), v, [None] * n)
     ok = (mi >= 0) & (mi <= r.full_mask) & (t >= 0)
     # covariance: finite (or NaN where allowed), variances ≥ 0, symmetric within tolerance
     finite_c = np.isfinite(cf)
