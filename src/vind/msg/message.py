@@ -683,7 +683,6 @@ def checked_values(
     values: Sequence[float],
     cov: Sequence[float],
     mask: int,
-    *,
     covariance_checked: bool = False,
 ) -> Sequence[float]:
     """Validate one message given as lists; returns its values (quaternion normalised).

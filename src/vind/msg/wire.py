@@ -248,7 +248,12 @@ def _decode_fast(w: _Wire, payload: bytes) -> SensorMessage | None:
         # fixed covariance): the same read-only array, already checked
         cov = cached[1]
         values = checked_values(
-            kind, stamp_ns, w.values_of(pb), cached[2], mask, covariance_checked=True
+            kind,
+            stamp_ns,
+            w.values_of(pb),
+            cached[2],
+            mask,
+            True,  # covariance checked
         )
     else:
         flat = np.frombuffer(payload, _F8, w.size, start)  # a read-only view of the payload
