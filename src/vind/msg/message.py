@@ -504,6 +504,8 @@ def _all_surely_valid(
             return False
     if r.quaternion:
         iw, ix, iy, iz = r.quaternion
+        if np.abs(v[:, list(r.quaternion)]).max() > 1.5:  # no unit quaternion (and no overflow)
+            return False
         qw, qx, qy, qz = v[:, iw], v[:, ix], v[:, iy], v[:, iz]
         norm = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         if np.abs(norm - 1.0).max() > 1e-12:
@@ -562,7 +564,7 @@ def validate_rows(
         ok &= (finite_c | np.isnan(cf)).all(axis=1)
     else:
         ok &= finite_c.all(axis=1)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         ok &= ~(cf[:, r.diagonal] < 0.0).any(axis=1)
         if r.upper.size:
             upper, lower = cf[:, r.upper], cf[:, r.lower]
