@@ -96,3 +96,24 @@ def test_mask_round_trip(message: str, data: st.DataObject) -> None:
     assert names_from_mask(message, bits) == tuple(c for c in comps if c in chosen)
     assert bits.bit_count() == len(chosen)
     assert mask_from_names(message, names_from_mask(message, bits)) == bits
+
+
+def test_the_views_are_the_tables() -> None:
+    # vind.config.layouts derives from vind.layouts: the same components, dims and states
+    from vind.config.layouts import is_accel, is_pose, is_range, is_twist
+    from vind.layouts import MESSAGE_LAYOUTS, MOTION_LAYOUTS, Quantity
+
+    for kind, layout in MESSAGE_LAYOUTS.items():
+        assert components(kind.value) == layout.components
+        assert MESSAGE_DIM[kind.value] == (3 if layout.is_3d else 2)
+        assert is_pose(kind.value) is (layout.quantity is Quantity.POSE)
+        assert is_twist(kind.value) is (layout.quantity is Quantity.TWIST)
+        assert is_accel(kind.value) is (layout.quantity is Quantity.ACCEL)
+        assert is_range(kind.value) is (layout.quantity is Quantity.RANGE)
+    assert not is_pose("imu") and not is_range("imu")
+    assert components("Range") == ("range",)
+    for name, m in MOTION_LAYOUTS.items():
+        assert state_layout(name).states == m.configuration_states
+    # the configuration names imu3d's attitude error theta_*, the filter's covariance r*
+    assert state_layout("imu3d").states[6:9] == ("theta_x", "theta_y", "theta_z")
+    assert MOTION_LAYOUTS["imu3d"].error_states[6:9] == ("rx", "ry", "rz")
