@@ -37,7 +37,6 @@ from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geo
 __all__ = [
     "FilterTrack",
     "ReplayResult",
-    "bind_ranges",
     "bind_streams",
     "replay",
     "write_outputs",
@@ -144,6 +143,20 @@ def bind_streams(
     return out
 
 
+def _range_messages(ranges: RangeBatch) -> MessageBatch:
+    """A recording's ranges as ``Range`` messages (the beacon positions stay with the
+    recording: the range models take them from the configuration or from
+    :func:`_recorded_beacons`)."""
+    n = len(ranges)
+    values = np.full((n, 5), np.nan)
+    values[:, 0] = ranges.range_m
+    values[:, 1] = ranges.beacon_id
+    cov = ranges.variance_m2.reshape(n, 1, 1).astype(np.float64)
+    return MessageBatch.build(
+        MessageKind.RANGE, ranges.stamps_ns, values, cov, 1, frame_id=ranges.frame_id, sort=False
+    )
+
+
 def _range_batch(sensor_name: str, topic: str, recording: Recording) -> RangeBatch:
     if topic not in recording.ranges:
         raise InteropError(
@@ -152,14 +165,6 @@ def _range_batch(sensor_name: str, topic: str, recording: Recording) -> RangeBat
             f"{', '.join(sorted(recording.ranges)) or 'none'})"
         )
     return recording.ranges[topic]
-
-
-def bind_ranges(plan: FusionPlan, recording: Recording) -> list[tuple[str, RangeBatch]]:
-    """(core stream, ranges) for every range stream of a filter, read from the recording."""
-    return [
-        (b.stream, _range_batch(b.sensor, b.recording_topic, recording))
-        for b in plan.range_bindings
-    ]
 
 
 def _recorded_beacons(
@@ -190,6 +195,8 @@ def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> Me
             )
         datum = sensor.params.producer_options.datum if sensor.params.producer_options else None
         return _gnss_positions(recording.gnss[topic], b.kind, datum)
+    if b.kind is MessageKind.RANGE:
+        return _range_messages(_range_batch(b.sensor, topic, recording))
     name = f"{topic}#{b.recording_part}"
     if name not in recording.streams:
         raise InteropError(
@@ -229,19 +236,14 @@ def stats_table(core: FusionCore) -> dict[str, dict[str, float]]:
     }
 
 
-def _run_plan(
-    plan: FusionPlan,
-    streams: list[tuple[str, MessageBatch]],
-    ranges: Sequence[tuple[str, RangeBatch]] = (),
-) -> FilterTrack:
+def _run_plan(plan: FusionPlan, streams: list[tuple[str, MessageBatch]]) -> FilterTrack:
     import time
 
     t0 = time.perf_counter()
     core = plan.core
     mm = core.motion_model
     period_ns = round(1e9 / plan.output_rate_hz)
-    columns: list[tuple[str, MessageBatch | RangeBatch]] = [*streams, *ranges]
-    out = core.run_sequence(columns, output_period_ns=period_ns, predict_to_now=plan.predict_to_now)
+    out = core.run_sequence(streams, output_period_ns=period_ns, predict_to_now=plan.predict_to_now)
     out_t, states, covs = out.stamps_ns, out.states, out.covariances
     pos, rot = track_poses(mm.kernel_id, mm.dim_dx, np.ascontiguousarray(states, np.float64))
     quat = np.asarray(quat_from_matrix(rot)).reshape(-1, 4)
@@ -284,7 +286,7 @@ def replay(
         beacons = _recorded_beacons(config, name, recording)
         plan = build_fusion(config, name, initial_state, beacons)
         streams = bind_streams(plan, config, recording)
-        tracks[name] = _run_plan(plan, streams, bind_ranges(plan, recording))
+        tracks[name] = _run_plan(plan, streams)
     return ReplayResult(recording.source, recording.duration_s, tracks)
 
 

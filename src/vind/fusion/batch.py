@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from vind.filters.base import check_status
 from vind.fusion import poses, step
 from vind.fusion.codes import Outcome, Pre
-from vind.fusion.streams import RangeColumns, SequenceOutput
+from vind.fusion.streams import SequenceOutput
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 
 if TYPE_CHECKING:
@@ -39,7 +39,7 @@ _POSE_KINDS = (MessageKind.POSE2D, MessageKind.POSE3D)
 
 def run_sequence(
     core: FusionCore,
-    streams: Sequence[tuple[str, MessageBatch | RangeColumns]],
+    streams: Sequence[tuple[str, MessageBatch]],
     *,
     output_period_ns: int,
     predict_to_now: bool,
@@ -84,19 +84,21 @@ def run_sequence(
             raise ValueError(f"fusion: stream {name!r} given twice")
         seen.add(idx)
         n = len(b.stamps_ns)
-        if idx >= core._n_updates:
-            if isinstance(b, MessageBatch):
-                raise TypeError(f"fusion: stream {name!r} takes ranges, got a {b.kind.value} batch")
-            vals[off : off + n, 0] = b.range_m
-            vals[off : off + n, 1] = b.variance_m2
+        if not isinstance(b, MessageBatch):
+            raise TypeError(f"fusion: stream {name!r} takes a MessageBatch, got {type(b).__name__}")
+        if (idx >= core._n_updates) != (b.kind is MessageKind.RANGE):
+            wanted = "Range messages" if idx >= core._n_updates else "no Range messages"
+            raise TypeError(f"fusion: stream {name!r} takes {wanted}, got a {b.kind.value} batch")
+        if idx >= core._n_updates:  # values: range, beacon id, ...; covariance: the variance
+            if n:
+                vals[off : off + n, :5] = b.values
+                cov[off : off + n, 0, 0] = b.covariance[:, 0, 0]
             beacons = table.beacon_rows[idx]
-            ids, inverse = np.unique(np.asarray(b.beacon_id, np.int64), return_inverse=True)
+            ids, inverse = np.unique(b.beacon_id, return_inverse=True)
             rows = np.array([beacons.get(int(v), -1) for v in ids], dtype=np.int64)
             mrows.append(rows[inverse].reshape(n) if n else np.zeros(0, np.int64))
-            seqs.append(np.arange(n, dtype=np.int64))
+            seqs.append(np.arange(n, dtype=np.int64) if b.seq is None else b.seq.astype(np.int64))
         else:
-            if not isinstance(b, MessageBatch):
-                raise TypeError(f"fusion: stream {name!r} takes messages, got ranges")
             _check_batch(core, idx, name, b)
             vs = b.values.shape[1] if b.values.ndim == 2 else 0
             d = b.covariance.shape[1] if b.covariance.ndim == 3 else 0

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import bisect
 import contextlib
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,8 +44,6 @@ from vind.fusion.streams import (
     InputPart,
     InputStream,
     MeasurementStream,
-    RangeColumns,
-    RangeReading,
     RangeStream,
     SequenceOutput,
     StreamStats,
@@ -66,7 +63,7 @@ _POSE_KINDS = (MessageKind.POSE2D, MessageKind.POSE3D)
 class _Event:
     key: tuple[int, int, int]  # (stamp_ns, stream index, seq)
     stream: int
-    msg: SensorMessage | RangeReading  # stamps already shifted by the stream's offset
+    msg: SensorMessage  # stamp already shifted by the stream's offset
 
 
 class _State(NamedTuple):
@@ -278,18 +275,17 @@ class FusionCore:
             return self.measurements[idx - self._n_inputs]
         return self.ranges[idx - self._n_updates]
 
-    def _check_message(self, idx: int, stream: str, msg: SensorMessage | RangeReading) -> None:
+    def _check_message(self, idx: int, stream: str, msg: SensorMessage) -> None:
         """TypeError for a message a stream cannot take (a programming error, not data)."""
-        if idx >= self._n_updates:
-            if not isinstance(msg, RangeReading):
-                raise TypeError(
-                    f"fusion: stream {stream!r} takes a RangeReading, got {type(msg).__name__}"
-                )
-            return
         if not isinstance(msg, SensorMessage):
             raise TypeError(
                 f"fusion: stream {stream!r} takes a SensorMessage, got {type(msg).__name__}"
             )
+        if (idx >= self._n_updates) != (msg.kind is MessageKind.RANGE):
+            wanted = "Range messages" if idx >= self._n_updates else "no Range messages"
+            raise TypeError(f"fusion: stream {stream!r} takes {wanted}, got a {msg.kind.value}")
+        if idx >= self._n_updates:
+            return
         if idx < self._n_inputs:
             if msg.values.size < 6:
                 raise TypeError(
@@ -318,9 +314,9 @@ class FusionCore:
                 f"values and a {model.dim}×{model.dim} covariance, got a {msg.kind.value}"
             )
 
-    def push(self, stream: str, msg: SensorMessage | RangeReading) -> Outcome:
-        """Feed one message (a :class:`RangeReading` for a range stream) of a stream; returns
-        what became of it.
+    def push(self, stream: str, msg: SensorMessage) -> Outcome:
+        """Feed one message of a stream (``Range`` messages for a range stream); returns what
+        became of it.
 
         Raises:
             KeyError: an unknown stream.
@@ -333,10 +329,8 @@ class FusionCore:
         st.received += 1
         spec = self._spec(idx)
         stamp = msg.stamp_ns + spec.time_offset_ns
-        if spec.time_offset_ns and isinstance(msg, RangeReading):
-            msg = dataclasses.replace(msg, stamp_ns=stamp)
-        elif spec.time_offset_ns and isinstance(msg, SensorMessage):
-            msg = poses.shifted(msg, spec.time_offset_ns)
+        if spec.time_offset_ns:
+            msg = msg.shifted(spec.time_offset_ns)
         key = (stamp, idx, msg.seq)
         last = self._sensor_last.get(spec.sensor)
         if last is None or stamp > last:
@@ -376,7 +370,7 @@ class FusionCore:
 
     def run_sequence(
         self,
-        streams: Sequence[tuple[str, MessageBatch | RangeColumns]],
+        streams: Sequence[tuple[str, MessageBatch]],
         *,
         output_period_ns: int,
         predict_to_now: bool,
@@ -429,10 +423,10 @@ class FusionCore:
         c.fill(0.0)
         mrow = int(self.table.model_row[k])
         bits = -1
-        if isinstance(msg, RangeReading):
-            z[0] = msg.range_m
-            z[1] = msg.variance_m2
-            mrow = self.table.beacon_rows[k].get(msg.beacon_id, -1)
+        if k >= self._n_updates:  # a Range: values range, beacon id, ...; cov its variance
+            z[:5] = msg.values
+            c[0, 0] = msg.covariance[0, 0]
+            mrow = self.table.beacon_rows[k].get(int(msg.values[1]), -1)
         else:
             if self._n_inputs <= k < self._n_updates and self._ready(s):
                 spec = self.measurements[k - self._n_inputs]

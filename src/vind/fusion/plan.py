@@ -7,9 +7,10 @@ node and ``vind replay`` are configured by the same code.
 
 A ``Range`` sensor becomes one :class:`~vind.fusion.RangeStream` with a range model per
 beacon (its ``producer_options.beacons``, else the beacons of the recording it is replayed
-from, passed in as ``beacons``), bound by a :class:`RangeBinding` (ranges come from recordings
-only: no transport topic). A Range sensor whose ``range_model`` estimates its scale or bias
-adds those states to the filter: the motion model becomes an
+from, passed in as ``beacons``), bound like every stream to its transport topic (``Range``
+messages) and to a recording's ranges (``driver.options.topic``). A Range sensor whose
+``range_model`` estimates its scale or bias adds those states to the filter: the motion model
+becomes an
 :class:`~vind.models.Augmented` one (states ``<sensor>.range_scale``, ``<sensor>.range_bias_m``
 after the base's), every stream is built against it, and the initial belief gets the
 configured initial values and sigmas.
@@ -55,7 +56,6 @@ from vind.msg import MessageKind, kind_from_name
 
 __all__ = [
     "FusionPlan",
-    "RangeBinding",
     "StreamBinding",
     "build_filter",
     "build_fusion",
@@ -104,7 +104,8 @@ class StreamBinding:
         recording_topic: the recording topic/folder the sensor is bound to for replay
             (``driver.options.topic``, default the sensor's topic), or None.
         recording_part: which part of that recorded topic: ``gyro``, ``accel``, ``orientation``,
-            ``pose``, ``twist`` (``driver.options.part``, default from the message type).
+            ``pose``, ``twist`` (``driver.options.part``, default from the message type);
+            ``range`` for a Range sensor: the recording's ranges of that name.
     """
 
     stream: str
@@ -117,27 +118,11 @@ class StreamBinding:
 
 
 @dataclass(frozen=True)
-class RangeBinding:
-    """Where a range stream of the core comes from: a recording's ranges.
-
-    Attributes:
-        stream: the core's stream name (the sensor's topic).
-        sensor: the sensor's name.
-        recording_topic: the recording's range stream (``driver.options.topic``, default the
-            sensor's topic).
-    """
-
-    stream: str
-    sensor: str
-    recording_topic: str
-
-
-@dataclass(frozen=True)
 class FusionPlan:
     """A filter ready to run: its core, its stream bindings and its output settings.
 
-    ``bindings`` are the streams that arrive as messages (live or replayed); ``range_bindings``
-    the Range sensors' streams, which only replay feeds.
+    ``bindings`` are the streams that arrive as messages, live or replayed (a Range sensor's
+    stream among them, bound to its ``Range`` topic and to a recording's ranges).
     """
 
     name: str
@@ -148,7 +133,6 @@ class FusionPlan:
     world_frame: str
     body_frame: str
     topic: str
-    range_bindings: tuple[RangeBinding, ...] = ()
 
 
 def build_filter(f: Filter) -> BayesFilter:
@@ -397,7 +381,7 @@ def build_fusion(
     measurements: list[MeasurementStream] = []
     ranges: list[RangeStream] = []
     bindings: list[StreamBinding] = []
-    range_bindings: list[RangeBinding] = []
+    range_bindings: list[StreamBinding] = []  # after every other stream, as the core has them
     for role, names in (("input", f.inputs), ("measurement", f.measurements)):
         for sensor_name in names:
             sensor = config.sensor(sensor_name)
@@ -408,7 +392,15 @@ def build_fusion(
                 recorded = (beacons or {}).get(sensor.name)
                 ranges.append(_range_stream(mm, sensor, stream, recorded))
                 range_bindings.append(
-                    RangeBinding(stream.topic, sensor.name, range_recording_topic(sensor))
+                    StreamBinding(
+                        stream.topic,
+                        sensor.name,
+                        MessageKind.RANGE,
+                        stream.topic,
+                        "measurement",
+                        range_recording_topic(sensor),
+                        "range",
+                    )
                 )
                 continue
             for stream in sensor.streams:
@@ -476,11 +468,10 @@ def build_fusion(
     return FusionPlan(
         f.name,
         core,
-        tuple(bindings),
+        (*bindings, *range_bindings),
         f.params.output_rate_hz,
         f.params.predict_to_now,
         f.params.frames.world,
         f.params.frames.body,
         f.topic,
-        tuple(range_bindings),
     )

@@ -222,8 +222,8 @@ def fuse_event(
     sin: np.ndarray,
     t: int,
     k: int,
-    z: np.ndarray,  # the event's values (a range: range, variance)
-    cov: np.ndarray,  # the event's covariance (D, D)
+    z: np.ndarray,  # the event's values (a Range: range, beacon id, beacon position)
+    cov: np.ndarray,  # the event's covariance (D, D) (a Range: its variance at [0, 0])
     bits: int,  # the event's mask
     mrow: int,  # its measurement-model row (-1: none, e.g. a range to an unknown beacon)
     pre: int,  # Pre code of a differential pose
@@ -309,7 +309,7 @@ def fuse_event(
                     R[a, a] = MIN_VARIANCE
         usable = True
     else:  # a range r = scale · d + bias, fused as z = (r − bias) / scale, σ² / scale²
-        variance = s_range[k, 3] if s_range[k, 2] == 1.0 else z[1]
+        variance = s_range[k, 3] if s_range[k, 2] == 1.0 else cov[0, 0]
         scale = s_range[k, 0]
         zr = (z[0] - s_range[k, 1]) / scale
         usable = mrow >= 0 and math.isfinite(zr) and math.isfinite(variance)

@@ -2,7 +2,7 @@
 
 Three kinds of stream: IMU inputs that drive the time update (:class:`InputStream`), sensor
 messages fused by measurement updates (:class:`MeasurementStream`), and ranges to beacons
-(:class:`RangeStream`), whose readings name their beacon and are fused with that beacon's range
+(:class:`RangeStream`): ``Range`` messages, each naming its beacon, fused with that beacon's range
 model.
 """
 
@@ -12,7 +12,7 @@ import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple, Protocol
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +23,6 @@ __all__ = [
     "InputPart",
     "InputStream",
     "MeasurementStream",
-    "RangeColumns",
-    "RangeReading",
     "RangeStream",
     "SequenceOutput",
     "StreamStats",
@@ -94,25 +92,6 @@ class MeasurementStream:
     differential: bool = False
     relative: bool = False
     observes: frozenset[str] = frozenset()
-
-
-@dataclass(frozen=True)
-class RangeReading:
-    """One range from the sensor to one beacon (the range counterpart of a SensorMessage).
-
-    Attributes:
-        stamp_ns: time of validity on the sensor's clock.
-        range_m: the range as measured [m] (before the stream's scale and bias correction).
-        variance_m2: its variance [m²]; NaN = not given.
-        beacon_id: the beacon it is to.
-        seq: sequence number (orders readings of one stream at one stamp).
-    """
-
-    stamp_ns: int
-    range_m: float
-    variance_m2: float
-    beacon_id: int
-    seq: int = 0
 
 
 @dataclass(frozen=True)
@@ -205,20 +184,6 @@ class StreamStats:
     @property
     def mean_nis(self) -> float:
         return self.nis_sum / self.nis_count if self.nis_count else math.nan
-
-
-class RangeColumns(Protocol):
-    """Ranges as columns (:class:`vind.interop.RangeBatch` is one): what
-    :meth:`vind.fusion.FusionCore.run_sequence` takes for a range stream."""
-
-    @property
-    def stamps_ns(self) -> NDArray[np.int64]: ...
-    @property
-    def range_m(self) -> FloatArray: ...
-    @property
-    def variance_m2(self) -> FloatArray: ...
-    @property
-    def beacon_id(self) -> NDArray[np.int64]: ...
 
 
 class SequenceOutput(NamedTuple):

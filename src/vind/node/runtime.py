@@ -148,13 +148,6 @@ class FilterNode:
     ) -> None:
         self.node = node
         self.plan = plan or build_fusion(config, filter_name)
-        if self.plan.range_bindings:
-            raise ConfigError(
-                f"filters.{filter_name}: Range sensors "
-                f"({', '.join(b.sensor for b in self.plan.range_bindings)}) are fused by "
-                "vind replay only: ranges have no wire message; live, give the sensor a "
-                "trilateration producer so that it publishes positions"
-            )
         self.core: FusionCore = self.plan.core
         self.name = filter_name
         self.core.warm_up()  # compile the kernels before the node starts taking messages

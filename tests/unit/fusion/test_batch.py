@@ -3,6 +3,8 @@ bit for bit: beliefs on the output grid, the final belief, the counters."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -13,11 +15,9 @@ from vind.fusion import (
     InputPart,
     InputStream,
     MeasurementStream,
-    RangeReading,
     RangeStream,
     SequenceOutput,
 )
-from vind.interop import RangeBatch
 from vind.models import (
     Augmented,
     Cv2D,
@@ -102,6 +102,24 @@ def _pose(t: int, x: float, y: float, yaw: float, var: float, seq: int) -> Senso
     return sensor_message(MessageKind.POSE2D, t, [x, y, yaw], np.diag([var, var, var]), seq=seq)
 
 
+def _range_batch(t: np.ndarray, r: np.ndarray, var: np.ndarray, beacon: np.ndarray) -> MessageBatch:
+    """Ranges as a batch of ``Range`` messages (values: range, beacon id, no beacon position)."""
+    n = len(t)
+    values = np.full((n, 5), np.nan)
+    values[:, 0] = r
+    values[:, 1] = beacon
+    return MessageBatch.build(
+        MessageKind.RANGE, np.asarray(t, np.int64), values, np.asarray(var).reshape(n, 1, 1)
+    )
+
+
+def _range(t: int, r: float, var: float, beacon: int, seq: int = 0) -> SensorMessage:
+    """One ``Range`` message."""
+    return sensor_message(
+        MessageKind.RANGE, t, [r, beacon, math.nan, math.nan, math.nan], [[var]], seq=seq
+    )
+
+
 def _batches(events: dict[str, list[SensorMessage]]) -> list[tuple[str, MessageBatch]]:
     out = []
     for name, unsorted in events.items():
@@ -114,24 +132,15 @@ def _batches(events: dict[str, list[SensorMessage]]) -> list[tuple[str, MessageB
 
 def _push_all(
     core: FusionCore,
-    streams: list[tuple[str, MessageBatch | RangeBatch]],
+    streams: list[tuple[str, MessageBatch]],
     predict_to_now: bool,
 ) -> SequenceOutput:
     """The reference: every event pushed in the core's order, sampled as the replay samples."""
-    events: list[tuple[tuple[int, int, int], str, SensorMessage | RangeReading]] = []
+    events: list[tuple[tuple[int, int, int], str, SensorMessage]] = []
     for name, b in streams:
         idx = core.stream_index(name)
         for i in range(len(b.stamps_ns)):
-            if isinstance(b, MessageBatch):
-                msg: SensorMessage | RangeReading = b.message(i)
-            else:
-                msg = RangeReading(
-                    int(b.stamps_ns[i]),
-                    float(b.range_m[i]),
-                    float(b.variance_m2[i]),
-                    int(b.beacon_id[i]),
-                    i,
-                )
+            msg = b.message(i)
             key = (msg.stamp_ns + core.time_offset_ns(name), idx, msg.seq)
             events.append((key, name, msg))
     events.sort(key=lambda e: e[0])
@@ -183,7 +192,7 @@ def _assert_same(a: FusionCore, b: FusionCore, fa: SequenceOutput, fb: SequenceO
 def test_sequence_equals_pushing_bit_for_bit(
     flt: object, predict_to_now: bool, gate: float | None
 ) -> None:
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(1))]
+    streams: list[tuple[str, MessageBatch]] = [*_batches(_events(1))]
     fast_core, ref_core = _imu_core(flt, gate=gate), _imu_core(flt, gate=gate)
     fast = fast_core.run_sequence(
         streams, output_period_ns=PERIOD_NS, predict_to_now=predict_to_now
@@ -202,7 +211,7 @@ def test_sequence_equals_pushing_bit_for_bit(
 
 
 def test_configured_noise_is_used() -> None:
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(2))]
+    streams: list[tuple[str, MessageBatch]] = [*_batches(_events(2))]
     fast_core = _imu_core(ExtendedKalmanFilter(), noise=True)
     ref_core = _imu_core(ExtendedKalmanFilter(), noise=True)
     fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
@@ -258,14 +267,14 @@ def test_ranges_and_twists_equal_pushing(flt: object, mode: str) -> None:
     r[17] = 40.0  # an outlier: gated (down-weighted with Huber)
     var = np.full(n, 0.05**2)
     var[22] = np.nan  # no variance and none configured: unusable
-    ranges = RangeBatch.build(t, r, var, beacon, pos)
+    ranges = _range_batch(t, r, var, beacon)
     odom = MessageBatch.build(
         MessageKind.TWIST2D,
         t[::2] + 7 * MS,
         np.column_stack([np.full(n // 2, 0.1), np.zeros(n // 2), np.zeros(n // 2)]),
         np.diag([1e-3, 1e-3, 1e-3]),
     )
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [("odom", odom), ("radio", ranges)]
+    streams: list[tuple[str, MessageBatch]] = [("odom", odom), ("radio", ranges)]
     fast_core, ref_core = _range_core(flt, mode), _range_core(flt, mode)
     fast = fast_core.run_sequence(streams, output_period_ns=PERIOD_NS, predict_to_now=True)
     assert fast is not None
@@ -283,7 +292,7 @@ def test_ranges_and_twists_equal_pushing(flt: object, mode: str) -> None:
 
 def test_a_fed_core_is_refused_and_left_untouched() -> None:
     batches = _batches(_events(4, n=50))
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*batches]
+    streams: list[tuple[str, MessageBatch]] = [*batches]
     core = _imu_core(ExtendedKalmanFilter())
     core.push(batches[0][0], batches[0][1].message(0))
     before = core.belief
@@ -319,7 +328,7 @@ def test_linear_kf_equals_pushing(predict_to_now: bool) -> None:
             _pose(t, 0.01 * i + rng.normal(0, 0.01), 0.5, float(rng.normal(0, 0.1)), 1e-3, seq=i)
         )
     events["q"][10] = _pose(events["q"][10].stamp_ns, 40.0, 0.5, 0.0, 1e-3, seq=10_000)  # gated
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(events)]
+    streams: list[tuple[str, MessageBatch]] = [*_batches(events)]
     fast_core, slow_core = _kf_core(), _kf_core()
     fast = fast_core.run_sequence(
         streams, output_period_ns=PERIOD_NS, predict_to_now=predict_to_now
@@ -330,7 +339,7 @@ def test_linear_kf_equals_pushing(predict_to_now: bool) -> None:
 
 def test_wrong_streams_are_errors() -> None:
     core = _imu_core(ExtendedKalmanFilter())
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [*_batches(_events(5, n=20))]
+    streams: list[tuple[str, MessageBatch]] = [*_batches(_events(5, n=20))]
     with pytest.raises(KeyError, match="unknown stream 'lidar'"):
         core.run_sequence(
             [("lidar", streams[0][1])], output_period_ns=PERIOD_NS, predict_to_now=True
@@ -392,7 +401,7 @@ def test_quaternion_model_with_the_error_state_reset_equals_pushing(flt: object)
         np.column_stack([rng.normal(0, 0.05, (k, 3)), q]),
         np.diag([1e-4, 1e-4, 1e-4, 1e-3, 1e-3, 1e-3]),
     )
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [
+    streams: list[tuple[str, MessageBatch]] = [
         ("imu#accel", a),
         ("imu#gyro", w),
         ("mocap", poses),
@@ -461,7 +470,7 @@ def test_differential_and_relative_poses_equal_pushing(
     t = T0 + np.arange(60, dtype=np.int64) * 20 * MS
     odom_t = t.copy()
     odom_t[30] = odom_t[29]  # two poses at one stamp: the second is unusable (dt = 0)
-    streams: list[tuple[str, MessageBatch | RangeBatch]] = [
+    streams: list[tuple[str, MessageBatch]] = [
         ("odom", _pose_batch(kind, odom_t - 3 * MS, rng)),
         ("slam", _pose_batch(kind, t + 5 * MS, rng)),
         ("wheels", _pose_batch(kind, t + 11 * MS, rng)),

@@ -11,17 +11,34 @@ import pytest
 from vind.config import load_config_text
 from vind.errors import ConfigError
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
-from vind.fusion import FusionCore, MeasurementStream, RangeReading, RangeStream
+from vind.fusion import FusionCore, MeasurementStream, RangeStream
 from vind.fusion.plan import build_fusion
-from vind.interop import RangeBatch
 from vind.models import Augmented, RangeMeasurement, Twist2DMeasurement, Unicycle2D
-from vind.msg import MessageBatch, MessageKind
+from vind.msg import MessageBatch, MessageKind, SensorMessage, sensor_message
 
 MS = 1_000_000
 SCALE, BIAS = 1.05, 0.3
 SIGMA_R = 0.1
 BEACONS = {1: (-30.0, -30.0), 2: (30.0, -30.0), 3: (30.0, 30.0), 4: (-30.0, 30.0)}
 CAL = ("radio.range_scale", "radio.range_bias_m")
+
+
+def _range_batch(t: np.ndarray, r: np.ndarray, var: np.ndarray, beacon: np.ndarray) -> MessageBatch:
+    """Ranges as a batch of ``Range`` messages (values: range, beacon id, no beacon position)."""
+    n = len(t)
+    values = np.full((n, 5), np.nan)
+    values[:, 0] = r
+    values[:, 1] = beacon
+    return MessageBatch.build(
+        MessageKind.RANGE, np.asarray(t, np.int64), values, np.asarray(var).reshape(n, 1, 1)
+    )
+
+
+def _range(t: int, r: float, var: float, beacon: int, seq: int = 0) -> SensorMessage:
+    """One ``Range`` message."""
+    return sensor_message(
+        MessageKind.RANGE, t, [r, beacon, math.nan, math.nan, math.nan], [[var]], seq=seq
+    )
 
 
 def _core(flt: object, x0: list[float], p_sigma: float, huber: bool = False) -> FusionCore:
@@ -42,7 +59,7 @@ def _core(flt: object, x0: list[float], p_sigma: float, huber: bool = False) -> 
 
 def _simulate(
     seed: int, moving: bool, duration_s: float = 300.0
-) -> tuple[list[float], list[tuple[str, MessageBatch | RangeBatch]]]:
+) -> tuple[list[float], list[tuple[str, MessageBatch]]]:
     """A robot on a circle of radius 15 m at 1 m/s (or standing at (5, -8)); odometry at 5 Hz,
     ranges to the four beacons in turn at 4 Hz."""
     rng = np.random.default_rng(seed)
@@ -59,9 +76,7 @@ def _simulate(
     d = np.array([math.dist(pose(t), BEACONS[int(b)]) for t, b in zip(t_r, beacon, strict=True)])
     r = SCALE * d + BIAS + rng.normal(0.0, SIGMA_R, t_r.size)
     r[::97] += 25.0  # multipath outliers
-    ranges = RangeBatch.build(
-        (t_r * 1e9).astype(np.int64), r, np.full(t_r.size, SIGMA_R**2), beacon, BEACONS
-    )
+    ranges = _range_batch((t_r * 1e9).astype(np.int64), r, np.full(t_r.size, SIGMA_R**2), beacon)
     t_o = np.arange(0.2, duration_s, 0.2)
     vals = np.column_stack(
         [
@@ -127,7 +142,7 @@ def test_huber_weight_is_exact() -> None:
     P0 = [0.01, 0.01, 0.01, 0.01, 0.01, 1e-4, 1e-2]
     stream = RangeStream("radio", "radio", {1: model}, 0.01, nis_gate=4.0, huber=True)
     core = FusionCore(ExtendedKalmanFilter(), mm, x0, P0, ranges=[stream])
-    core.push("radio", RangeReading(0, 12.0, math.nan, 1))
+    core.push("radio", _range(0, 12.0, math.nan, 1))
     flt = ExtendedKalmanFilter()
     prior = core._initial.belief
     first = flt.update(prior, model, [12.0], [[0.01]], nis_gate=4.0)

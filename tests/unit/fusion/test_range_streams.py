@@ -12,15 +12,33 @@ from vind.apps.replay import replay
 from vind.config import load_config_text
 from vind.errors import ConfigError, InteropError
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter
-from vind.fusion import FusionCore, MeasurementStream, Outcome, RangeReading, RangeStream
+from vind.fusion import FusionCore, MeasurementStream, Outcome, RangeStream
 from vind.fusion.plan import build_fusion
 from vind.interop import RangeBatch, Recording
 from vind.models import Cv2D, RangeMeasurement, Twist2DMeasurement, Unicycle2D
-from vind.msg import MessageBatch, MessageKind, sensor_message
+from vind.msg import MessageBatch, MessageKind, SensorMessage, sensor_message
 
 MS = 1_000_000
 BEACONS = {1: (0.0, 0.0), 2: (10.0, 0.0), 3: (0.0, 10.0)}
 ROBOT = np.array([3.0, 4.0])
+
+
+def _range_batch(t: np.ndarray, r: np.ndarray, var: np.ndarray, beacon: np.ndarray) -> MessageBatch:
+    """Ranges as a batch of ``Range`` messages (values: range, beacon id, no beacon position)."""
+    n = len(t)
+    values = np.full((n, 5), np.nan)
+    values[:, 0] = r
+    values[:, 1] = beacon
+    return MessageBatch.build(
+        MessageKind.RANGE, np.asarray(t, np.int64), values, np.asarray(var).reshape(n, 1, 1)
+    )
+
+
+def _range(t: int, r: float, var: float, beacon: int, seq: int = 0) -> SensorMessage:
+    """One ``Range`` message."""
+    return sensor_message(
+        MessageKind.RANGE, t, [r, beacon, math.nan, math.nan, math.nan], [[var]], seq=seq
+    )
 
 
 def _core(
@@ -48,7 +66,7 @@ def _core(
 
 def _readings(
     n: int, seed: int, scale: float = 1.0, bias_m: float = 0.0, sigma: float = 0.1
-) -> list[RangeReading]:
+) -> list[SensorMessage]:
     """Ranges from a robot standing at ROBOT, to the beacons in turn, at 10 Hz."""
     rng = np.random.default_rng(seed)
     out = []
@@ -56,7 +74,7 @@ def _readings(
         b = 1 + i % 3
         d = float(np.hypot(*(ROBOT - BEACONS[b])))
         r = scale * d + bias_m + float(rng.normal(0.0, sigma))
-        out.append(RangeReading(i * 100 * MS, r, sigma**2, b, i))
+        out.append(_range(i * 100 * MS, r, sigma**2, b, i))
     return out
 
 
@@ -92,7 +110,7 @@ def test_outlier_is_gated_and_changes_nothing() -> None:
         gated.push("radio", r)
         open_.push("radio", r)
     d = float(np.hypot(*(ROBOT - BEACONS[2])))
-    outlier = RangeReading(9_000 * MS, d + 5.0, 0.01, 2, 90)
+    outlier = _range(9_000 * MS, d + 5.0, 0.01, 2, 90)
     predicted = gated.belief_at(outlier.stamp_ns)
     assert gated.push("radio", outlier) is Outcome.GATED
     np.testing.assert_array_equal(gated.belief.x, predicted.x)  # the prediction, not updated
@@ -105,8 +123,8 @@ def test_outlier_is_gated_and_changes_nothing() -> None:
 
 def test_unknown_beacon_and_missing_variance_are_unusable() -> None:
     core = _core(variance=None)  # each reading's own variance
-    assert core.push("radio", RangeReading(0, 5.0, 0.01, 99, 0)) is Outcome.UNUSABLE
-    assert core.push("radio", RangeReading(MS, 5.0, math.nan, 1, 1)) is Outcome.UNUSABLE
+    assert core.push("radio", _range(0, 5.0, 0.01, 99, 0)) is Outcome.UNUSABLE
+    assert core.push("radio", _range(MS, 5.0, math.nan, 1, 1)) is Outcome.UNUSABLE
     assert core.stats["radio"].unusable == 2
     own, configured = _core(variance=None), _core(variance=0.1**2)
     for r in _readings(12, seed=4):  # σ² = 0.1² in every reading
@@ -135,7 +153,7 @@ def test_out_of_order_ranges_equal_in_order_bit_for_bit() -> None:
         twist = sensor_message(MessageKind.TWIST2D, t, [0.5, 0.0, 0.1], np.eye(3))
         events.append(("odom", twist))
         if i % 2:
-            events.append(("radio", RangeReading(t + 7 * MS, 5.0 + 0.01 * i, 0.04, 1 + i % 3, i)))
+            events.append(("radio", _range(t + 7 * MS, 5.0 + 0.01 * i, 0.04, 1 + i % 3, i)))
     in_order, shuffled = core(), core()
     for name, m in events:
         in_order.push(name, m)  # type: ignore[arg-type]
@@ -151,7 +169,7 @@ def test_out_of_order_ranges_equal_in_order_bit_for_bit() -> None:
 
 def test_time_offset_shifts_range_stamps() -> None:
     core = _core(offset_ns=50 * MS)
-    core.push("radio", RangeReading(100 * MS, 5.0, 0.01, 1, 0))
+    core.push("radio", _range(100 * MS, 5.0, 0.01, 1, 0))
     assert core.stamp_ns == 150 * MS
     assert core.missing_sensors(150 * MS) == []
     assert core.missing_sensors(150 * MS + 6_000 * MS) == ["radio"]
@@ -162,7 +180,7 @@ def test_observability_and_misuse() -> None:
     assert core.unobservable([]) == ["heading"]  # ranges give the position only
     assert core.unobservable(["radio"]) == ["heading", "position"]
     twist = sensor_message(MessageKind.TWIST2D, 0, [0.0, 0.0, 0.0], np.eye(3))
-    with pytest.raises(TypeError, match="takes a RangeReading, got SensorMessage"):
+    with pytest.raises(TypeError, match="takes Range messages, got a Twist2D"):
         core.push("radio", twist)
     mm, other = Cv2D(), Cv2D()
     with pytest.raises(ValueError, match="has no beacons"):
@@ -220,9 +238,15 @@ def _config(radio: str = _RADIO, extra: str = "") -> str:
 
 def test_range_sensor_builds_one_range_stream() -> None:
     plan = build_fusion(load_config_text(_config()), "ekf")
-    assert [b.stream for b in plan.bindings] == ["odom"]  # ranges are not on the wire
-    (binding,) = plan.range_bindings
-    assert (binding.stream, binding.sensor, binding.recording_topic) == ("radio", "radio", "sim")
+    odom, binding = plan.bindings  # the Range stream last, as the core orders its streams
+    assert odom.stream == "odom"
+    assert (binding.stream, binding.sensor, binding.kind, binding.topic) == (
+        "radio",
+        "radio",
+        MessageKind.RANGE,
+        "radio",
+    )
+    assert (binding.recording_topic, binding.recording_part) == ("sim", "range")
     (radio,) = plan.core.ranges
     assert sorted(radio.models) == [1, 2, 3]
     assert (radio.variance_m2, radio.scale, radio.bias_m, radio.nis_gate) == (0.04, 1.07, 0.3, 9.0)
