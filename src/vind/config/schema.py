@@ -94,6 +94,9 @@ QUATERNION_NORMALISE_TOL = 1e-6
 NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
 TOPIC_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*$"
 FRAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-/]*$"
+_DOTTED = r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*"
+#: A driver kind: a registered name, or ``module:callable`` (dotted module, dotted attribute).
+DRIVER_KIND_PATTERN = rf"^(?:[A-Za-z_][A-Za-z0-9_\-]*|{_DOTTED}:{_DOTTED})$"
 HOST_PATTERN = r"^[A-Za-z0-9]([A-Za-z0-9_\-.]*[A-Za-z0-9])?$"
 #: A beacon: a name, or a non-negative integer id (the ids range data sets give their beacons).
 BEACON_PATTERN = r"^([A-Za-z_][A-Za-z0-9_\-]*|[0-9]+)$"
@@ -411,8 +414,10 @@ class Topology(_Model):
 class DriverConfig(_Model):
     """The program that produces a sensor's data."""
 
-    kind: Name = Field(
-        description="Driver kind (sim_imu, sim_odometry, replay, ...); drivers register by kind.",
+    kind: Annotated[str, Strict(), StringConstraints(pattern=DRIVER_KIND_PATTERN)] = Field(
+        description="Driver kind: a registered kind (sim, replay, or one an installed package "
+        "declares in the entry point group vind.drivers), or module:callable naming a "
+        "DriverSpec or a driver factory.",
         json_schema_extra={"example": "sim_imu"},
     )
     options: Annotated[FrozenDict[Text, Any], AfterValidator(_freeze_any)] = Field(

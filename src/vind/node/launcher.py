@@ -18,7 +18,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +26,7 @@ from typing import Any
 from vind.config import VindConfig, load_config
 from vind.errors import ConfigError
 
-__all__ = ["Launcher", "NodeProcess", "SupervisorEvent", "main"]
+__all__ = ["Launcher", "NodeProcess", "SupervisorEvent", "child_environment", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,22 @@ log = logging.getLogger(__name__)
 BACKOFF_FIRST_S = 0.5
 BACKOFF_MAX_S = 8.0
 STABLE_AFTER_S = 10.0
+
+
+def child_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of a node process: this one's, with ``PYTHONPATH`` holding this
+    process's ``sys.path`` after the ``PYTHONPATH`` entries already set.
+
+    A child finds the plugins (entry points ``vind.drivers``, ``vind.readers``; ``module:callable``
+    drivers) through ``importlib.metadata`` and ``import`` on its own ``sys.path``; giving it the
+    parent's path makes it find what the parent finds, including directories the parent added
+    at run time (a test, a notebook, an application embedding the launcher).
+    """
+    env = dict(os.environ if environ is None else environ)
+    entries = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    entries += [p for p in sys.path if p and p not in entries]
+    env["PYTHONPATH"] = os.pathsep.join(entries)
+    return env
 
 
 @dataclass
@@ -148,7 +164,9 @@ class Launcher:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
             out = (self.log_dir / f"{np_.name}.log").open("ab")
-        np_.proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT)
+        np_.proc = subprocess.Popen(
+            np_.argv, stdout=out, stderr=subprocess.STDOUT, env=child_environment()
+        )
         if out is not subprocess.DEVNULL:
             out.close()
         np_.started_s = time.monotonic()
@@ -230,8 +248,9 @@ def run_single_process(
 ) -> dict[str, Any]:
     """Every node of the configuration in this process over inproc transport; returns the
     filter nodes by name."""
+    from vind.node.drivers import attach_drivers, make_driver
     from vind.node.node import InprocSystem
-    from vind.node.runtime import FilterNode, attach_drivers, make_driver
+    from vind.node.runtime import FilterNode
 
     filters: dict[str, Any] = {}
     with InprocSystem(ttl_s=config.directory.ttl_s, refresh_s=config.directory.refresh_s) as s:

@@ -1,4 +1,4 @@
-"""Live nodes from a configuration: filter nodes, sensor drivers, and a node process.
+"""Live nodes from a configuration: filter nodes and a node process.
 
 * :func:`node_options` maps the configuration's transport, directory and security sections
   onto the middleware's options.
@@ -8,53 +8,38 @@
   ``Estimate`` at the output rate (optionally predicted to now), per-sensor
   ``FilterDiagnostics`` every second, and listens for set-pose (``<topic>/set_pose``, Pose3D)
   and reset (``<topic>/reset``, a Header).
-* Drivers publish a sensor's data: ``sim`` (a :mod:`vind.sim` scenario's sensor, paced on the
-  wall clock) and ``replay`` (a recorded stream, at ``rate`` × real time). Other kinds plug in
-  with :func:`register_driver`.
-* :func:`run_node_process` is what each process of ``vind run`` executes.
+* :func:`run_node_process` is what each process of ``vind run`` executes: the drivers
+  (:mod:`vind.node.drivers`) and filter nodes the configuration places in one node.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from vind.config import Sensor, VindConfig
+from vind.config import VindConfig
 from vind.errors import ConfigError, VindError
 from vind.geometry import euler_zyx_from_quat
 from vind.msg import (
     Estimate,
     FilterDiagnostics,
     Header,
-    MessageBatch,
     MessageKind,
     SensorMessage,
-    kind_from_name,
 )
 from vind.node.build import FusionPlan, build_fusion
+from vind.node.drivers import attach_drivers, make_driver
 from vind.node.fusion import FusionCore, Outcome
 
-__all__ = [
-    "DRIVERS",
-    "Driver",
-    "FilterNode",
-    "ReplayDriver",
-    "SimDriver",
-    "attach_drivers",
-    "make_driver",
-    "node_options",
-    "register_driver",
-    "run_node_process",
-]
+__all__ = ["FilterNode", "node_options", "run_node_process"]
 
 log = logging.getLogger(__name__)
 
@@ -268,211 +253,6 @@ class FilterNode:
     def _on_reset(self, _header: Any) -> None:
         self.core.reset(self._x0, self._P0)
         log.info("%s: reset to its initial state", self.name)
-
-
-# --- drivers ------------------------------------------------------------------------------------
-
-
-class Driver(Protocol):
-    """Publishes one sensor's data on a node."""
-
-    def poll(self, now_ns: int) -> int:
-        """Publish what is due at ``now_ns``; returns how many messages were published."""
-        ...
-
-    @property
-    def done(self) -> bool:
-        """No more data to publish."""
-        ...
-
-
-#: ``factory(node, config, sensor, driver options, start_ns)`` → a driver publishing on ``node``;
-#: ``start_ns`` is the wall-clock time of the run's origin (shared by every process).
-DriverFactory = Callable[[Any, VindConfig, Sensor, Mapping[str, Any], int], Driver]
-DRIVERS: dict[str, DriverFactory] = {}
-
-
-def register_driver(kind: str, factory: DriverFactory) -> None:
-    """Plug in a driver kind (``parameters.sensors.<name>.driver.kind``)."""
-    DRIVERS[kind] = factory
-
-
-class _PacedDriver:
-    """Publishes time-ordered (topic, message) pairs when the wall clock reaches their stamp."""
-
-    def __init__(self, node: Any, sensor: Sensor, items: list[tuple[str, SensorMessage]]) -> None:
-        self.node = node
-        self.sensor = sensor
-        self._pubs = {}
-        for stream in sensor.streams:
-            self._pubs[stream.topic] = node.publisher(stream.topic, kind_from_name(stream.message))
-        self._items = items
-        self._i = 0
-        self.published = 0
-        # skip what is already past (a restarted driver resumes at the present)
-        now = node.clock.now_ns()
-        while self._i < len(items) and items[self._i][1].stamp_ns < now - 50_000_000:
-            self._i += 1
-
-    def poll(self, now_ns: int) -> int:
-        n = 0
-        items = self._items
-        while self._i < len(items) and items[self._i][1].stamp_ns <= now_ns:
-            topic, msg = items[self._i]
-            self._pubs[topic].publish(msg)
-            self._i += 1
-            n += 1
-        self.published += n
-        return n
-
-    @property
-    def done(self) -> bool:
-        return self._i >= len(self._items)
-
-
-def _shifted(msg: SensorMessage, offset_ns: int) -> SensorMessage:
-    return SensorMessage(
-        msg.kind,
-        msg.stamp_ns + offset_ns,
-        msg.values,
-        msg.covariance,
-        msg.mask,
-        msg.frame_id,
-        msg.source_id,
-        msg.seq,
-        msg.clock,
-    )
-
-
-def _stream_topic(sensor: Sensor, kind: MessageKind) -> str | None:
-    for s in sensor.streams:
-        if kind_from_name(s.message) is kind:
-            return s.topic
-    return None
-
-
-class SimDriver(_PacedDriver):
-    """A simulated sensor of a :mod:`vind.sim` scenario, published in real time.
-
-    Options: ``scenario`` (``pioneer_paper``), ``sensor`` (the scenario's sensor name; default
-    the configured sensor's name), ``seed`` (0), ``duration_s`` (120). Every process simulates
-    the same seeded run, so sensors in different processes see one trajectory; sim time 0 is
-    ``start_ns`` on the wall clock (given by the launcher).
-    """
-
-    def __init__(
-        self, node: Any, sensor: Sensor, options: Mapping[str, Any], start_ns: int
-    ) -> None:
-        from vind.sim import scenarios
-        from vind.sim.recording import simulate
-
-        name = str(options.get("scenario", "pioneer_paper"))
-        factory = getattr(scenarios, f"{name}_scenario", None) or getattr(scenarios, name, None)
-        if factory is None:
-            raise ConfigError(
-                f"sensors.{sensor.name}.driver.options.scenario: unknown scenario {name!r}"
-            )
-        duration = float(options.get("duration_s", 120.0))
-        scenario = factory(duration)
-        source = str(options.get("sensor", sensor.name))
-        names = [s.name for s in scenario.sensors]
-        if source not in names:
-            raise ConfigError(
-                f"sensors.{sensor.name}.driver.options.sensor: scenario {name} has no sensor "
-                f"{source!r} (it has {', '.join(sorted(names))})"
-            )
-        # simulate only this sensor: each sensor draws from its own seeded generator, so its
-        # data equal those of the whole scenario's run (other processes simulate the others)
-        only = tuple(s for s in scenario.sensors if s.name == source)
-        sim = simulate(
-            dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
-        )
-        items: list[tuple[str, SensorMessage]] = []
-        for m in sim.streams[source]:
-            topic = _stream_topic(sensor, m.kind)
-            if topic is None:
-                continue
-            if sensor.message != "imu" and kind_from_name(sensor.message) is not m.kind:
-                continue
-            items.append((topic, _shifted(m, start_ns)))
-        if not items:
-            raise ConfigError(
-                f"sensors.{sensor.name}: the simulated {source!r} publishes none of "
-                f"{', '.join(s.message for s in sensor.streams)}"
-            )
-        super().__init__(node, sensor, items)
-
-
-class ReplayDriver(_PacedDriver):
-    """A recorded stream published at ``rate`` × real time (options: ``file``, ``topic``,
-    ``part``, ``rate`` (1.0)); the recording's first stamp is mapped to ``start_ns``."""
-
-    def __init__(
-        self, node: Any, sensor: Sensor, options: Mapping[str, Any], start_ns: int
-    ) -> None:
-        from vind.interop import open_recording
-
-        if "file" not in options:
-            raise ConfigError(f"sensors.{sensor.name}.driver.options.file: expected a recording")
-        rec = open_recording(str(options["file"]))
-        rate = float(options.get("rate", 1.0))
-        if not rate > 0:
-            raise ConfigError(f"sensors.{sensor.name}.driver.options.rate: expected > 0")
-        topic = str(options.get("topic", sensor.topic))
-        t0 = rec.start_ns
-        items: list[tuple[str, SensorMessage]] = []
-        for stream in sensor.streams:
-            kind = kind_from_name(stream.message)
-            part = (
-                ("gyro" if stream.topic.endswith("/gyro") else "accel")
-                if sensor.message == "imu"
-                else str(
-                    options.get(
-                        "part", {"Pose": "pose", "Twist": "twist"}.get(kind.value[:-2], "accel")
-                    )
-                )
-            )
-            batch: MessageBatch = rec.stream(f"{topic}#{part}")
-            for i in range(len(batch)):
-                m = batch.message(i)
-                stamp = start_ns + round((m.stamp_ns - t0) / rate)
-                items.append((stream.topic, _shifted(m, stamp - m.stamp_ns)))
-        items.sort(key=lambda tm: tm[1].stamp_ns)
-        super().__init__(node, sensor, items)
-
-
-register_driver("sim", lambda node, _cfg, s, opts, start: SimDriver(node, s, opts, start))
-register_driver("replay", lambda node, _cfg, s, opts, start: ReplayDriver(node, s, opts, start))
-
-
-def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:
-    """The driver of a configured sensor."""
-    if sensor.message == "Range":
-        raise ConfigError(
-            f"sensors.{sensor.name}: a Range sensor has no live driver (ranges have no wire "
-            "message); give it a trilateration producer to publish positions instead"
-        )
-    kind = sensor.params.driver.kind
-    factory = DRIVERS.get(kind)
-    if factory is None:
-        raise ConfigError(
-            f"sensors.{sensor.name}.driver.kind: no driver {kind!r} on this machine; known: "
-            + ", ".join(sorted(DRIVERS))
-        )
-    return factory(node, config, sensor, sensor.params.driver.options, start_ns)
-
-
-def attach_drivers(node: Any, drivers: list[Driver], period_s: float = 0.002) -> None:
-    """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due)."""
-    if not drivers:
-        return
-
-    def pump() -> None:
-        now = node.clock.now_ns()
-        for d in drivers:
-            d.poll(now)
-
-    node.timer(period_s, pump)
 
 
 # --- one node process ---------------------------------------------------------------------------

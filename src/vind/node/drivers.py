@@ -1,0 +1,447 @@
+"""Sensor drivers: what publishes a sensor's data on a node, and the registry of driver kinds.
+
+A driver kind is a :class:`DriverSpec`: its name (the ``driver.kind`` of a sensor in the
+configuration), a one-line description, the options it takes (``driver.options``) and the
+factory that builds it. Kinds come from three places, looked up in this order:
+
+1. the built-in kinds, ``sim`` (a :mod:`vind.sim` scenario's sensor, paced on the wall clock)
+   and ``replay`` (a recorded stream at ``rate`` × real time), and any kind registered in this
+   process with :func:`register_driver`;
+2. the Python entry point group ``vind.drivers``: an installed distribution declares
+   ``<kind> = <module>:<DriverSpec object>``. Every process ``vind run`` starts looks the group
+   up itself (the launcher gives its children the parent's ``sys.path``, so a plugin installed in
+   the environment or put on ``PYTHONPATH`` is found in each of them);
+3. a ``module:callable`` kind, imported when the sensor starts: the callable is either a
+   :class:`DriverSpec` or a :data:`DriverFactory` (whose options are then not checked here).
+
+Dependency direction: this module imports :mod:`vind.sim` (lazily, when a ``sim`` driver
+starts); :mod:`vind.sim` is a lower layer (a source of data) and imports nothing from
+:mod:`vind.node`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import logging
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from importlib import metadata
+from typing import Any, Protocol
+
+from vind.config import Sensor, VindConfig
+from vind.errors import ConfigError
+from vind.msg import MessageBatch, MessageKind, SensorMessage, kind_from_name
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "REPLAY",
+    "SIM",
+    "Driver",
+    "DriverFactory",
+    "DriverParameter",
+    "DriverSpec",
+    "PacedDriver",
+    "ReplayDriver",
+    "SimDriver",
+    "attach_drivers",
+    "driver_spec",
+    "driver_specs",
+    "make_driver",
+    "register_driver",
+]
+
+log = logging.getLogger(__name__)
+
+#: The entry point group third-party drivers register in.
+ENTRY_POINT_GROUP = "vind.drivers"
+
+
+class Driver(Protocol):
+    """Publishes one sensor's data on a node."""
+
+    def poll(self, now_ns: int) -> int:
+        """Publish what is due at ``now_ns``; returns how many messages were published."""
+        ...
+
+    @property
+    def done(self) -> bool:
+        """No more data to publish."""
+        ...
+
+
+#: ``factory(node, config, sensor, driver options, start_ns)`` → a driver publishing on ``node``;
+#: ``start_ns`` is the wall-clock time of the run's origin (shared by every process).
+DriverFactory = Callable[[Any, VindConfig, Sensor, Mapping[str, Any], int], Driver]
+
+
+@dataclass(frozen=True)
+class DriverParameter:
+    """One option of a driver kind (a key of ``driver.options``).
+
+    Attributes:
+        name: the option's key.
+        description: what it sets, with its unit.
+        default: the value used when the option is absent (ignored if ``required``).
+        required: the option must be given.
+    """
+
+    name: str
+    description: str
+    default: Any = None
+    required: bool = False
+
+
+@dataclass(frozen=True)
+class DriverSpec:
+    """A driver kind.
+
+    Attributes:
+        name: the kind, as a configuration names it (``driver.kind``).
+        description: one line saying what the driver publishes.
+        parameters: the options it takes; ``None`` = free-form (the factory checks them).
+        factory: builds the driver (see :data:`DriverFactory`).
+    """
+
+    name: str
+    description: str
+    parameters: tuple[DriverParameter, ...] | None
+    factory: DriverFactory
+
+    def check_options(self, sensor: str, options: Mapping[str, Any]) -> None:
+        """Raise ``ConfigError`` for an option this kind does not take or a missing required
+        one (``sensor`` names the sensor in the message)."""
+        if self.parameters is None:
+            return
+        known = {p.name for p in self.parameters}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ConfigError(
+                f"sensors.{sensor}.driver.options: driver {self.name!r} takes no option "
+                f"{', '.join(map(repr, unknown))}; its options: "
+                + (", ".join(sorted(known)) or "none")
+            )
+        for p in self.parameters:
+            if p.required and p.name not in options:
+                raise ConfigError(
+                    f"sensors.{sensor}.driver.options.{p.name}: required by driver "
+                    f"{self.name!r} ({p.description})"
+                )
+
+    def describe(self) -> str:
+        """``name: description`` and one line per option, for help texts."""
+        lines = [f"{self.name}: {self.description}"]
+        for p in self.parameters or ():
+            default = " (required)" if p.required else f" (default {p.default!r})"
+            lines.append(f"  {p.name}: {p.description}{default}")
+        if self.parameters is None:
+            lines.append("  options: free-form")
+        return "\n".join(lines)
+
+
+_REGISTERED: dict[str, DriverSpec] = {}
+# entry points of ``vind.drivers``: loaded once per process, on the first look-up that needs them
+_FROM_ENTRY_POINTS: dict[str, DriverSpec] = {}
+_ENTRY_POINT_ERRORS: dict[str, str] = {}
+_ENTRY_POINTS_LOADED: list[bool] = []
+
+
+def register_driver(spec: DriverSpec) -> None:
+    """Plug in a driver kind in this process (it replaces a kind of the same name).
+
+    For the processes ``vind run`` starts, declare the kind as an entry point of the group
+    ``vind.drivers`` instead, or name it ``module:callable`` in the configuration.
+    """
+    if not isinstance(spec, DriverSpec):
+        raise TypeError(f"register_driver: expected a DriverSpec, got {type(spec).__name__}")
+    if ":" in spec.name:
+        raise ValueError(f"register_driver: a kind has no ':' (got {spec.name!r})")
+    _REGISTERED[spec.name] = spec
+
+
+def _load_entry_points() -> None:
+    if _ENTRY_POINTS_LOADED:
+        return
+    _ENTRY_POINTS_LOADED.append(True)
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        where = f"entry point {ep.name} = {ep.value} (group {ENTRY_POINT_GROUP})"
+        try:
+            obj = ep.load()
+        except Exception as err:  # a broken plugin must not take every other driver down
+            _ENTRY_POINT_ERRORS[ep.name] = f"{where}: cannot load: {err}"
+            log.warning("%s: cannot load: %s", where, err)
+            continue
+        if not isinstance(obj, DriverSpec) or obj.name != ep.name:
+            _ENTRY_POINT_ERRORS[ep.name] = (
+                f"{where}: expected a DriverSpec named {ep.name!r}, got {obj!r}"
+            )
+            log.warning("%s", _ENTRY_POINT_ERRORS[ep.name])
+            continue
+        _FROM_ENTRY_POINTS.setdefault(ep.name, obj)
+
+
+def driver_specs() -> dict[str, DriverSpec]:
+    """Every driver kind known in this process (built in, registered, entry points), by name."""
+    _load_entry_points()
+    return {**_FROM_ENTRY_POINTS, **_REGISTERED}
+
+
+def _from_callable(kind: str, where: str) -> DriverSpec:
+    module_name, _, attr = kind.partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ConfigError(f"{where}: cannot import {module_name!r}: {err}") from err
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ConfigError(f"{where}: module {module_name!r} has no {attr!r}") from None
+    if isinstance(obj, DriverSpec):
+        return obj
+    if not callable(obj):
+        raise ConfigError(f"{where}: {kind} is neither a DriverSpec nor a driver factory")
+    doc = (obj.__doc__ or "").strip().splitlines()
+    return DriverSpec(kind, doc[0] if doc else f"the driver factory {kind}", None, obj)
+
+
+def driver_spec(kind: str, *, where: str = "driver.kind") -> DriverSpec:
+    """The driver kind ``kind`` (a registered name or ``module:callable``).
+
+    Raises:
+        ConfigError: unknown kind (listing the known ones), or a ``module:callable`` that does
+            not import.
+    """
+    if ":" in kind:
+        return _from_callable(kind, where)
+    spec = _REGISTERED.get(kind)
+    if spec is not None:
+        return spec
+    specs = driver_specs()
+    if kind in specs:
+        return specs[kind]
+    if kind in _ENTRY_POINT_ERRORS:
+        raise ConfigError(f"{where}: {_ENTRY_POINT_ERRORS[kind]}")
+    raise ConfigError(
+        f"{where}: no driver {kind!r} on this machine; registered kinds: "
+        + "; ".join(f"{s.name} ({s.description})" for s in sorted(specs.values(), key=_name))
+        + f" (or name a factory as module:callable, or install one in the entry point group "
+        f"{ENTRY_POINT_GROUP})"
+    )
+
+
+def _name(spec: DriverSpec) -> str:
+    return spec.name
+
+
+def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:
+    """The driver of a configured sensor, publishing on ``node``."""
+    if sensor.message == "Range":
+        raise ConfigError(
+            f"sensors.{sensor.name}: a Range sensor has no live driver (ranges have no wire "
+            "message); give it a trilateration producer to publish positions instead"
+        )
+    options = sensor.params.driver.options
+    spec = driver_spec(sensor.params.driver.kind, where=f"sensors.{sensor.name}.driver.kind")
+    spec.check_options(sensor.name, options)
+    return spec.factory(node, config, sensor, options, start_ns)
+
+
+def attach_drivers(node: Any, drivers: Iterable[Driver], period_s: float = 0.002) -> None:
+    """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due)."""
+    due = list(drivers)
+    if not due:
+        return
+
+    def pump() -> None:
+        now = node.clock.now_ns()
+        for d in due:
+            d.poll(now)
+
+    node.timer(period_s, pump)
+
+
+# --- the built-in drivers -----------------------------------------------------------------------
+
+
+class PacedDriver:
+    """Publishes time-ordered (topic, message) pairs when the wall clock reaches their stamp.
+
+    The base of drivers whose data are known ahead (simulated, recorded): build the items, and
+    the node's timer (:func:`attach_drivers`) publishes each when it is due.
+
+    Args:
+        node: the node to publish on.
+        sensor: the configured sensor (one publisher per stream topic).
+        items: (topic, message) pairs sorted by stamp.
+    """
+
+    def __init__(self, node: Any, sensor: Sensor, items: list[tuple[str, SensorMessage]]) -> None:
+        self.node = node
+        self.sensor = sensor
+        self._pubs = {}
+        for stream in sensor.streams:
+            self._pubs[stream.topic] = node.publisher(stream.topic, kind_from_name(stream.message))
+        self._items = items
+        self._i = 0
+        self.published = 0
+        # skip what is already past (a restarted driver resumes at the present)
+        now = node.clock.now_ns()
+        while self._i < len(items) and items[self._i][1].stamp_ns < now - 50_000_000:
+            self._i += 1
+
+    def poll(self, now_ns: int) -> int:
+        n = 0
+        items = self._items
+        while self._i < len(items) and items[self._i][1].stamp_ns <= now_ns:
+            topic, msg = items[self._i]
+            self._pubs[topic].publish(msg)
+            self._i += 1
+            n += 1
+        self.published += n
+        return n
+
+    @property
+    def done(self) -> bool:
+        return self._i >= len(self._items)
+
+
+def _shifted(msg: SensorMessage, offset_ns: int) -> SensorMessage:
+    return SensorMessage(
+        msg.kind,
+        msg.stamp_ns + offset_ns,
+        msg.values,
+        msg.covariance,
+        msg.mask,
+        msg.frame_id,
+        msg.source_id,
+        msg.seq,
+        msg.clock,
+    )
+
+
+def _stream_topic(sensor: Sensor, kind: MessageKind) -> str | None:
+    for s in sensor.streams:
+        if kind_from_name(s.message) is kind:
+            return s.topic
+    return None
+
+
+class SimDriver(PacedDriver):
+    """A simulated sensor of a :mod:`vind.sim` scenario, published in real time.
+
+    Options: see :data:`SIM`. Every process simulates the same seeded run, so sensors in
+    different processes see one trajectory; sim time 0 is ``start_ns`` on the wall clock (given
+    by the launcher).
+    """
+
+    def __init__(
+        self, node: Any, sensor: Sensor, options: Mapping[str, Any], start_ns: int
+    ) -> None:
+        from vind.sim import scenarios, simulate
+
+        name = str(options.get("scenario", "pioneer_paper"))
+        factory = getattr(scenarios, f"{name}_scenario", None) or getattr(scenarios, name, None)
+        if factory is None:
+            raise ConfigError(
+                f"sensors.{sensor.name}.driver.options.scenario: unknown scenario {name!r}"
+            )
+        duration = float(options.get("duration_s", 120.0))
+        scenario = factory(duration)
+        source = str(options.get("sensor", sensor.name))
+        names = [s.name for s in scenario.sensors]
+        if source not in names:
+            raise ConfigError(
+                f"sensors.{sensor.name}.driver.options.sensor: scenario {name} has no sensor "
+                f"{source!r} (it has {', '.join(sorted(names))})"
+            )
+        # simulate only this sensor: each sensor draws from its own seeded generator, so its
+        # data equal those of the whole scenario's run (other processes simulate the others)
+        only = tuple(s for s in scenario.sensors if s.name == source)
+        sim = simulate(
+            dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
+        )
+        items: list[tuple[str, SensorMessage]] = []
+        for m in sim.streams[source]:
+            topic = _stream_topic(sensor, m.kind)
+            if topic is None:
+                continue
+            if sensor.message != "imu" and kind_from_name(sensor.message) is not m.kind:
+                continue
+            items.append((topic, _shifted(m, start_ns)))
+        if not items:
+            raise ConfigError(
+                f"sensors.{sensor.name}: the simulated {source!r} publishes none of "
+                f"{', '.join(s.message for s in sensor.streams)}"
+            )
+        super().__init__(node, sensor, items)
+
+
+class ReplayDriver(PacedDriver):
+    """A recorded stream published at ``rate`` × real time; the recording's first stamp is
+    mapped to ``start_ns``. Options: see :data:`REPLAY`."""
+
+    def __init__(
+        self, node: Any, sensor: Sensor, options: Mapping[str, Any], start_ns: int
+    ) -> None:
+        from vind.interop import open_recording
+
+        if "file" not in options:
+            raise ConfigError(f"sensors.{sensor.name}.driver.options.file: expected a recording")
+        rec = open_recording(str(options["file"]))
+        rate = float(options.get("rate", 1.0))
+        if not rate > 0:
+            raise ConfigError(f"sensors.{sensor.name}.driver.options.rate: expected > 0")
+        topic = str(options.get("topic", sensor.topic))
+        t0 = rec.start_ns
+        items: list[tuple[str, SensorMessage]] = []
+        for stream in sensor.streams:
+            kind = kind_from_name(stream.message)
+            part = (
+                ("gyro" if stream.topic.endswith("/gyro") else "accel")
+                if sensor.message == "imu"
+                else str(
+                    options.get(
+                        "part", {"Pose": "pose", "Twist": "twist"}.get(kind.value[:-2], "accel")
+                    )
+                )
+            )
+            batch: MessageBatch = rec.stream(f"{topic}#{part}")
+            for i in range(len(batch)):
+                m = batch.message(i)
+                stamp = start_ns + round((m.stamp_ns - t0) / rate)
+                items.append((stream.topic, _shifted(m, stamp - m.stamp_ns)))
+        items.sort(key=lambda tm: tm[1].stamp_ns)
+        super().__init__(node, sensor, items)
+
+
+#: The ``sim`` driver kind.
+SIM = DriverSpec(
+    "sim",
+    "a sensor of a vind.sim scenario, simulated and published in real time",
+    (
+        DriverParameter("scenario", "the vind.sim scenario", "pioneer_paper"),
+        DriverParameter("sensor", "the scenario's sensor (default: the configured sensor's name)"),
+        DriverParameter("seed", "the simulation's seed (the same in every process)", 0),
+        DriverParameter("duration_s", "the simulated run's length [s]", 120.0),
+    ),
+    lambda node, _config, sensor, options, start_ns: SimDriver(node, sensor, options, start_ns),
+)
+
+#: The ``replay`` driver kind.
+REPLAY = DriverSpec(
+    "replay",
+    "a recorded stream published at rate x real time",
+    (
+        # ``vind replay`` binds sensors to a recording given on its command line, so a replay
+        # driver's configuration may leave ``file`` out; ``vind run`` then refuses it (below)
+        DriverParameter("file", "the recording (any format vind.interop reads)"),
+        DriverParameter("topic", "the recording's source (default: the sensor's topic)"),
+        DriverParameter("part", "the stream's part: pose, twist, accel, orientation, ..."),
+        DriverParameter("rate", "playback speed, x real time", 1.0),
+    ),
+    lambda node, _config, sensor, options, start_ns: ReplayDriver(node, sensor, options, start_ns),
+)
+
+register_driver(SIM)
+register_driver(REPLAY)
