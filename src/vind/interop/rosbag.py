@@ -1,10 +1,11 @@
 """ROS 1 and ROS 2 bags, read with the ``rosbags`` library (no ROS install needed).
 
-Supported message types: ``sensor_msgs/Imu``, ``nav_msgs/Odometry``,
-``geometry_msgs/{Pose,Twist,Accel}WithCovarianceStamped``, ``geometry_msgs/PoseStamped``,
-``sensor_msgs/NavSatFix``. ROS 1 messages of these types are decoded in bulk with numpy
-(their serialisation is a fixed layout once the frame ids are known), which makes a 400 s bag a
-matter of milliseconds after decompression; anything else goes through rosbags' deserialiser.
+Supported message types: those of :data:`ROS_CONVERSIONS`, one table giving, per ROS type, the
+streams that come out, the fields read and the covariance handling (``sensor_msgs/Imu``,
+``nav_msgs/Odometry``, ``geometry_msgs/{Pose,Twist,Accel}WithCovarianceStamped``,
+``geometry_msgs/PoseStamped``, ``sensor_msgs/NavSatFix``). ROS 1 messages of these types are
+decoded in bulk with numpy (their serialisation is a fixed layout once the frame ids are known);
+ROS 2 messages go through rosbags' deserialiser and are flattened into the same layout.
 
 Conversions (ROS order and conventions are kept: covariance order, frames, stamps from the
 header): quaternions become (w, x, y, z); a covariance whose first element is −1 ("not
@@ -16,8 +17,10 @@ from __future__ import annotations
 
 import struct
 from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,17 +29,7 @@ from vind.errors import InteropError
 from vind.interop.recording import GnssBatch, Recording
 from vind.msg import MessageBatch, MessageKind
 
-__all__ = ["SUPPORTED_TYPES", "accepts", "read_bag"]
-
-SUPPORTED_TYPES = (
-    "sensor_msgs/msg/Imu",
-    "nav_msgs/msg/Odometry",
-    "geometry_msgs/msg/PoseWithCovarianceStamped",
-    "geometry_msgs/msg/TwistWithCovarianceStamped",
-    "geometry_msgs/msg/AccelWithCovarianceStamped",
-    "geometry_msgs/msg/PoseStamped",
-    "sensor_msgs/msg/NavSatFix",
-)
+__all__ = ["ROS_CONVERSIONS", "SUPPORTED_TYPES", "RosConversion", "accepts", "read_bag"]
 
 _ANGULAR = 0b111000
 _LINEAR = 0b000111
@@ -181,6 +174,179 @@ def _gnss(
     )
 
 
+# --- the conversion table -------------------------------------------------------------------------
+
+
+class _Columns(NamedTuple):
+    """One topic's messages, decoded into columns (by the ROS 1 bulk decoder or the generic
+    path): stamps from the headers, the float64 bodies in the layout of the type's
+    :attr:`RosConversion.body`, the first message's frame ids, the NavSatFix status."""
+
+    topic: str
+    t: NDArray[np.int64]
+    body: NDArray[np.float64]
+    frame: str
+    child: str
+    status: NDArray[np.int64]
+
+
+def _from_imu(c: _Columns, rec: Recording) -> None:
+    rec.streams.update(_imu_streams(c.topic, c.t, c.body, c.frame))
+
+
+def _from_odometry(c: _Columns, rec: Recording) -> None:
+    rec.streams[f"{c.topic}#pose"] = _pose_batch(
+        c.t, c.body[:, 0:7], c.body[:, 7:43], c.frame, c.topic
+    )
+    rec.streams[f"{c.topic}#twist"] = _vec6_batch(
+        MessageKind.TWIST3D, c.t, c.body[:, 43:49], c.body[:, 49:85], c.child or c.frame, c.topic
+    )
+
+
+def _from_pose_with_covariance(c: _Columns, rec: Recording) -> None:
+    rec.streams[f"{c.topic}#pose"] = _pose_batch(
+        c.t, c.body[:, 0:7], c.body[:, 7:43], c.frame, c.topic
+    )
+
+
+def _from_pose(c: _Columns, rec: Recording) -> None:
+    rec.streams[f"{c.topic}#pose"] = _pose_batch(c.t, c.body[:, 0:7], None, c.frame, c.topic)
+
+
+def _from_twist_with_covariance(c: _Columns, rec: Recording) -> None:
+    rec.streams[f"{c.topic}#twist"] = _vec6_batch(
+        MessageKind.TWIST3D, c.t, c.body[:, 0:6], c.body[:, 6:42], c.frame, c.topic
+    )
+
+
+def _from_accel_with_covariance(c: _Columns, rec: Recording) -> None:
+    rec.streams[f"{c.topic}#accel"] = _vec6_batch(
+        MessageKind.ACCEL3D, c.t, c.body[:, 0:6], c.body[:, 6:42], c.frame, c.topic
+    )
+
+
+def _from_navsatfix(c: _Columns, rec: Recording) -> None:
+    rec.gnss[c.topic] = _gnss(c.t, c.status, c.body, c.frame)
+
+
+@dataclass(frozen=True)
+class RosConversion:
+    """How one ROS message type becomes streams of a :class:`Recording`.
+
+    Attributes:
+        ros_type: the type in rosbags' normalised form (``pkg/msg/Type``).
+        streams: (stream suffix, what it is) of what comes out: the stream of topic ``/t`` with
+            suffix ``pose`` is ``/t#pose``; ``""`` is a GNSS batch named after the topic.
+        covariance: how the ROS covariances become Vind's.
+        body: the message's fields after the header, flattened in this order into one float64
+            row (``a.b.xyz``: the x, y, z of a vector; ``a.b``: a number or an array). In ROS 1
+            this is the message's serialisation after the header (and ``ros1_prefix``), which
+            the bulk decoder reads as it is.
+        body_size: the row's length (float64 values).
+        convert: builds the streams from the decoded columns.
+        ros1_prefix: what the serialisation holds between the header and the body:
+            ``child_frame_id`` (a string, Odometry), ``navsat_status`` (int8 status, uint16
+            service; NavSatFix, whose trailing covariance type is not read) or nothing.
+    """
+
+    ros_type: str
+    streams: tuple[tuple[str, str], ...]
+    covariance: str
+    body: tuple[str, ...]
+    body_size: int
+    convert: Callable[[_Columns, Recording], None]
+    ros1_prefix: Literal["", "child_frame_id", "navsat_status"] = ""
+
+
+_MASKED = "a covariance whose first element is -1 masks its part out; others are kept (symmetrised)"
+
+#: ROS message type -> its conversion. Adding a type is one entry here and its converter.
+ROS_CONVERSIONS: dict[str, RosConversion] = {
+    c.ros_type: c
+    for c in (
+        RosConversion(
+            "sensor_msgs/msg/Imu",
+            (
+                ("gyro", "Twist3D, angular part"),
+                ("accel", "Accel3D, linear part (specific force)"),
+                ("orientation", "Pose3D, orientation part, when it is a unit quaternion"),
+            ),
+            _MASKED + "; each part's 3x3 block goes on its diagonal block of the 6x6",
+            (
+                "orientation.xyzw",
+                "orientation_covariance",
+                "angular_velocity.xyz",
+                "angular_velocity_covariance",
+                "linear_acceleration.xyz",
+                "linear_acceleration_covariance",
+            ),
+            37,
+            _from_imu,
+        ),
+        RosConversion(
+            "nav_msgs/msg/Odometry",
+            (("pose", "Pose3D"), ("twist", "Twist3D in the child frame")),
+            _MASKED,
+            (
+                "pose.pose.position.xyz",
+                "pose.pose.orientation.xyzw",
+                "pose.covariance",
+                "twist.twist.linear.xyz",
+                "twist.twist.angular.xyz",
+                "twist.covariance",
+            ),
+            7 + 36 + 6 + 36,
+            _from_odometry,
+            "child_frame_id",
+        ),
+        RosConversion(
+            "geometry_msgs/msg/PoseWithCovarianceStamped",
+            (("pose", "Pose3D"),),
+            _MASKED,
+            ("pose.pose.position.xyz", "pose.pose.orientation.xyzw", "pose.covariance"),
+            7 + 36,
+            _from_pose_with_covariance,
+        ),
+        RosConversion(
+            "geometry_msgs/msg/TwistWithCovarianceStamped",
+            (("twist", "Twist3D"),),
+            _MASKED,
+            ("twist.twist.linear.xyz", "twist.twist.angular.xyz", "twist.covariance"),
+            6 + 36,
+            _from_twist_with_covariance,
+        ),
+        RosConversion(
+            "geometry_msgs/msg/AccelWithCovarianceStamped",
+            (("accel", "Accel3D"),),
+            _MASKED,
+            ("accel.accel.linear.xyz", "accel.accel.angular.xyz", "accel.covariance"),
+            6 + 36,
+            _from_accel_with_covariance,
+        ),
+        RosConversion(
+            "geometry_msgs/msg/PoseStamped",
+            (("pose", "Pose3D"),),
+            "none given: zero (the sensor's configured noise applies)",
+            ("pose.position.xyz", "pose.orientation.xyzw"),
+            7,
+            _from_pose,
+        ),
+        RosConversion(
+            "sensor_msgs/msg/NavSatFix",
+            (("", "GNSS fixes (latitude, longitude, altitude) for a producer"),),
+            "the 3x3 position covariance (east, north, up) as given, symmetrised",
+            ("latitude", "longitude", "altitude", "position_covariance"),
+            12,
+            _from_navsatfix,
+            "navsat_status",
+        ),
+    )
+}
+
+#: The ROS message types the reader converts.
+SUPPORTED_TYPES = tuple(ROS_CONVERSIONS)
+
+
 # --- ROS 1 bulk decoding -------------------------------------------------------------------------
 
 _U32 = struct.Struct("<I")
@@ -202,128 +368,71 @@ def _skip_string(raw: bytes, off: int) -> tuple[str, int]:
 
 def _ros1_bulk(
     topic: str, msgtype: str, raws: list[bytes], recv: list[int], rec: Recording
-) -> bool:
-    """Decode one topic's ROS 1 messages in bulk; False if the type has no bulk decoder."""
+) -> None:
+    """Decode one topic's ROS 1 messages in bulk into streams of ``rec``."""
+    conv = ROS_CONVERSIONS[msgtype]
     n = len(raws)
     stamps = np.empty(n, dtype=np.int64)
     bodies: list[bytes] = []
     frame = ""
     child = ""
     status = np.zeros(n, dtype=np.int64)
+    size = conv.body_size * 8
     for i, raw in enumerate(raws):
         stamps[i], frame, off = _ros1_header(raw)
-        if msgtype == "nav_msgs/msg/Odometry":
+        if conv.ros1_prefix == "child_frame_id":
             child, off = _skip_string(raw, off)
-        elif msgtype == "sensor_msgs/msg/NavSatFix":
+        elif conv.ros1_prefix == "navsat_status":
             status[i] = struct.unpack_from("<b", raw, off)[0]
             off += 3  # int8 status, uint16 service
-            bodies.append(raw[off : off + 96])  # lat lon alt + 9 covariance
+            bodies.append(raw[off : off + size])  # the trailing covariance type is not read
             continue
         bodies.append(raw[off:])
     sizes = {len(b) for b in bodies}
-    expected = {
-        "sensor_msgs/msg/Imu": 37 * 8,
-        "nav_msgs/msg/Odometry": (7 + 36 + 6 + 36) * 8,
-        "geometry_msgs/msg/PoseWithCovarianceStamped": (7 + 36) * 8,
-        "geometry_msgs/msg/TwistWithCovarianceStamped": (6 + 36) * 8,
-        "geometry_msgs/msg/AccelWithCovarianceStamped": (6 + 36) * 8,
-        "geometry_msgs/msg/PoseStamped": 7 * 8,
-        "sensor_msgs/msg/NavSatFix": 12 * 8,
-    }.get(msgtype)
-    if expected is None or n == 0:
-        return False
-    if sizes != {expected}:
+    if sizes != {size}:
         raise InteropError(
-            f"{rec.source}: topic {topic} ({msgtype}): expected message bodies of {expected} "
+            f"{rec.source}: topic {topic} ({msgtype}): expected message bodies of {size} "
             f"bytes after the header, got sizes {sorted(sizes)}"
         )
     body = np.frombuffer(b"".join(bodies), dtype="<f8").reshape(n, -1)
-    _store(topic, msgtype, stamps, body, frame, child, status, rec)
+    conv.convert(_Columns(topic, stamps, body, frame, child, status), rec)
     rec.receive_stamps_ns[topic] = np.asarray(recv, dtype=np.int64)
-    return True
-
-
-def _store(
-    topic: str,
-    msgtype: str,
-    t: NDArray[np.int64],
-    body: NDArray[np.float64],
-    frame: str,
-    child: str,
-    status: NDArray[np.int64],
-    rec: Recording,
-) -> None:
-    """Turn decoded columns into streams of the recording."""
-    if msgtype == "sensor_msgs/msg/Imu":
-        rec.streams.update(_imu_streams(topic, t, body, frame))
-    elif msgtype == "nav_msgs/msg/Odometry":
-        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], body[:, 7:43], frame, topic)
-        rec.streams[f"{topic}#twist"] = _vec6_batch(
-            MessageKind.TWIST3D, t, body[:, 43:49], body[:, 49:85], child or frame, topic
-        )
-    elif msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
-        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], body[:, 7:43], frame, topic)
-    elif msgtype == "geometry_msgs/msg/PoseStamped":
-        rec.streams[f"{topic}#pose"] = _pose_batch(t, body[:, 0:7], None, frame, topic)
-    elif msgtype == "geometry_msgs/msg/TwistWithCovarianceStamped":
-        rec.streams[f"{topic}#twist"] = _vec6_batch(
-            MessageKind.TWIST3D, t, body[:, 0:6], body[:, 6:42], frame, topic
-        )
-    elif msgtype == "geometry_msgs/msg/AccelWithCovarianceStamped":
-        rec.streams[f"{topic}#accel"] = _vec6_batch(
-            MessageKind.ACCEL3D, t, body[:, 0:6], body[:, 6:42], frame, topic
-        )
-    elif msgtype == "sensor_msgs/msg/NavSatFix":
-        rec.gnss[topic] = _gnss(t, status, body, frame)
 
 
 # --- generic path (ROS 2, or anything rosbags can deserialise) -----------------------------------
 
 
-def _f(obj: Any, *names: str) -> list[float]:
-    return [float(getattr(obj, n)) for n in names]
+def _field(obj: Any, path: str) -> Any:
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
 
 
-def _flatten(msgtype: str, m: Any) -> tuple[int, str, str, int, list[float]]:
+def _values(m: Any, path: str) -> list[float]:
+    """The float64 values of one body field of a deserialised message: ``a.b.xyz`` (or
+    ``.xyzw``) reads the named components of a vector or quaternion, ``a.b`` a number or an
+    array."""
+    head, _, last = path.rpartition(".")
+    if last in ("xyz", "xyzw"):
+        obj = _field(m, head)
+        return [float(getattr(obj, c)) for c in last]
+    value = _field(m, path)
+    if isinstance(value, int | float):
+        return [float(value)]
+    return [float(v) for v in value]
+
+
+def _flatten(conv: RosConversion, m: Any) -> tuple[int, str, str, int, list[float]]:
     """(stamp_ns, frame, child frame, status, body) of a deserialised message, in the layout of
-    the ROS 1 bulk decoder."""
+    the ROS 1 bulk decoder (``conv.body``)."""
     h = m.header
     stamp = int(h.stamp.sec) * 1_000_000_000 + int(h.stamp.nanosec)
-    frame = str(h.frame_id)
-    if msgtype == "sensor_msgs/msg/Imu":
-        body = (
-            _f(m.orientation, "x", "y", "z", "w")
-            + list(map(float, m.orientation_covariance))
-            + _f(m.angular_velocity, "x", "y", "z")
-            + list(map(float, m.angular_velocity_covariance))
-            + _f(m.linear_acceleration, "x", "y", "z")
-            + list(map(float, m.linear_acceleration_covariance))
-        )
-        return stamp, frame, "", 0, body
-    if msgtype == "sensor_msgs/msg/NavSatFix":
-        body = [float(m.latitude), float(m.longitude), float(m.altitude)]
-        body += list(map(float, m.position_covariance))
-        return stamp, frame, "", int(m.status.status), body
-
-    def pose(p: Any) -> list[float]:
-        return _f(p.position, "x", "y", "z") + _f(p.orientation, "x", "y", "z", "w")
-
-    def vec6(v: Any) -> list[float]:
-        return _f(v.linear, "x", "y", "z") + _f(v.angular, "x", "y", "z")
-
-    if msgtype == "nav_msgs/msg/Odometry":
-        body = pose(m.pose.pose) + list(map(float, m.pose.covariance))
-        body += vec6(m.twist.twist) + list(map(float, m.twist.covariance))
-        return stamp, frame, str(m.child_frame_id), 0, body
-    if msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
-        return stamp, frame, "", 0, pose(m.pose.pose) + list(map(float, m.pose.covariance))
-    if msgtype == "geometry_msgs/msg/PoseStamped":
-        return stamp, frame, "", 0, pose(m.pose)
-    if msgtype == "geometry_msgs/msg/TwistWithCovarianceStamped":
-        return stamp, frame, "", 0, vec6(m.twist.twist) + list(map(float, m.twist.covariance))
-    if msgtype == "geometry_msgs/msg/AccelWithCovarianceStamped":
-        return stamp, frame, "", 0, vec6(m.accel.accel) + list(map(float, m.accel.covariance))
-    raise InteropError(f"unsupported message type {msgtype}")  # pragma: no cover
+    body: list[float] = []
+    for path in conv.body:
+        body += _values(m, path)
+    child = str(m.child_frame_id) if conv.ros1_prefix == "child_frame_id" else ""
+    status = int(m.status.status) if conv.ros1_prefix == "navsat_status" else 0
+    return stamp, str(h.frame_id), child, status, body
 
 
 def _select(path: Path, available: list[tuple[str, str]], topics: list[str] | None) -> set[str]:
@@ -585,10 +694,11 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
             except struct.error as err:
                 raise InteropError(f"{path}: topic {topic}: malformed message: {err}") from err
             continue
-        rows = [_flatten(msgtype, m) for m in objs[topic]]
+        conv = ROS_CONVERSIONS[msgtype]
+        rows = [_flatten(conv, m) for m in objs[topic]]
         t = np.array([r[0] for r in rows], dtype=np.int64)
         body = np.array([r[4] for r in rows], dtype=np.float64)
         status = np.array([r[3] for r in rows], dtype=np.int64)
-        _store(topic, msgtype, t, body, rows[0][1], rows[0][2], status, rec)
+        conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
         rec.receive_stamps_ns[topic] = np.asarray(recv[topic], dtype=np.int64)
     return rec
