@@ -15,6 +15,8 @@ if TYPE_CHECKING:
 
     from vind.calibration import StepInfo
 
+from vind.cli._help import RECORDING_FORMATS, RegistryHelpFormatter
+
 __all__ = ["register"]
 
 
@@ -24,13 +26,14 @@ def register(sub: Any) -> None:
         help="estimate sensor extrinsics, clock offsets and biases from a recording",
         description="Calibrate the sensors of a calibration configuration (YAML: sensors bound "
         "to recording streams, the reference, what to estimate, initial guesses, noise, options) "
-        "from one recording (ROS 1/2 bag or ASL/EuRoC folder). Writes RESULT.yaml, a fragment a "
+        "from one recording (formats below). Writes RESULT.yaml, a fragment a "
         "filter configuration extends or merges (parameters.sensors.<name>.extrinsic and "
         "time_offset_s, with standard deviations, biases and residuals as comments), and "
-        "RESULT.json with everything.",
+        f"RESULT.json with everything. Recording formats: {RECORDING_FORMATS}.",
+        formatter_class=RegistryHelpFormatter,
     )
     p.add_argument("config", type=Path, help="calibration configuration (YAML)")
-    p.add_argument("recording", type=Path, help="ROS 1 .bag, ROS 2 bag folder or ASL folder")
+    p.add_argument("recording", type=Path, help="the recording (a format listed above)")
     p.add_argument(
         "--output", "-o", type=Path, required=True, help="result fragment (YAML; .json beside it)"
     )

@@ -7,6 +7,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vind.cli._help import RECORDING_FORMATS, RegistryHelpFormatter
+
 __all__ = ["register"]
 
 
@@ -14,10 +16,10 @@ def register(sub: Any) -> None:
     p: argparse.ArgumentParser = sub.add_parser(
         "replay",
         help="run the configuration's filters over a recording, as fast as possible",
-        description="Run the configuration's filters over a recording (ROS 1 .bag, ROS 2 bag "
-        "folder, ASL/EuRoC folder of <sensor>/data.csv, CMU Plaza .mat, TU Chemnitz Labyrinth "
-        "*_Input.txt) and write, per filter, the trajectory (TUM), the full state with standard "
-        "deviations (CSV) and a per-sensor summary.",
+        description="Run the configuration's filters over a recording and write, per filter, "
+        "the trajectory (TUM), the full state with standard deviations (CSV) and a per-sensor "
+        f"summary. Recording formats: {RECORDING_FORMATS}.",
+        formatter_class=RegistryHelpFormatter,
     )
     p.add_argument("config", type=Path, help="configuration file")
     p.add_argument("recording", type=Path, help="the recording (bag, folder or file)")

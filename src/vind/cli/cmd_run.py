@@ -7,6 +7,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from vind.cli._help import DRIVER_KINDS, RegistryHelpFormatter
+
 __all__ = ["register"]
 
 
@@ -17,7 +19,9 @@ def register(sub: Any) -> None:
         description="Start the directory (or join the configured one) and every sensor and "
         "filter node of this host, each as its own supervised process (a crashed node is "
         "restarted with back-off), or all in this process with inproc transport. Ctrl-C stops "
-        "everything.",
+        f"everything. Driver kinds: {DRIVER_KINDS}; or a module:callable naming a DriverSpec or "
+        "a driver factory.",
+        formatter_class=RegistryHelpFormatter,
     )
     p.add_argument("config", type=Path, help="configuration file")
     p.add_argument("--host", help="run only this host's nodes (default: every node)")

@@ -22,13 +22,15 @@ from numpy.typing import NDArray
 from ruamel.yaml import YAML
 
 from vind.errors import InteropError
+from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import Recording
 from vind.msg import MessageBatch, MessageKind
 
-__all__ = ["accepts", "read_asl"]
+__all__ = ["READERS", "accepts", "read_asl"]
 
 
 def accepts(path: Path) -> bool:
+    """A folder holding ``<sensor>/data.csv`` files."""
     return path.is_dir() and any(path.glob("*/data.csv"))
 
 
@@ -123,3 +125,7 @@ def read_asl(path: Path) -> Recording:
                 source_id=sensor,
             )
     return rec
+
+
+#: The reader of this module, for the registry (:mod:`vind.interop.readers`).
+READERS = (ReaderSpec("asl", "an ASL/EuRoC folder of <sensor>/data.csv", accepts, read_asl),)

@@ -47,11 +47,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.errors import InteropError, MessageError
+from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import RangeBatch, Recording
 from vind.msg import MessageBatch, MessageKind
 
 __all__ = [
     "LABYRINTH_TRACK_FACTOR",
+    "READERS",
     "accepts_labyrinth",
     "accepts_plaza",
     "read_labyrinth",
@@ -303,3 +305,15 @@ def read_labyrinth(path: Path) -> Recording:
                 frame_id="world", source_id=name,
             )  # fmt: skip
     return rec
+
+
+#: The readers of this module, for the registry (:mod:`vind.interop.readers`).
+READERS = (
+    ReaderSpec("plaza", "a CMU Plaza .mat file with DR/TD/TL arrays", accepts_plaza, read_plaza),
+    ReaderSpec(
+        "labyrinth",
+        "a TU Chemnitz Labyrinth *_Input.txt of range2/odom2diff lines, or its folder",
+        accepts_labyrinth,
+        read_labyrinth,
+    ),
+)

@@ -1,22 +1,20 @@
 """A recording read into memory: named streams of message batches, plus raw GNSS fixes.
 
-Every reader (ROS 1/2 bags, ASL/EuRoC CSV folders, Vind's simulator) produces a
-:class:`Recording`; `vind replay` and `vind calibrate` consume it. Stream names are
-``<source>#<part>``: a ROS ``sensor_msgs/Imu`` topic ``/imu/data`` gives ``/imu/data#gyro``
-(Twist3D, angular part), ``/imu/data#accel`` (Accel3D, linear part: specific force) and
-``/imu/data#orientation`` (Pose3D, orientation part, when the IMU provides one); an Odometry
-topic gives ``#pose`` and ``#twist``; pose/twist/accel topics give one stream with the same
-suffix; NavSatFix topics give a :class:`GnssBatch` named after the topic. Ranges to beacons
-(radio/UWB data sets, see :mod:`vind.interop.ranges`) are a :class:`RangeBatch` named after their
-source; those readers also give the odometry as ``<name>#twist`` and the ground truth as
-``<name>#truth``.
+Every reader (:mod:`vind.interop.readers` lists them) produces a :class:`Recording`;
+``vind replay`` and ``vind calibrate`` consume it. Stream names are ``<source>#<part>``: a ROS
+``sensor_msgs/Imu`` topic ``/imu/data`` gives ``/imu/data#gyro`` (Twist3D, angular part),
+``/imu/data#accel`` (Accel3D, linear part: specific force) and ``/imu/data#orientation``
+(Pose3D, orientation part, when the IMU provides one); an Odometry topic gives ``#pose`` and
+``#twist``; pose/twist/accel topics give one stream with the same suffix; NavSatFix topics give
+a :class:`GnssBatch` named after the topic. Ranges to beacons (radio/UWB data sets, see
+:mod:`vind.interop.ranges`) are a :class:`RangeBatch` named after their source; those readers
+also give the odometry as ``<name>#twist`` and the ground truth as ``<name>#truth``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +22,7 @@ from numpy.typing import NDArray
 from vind.errors import InteropError
 from vind.msg import MessageBatch
 
-__all__ = ["GnssBatch", "RangeBatch", "Recording", "open_recording", "register_reader"]
+__all__ = ["GnssBatch", "RangeBatch", "Recording"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,44 +212,3 @@ def _rate(stamps: NDArray[np.int64]) -> float:
     if len(stamps) < 2 or stamps[-1] == stamps[0]:
         return 0.0
     return float((len(stamps) - 1) / ((stamps[-1] - stamps[0]) * 1e-9))
-
-
-Reader = Callable[[Path], Recording]
-_READERS: list[tuple[Callable[[Path], bool], Reader]] = []
-
-
-def register_reader(accepts: Callable[[Path], bool], reader: Reader) -> None:
-    """Plug in a recording format: ``accepts(path)`` says whether ``reader`` can read it."""
-    _READERS.append((accepts, reader))
-
-
-def open_recording(path: str | Path) -> Recording:
-    """Read a recording of any registered format (ROS 1/2 bag, ASL CSV folder, CMU Plaza .mat,
-    TU Chemnitz Labyrinth text folder)."""
-    p = Path(path)
-    if not p.exists():
-        raise InteropError(f"{p}: no such file or folder")
-    _register_builtin()
-    for accepts, reader in _READERS:
-        if accepts(p):
-            return reader(p)
-    raise InteropError(
-        f"{p}: not a recording Vind can read (expected a ROS 1 .bag, a ROS 2 bag folder with "
-        "metadata.yaml, an ASL/EuRoC folder of <sensor>/data.csv, a CMU Plaza .mat with "
-        "DR/TD/TL arrays, or a folder with a *_Input.txt of range2/odom2diff lines)"
-    )
-
-
-_BUILTIN_DONE: list[bool] = []
-
-
-def _register_builtin() -> None:
-    if _BUILTIN_DONE:
-        return
-    from vind.interop import asl, ranges, rosbag
-
-    register_reader(rosbag.accepts, rosbag.read_bag)
-    register_reader(asl.accepts, asl.read_asl)
-    register_reader(ranges.accepts_plaza, ranges.read_plaza)
-    register_reader(ranges.accepts_labyrinth, ranges.read_labyrinth)
-    _BUILTIN_DONE.append(True)

@@ -26,10 +26,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.errors import InteropError
+from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import GnssBatch, Recording
 from vind.msg import MessageBatch, MessageKind
 
-__all__ = ["ROS_CONVERSIONS", "SUPPORTED_TYPES", "RosConversion", "accepts", "read_bag"]
+__all__ = [
+    "READERS",
+    "ROS_CONVERSIONS",
+    "SUPPORTED_TYPES",
+    "RosConversion",
+    "accepts",
+    "read_bag",
+]
 
 _ANGULAR = 0b111000
 _LINEAR = 0b000111
@@ -37,9 +45,17 @@ _LINEAR = 0b000111
 
 def accepts(path: Path) -> bool:
     """A ROS 1 ``.bag`` file or a ROS 2 bag folder."""
-    if path.is_file():
-        with path.open("rb") as f:
-            return f.read(13) == b"#ROSBAG V2.0\n"
+    return _is_ros1_bag(path) or _is_ros2_bag(path)
+
+
+def _is_ros1_bag(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    with path.open("rb") as f:
+        return f.read(13) == b"#ROSBAG V2.0\n"
+
+
+def _is_ros2_bag(path: Path) -> bool:
     return path.is_dir() and (path / "metadata.yaml").exists()
 
 
@@ -489,8 +505,9 @@ def _ros1_messages(
     The bag (format 2.0) is read directly: the bag header points at the index (connection and
     chunk-info records at the end of the file); the chunks are decompressed on two threads (bz2
     and lz4 release the GIL) while the main thread walks the message records of the chunks
-    already done. About twice as fast as iterating rosbags' message generator, and equal to it
-    message for message (tests/unit/interop/test_rosbag.py).
+    already done, so decompression, the costly part, overlaps the record walk. Equal to
+    rosbags' message generator message for message (tests/unit/interop/test_rosbag.py); the
+    read time is in benchmarks/README.md (bench_replay).
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -702,3 +719,10 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
         conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
         rec.receive_stamps_ns[topic] = np.asarray(recv[topic], dtype=np.int64)
     return rec
+
+
+#: The readers of this module, for the registry (:mod:`vind.interop.readers`).
+READERS = (
+    ReaderSpec("rosbag1", "a ROS 1 .bag file, format 2.0", _is_ros1_bag, read_bag),
+    ReaderSpec("rosbag2", "a ROS 2 bag folder with metadata.yaml", _is_ros2_bag, read_bag),
+)
