@@ -29,6 +29,7 @@ __all__ = [
     "formats_text",
     "open_recording",
     "reader_specs",
+    "refresh_entry_points",
     "register_reader",
 ]
 
@@ -88,6 +89,12 @@ def _entry_points(taken: set[str]) -> list[ReaderSpec]:
             specs.append(obj)
         _LOADED["entry_points"] = specs
     return _LOADED["entry_points"]
+
+
+def refresh_entry_points() -> None:
+    """Look the entry point group up again on the next look-up (after a plugin was installed
+    or its directory put on ``sys.path`` in a running process)."""
+    _LOADED.pop("entry_points", None)
 
 
 def reader_specs() -> list[ReaderSpec]:

@@ -48,6 +48,7 @@ __all__ = [
     "driver_spec",
     "driver_specs",
     "make_driver",
+    "refresh_entry_points",
     "register_driver",
 ]
 
@@ -178,6 +179,14 @@ def _load_entry_points() -> None:
             log.warning("%s", _ENTRY_POINT_ERRORS[ep.name])
             continue
         _FROM_ENTRY_POINTS.setdefault(ep.name, obj)
+
+
+def refresh_entry_points() -> None:
+    """Look the entry point group up again on the next look-up (after a plugin was installed
+    or its directory put on ``sys.path`` in a running process)."""
+    _ENTRY_POINTS_LOADED.clear()
+    _FROM_ENTRY_POINTS.clear()
+    _ENTRY_POINT_ERRORS.clear()
 
 
 def driver_specs() -> dict[str, DriverSpec]:
