@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from vind.errors import InteropError
 from vind.interop import open_recording
-from vind.interop.rosbag import read_bag
+from vind.interop.rosbag import ROS_CONVERSIONS, SUPPORTED_TYPES, read_bag
 from vind.msg import MessageKind
 
 TS = get_typestore(Stores.ROS1_NOETIC)
@@ -244,3 +244,136 @@ def test_corrupt_chunk_is_an_interop_error(tmp_path: Path) -> None:
     bad.write_bytes(bytes(data))
     with pytest.raises(InteropError, match=r"bad\.bag: cannot read bag"):
         read_bag(bad)
+
+
+# --- the conversion table ---------------------------------------------------------------------
+
+
+def _every_type(ts: Any, stamp_ns: int, i: int) -> dict[str, Any]:
+    """One message of every type of ROS_CONVERSIONS, in typestore ``ts`` (ROS 1 or ROS 2)."""
+    t = ts.types
+    header_fields: dict[str, Any] = {
+        "stamp": t["builtin_interfaces/msg/Time"](
+            sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+        ),
+        "frame_id": "f",
+    }
+    if "seq" in t["std_msgs/msg/Header"].__dataclass_fields__:
+        header_fields["seq"] = i
+    header = t["std_msgs/msg/Header"](**header_fields)
+    vec = t["geometry_msgs/msg/Vector3"]
+    half_yaw = 0.05 * i
+    pose = t["geometry_msgs/msg/Pose"](
+        position=t["geometry_msgs/msg/Point"](x=1.0 + i, y=-2.0, z=0.5),
+        orientation=t["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=np.sin(half_yaw), w=np.cos(half_yaw)
+        ),
+    )
+    cov6 = (np.diag(np.arange(1.0, 7.0)) + 0.01 * i).reshape(-1)
+    cov6[0] = -1.0 if i == 3 else cov6[0]  # one message says "not provided"
+    twist = t["geometry_msgs/msg/Twist"](
+        linear=vec(x=1.0, y=0.1 * i, z=0.0), angular=vec(x=0, y=0, z=0.5)
+    )
+    accel = t["geometry_msgs/msg/Accel"](
+        linear=vec(x=0.2, y=0.0, z=9.8), angular=vec(x=0, y=0, z=0.1 * i)
+    )
+    pose_cov = t["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov6)
+    twist_cov = t["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=cov6)
+    accel_cov = t["geometry_msgs/msg/AccelWithCovariance"](accel=accel, covariance=cov6)
+    g = "geometry_msgs/msg/"
+    return {
+        "nav_msgs/msg/Odometry": t["nav_msgs/msg/Odometry"](
+            header=header, child_frame_id="base", pose=pose_cov, twist=twist_cov
+        ),
+        g + "PoseWithCovarianceStamped": t[g + "PoseWithCovarianceStamped"](
+            header=header, pose=pose_cov
+        ),
+        g + "TwistWithCovarianceStamped": t[g + "TwistWithCovarianceStamped"](
+            header=header, twist=twist_cov
+        ),
+        g + "AccelWithCovarianceStamped": t[g + "AccelWithCovarianceStamped"](
+            header=header, accel=accel_cov
+        ),
+        g + "PoseStamped": t[g + "PoseStamped"](header=header, pose=pose),
+        "sensor_msgs/msg/NavSatFix": t["sensor_msgs/msg/NavSatFix"](
+            header=header,
+            status=t["sensor_msgs/msg/NavSatStatus"](status=i % 3 - 1, service=1),
+            latitude=42.0 + 1e-6 * i,
+            longitude=-71.0,
+            altitude=10.0,
+            position_covariance=np.diag([4.0, 4.0, 9.0]).reshape(-1),
+            position_covariance_type=2,
+        ),
+        "sensor_msgs/msg/Imu": t["sensor_msgs/msg/Imu"](
+            header=header,
+            orientation=pose.orientation,
+            orientation_covariance=np.diag([0.01, 0.02, 0.03]).reshape(-1),
+            angular_velocity=vec(x=0.1, y=0.2, z=0.3 + i),
+            angular_velocity_covariance=np.diag([1e-4, 2e-4, 3e-4]).reshape(-1),
+            linear_acceleration=vec(x=0.5, y=-0.5, z=9.81),
+            linear_acceleration_covariance=np.diag([1e-2, 2e-2, 3e-2]).reshape(-1),
+        ),
+    }
+
+
+def _topic(msgtype: str) -> str:
+    return "/" + msgtype.rsplit("/", 1)[1].lower()
+
+
+def _write_every_type(tmp_path: Path) -> tuple[Path, Path]:
+    from rosbags.rosbag2 import Writer as Writer2
+
+    ts2 = get_typestore(Stores.ROS2_HUMBLE)
+    ros1, ros2 = tmp_path / "all.bag", tmp_path / "all_ros2"
+    stamps = [1_000_000_000 + i * 20_000_000 for i in range(6)]
+    with Writer(ros1) as w:
+        conns = {m: w.add_connection(_topic(m), m, typestore=TS) for m in ROS_CONVERSIONS}
+        for i, s in enumerate(stamps):
+            for m, msg in _every_type(TS, s, i).items():
+                w.write(conns[m], s + 7, TS.serialize_ros1(msg, m))
+    with Writer2(ros2, version=8) as w2:
+        conns2 = {m: w2.add_connection(_topic(m), m, typestore=ts2) for m in ROS_CONVERSIONS}
+        for i, s in enumerate(stamps):
+            for m, msg in _every_type(ts2, s, i).items():
+                w2.write(conns2[m], s + 7, ts2.serialize_cdr(msg, m))
+    return ros1, ros2
+
+
+def test_every_table_entry_reads_the_same_from_ros1_and_ros2(tmp_path: Path) -> None:
+    ros1, ros2 = _write_every_type(tmp_path)
+    a, b = open_recording(ros1), open_recording(ros2)
+    # what comes out is what the table says
+    expected = {
+        f"{_topic(m)}#{suffix}"
+        for m, conv in ROS_CONVERSIONS.items()
+        for suffix, _ in conv.streams
+        if suffix
+    }
+    assert set(a.streams) == expected
+    assert set(a.gnss) == {
+        _topic(m) for m, c in ROS_CONVERSIONS.items() if any(not s for s, _ in c.streams)
+    }
+    assert set(b.streams) == set(a.streams) and set(b.gnss) == set(a.gnss)
+    for name, x in a.streams.items():
+        y = b.streams[name]
+        assert x.kind is y.kind and x.frame_id == y.frame_id, name
+        for field in ("stamps_ns", "values", "covariance", "mask"):
+            np.testing.assert_array_equal(getattr(x, field), getattr(y, field), err_msg=name)
+    for name, g in a.gnss.items():
+        h = b.gnss[name]
+        for field in ("stamps_ns", "lat_lon_alt", "covariance_enu", "status"):
+            np.testing.assert_array_equal(getattr(g, field), getattr(h, field), err_msg=name)
+    assert a.streams["/odometry#twist"].frame_id == "base"
+    # "not provided" (covariance[0] == -1) masks the message out
+    assert int(a.streams["/posestamped#pose"].mask[3]) == 0b111111
+    assert int(a.streams["/posewithcovariancestamped#pose"].mask[3]) == 0
+    assert a.gnss["/navsatfix"].status.tolist() == [-1, 0, 1, -1, 0, 1]
+
+
+def test_table_body_layout_matches_the_messages() -> None:
+    from vind.interop.rosbag import _flatten
+
+    for msgtype, msg in _every_type(TS, 1_000_000_000, 1).items():
+        conv = ROS_CONVERSIONS[msgtype]
+        assert len(_flatten(conv, msg)[4]) == conv.body_size, msgtype
+    assert tuple(ROS_CONVERSIONS) == SUPPORTED_TYPES
