@@ -433,6 +433,11 @@ SIM = DriverSpec(
         DriverParameter("sensor", "the scenario's sensor (default: the configured sensor's name)"),
         DriverParameter("seed", "the simulation's seed (the same in every process)", 0),
         DriverParameter("duration_s", "the simulated run's length [s]", 120.0),
+        # configurations name the preset for the reader's benefit (examples/pioneer); the
+        # scenario already builds its sensor from it
+        DriverParameter(
+            "preset", "the vind.sim sensor preset (informational: the scenario defines it)"
+        ),
     ),
     lambda node, _config, sensor, options, start_ns: SimDriver(node, sensor, options, start_ns),
 )
