@@ -5,6 +5,7 @@ processes ``vind run`` starts find the driver, through ``PYTHONPATH`` or as ``mo
 
 from __future__ import annotations
 
+import argparse
 import os
 import re
 import socket
@@ -181,6 +182,13 @@ def test_registry_lists_the_entry_point_and_checks_options(
     assert {"sim", "replay", "counter"} <= set(specs)
     assert specs["counter"].description == "a counter published as 2-D positions (a toy)"
     assert drivers.driver_spec("toy_driver:COUNTER") is specs["counter"]
+    # vind run --help lists it, from the registry
+    from vind.cli.main import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    page = " ".join(commands.choices["run"].format_help().split())
+    assert "Driver kinds: counter: a counter published as 2-D positions (a toy); replay: " in page
     cfg = load_config_text(files["counter.yaml"], "counter.yaml")
     bad = load_config_text(files["counter.yaml"].replace("step_m: 0.5", "stepm: 0.5"), "b.yaml")
     with pytest.raises(ConfigError, match=r"takes no option 'stepm'; its options: count, step_m"):

@@ -6,6 +6,7 @@ reader is found through its entry point by ``open_recording`` in this process an
 
 from __future__ import annotations
 
+import argparse
 import re
 import socket
 import sys
@@ -74,6 +75,14 @@ def install(files: dict[str, str], site: Path) -> None:
     )
 
 
+def _help(command: str) -> str:
+    from vind.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return str(sub.choices[command].format_help())
+
+
 def write_track(path: Path) -> Path:
     lines = ["# stamp_ns,x_m,y_m,yaw_rad"] + [f"{t},{x!r},{y!r},{w!r}" for t, x, y, w in ROWS]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -122,6 +131,11 @@ def test_entry_point_reader_reads_through_open_recording(
     np.testing.assert_array_equal(batch.stamps_ns, [r[0] for r in ROWS])
     np.testing.assert_array_equal(batch.values, [r[1:] for r in ROWS])
     assert open_recording(track, reader="poses-csv").stream("track#pose").stamps_ns[0] == T0_NS
+    # vind replay --help and vind calibrate --help list it, from the registry
+    for command in ("replay", "calibrate"):
+        page = " ".join(_help(command).split())
+        assert "Recording formats: rosbag1: a ROS 1 .bag file" in page
+        assert "poses-csv: a *.poses.csv file of stamp_ns,x_m,y_m,yaw_rad rows." in page
     # the error for an unreadable path lists the plugin with the built-in formats
     other = tmp_path / "other.txt"
     other.write_text("hello\n")

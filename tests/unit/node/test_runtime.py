@@ -8,8 +8,8 @@ import pytest
 from vind.config import load_config_text
 from vind.errors import ConfigError
 from vind.msg import Estimate, FilterDiagnostics, Header, MessageKind, sensor_message
-from vind.node.node import InprocSystem
 from vind.node.drivers import make_driver
+from vind.node.node import InprocSystem
 from vind.node.runtime import FilterNode
 
 CONFIG = """\
