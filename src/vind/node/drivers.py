@@ -24,9 +24,11 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import logging
-from collections.abc import Callable, Iterable, Mapping
+import sys
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
+from importlib.machinery import PathFinder
 from typing import Any, Protocol
 
 from vind.config import Sensor, VindConfig
@@ -45,6 +47,7 @@ __all__ = [
     "ReplayDriver",
     "SimDriver",
     "attach_drivers",
+    "check_driver_kind",
     "driver_spec",
     "driver_specs",
     "make_driver",
@@ -241,6 +244,41 @@ def driver_spec(kind: str, *, where: str = "driver.kind") -> DriverSpec:
 
 def _name(spec: DriverSpec) -> str:
     return spec.name
+
+
+def check_driver_kind(kind: str, where: str, path: Sequence[str]) -> None:
+    """Check, without importing any plugin, that a process whose ``sys.path`` is ``path`` will
+    find driver ``kind``: a kind of this process, an entry point of a distribution on
+    ``path``, or a ``module:callable`` whose top-level module is on ``path``.
+
+    The supervisor of ``vind run`` calls it before it starts node processes, so that a
+    misspelt kind is one clear error instead of a node restarting forever.
+
+    Raises:
+        ConfigError: the kind will not be found (listing the kinds that will).
+    """
+    if ":" in kind:
+        top = kind.partition(":")[0].split(".")[0]
+        if top not in sys.builtin_module_names and PathFinder.find_spec(top, list(path)) is None:
+            raise ConfigError(
+                f"{where}: cannot import {top!r} (no such module on the node processes' path)"
+            )
+        return
+    if kind in _REGISTERED:
+        return
+    found = {
+        ep.name: ep.value
+        for dist in metadata.distributions(path=list(path))
+        for ep in dist.entry_points.select(group=ENTRY_POINT_GROUP)
+    }
+    if kind in found:
+        return
+    known = sorted({*_REGISTERED, *found})
+    raise ConfigError(
+        f"{where}: no driver {kind!r} on this machine; registered kinds: {', '.join(known)} "
+        f"(or name a factory as module:callable, or install one in the entry point group "
+        f"{ENTRY_POINT_GROUP})"
+    )
 
 
 def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from vind.node.launcher import child_environment
+from vind.errors import ConfigError
+from vind.node.launcher import Launcher, child_environment
 
 
 def test_pythonpath_first_then_this_process_path(
@@ -32,3 +33,55 @@ def test_child_sees_the_parent_path(tmp_path: Path, monkeypatch: pytest.MonkeyPa
         [sys.executable, "-c", code], env=child_environment(), capture_output=True, check=True
     )
     assert out.stdout.strip() == b"7"
+
+
+CONFIG = """\
+version: 1
+directory: {endpoint: "tcp://127.0.0.1:1"}
+topology:
+  sensors:
+    pose: {message: Pose2D}
+parameters:
+  sensors:
+    pose:
+      rate_hz: 10
+      driver: {kind: %s}
+      noise: {std: [0.1, 0.1, 0.1]}
+"""
+
+
+@pytest.mark.parametrize(
+    ("kind", "message"),
+    [
+        ("simm", r"sensors.pose.driver.kind: no driver 'simm' on this machine; registered kinds: "),
+        ("no_such_mod_q.x:f", r"cannot import 'no_such_mod_q' \(no such module on the node"),
+    ],
+)
+def test_a_kind_the_nodes_will_not_find_stops_vind_run_at_once(
+    tmp_path: Path, kind: str, message: str
+) -> None:
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(CONFIG % kind)
+    with pytest.raises(ConfigError, match=message) as err:
+        Launcher(cfg)
+    if ":" not in kind:
+        assert "replay, sim" in str(err.value)
+
+
+def test_kinds_found_on_the_node_path_pass(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    site = tmp_path / "site"
+    info = site / "kind_plugin-0.1.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: kind-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[vind.drivers]\nserial_imu = kind_plugin:SPEC\n")
+    (site / "kind_plugin.py").write_text("raise RuntimeError('never imported by the check')\n")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(CONFIG % "sim")
+    assert Launcher(cfg).node_names == ["pose"]
+    for kind in ("serial_imu", "kind_plugin:make"):
+        cfg.write_text(CONFIG % f'"{kind}"')
+        monkeypatch.delenv("PYTHONPATH", raising=False)
+        with pytest.raises(ConfigError, match="sensors.pose.driver.kind"):
+            Launcher(cfg)
+        monkeypatch.setenv("PYTHONPATH", str(site))  # where the node processes will find it
+        assert Launcher(cfg).node_names == ["pose"]
