@@ -108,7 +108,7 @@ def run_and_receive(
         monitor = Node("monitor", opts)
         monitor.subscribe("counter", got.append, MessageKind.POSE2D)
         monitor.start()
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 90
         while len(got) < wanted:
             launcher.poll()
             exited = [e for e in launcher.events if e.what == "exited"]

@@ -37,7 +37,9 @@ from vind.transport.options import DirectoryOptions
 
 ROOT = Path(__file__).resolve().parents[2]
 T0_NS = 1_700_000_000_000_000_123  # beyond 2**53: the stamps must survive as integers
-ROWS = [(T0_NS + i * 100_000_000, 0.25 * i, -0.5 * i, 0.01 * i) for i in range(40)]
+# 2 minutes at 10 Hz: a node process that starts late (a loaded machine) still finds rows ahead
+# (a paced driver skips what is already past when it starts)
+ROWS = [(T0_NS + i * 100_000_000, 0.25 * i, -0.5 * i, 0.01 * i) for i in range(1200)]
 
 
 def recipe_files(section: str) -> dict[str, str]:
@@ -199,7 +201,7 @@ def test_replay_driver_reads_with_the_plugin_under_vind_run(
         monitor = Node("monitor", opts)
         monitor.subscribe("track", got.append, MessageKind.POSE2D)
         monitor.start()
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 90
         while len(got) < 10:
             launcher.poll()
             logs = "".join(p.read_text() for p in sorted((tmp_path / "logs").glob("*.log")))

@@ -112,6 +112,12 @@ class DriverSpec:
     parameters: tuple[DriverParameter, ...] | None
     factory: DriverFactory
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"DriverSpec.name: expected a kind name, got {self.name!r}")
+        if not callable(self.factory):
+            raise TypeError(f"DriverSpec {self.name}: the factory must be callable")
+
     def check_options(self, sensor: str, options: Mapping[str, Any]) -> None:
         """Raise ``ConfigError`` for an option this kind does not take or a missing required
         one (``sensor`` names the sensor in the message)."""
