@@ -226,7 +226,7 @@ def _pose_events(
                 continue  # waiting
             msg = batch.message(int(ev_row[i]) - off)
             if shift:
-                msg = poses.shifted(msg, shift)
+                msg = msg.shifted(shift)
             if spec.relative:
                 if first_pose is None:
                     first_pose = msg

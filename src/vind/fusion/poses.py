@@ -17,22 +17,7 @@ from vind.models import MeasurementModel, MotionModel
 from vind.msg import MessageKind, SensorMessage
 from vind.msg import sensor_message as _sensor_message
 
-__all__ = ["observes", "pose_view", "relative_pose", "shifted", "velocity_between"]
-
-
-def shifted(msg: SensorMessage, offset_ns: int) -> SensorMessage:
-    """``msg`` with its stamp shifted by a stream's time offset (the arrays shared)."""
-    return SensorMessage(
-        msg.kind,
-        msg.stamp_ns + offset_ns,
-        msg.values,
-        msg.covariance,
-        msg.mask,
-        msg.frame_id,
-        msg.source_id,
-        msg.seq,
-        msg.clock,
-    )
+__all__ = ["observes", "pose_view", "relative_pose", "velocity_between"]
 
 
 def observes(model: MeasurementModel, differential: bool) -> frozenset[str]:

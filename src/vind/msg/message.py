@@ -161,14 +161,18 @@ class SensorMessage:
     def shifted(self, offset_ns: int) -> SensorMessage:
         """Copy with the stamp shifted by ``offset_ns`` (a sensor's time offset).
 
+        The result is a stamp on the receiver's reference clock, which may lie before its
+        epoch (a sensor 30 ms late whose first message is stamped 0 was measured at −30 ms):
+        only the int64 range is checked.
+
         Raises:
-            MessageError: the shifted stamp is negative or beyond int64.
+            MessageError: the shifted stamp is beyond int64.
         """
         stamp = self.stamp_ns + int(offset_ns)
-        if not 0 <= stamp < 2**63:
+        if not -(2**63) <= stamp < 2**63:
             raise MessageError(
                 f"{self.kind.value}.header.stamp_ns: shifting {self.stamp_ns} by {offset_ns} ns "
-                f"gives {stamp}, expected a time ≥ 0 ns"
+                f"gives {stamp}, beyond int64"
             )
         return new_message(
             self.kind,

@@ -289,11 +289,6 @@ def check_driver_kind(kind: str, where: str, path: Sequence[str]) -> None:
 
 def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:
     """The driver of a configured sensor, publishing on ``node``."""
-    if sensor.message == "Range":
-        raise ConfigError(
-            f"sensors.{sensor.name}: a Range sensor has no live driver (ranges have no wire "
-            "message); give it a trilateration producer to publish positions instead"
-        )
     options = sensor.params.driver.options
     spec = driver_spec(sensor.params.driver.kind, where=f"sensors.{sensor.name}.driver.kind")
     spec.check_options(sensor.name, options)
@@ -359,20 +354,6 @@ class PacedDriver:
         return self._i >= len(self._items)
 
 
-def _shifted(msg: SensorMessage, offset_ns: int) -> SensorMessage:
-    return SensorMessage(
-        msg.kind,
-        msg.stamp_ns + offset_ns,
-        msg.values,
-        msg.covariance,
-        msg.mask,
-        msg.frame_id,
-        msg.source_id,
-        msg.seq,
-        msg.clock,
-    )
-
-
 def _stream_topic(sensor: Sensor, kind: MessageKind) -> str | None:
     for s in sensor.streams:
         if kind_from_name(s.message) is kind:
@@ -414,14 +395,23 @@ class SimDriver(PacedDriver):
         sim = simulate(
             dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
         )
+        messages = sim.streams[source]
+        if sensor.message == "Range":  # a beacon system's raw ranges instead of its positions
+            (simulated,) = only
+            range_messages = getattr(simulated, "range_messages", None)
+            if range_messages is None:
+                raise ConfigError(
+                    f"sensors.{sensor.name}: the simulated {source!r} measures no ranges"
+                )
+            messages = range_messages(sim.samples[source], beacon_position=False)
         items: list[tuple[str, SensorMessage]] = []
-        for m in sim.streams[source]:
+        for m in messages:
             topic = _stream_topic(sensor, m.kind)
             if topic is None:
                 continue
             if sensor.message != "imu" and kind_from_name(sensor.message) is not m.kind:
                 continue
-            items.append((topic, _shifted(m, start_ns)))
+            items.append((topic, m.shifted(start_ns)))
         if not items:
             raise ConfigError(
                 f"sensors.{sensor.name}: the simulated {source!r} publishes none of "
@@ -463,7 +453,7 @@ class ReplayDriver(PacedDriver):
             for i in range(len(batch)):
                 m = batch.message(i)
                 stamp = start_ns + round((m.stamp_ns - t0) / rate)
-                items.append((stream.topic, _shifted(m, stamp - m.stamp_ns)))
+                items.append((stream.topic, m.shifted(stamp - m.stamp_ns)))
         items.sort(key=lambda tm: tm[1].stamp_ns)
         super().__init__(node, sensor, items)
 

@@ -153,8 +153,9 @@ def test_new_message_and_shifted() -> None:
     assert trusted.equals(m)
     later = m.shifted(50)
     assert later.stamp_ns == 150 and later.values is m.values
-    with pytest.raises(MessageError, match=r"Twist2D\.header\.stamp_ns: shifting 100 by -200"):
-        m.shifted(-200)
+    assert m.shifted(-200).stamp_ns == -100  # before the reference clock's epoch: allowed
+    with pytest.raises(MessageError, match=r"Twist2D\.header\.stamp_ns: shifting 100 by"):
+        m.shifted(2**63)
 
 
 _entry = st.one_of(
