@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from vind.config import load_config_text
-from vind.errors import ConfigError
 from vind.msg import Estimate, FilterDiagnostics, Header, MessageKind, sensor_message
-from vind.node.drivers import make_driver
 from vind.node.node import InprocSystem
 from vind.node.runtime import FilterNode
 
@@ -66,15 +63,28 @@ def test_filter_node_estimates_diagnostics_set_pose_reset() -> None:
         system.spin_until(lambda: abs(fn.core.belief.x[0]) < 1e-12)
 
 
-def test_range_sensors_are_refused_live() -> None:
+def test_a_range_sensor_is_fused_live() -> None:
     text = CONFIG.replace("{message: Pose2D, consumers", "{message: Range, consumers").replace(
         "noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-4]}",
         "noise: {diagonal: [1.0e-4]}\n      producer_options: {beacons: {1: [0, 0], 2: [5, 0]}}",
     )
     cfg = load_config_text(text, "r.yaml")
     with InprocSystem(status_period_s=0) as system:
-        node = system.node("f")
-        with pytest.raises(ConfigError, match="fused by vind replay only"):
-            FilterNode(node, cfg, "f", None)
-        with pytest.raises(ConfigError, match="has no live driver"):
-            make_driver(node, cfg, cfg.sensor("pose"), 0)
+        fn = FilterNode(system.node("f"), cfg, "f", None)
+        (binding,) = fn.plan.bindings
+        assert (binding.topic, binding.kind) == ("pose", MessageKind.RANGE)
+        radio = system.node("radio").publisher("pose", MessageKind.RANGE)
+        system.spin_until(lambda: radio.subscriber_count() > 0, timeout_s=10)
+        now = system.node("radio").clock.now_ns()
+        nan = float("nan")
+        for i, (beacon, r) in enumerate([(1, 1.0), (2, 4.0), (1, 1.0), (2, 4.0)]):
+            radio.publish(
+                sensor_message(
+                    MessageKind.RANGE,
+                    now + i * 1_000_000,
+                    [r, beacon, nan, nan, nan],
+                    [[1e-4]],
+                    seq=i,
+                )
+            )
+        system.spin_until(lambda: fn.core.stats["pose"].applied == 4, timeout_s=10)
