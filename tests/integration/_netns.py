@@ -20,7 +20,7 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
-from vind.transport._testproc import Proc
+from tests.support.procs import Proc
 
 __all__ = ["Lan", "lan", "netns_unavailable"]
 
@@ -64,9 +64,7 @@ class Lan:
     def exec_prefix(self, host: str) -> list[str]:
         return ["ip", "netns", "exec", self.hosts[host]]
 
-    def proc(
-        self, host: str, args: Sequence[str], *, module: str = "vind.transport._testproc"
-    ) -> Proc:
+    def proc(self, host: str, args: Sequence[str], *, module: str | None = None) -> Proc:
         """A process on ``host`` (killed when the LAN is torn down)."""
         p = Proc(args, module=module, prefix=self.exec_prefix(host))
         self.procs.append(p)

@@ -8,9 +8,9 @@ import time
 
 import pytest
 
+from tests.support.procs import Proc, start_directory
 from vind.errors import DirectoryError
 from vind.transport import DirectoryClient, DirectoryOptions
-from vind.transport._testproc import Proc, start_directory
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
 

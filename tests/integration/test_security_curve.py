@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.support.procs import Proc, start_directory
 from vind.errors import DirectoryError, ReceiveTimeout
 from vind.msg import MessageKind
 from vind.transport import (
@@ -22,7 +23,6 @@ from vind.transport import (
     TransportOptions,
     generate_keys,
 )
-from vind.transport._testproc import Proc, start_directory
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
 

@@ -9,8 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
+from tests.support.procs import Proc, start_directory
 from vind.transport import DirectoryClient
-from vind.transport._testproc import Proc, start_directory
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.support.procs import LiveSystem
 from vind.cli.main import main
-from vind.transport._testproc import LiveSystem
 
 
 @pytest.fixture(scope="module")

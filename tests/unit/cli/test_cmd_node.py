@@ -9,8 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
+from tests.support.procs import LiveSystem
 from vind.cli.main import main
-from vind.transport._testproc import LiveSystem
 
 
 @pytest.fixture(scope="module")

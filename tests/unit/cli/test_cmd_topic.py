@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.support.procs import LiveSystem
 from vind.cli.main import main
 from vind.msg import MessageKind, SensorMessage, sensor_message
 from vind.node import Node, NodeOptions
@@ -24,7 +25,6 @@ from vind.transport import (
     TransportOptions,
     generate_keys,
 )
-from vind.transport._testproc import LiveSystem
 
 PLAIN = (
     "vind: plain mode (no CURVE keys: --keys-dir or $VIND_KEYS_DIR): traffic is neither "

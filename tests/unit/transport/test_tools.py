@@ -13,10 +13,10 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from tests.support.procs import LiveSystem
 from vind.errors import DirectoryError
 from vind.msg import Health, MessageKind, NodeStatus, encode, schema_of, sensor_message
 from vind.transport import STATUS_TOPIC, RawMessage
-from vind.transport._testproc import LiveSystem
 from vind.transport.framing import message_frame
 from vind.transport.records import NodeEntry, PublicationEntry
 from vind.transport.tools import (

@@ -1,11 +1,12 @@
 """Small processes for the integration tests, and a harness that runs them.
 
-    python -m vind.transport._testproc pub --name cam --topic pose --directory tcp://...
-    python -m vind.transport._testproc sub --name ekf --topic pose --directory tcp://...
+    python tests/support/procs.py pub --name cam --topic pose --directory tcp://...
+    python tests/support/procs.py sub --name ekf --topic pose --directory tcp://...
 
 Each prints JSON lines on stdout (``{"event": "ready", ...}``, then ``{"event": "stats", ...}``
 every ``--report-s``) and stops cleanly on SIGTERM/SIGINT. :class:`Proc` starts one, reads its
-lines in a thread and always kills it on exit. Not part of the public API.
+lines in a thread and always kills it on exit. A test harness, not part of the library: the
+children run this file by its path, so they need nothing but ``vind`` on their path.
 """
 
 from __future__ import annotations
@@ -35,11 +36,15 @@ class Proc:
         self,
         args: Sequence[str],
         *,
-        module: str = "vind.transport._testproc",
+        module: str | None = None,
         prefix: Sequence[str] = (),
     ) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.args = [sys.executable, "-m", module, *args]
+        # ``module`` None runs this file (the pub/sub processes below), else ``python -m module``
+        launch = [str(Path(__file__).resolve())] if module is None else ["-m", module]
+        self.args = [sys.executable, *launch, *args]
+        #: the sub-command and its first option, to name the process in assertion messages
+        self.label = list(args[:2])
         #: what runs: ``prefix`` (e.g. ``ip netns exec NS``, which execs, so the pid stays the
         #: Python process) then ``args``.
         self.command = [*prefix, *self.args]
@@ -88,7 +93,7 @@ class Proc:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise AssertionError(
-                    f"{self.args[3:5]}: no matching line within {timeout_s} s; last {self.last}; "
+                    f"{self.label}: no matching line within {timeout_s} s; last {self.last}; "
                     f"exit code {self.popen.poll()}; stderr: {' | '.join(self.stderr[-8:])}"
                 )
             try:
@@ -98,7 +103,7 @@ class Proc:
                     time.sleep(0.05)
                     if self.lines.empty():
                         raise AssertionError(
-                            f"{self.args[3:5]} exited with {self.popen.returncode}: "
+                            f"{self.label} exited with {self.popen.returncode}: "
                             f"{' | '.join(self.stderr[-8:])}"
                         ) from None
                 continue
@@ -496,7 +501,7 @@ class _Tracker:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m vind.transport._testproc")
+    parser = argparse.ArgumentParser(prog="python tests/support/procs.py")
     parser.add_argument("role", choices=("pub", "sub"))
     parser.add_argument("--name", required=True)
     parser.add_argument("--topic", default="pose")
