@@ -32,7 +32,7 @@ from vind.calibration import (
 )
 from vind.calibration.normal import NormalEquations
 from vind.geometry import matrix_from_quat, so3_log
-from vind.sim.recording import Recording, simulate
+from vind.sim.recording import SimRecording, simulate
 from vind.sim.scenarios import calibration_imu_two_pose
 
 FloatArray = NDArray[np.float64]
@@ -52,7 +52,7 @@ def _problem() -> CalibrationProblem:
     )
 
 
-def _series(rec: Recording) -> dict[str, SensorSeries]:
+def _series(rec: SimRecording) -> dict[str, SensorSeries]:
     return {
         "gyro": series_from_messages(rec.streams["imu"], "gyro"),
         "accel": series_from_messages(rec.streams["imu"], "accel"),
@@ -61,7 +61,7 @@ def _series(rec: Recording) -> dict[str, SensorSeries]:
     }
 
 
-def _errors(result: CalibrationResult, rec: Recording) -> tuple[float, float, float]:
+def _errors(result: CalibrationResult, rec: SimRecording) -> tuple[float, float, float]:
     """Worst |delay error| (s), |lever-arm error| (m) and rotation error (deg) of the pose
     sensors."""
     worst = [0.0, 0.0, 0.0]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import vind.cli.main as cli
-from vind.sim.paper import run_paper_experiment
+from vind.apps.demo import run_paper_experiment
 
 
 @pytest.mark.slow

@@ -8,12 +8,12 @@ import functools
 
 import numpy as np
 
+from vind.apps.demo import config_dir, to_recording
 from vind.config import load_config
 from vind.node.build import build_fusion
 from vind.node.node import InprocSystem
 from vind.node.replay import bind_streams
 from vind.node.runtime import FilterNode
-from vind.sim.paper import config_dir, to_recording
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 

@@ -10,16 +10,13 @@ messages lost in the outage, and get no stale burst (what arrives after the outa
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import _netns
+from tests.integration import _netns
 
 pytestmark = [
     pytest.mark.integration,

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vind.apps.demo import config_dir, to_recording
 from vind.config import load_config
 from vind.errors import ConfigError
 from vind.node.paced import replay_paced
 from vind.node.replay import replay
-from vind.sim.paper import config_dir, to_recording
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 

@@ -28,8 +28,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from vind.apps.demo import run_paper_experiment
     from vind.errors import ConfigError
-    from vind.sim.paper import run_paper_experiment
 
     if not args.duration_s >= 10.0:
         raise ConfigError(f"--duration-s: expected at least 10 s, got {args.duration_s}")

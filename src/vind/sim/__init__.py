@@ -6,7 +6,7 @@ models in :mod:`vind.sim.sensors`, scenarios and recordings in :mod:`vind.sim.sc
 :mod:`vind.sim.recording`. Conventions: docs/simulation.md.
 """
 
-from vind.sim.recording import Recording, Scenario, TrajectoryFactory, sensor_rng, simulate
+from vind.sim.recording import Scenario, SimRecording, TrajectoryFactory, sensor_rng, simulate
 from vind.sim.scenarios import (
     calibration_imu_odom_beacon,
     calibration_imu_two_pose,
@@ -71,12 +71,12 @@ __all__ = [
     "PlanarImuSamples",
     "PoseSamples",
     "PoseSensor",
-    "Recording",
     "Samples",
     "Scenario",
     "SensorBase",
     "SensorTruth",
     "Signal",
+    "SimRecording",
     "SimulatedSensor",
     "SmoothRamp",
     "Trajectory",

@@ -2,7 +2,7 @@
 
 :func:`simulate` evaluates the scenario's trajectory and every sensor, each sensor drawing
 from its own generator ``default_rng([seed, crc32(name)])`` (so adding a sensor leaves the
-others' noise unchanged), and returns a :class:`Recording` with the messages per stream, their
+others' noise unchanged), and returns a :class:`SimRecording` with the messages per stream, their
 array forms, the sampled ground truth and the sensors' true parameters.
 """
 
@@ -20,7 +20,7 @@ from vind.msg import SensorMessage
 from vind.sim.sensors.base import Samples, SensorTruth, SimulatedSensor
 from vind.sim.trajectory import Trajectory, TrajectoryState
 
-__all__ = ["Recording", "Scenario", "TrajectoryFactory", "sensor_rng", "simulate"]
+__all__ = ["Scenario", "SimRecording", "TrajectoryFactory", "sensor_rng", "simulate"]
 
 #: ``(duration_s, seed) -> Trajectory``, e.g. :func:`~vind.sim.trajectory.pioneer_lab_path`.
 TrajectoryFactory = Callable[[float, int], Trajectory]
@@ -70,7 +70,7 @@ class Scenario:
 
 
 @dataclass(frozen=True, eq=False)
-class Recording:
+class SimRecording:
     """A simulated run.
 
     Attributes:
@@ -121,7 +121,7 @@ def sensor_rng(seed: int, name: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), zlib.crc32(name.encode())])
 
 
-def simulate(scenario: Scenario, seed: int = 0) -> Recording:
+def simulate(scenario: Scenario, seed: int = 0) -> SimRecording:
     """Run a scenario: the same (scenario, seed) always gives identical messages."""
     traj = scenario.trajectory(scenario.duration_s, seed)
     t0, t1 = 0.0, float(scenario.duration_s)
@@ -133,7 +133,7 @@ def simulate(scenario: Scenario, seed: int = 0) -> Recording:
         samples[sensor.name] = s
         streams[sensor.name] = sensor.messages(s)
         truths[sensor.name] = sensor.truth()
-    return Recording(
+    return SimRecording(
         scenario.name,
         int(seed),
         traj,

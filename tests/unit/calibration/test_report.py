@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from ruamel.yaml import YAML
 
+from vind.apps.demo import to_recording
 from vind.calibration import CalibrationResult, calibrate
 from vind.calibration.report import (
     RunInfo,
@@ -25,7 +26,6 @@ from vind.calibration.report import (
 from vind.calibration.setup import BoundSetup, apply_offset_shifts, bind_setup, load_setup_text
 from vind.config import load_config
 from vind.sim import calibration_imu_two_pose, simulate
-from vind.sim.paper import to_recording
 
 pytestmark = pytest.mark.xdist_group("calibration")
 

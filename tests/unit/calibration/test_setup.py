@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from vind.apps.demo import to_recording
 from vind.calibration import (
     CalibrationResult,
     CrossValidationPoint,
@@ -25,7 +26,6 @@ from vind.errors import ConfigError
 from vind.interop import Recording
 from vind.interop.asl_write import write_asl
 from vind.sim import calibration_imu_two_pose, simulate
-from vind.sim.paper import to_recording
 
 ROOT = Path(__file__).resolve().parents[3]
 

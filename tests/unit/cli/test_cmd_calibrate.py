@@ -14,11 +14,10 @@ import pytest
 from ruamel.yaml import YAML
 
 import vind.cli.main as main_module
+from vind.apps.demo import to_recording
 from vind.geometry import matrix_from_quat, so3_log
 from vind.interop.asl_write import write_asl
-from vind.sim import Recording as SimRecording
-from vind.sim import calibration_imu_two_pose, simulate
-from vind.sim.paper import to_recording
+from vind.sim import SimRecording, calibration_imu_two_pose, simulate
 
 pytestmark = pytest.mark.xdist_group("calibration")
 

@@ -12,8 +12,8 @@ from vind.msg import decode, encode, to_proto, validate_proto
 from vind.sim import (
     ImuSamples,
     PoseSamples,
-    Recording,
     Scenario,
+    SimRecording,
     calibration_imu_two_pose,
     optitrack,
     pioneer_paper_scenario,
@@ -23,11 +23,11 @@ from vind.sim import (
 
 
 @pytest.fixture(scope="module")
-def paper() -> Recording:
+def paper() -> SimRecording:
     return simulate(pioneer_paper_scenario(60.0), seed=1)
 
 
-def _same(a: Recording, b: Recording) -> bool:
+def _same(a: SimRecording, b: SimRecording) -> bool:
     return a.streams.keys() == b.streams.keys() and all(
         len(a.streams[k]) == len(b.streams[k])
         and all(x.equals(y) for x, y in zip(a.streams[k], b.streams[k], strict=True))
@@ -35,7 +35,7 @@ def _same(a: Recording, b: Recording) -> bool:
     )
 
 
-def test_same_seed_gives_identical_messages(paper: Recording) -> None:
+def test_same_seed_gives_identical_messages(paper: SimRecording) -> None:
     again = simulate(pioneer_paper_scenario(60.0), seed=1)
     assert _same(paper, again)
     np.testing.assert_array_equal(paper.truth.position_m, again.truth.position_m)
@@ -43,7 +43,7 @@ def test_same_seed_gives_identical_messages(paper: Recording) -> None:
     assert not _same(paper, other)
 
 
-def test_merged_is_complete_and_ordered_by_stamp(paper: Recording) -> None:
+def test_merged_is_complete_and_ordered_by_stamp(paper: SimRecording) -> None:
     merged = list(paper.merged())
     assert len(merged) == paper.message_count
     stamps = np.array([m.stamp_ns for m in merged])
@@ -63,7 +63,7 @@ def test_adding_a_sensor_leaves_the_others_unchanged() -> None:
     assert all(x.equals(y) for x, y in zip(a.streams["imu"], b.streams["imu"], strict=True))
 
 
-def test_samples_and_truth_are_exposed(paper: Recording) -> None:
+def test_samples_and_truth_are_exposed(paper: SimRecording) -> None:
     imu = paper.samples_of("xsens", ImuSamples)
     assert len(imu) == len(paper.streams["xsens"]) // 2
     with pytest.raises(TypeError, match="xsens: samples are ImuSamples, not PoseSamples"):
@@ -73,7 +73,7 @@ def test_samples_and_truth_are_exposed(paper: Recording) -> None:
     assert len(paper.truth) == 6001 and paper.truth.t_s[-1] == pytest.approx(60.0)
 
 
-def test_every_message_survives_the_wire(paper: Recording) -> None:
+def test_every_message_survives_the_wire(paper: SimRecording) -> None:
     for name, msgs in paper.streams.items():
         for m in msgs[:: max(1, len(msgs) // 200)]:
             validate_proto(to_proto(m))

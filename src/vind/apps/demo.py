@@ -25,8 +25,7 @@ from vind.interop import Recording
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 from vind.node.build import build_fusion
 from vind.node.replay import FilterTrack, replay, write_outputs
-from vind.sim.recording import Recording as SimRecording
-from vind.sim.recording import simulate
+from vind.sim.recording import SimRecording, simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 
 __all__ = [
@@ -60,7 +59,7 @@ _PART = {
 
 def config_dir() -> Path:
     """The folder of the experiment's configurations (``examples/pioneer``; installed copies
-    live in the package's ``sim/data/pioneer``)."""
+    live in the package's ``apps/data/pioneer``)."""
     here = Path(__file__).resolve().parent
     for candidate in (here / "data" / "pioneer", here.parents[2] / "examples" / "pioneer"):
         if (candidate / "base.yaml").exists():
