@@ -50,9 +50,8 @@ from vind.calibration.problem import (
 )
 from vind.calibration.result import CalibrationResult, CrossValidationPoint
 from vind.calibration.series import Modality, SensorSeries, series_from_batch
-from vind.config._text import KeyPath, one_of, show, suggestion
-from vind.config.loader import EXPECTED_OF_ERROR_TYPE, config_error, sort_problems
-from vind.config.source import Document, Problem, child, load_document
+from vind.config.source import Document, Problem, child, config_error, load_document, sort_problems
+from vind.config.text import EXPECTED_OF_ERROR_TYPE, KeyPath, one_of, show, suggestion
 from vind.errors import CalibrationError, ConfigError
 from vind.geometry import quat_from_euler_zyx
 from vind.msg import MessageBatch

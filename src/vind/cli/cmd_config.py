@@ -60,7 +60,8 @@ def _plural(n: int, word: str) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from vind.config.loader import config_error, try_load_config
+    from vind.config.loader import try_load_config
+    from vind.config.source import config_error
 
     problems: list[str] = []
     for file in args.files:
@@ -76,8 +77,9 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from vind.config.loader import config_error, resolve_config
+    from vind.config.loader import resolve_config
     from vind.config.options import dump_yaml, example_yaml, flat_lines, format_options
+    from vind.config.source import config_error
 
     fmt = args.format
     if args.file is None:

@@ -59,7 +59,7 @@ from vind.config.schema import (
     UkfParams,
     VindConfig,
 )
-from vind.config.views import Filter, Node, Sensor, Stream
+from vind.config.views import Filter, NodeSpec, Sensor, Stream
 
 __all__ = [
     "IMU_STREAMS",
@@ -77,7 +77,7 @@ __all__ = [
     "HostConfig",
     "ImuNoise",
     "MotionModelLayout",
-    "Node",
+    "NodeSpec",
     "OptionDoc",
     "Parameters",
     "ProducerOptions",

@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from vind.config._text import KeyPath, show, suggestion
 from vind.config.layouts import (
     MESSAGE_COMPONENTS,
     MESSAGE_DIM,
@@ -28,7 +27,7 @@ from vind.config.layouts import (
     is_range,
     position_components,
 )
-from vind.config.schema import LOCALHOST, UkfParams
+from vind.config.text import KeyPath, show, suggestion
 from vind.config.views import used_components
 
 if TYPE_CHECKING:
@@ -43,7 +42,11 @@ if TYPE_CHECKING:
         VindConfig,
     )
 
-__all__ = ["Finding", "Parts", "cross_check"]
+__all__ = ["LOCALHOST", "Finding", "Parts", "cross_check"]
+
+#: The host every configuration has (127.0.0.1), declared or not. Defined here, below the
+#: schema, because the cross-checks need it and the schema runs the cross-checks.
+LOCALHOST = "localhost"
 
 #: Relative tolerance of the symmetry check and of the eigenvalue sign checks.
 MATRIX_TOL = 1e-9
@@ -653,7 +656,7 @@ def _check_filters(parts: Parts, out: list[Finding]) -> None:
                     f"(kf needs a linear one: {', '.join(linear)}), got 'kf'",
                 )
             )
-        if ok("type", "ukf") and params.type != "ukf" and params.ukf != UkfParams():
+        if ok("type", "ukf") and params.type != "ukf" and params.ukf != type(params.ukf)():
             out.append(
                 Finding(
                     (*base, "ukf"),

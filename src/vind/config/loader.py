@@ -18,7 +18,6 @@ from typing import Annotated, Any, Literal, get_args, get_origin
 
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
-from vind.config._text import KeyPath, one_of, show, suggest, suggestion
 from vind.config.checks import Parts, cross_check
 from vind.config.options import annotation_at, type_text, unwrap_annotation
 from vind.config.schema import (
@@ -33,12 +32,19 @@ from vind.config.schema import (
     TransportConfig,
     VindConfig,
 )
-from vind.config.source import Document, Mark, Problem, child, load_document
-from vind.errors import ConfigError
+from vind.config.source import (
+    Document,
+    Mark,
+    Problem,
+    child,
+    config_error,
+    load_document,
+    sort_problems,
+)
+from vind.config.text import EXPECTED_OF_ERROR_TYPE, KeyPath, one_of, show, suggest, suggestion
 
 __all__ = [
     "check_config",
-    "config_error",
     "load_config",
     "load_config_text",
     "resolve_config",
@@ -110,14 +116,6 @@ def resolve_config(path: str | Path) -> tuple[VindConfig, tuple[str, ...]]:
     return config, tuple(doc.files)
 
 
-def config_error(problems: list[str], what: str = "configuration") -> ConfigError:
-    """A :class:`ConfigError` whose message is the problem itself, or a count and the list."""
-    if len(problems) == 1:
-        return ConfigError(problems[0], problems)
-    text = "\n  ".join(problems)
-    return ConfigError(f"{len(problems)} problems in the {what}:\n  {text}", problems)
-
-
 # ---------------------------------------------------------------------------------------------
 
 
@@ -140,16 +138,6 @@ def _load_path(path: str | Path) -> tuple[VindConfig | None, list[str]]:
     config, more = validate_document(doc)
     lines = [str(p) for p in sort_problems(doc, [*problems, *more])]
     return (config if not lines else None), lines
-
-
-def sort_problems(doc: Document, problems: list[Problem]) -> list[Problem]:
-    """Problems without repeats, in file order (files as merged), then line and column."""
-    rank = {name: i for i, name in enumerate(doc.files)}
-    unique = dict.fromkeys(problems)
-    return sorted(
-        unique,
-        key=lambda p: (rank.get(p.mark.file, len(rank)), p.mark.line, p.mark.column),
-    )
 
 
 def validate_document(doc: Document) -> tuple[VindConfig | None, list[Problem]]:
@@ -301,25 +289,6 @@ def _warn_quaternions(doc: Document) -> None:
 
 # ---------------------------------------------------------------------------------------------
 # pydantic errors -> problems
-
-#: What a pydantic error type means the value should have been, in the problem lines' words.
-EXPECTED_OF_ERROR_TYPE = {
-    "float_type": "a number",
-    "float_parsing": "a number",
-    "int_type": "an integer",
-    "int_parsing": "an integer",
-    "int_from_float": "an integer",
-    "bool_type": "true or false",
-    "bool_parsing": "true or false",
-    "string_type": "a string",
-    "tuple_type": "a list",
-    "list_type": "a list",
-    "dict_type": "a mapping",
-    "model_type": "a mapping",
-    "model_attributes_type": "a mapping",
-    "finite_number": "a finite number",
-    "none_required": "null",
-}
 
 
 def _split(

@@ -40,21 +40,21 @@ from pydantic import (
     model_validator,
 )
 
-from vind.config._text import dotted, show
+from vind.config.checks import LOCALHOST, Parts, cross_check
 from vind.config.frozen import FrozenDict, freeze
 from vind.config.layouts import RANGE_MESSAGE, MessageKind, MotionModelKind, SensorMessageKind
+from vind.config.text import dotted, show
 from vind.geometry import matrix_from_quat, quat_from_euler_zyx
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from vind.config.views import Filter, Node, Sensor
+    from vind.config.views import Filter, NodeSpec, Sensor
 
 __all__ = [
     "BEACON_PATTERN",
     "FRAME_PATTERN",
     "HOST_PATTERN",
-    "LOCALHOST",
     "NAME_PATTERN",
     "QUATERNION_NORMALISE_TOL",
     "QUATERNION_REJECT_TOL",
@@ -83,8 +83,6 @@ __all__ = [
     "VindConfig",
 ]
 
-#: The host every configuration has, whether declared or not.
-LOCALHOST = "localhost"
 #: A quaternion whose norm is further than this from 1 is rejected.
 QUATERNION_REJECT_TOL = 1e-3
 #: A quaternion whose norm is further than this from 1 (but within the reject tolerance) is
@@ -869,8 +867,6 @@ class VindConfig(_Model):
     def _cross_check(self, info: ValidationInfo) -> VindConfig:
         if info.context and info.context.get("vind.config.checked"):
             return self  # the loader already ran the checks, with file positions
-        from vind.config.checks import Parts, cross_check
-
         problems = cross_check(Parts.from_config(self))
         if problems:
             lines = [f"{dotted(p.path)}: {p.message}" for p in problems]
@@ -961,7 +957,7 @@ class VindConfig(_Model):
         """The filters running on ``host``."""
         return tuple(f for f in self.filters() if f.host == host)
 
-    def nodes(self) -> FrozenDict[str, Node]:
+    def nodes(self) -> FrozenDict[str, NodeSpec]:
         """Every node (process), by name, with its host and what runs in it."""
         from vind.config.views import make_nodes
 

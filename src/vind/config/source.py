@@ -24,9 +24,20 @@ from ruamel.yaml import YAML
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 from ruamel.yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from vind.config._text import KeyPath, dotted, show
+from vind.config.text import KeyPath, dotted, show
+from vind.errors import ConfigError
 
-__all__ = ["Document", "Mark", "Problem", "child", "load_document", "merge", "parse_text"]
+__all__ = [
+    "Document",
+    "Mark",
+    "Problem",
+    "child",
+    "config_error",
+    "load_document",
+    "merge",
+    "parse_text",
+    "sort_problems",
+]
 
 _TAG = "tag:yaml.org,2002:"
 _MERGE = _TAG + "merge"
@@ -468,3 +479,21 @@ def load_document(
                 if p[:1] == ("extends",):
                     table_out[p] = m
     return result, problems
+
+
+def sort_problems(doc: Document, problems: list[Problem]) -> list[Problem]:
+    """Problems without repeats, in file order (files as merged), then line and column."""
+    rank = {name: i for i, name in enumerate(doc.files)}
+    unique = dict.fromkeys(problems)
+    return sorted(
+        unique,
+        key=lambda p: (rank.get(p.mark.file, len(rank)), p.mark.line, p.mark.column),
+    )
+
+
+def config_error(problems: list[str], what: str = "configuration") -> ConfigError:
+    """A :class:`ConfigError` whose message is the problem itself, or a count and the list."""
+    if len(problems) == 1:
+        return ConfigError(problems[0], problems)
+    text = "\n  ".join(problems)
+    return ConfigError(f"{len(problems)} problems in the {what}:\n  {text}", problems)

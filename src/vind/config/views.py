@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Filter",
-    "Node",
+    "NodeSpec",
     "Sensor",
     "Stream",
     "default_components",
@@ -317,7 +317,7 @@ def make_filter(name: str, config: VindConfig) -> Filter:
 
 
 @dataclass(frozen=True, slots=True)
-class Node:
+class NodeSpec:
     """A process: its host and the sensor drivers and filters it runs."""
 
     name: str
@@ -326,7 +326,7 @@ class Node:
     filters: tuple[str, ...]
 
 
-def make_nodes(config: VindConfig) -> FrozenDict[str, Node]:
+def make_nodes(config: VindConfig) -> FrozenDict[str, NodeSpec]:
     """Every node of ``config`` by name, sensors' nodes first, in file order."""
     hosts: dict[str, str] = {}
     sensors: dict[str, list[str]] = {}
@@ -343,7 +343,7 @@ def make_nodes(config: VindConfig) -> FrozenDict[str, Node]:
         filters.setdefault(node, []).append(name)
     return FrozenDict(
         {
-            node: Node(node, hosts[node], tuple(sensors[node]), tuple(filters[node]))
+            node: NodeSpec(node, hosts[node], tuple(sensors[node]), tuple(filters[node]))
             for node in hosts
         }
     )

@@ -1,4 +1,8 @@
-"""Small text helpers for problem messages: key paths, values, suggestions."""
+"""Text for problem messages: key paths, values as the user wrote them, suggestions.
+
+Public: the configuration loader and the calibration setup both build their problem lines
+with these, so that every file Vind reads reports problems in the same words.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,15 @@ import re
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-__all__ = ["KeyPath", "dotted", "one_of", "show", "suggest", "suggestion"]
+__all__ = [
+    "EXPECTED_OF_ERROR_TYPE",
+    "KeyPath",
+    "dotted",
+    "one_of",
+    "show",
+    "suggest",
+    "suggestion",
+]
 
 #: A path into the configuration tree: mapping keys (str) and sequence indices (int).
 KeyPath = tuple[str | int, ...]
@@ -68,3 +80,23 @@ def one_of(values: Iterable[object]) -> str:
     if len(items) <= 1:
         return "".join(items)
     return ", ".join(items[:-1]) + " or " + items[-1]
+
+
+#: What a pydantic error type means the value should have been, in the problem lines' words.
+EXPECTED_OF_ERROR_TYPE = {
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "int_type": "an integer",
+    "int_parsing": "an integer",
+    "int_from_float": "an integer",
+    "bool_type": "true or false",
+    "bool_parsing": "true or false",
+    "string_type": "a string",
+    "tuple_type": "a list",
+    "list_type": "a list",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
+    "finite_number": "a finite number",
+    "none_required": "null",
+}
