@@ -28,8 +28,8 @@ from vind.calibration import (
     SensorSeries,
     SensorSpec,
     calibrate,
-    series_from_messages,
 )
+from vind.calibration.io import series_from_messages
 from vind.calibration.normal import NormalEquations
 from vind.geometry import matrix_from_quat, so3_log
 from vind.sim.recording import SimRecording, simulate

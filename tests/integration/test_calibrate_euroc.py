@@ -17,7 +17,7 @@ from ruamel.yaml import YAML
 
 import vind.cli.main as main_module
 from vind.calibration import calibrate
-from vind.calibration.setup import apply_offset_shifts, bind_setup, load_setup
+from vind.calibration.io import apply_offset_shifts, bind_setup, load_setup
 from vind.config import load_config_text
 from vind.geometry import matrix_from_quat, so3_log
 from vind.interop import Recording, open_recording

@@ -10,6 +10,9 @@ Entry point: :func:`calibrate` with one :class:`SensorSeries` per sensor and a
 :class:`CalibrationProblem`; the :class:`CalibrationResult` gives the estimates with standard
 deviations, the cross-validation curve, residual statistics, warnings and
 ``to_config_fragment()``.
+
+This package is mathematics on arrays and does no I/O: series from messages, the ``vind
+calibrate`` configuration file and the report live in :mod:`vind.calibration.io`.
 """
 
 from vind.calibration.bspline import UniformGrid, basis_matrix, cumulative_basis_matrix
@@ -26,12 +29,7 @@ from vind.calibration.result import (
     ResidualStats,
     SensorCalibration,
 )
-from vind.calibration.series import (
-    Modality,
-    SensorSeries,
-    series_from_batch,
-    series_from_messages,
-)
+from vind.calibration.series import Modality, SensorSeries
 from vind.calibration.solver import StepInfo
 from vind.calibration.trajectory import SplineTrajectory, TrajectoryEval
 
@@ -53,6 +51,4 @@ __all__ = [
     "basis_matrix",
     "calibrate",
     "cumulative_basis_matrix",
-    "series_from_batch",
-    "series_from_messages",
 ]

@@ -102,8 +102,14 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from vind.calibration import calibrate
-    from vind.calibration.report import RunInfo, write_report, write_result
-    from vind.calibration.setup import apply_offset_shifts, bind_setup, load_setup
+    from vind.calibration.io import (
+        RunInfo,
+        apply_offset_shifts,
+        bind_setup,
+        load_setup,
+        write_report,
+        write_result,
+    )
     from vind.interop import open_recording
 
     t0 = time.perf_counter()

@@ -32,10 +32,14 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "STYLE",
+    "new_figure",
     "plot_covariance_ellipses",
     "plot_errors",
+    "plot_style",
     "plot_trajectories",
     "save_figure",
+    "with_breaks",
 ]
 
 #: rc parameters of the figures: small serif-free type, light grid, no top/right spines.
@@ -65,7 +69,12 @@ _REFERENCE_STYLE: dict[str, Any] = {
 
 
 @contextmanager
-def _style() -> Iterator[None]:
+def plot_style() -> Iterator[None]:
+    """The figures' rc parameters (:data:`STYLE`) for the ``with`` block.
+
+    Raises:
+        PlotUnavailable: matplotlib is not installed.
+    """
     try:
         import matplotlib as mpl
     except ImportError as err:
@@ -77,7 +86,8 @@ def _style() -> Iterator[None]:
         yield
 
 
-def _figure(width_in: float, height_in: float) -> Figure:
+def new_figure(width_in: float, height_in: float) -> Figure:
+    """A constrained-layout figure on its own Agg canvas (no pyplot, no global state)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -98,7 +108,7 @@ def _seconds(stamps_ns: ArrayLike, origin_ns: int) -> FloatArray:
     return out
 
 
-def _with_breaks(t: FloatArray, y: FloatArray, jump: float) -> tuple[FloatArray, FloatArray]:
+def with_breaks(t: FloatArray, y: FloatArray, jump: float) -> tuple[FloatArray, FloatArray]:
     """Inserts NaN between samples whose values jump by more than ``jump`` (angle wraps)."""
     if y.size < 2:
         return t, y
@@ -140,8 +150,8 @@ def plot_trajectories(
         raise EvaluationError("plot_trajectories: expected at least one trajectory")
     every = ([reference] if reference is not None else []) + list(trajectories)
     t0 = _time_origin(every, time_origin_ns)
-    with _style():
-        fig = _figure(11.0, 6.5)
+    with plot_style():
+        fig = new_figure(11.0, 6.5)
         gs = fig.add_gridspec(4, 2, width_ratios=(1.25, 1.0))
         top: Axes = fig.add_subplot(gs[:, 0])
         series: list[Axes] = [fig.add_subplot(gs[0, 1])]
@@ -159,7 +169,7 @@ def plot_trajectories(
             for ax, col in zip(series[:3], range(3), strict=True):
                 ax.plot(ts, p[:, col], **style)
             if tr.has_orientation:
-                tt, yaw = _with_breaks(ts, np.degrees(tr.yaw_rad), 180.0)
+                tt, yaw = with_breaks(ts, np.degrees(tr.yaw_rad), 180.0)
                 series[3].plot(tt, yaw, **style)
         top.set_aspect("equal", adjustable="datalim")
         top.set_xlabel("x [m]")
@@ -197,8 +207,8 @@ def plot_errors(
         raise EvaluationError("plot_errors: expected at least one evaluation")
     t0 = _time_origin([e.association.estimate for e in evaluations], time_origin_ns)
     with_heading = any(e.heading is not None for e in evaluations)
-    with _style():
-        fig = _figure(9.0, 5.5 if with_heading else 3.5)
+    with plot_style():
+        fig = new_figure(9.0, 5.5 if with_heading else 3.5)
         axes: list[Axes] = [fig.add_subplot(2 if with_heading else 1, 1, 1)]
         if with_heading:
             axes.append(fig.add_subplot(2, 1, 2, sharex=axes[0]))
@@ -288,10 +298,10 @@ def plot_covariance_ellipses(
     lam = np.maximum(lam, 0.0)
     major = vec[:, :, 1]
     angle_deg = np.degrees(np.arctan2(major[:, 1], major[:, 0]))
-    with _style():
+    with plot_style():
         from matplotlib.patches import Ellipse
 
-        fig = _figure(7.0, 6.0)
+        fig = new_figure(7.0, 6.0)
         ax: Axes = fig.add_subplot(1, 1, 1)
         if reference is not None:
             label = f"reference ({reference.name})" if reference.name else "reference"

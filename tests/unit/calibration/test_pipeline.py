@@ -16,8 +16,8 @@ from vind.calibration import (
     SensorSpec,
     StepInfo,
     calibrate,
-    series_from_messages,
 )
+from vind.calibration.io import series_from_messages
 from vind.errors import CalibrationError
 from vind.geometry import matrix_from_quat, so3_log
 from vind.sim.recording import simulate

@@ -13,9 +13,13 @@ from ruamel.yaml import YAML
 
 from vind.apps.demo import to_recording
 from vind.calibration import CalibrationResult, calibrate
-from vind.calibration.report import (
+from vind.calibration.io import (
+    BoundSetup,
     RunInfo,
+    apply_offset_shifts,
+    bind_setup,
     fragment_yaml,
+    load_setup_text,
     plot_cross_validation,
     plot_raw_vs_calibrated,
     report_text,
@@ -23,7 +27,6 @@ from vind.calibration.report import (
     write_report,
     write_result,
 )
-from vind.calibration.setup import BoundSetup, apply_offset_shifts, bind_setup, load_setup_text
 from vind.config import load_config
 from vind.sim import calibration_imu_two_pose, simulate
 

@@ -21,13 +21,13 @@ from vind.calibration import (
     SensorCalibration,
     SplineTrajectory,
 )
-from vind.calibration.setup import apply_offset_shifts, bind_setup, load_setup, load_setup_text
+from vind.calibration.io import apply_offset_shifts, bind_setup, load_setup, load_setup_text
 from vind.errors import ConfigError
 from vind.interop import Recording
 from vind.interop.asl_write import write_asl
 from vind.sim import calibration_imu_two_pose, simulate
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 
 BASE = """\
 version: 1
