@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from vind.errors import VindError
-    from vind.transport.tools import graph_dot, graph_text
+    from vind.transport.inspection import graph_dot, graph_text
 
     with open_session(args) as session:
         graph = session.graph(include_status=args.all)

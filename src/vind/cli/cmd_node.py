@@ -6,7 +6,7 @@ when none arrived within ``--status-wait-s``), the topics it publishes and subsc
 its registration (age, expiry, CURVE identity), each publication with its type and endpoint,
 its subscriptions, and from its last status: health, uptime, last error and the counters of
 every stream (messages, lost, rejected, rate). The work is done by
-:mod:`vind.transport.tools`; light at import.
+:mod:`vind.transport.inspection`; light at import.
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@
 Common options (also used by ``vind node`` and ``vind graph``): ``--directory`` (default
 ``$VIND_DIRECTORY``, else the default endpoint of ``DirectoryOptions``), ``--timeout-s``,
 ``--keys-dir`` / ``--key-name`` (secure mode; default ``$VIND_KEYS_DIR``). Without keys the tools
-run in plain mode and say so on stderr. The work is done by :mod:`vind.transport.tools`; this
+run in plain mode and say so on stderr. The work is done by :mod:`vind.transport.inspection`; this
 module only parses and prints, and stays light at import.
 """
 
@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from vind.transport.tools import BandwidthReport, RateReport, ToolSession
+    from vind.transport.inspection import BandwidthReport, RateReport, ToolSession
 
 __all__ = ["add_common_options", "open_session", "print_table", "register"]
 
@@ -67,11 +67,11 @@ def add_common_options(parser: argparse.ArgumentParser) -> None:
 
 
 def open_session(args: argparse.Namespace) -> ToolSession:
-    """A :class:`~vind.transport.tools.ToolSession` from the common options; says when it runs
+    """A :class:`~vind.transport.inspection.ToolSession` from the common options; says when it runs
     in plain mode (one line on stderr) and checks that the directory answers."""
     from vind.errors import ConfigError
     from vind.transport import SecurityOptions
-    from vind.transport.tools import ToolSession
+    from vind.transport.inspection import ToolSession
 
     if not args.timeout_s > 0:
         raise ConfigError(
@@ -295,7 +295,7 @@ def _warn_waiting(topic: str, n: int) -> None:
 
 def _echo(args: argparse.Namespace) -> int:
     from vind.errors import MessageError, ReceiveTimeout
-    from vind.transport.tools import format_message, message_to_dict
+    from vind.transport.inspection import format_message, message_to_dict
 
     _positive("--duration-s", args.duration_s)
     if args.count < 0:
@@ -374,7 +374,7 @@ def _format_bw(topic: str, b: BandwidthReport) -> str:
 
 
 def _measure(args: argparse.Namespace, *, bandwidth: bool) -> int:
-    from vind.transport.tools import BandwidthMonitor, RateMonitor
+    from vind.transport.inspection import BandwidthMonitor, RateMonitor
 
     _positive("--duration-s", args.duration_s)
     _positive("--window", args.window, integer=True)
@@ -445,7 +445,7 @@ def _pub(args: argparse.Namespace) -> int:
     from vind.msg import KIND_SPECS, MessageKind, sensor_message
     from vind.node import Node, NodeOptions
     from vind.transport import DirectoryOptions, SecurityOptions
-    from vind.transport.tools import default_directory
+    from vind.transport.inspection import default_directory
 
     kinds = {k.value.lower(): k for k in MessageKind}
     kind = kinds.get(str(args.type).lower())
