@@ -12,7 +12,10 @@ other, it only moves the failure to run time. The checker then reports four kind
 - ``private``: a private module (``_x``) or a private name imported from another package;
 - ``io``: a math module (geometry, models, filters, fusion, observers, calibration's solver)
   that imports middleware or file/format code, or calls ``open()``/``print()`` or a path's
-  read/write methods.
+  read/write methods;
+- ``external``: middleware or a file-format library imported outside the packages that own it
+  (:data:`EXTERNAL_OWNERS`: protobuf in the data layer and the transport, zmq in the transport
+  and the node, matplotlib in the plotting modules, ...).
 
 Violations that live in code owned elsewhere on this branch are listed in
 :data:`KNOWN_VIOLATIONS`; the test fails on any other violation and on any entry that no longer
@@ -22,10 +25,12 @@ matches a violation, so the list can only shrink.
 from __future__ import annotations
 
 import ast
+import functools
 from collections import defaultdict
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -92,6 +97,20 @@ IO_MODULES = (
     "subprocess",
     "sqlite3",
 )
+#: Third-party middleware and format libraries, and the only packages that may import them.
+EXTERNAL_OWNERS: dict[str, tuple[str, ...]] = {
+    # msg is the numpy <-> protobuf conversion; the transport's schema decoder and inspection
+    # tools read the descriptors the directory serves (types unknown to this build)
+    "google.protobuf": ("vind.v1", "vind.msg", "vind.transport"),
+    "zmq": ("vind.transport", "vind.node"),
+    "matplotlib": ("vind.tools", "vind.calibration.io", "vind.apps"),
+    "ruamel": ("vind.config", "vind.calibration.io", "vind.interop"),
+    "rosbags": ("vind.interop",),
+    "scipy.io": ("vind.interop",),
+    "h5py": ("vind.interop",),
+    "mcap": ("vind.interop",),
+}
+
 #: Calls a math module may not make: builtins, and methods that read or write files.
 IO_CALLS = frozenset({"open", "print", "input"})
 IO_METHODS = frozenset(
@@ -112,7 +131,7 @@ class Import:
 
 @dataclass(frozen=True, order=True)
 class Violation:
-    kind: str  # cycle | upward | private | io
+    kind: str  # cycle | upward | private | io | external
     importer: str
     imported: str
     detail: str = ""
@@ -124,7 +143,23 @@ class Violation:
 
 #: (kind, importer, imported, owner): violations in code this branch does not own. Each must
 #: still be a violation (the test fails on a stale entry); the owners remove theirs.
-KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = ()
+KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = (
+    # the recording reader dispatches to the format modules, which import Recording from it:
+    # a reader registry (issue 10, item 4) breaks the circle
+    ("cycle", "vind.interop.recording", "vind.interop.asl", "driver/reader helper"),
+    ("cycle", "vind.interop.recording", "vind.interop.ranges", "driver/reader helper"),
+    ("cycle", "vind.interop.recording", "vind.interop.rosbag", "driver/reader helper"),
+    # the compiled kernels of models are private to models, but filters and the fused pass
+    # call them: a public kernel module (or the one per-event step of vind.fusion) ends it
+    ("private", "vind.filters._kernels", "vind.models._kernels", "lead (filters) / layouts"),
+    ("private", "vind.filters.base", "vind.models._kernels", "lead (filters) / layouts"),
+    ("private", "vind.filters.kalman", "vind.models._kernels", "lead (filters) / layouts"),
+    ("private", "vind.node._sequence", "vind.filters._kernels", "lead (fusion)"),
+    ("private", "vind.node._sequence", "vind.models._kernels", "lead (fusion)"),
+    ("private", "vind.node.fusion", "vind.models._kernels", "lead (fusion)"),
+    # the trusted message constructor becomes public in the data layer (issue 10, item 3)
+    ("private", "vind.transport.subscriber", "vind.msg.sensor", "layouts helper"),
+)
 
 
 # -- the checker -----------------------------------------------------------------------------
@@ -141,19 +176,16 @@ def module_files(src: Path, top: str) -> dict[str, Path]:
     return found
 
 
+@functools.cache
+def _parse(path: Path) -> ast.Module:
+    return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+
+
 def imports_of(module: str, path: Path, modules: Mapping[str, Path]) -> Iterator[Import]:
     """Every import in one module's source, at any depth."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    tree = _parse(path)
     package = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
-    type_only = {
-        id(inner)
-        for node in ast.walk(tree)
-        if isinstance(node, ast.If) and _is_type_checking(node.test)
-        for stmt in node.body
-        for inner in ast.walk(stmt)
-    }
-    for node in ast.walk(tree):
-        typing_only = id(node) in type_only
+    for node, typing_only in _import_statements(tree.body, False):
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield Import(module, alias.name, None, node.lineno, typing_only)
@@ -171,6 +203,30 @@ def imports_of(module: str, path: Path, modules: Mapping[str, Path]) -> Iterator
                     yield Import(module, base, alias.name, node.lineno, typing_only)
 
 
+def _import_statements(
+    body: Sequence[ast.stmt], type_only: bool
+) -> Iterator[tuple[ast.Import | ast.ImportFrom, bool]]:
+    """Every import statement in ``body`` and the statements nested in it (functions, classes,
+    if/try/with/loops), with whether it sits under ``if TYPE_CHECKING:``. Imports are statements,
+    so the expressions are not walked."""
+    for stmt in body:
+        if isinstance(stmt, ast.Import | ast.ImportFrom):
+            yield stmt, type_only
+            continue
+        if isinstance(stmt, ast.If) and _is_type_checking(stmt.test):
+            yield from _import_statements(stmt.body, True)
+            yield from _import_statements(stmt.orelse, type_only)
+            continue
+        for field in ("body", "orelse", "finalbody"):
+            inner = getattr(stmt, field, None)
+            if isinstance(inner, list):
+                yield from _import_statements(inner, type_only)
+        for handler in getattr(stmt, "handlers", ()):
+            yield from _import_statements(handler.body, type_only)
+        for case in getattr(stmt, "cases", ()):
+            yield from _import_statements(case.body, type_only)
+
+
 def _is_type_checking(test: ast.expr) -> bool:
     if isinstance(test, ast.Name):
         return test.id == "TYPE_CHECKING"
@@ -179,7 +235,7 @@ def _is_type_checking(test: ast.expr) -> bool:
 
 def io_calls_of(path: Path) -> Iterator[tuple[str, int]]:
     """Calls of ``open()``/``print()`` and of file read/write methods in one module."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    tree = _parse(path)
     for node in ast.walk(tree):
         if not isinstance(node, ast.Call):
             continue
@@ -292,24 +348,16 @@ def check(
     layers: Sequence[tuple[str, tuple[str, ...]]] = LAYERS,
     math: Sequence[str] = MATH,
     math_except: Sequence[str] = MATH_EXCEPT,
+    io_modules: Sequence[str] = IO_MODULES,
     allowed: Iterable[tuple[str, str, str]] = (),
 ) -> list[Violation]:
     """Every layering violation of package ``top`` under ``src``, except the ``allowed`` ones
     (``(kind, importer, imported)``; an allowed cycle edge is left out of the cycle search)."""
     allowed_keys = set(allowed)
     modules = module_files(src, top)
-    internal = [
-        imp
-        for module, path in modules.items()
-        for imp in imports_of(module, path, modules)
-        if _matches(imp.imported, top)
-    ]
-    external = [
-        imp
-        for module, path in modules.items()
-        for imp in imports_of(module, path, modules)
-        if not _matches(imp.imported, top)
-    ]
+    every = [imp for module, path in modules.items() for imp in imports_of(module, path, modules)]
+    internal = [imp for imp in every if _matches(imp.imported, top)]
+    external = [imp for imp in every if not _matches(imp.imported, top)]
     found: set[Violation] = set()
 
     def add(v: Violation) -> None:
@@ -367,13 +415,27 @@ def check(
         )
 
     for imp in [*internal, *external]:
-        if is_math(imp.importer) and any(_matches(imp.imported, p) for p in IO_MODULES):
+        if is_math(imp.importer) and any(_matches(imp.imported, p) for p in io_modules):
             add(Violation("io", imp.importer, imp.imported, f"line {imp.line}: imports it"))
+    for imp in external:
+        for library, owners in EXTERNAL_OWNERS.items():
+            if _matches(imp.imported, library) and not any(
+                _matches(imp.importer, owner) for owner in owners
+            ):
+                add(Violation("external", imp.importer, imp.imported, f"line {imp.line}"))
     for module, path in modules.items():
         if is_math(module):
             for call, line in io_calls_of(path):
                 add(Violation("io", module, call, f"line {line}: calls it"))
     return sorted(found)
+
+
+def stale_entries(
+    known: Iterable[tuple[str, str, str, str]], src: Path, top: str = "vind", **options: Any
+) -> list[tuple[str, str, str, str]]:
+    """The ``known`` entries that are no longer violations (their code was fixed)."""
+    everything = {v.key for v in check(src, top, **options)}
+    return [entry for entry in known if entry[:3] not in everything]
 
 
 def _report(violations: Iterable[Violation]) -> str:
@@ -395,8 +457,7 @@ def test_the_library_keeps_its_layers() -> None:
 
 
 def test_every_known_violation_is_still_one() -> None:
-    everything = {v.key for v in check(SRC)}
-    stale = [entry for entry in KNOWN_VIOLATIONS if entry[:3] not in everything]
+    stale = stale_entries(KNOWN_VIOLATIONS, SRC)
     assert not stale, f"fixed, remove from KNOWN_VIOLATIONS: {stale}"
 
 
@@ -440,26 +501,32 @@ def test_the_checker_reports_a_cycle_a_private_import_and_io_in_math(tmp_path: P
             "pkg/app/run.py": "import json\n",
         },
     )
-    got = {v.key for v in check(src, "pkg", layers=SYNTHETIC_LAYERS, math=("pkg.math",))}
+    options: dict[str, Any] = {
+        "layers": SYNTHETIC_LAYERS,
+        "math": ("pkg.math",),
+        "io_modules": ("json", "pkg.io"),
+    }
+    got = {v.key for v in check(src, "pkg", **options)}
     assert got == {
+        # math.core -> io.reader -> math.core, found although the first import is lazy; every
+        # edge between the two packages is on their package cycle
         ("cycle", "pkg.math.core", "pkg.io.reader"),
         ("cycle", "pkg.io.reader", "pkg.math.core"),
+        ("cycle", "pkg.io.reader", "pkg.math._tables"),
         ("upward", "pkg.math.core", "pkg.io.reader"),
         ("io", "pkg.math.core", "pkg.io.reader"),
         ("io", "pkg.math.core", "open()"),
         ("private", "pkg.io.reader", "pkg.math._tables"),
         ("private", "pkg.app", "pkg.math.core"),
-        ("cycle", "pkg.app", "pkg.app.run"),
-        ("cycle", "pkg.app.run", "pkg.app"),
-    } - {("cycle", "pkg.app", "pkg.app.run"), ("cycle", "pkg.app.run", "pkg.app")}
+    }
     # allowing the cycle's edge removes the cycle (both its edges) but not the other findings
     allowed = {("cycle", "pkg.math.core", "pkg.io.reader")}
-    left = {
-        v.key
-        for v in check(src, "pkg", layers=SYNTHETIC_LAYERS, math=("pkg.math",), allowed=allowed)
+    left = {v.key for v in check(src, "pkg", **options, allowed=allowed)}
+    assert left == got - {
+        ("cycle", "pkg.math.core", "pkg.io.reader"),
+        ("cycle", "pkg.io.reader", "pkg.math.core"),
+        ("cycle", "pkg.io.reader", "pkg.math._tables"),
     }
-    assert ("cycle", "pkg.io.reader", "pkg.math.core") not in left
-    assert ("upward", "pkg.math.core", "pkg.io.reader") in left
 
 
 def test_the_checker_reports_a_module_cycle_inside_a_package(tmp_path: Path) -> None:
@@ -477,6 +544,42 @@ def test_the_checker_reports_a_module_cycle_inside_a_package(tmp_path: Path) -> 
         ("cycle", "pkg.math.a", "pkg.math.b"),
         ("cycle", "pkg.math.b", "pkg.math.a"),
     }
+
+
+def test_a_fixed_violation_is_a_stale_entry(tmp_path: Path) -> None:
+    files = {
+        "pkg/__init__.py": "",
+        "pkg/math/__init__.py": "",
+        "pkg/math/_tables.py": "",
+        "pkg/io/__init__.py": "",
+        "pkg/io/reader.py": "from pkg.math import _tables\n",
+    }
+    entry = ("private", "pkg.io.reader", "pkg.math._tables", "someone")
+    options: dict[str, Any] = {"layers": SYNTHETIC_LAYERS, "math": ()}
+    assert stale_entries([entry], _tree(tmp_path / "before", files), "pkg", **options) == []
+    fixed = {**files, "pkg/io/reader.py": "from pkg.math import tables\n", "pkg/math/tables.py": ""}
+    after = _tree(tmp_path / "after", fixed)
+    assert stale_entries([entry], after, "pkg", **options) == [entry]
+
+
+def test_type_only_imports_close_no_cycle_but_keep_the_layers(tmp_path: Path) -> None:
+    src = _tree(
+        tmp_path,
+        {
+            "pkg/__init__.py": "",
+            "pkg/math/__init__.py": "",
+            "pkg/math/a.py": "from pkg.math.b import x\n",
+            "pkg/math/b.py": (
+                "from typing import TYPE_CHECKING\n"
+                "if TYPE_CHECKING:\n"
+                "    from pkg.math.a import y\n"
+                "    from pkg.io import z\n"
+            ),
+            "pkg/io/__init__.py": "",
+        },
+    )
+    got = check(src, "pkg", layers=SYNTHETIC_LAYERS, math=())
+    assert {v.key for v in got} == {("upward", "pkg.math.b", "pkg.io")}
 
 
 def test_a_module_on_no_layer_is_an_error() -> None:
