@@ -21,7 +21,7 @@ import pytest
 
 import vind.cli.main as cli
 from vind.interop import open_recording
-from vind.tools import Trajectory, evaluate, read_trajectory
+from vind.tools import PoseTrajectory, evaluate, read_trajectory
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples" / "range_beacons"
@@ -46,7 +46,7 @@ def test_range_example_tracks_the_ground_truth(
     estimate = read_trajectory(out / "ekf.tum", "ekf")
     truth = open_recording(recording).stream(f"{name}#truth")
     xyz = np.column_stack([truth.values[:, :2], np.zeros(len(truth))])
-    reference = Trajectory(truth.stamps_ns, xyz, name="truth")
+    reference = PoseTrajectory(truth.stamps_ns, xyz, name="truth")
     ev = evaluate(estimate, reference, align="none", max_dt_s=0.2)
     assert len(ev.association) > 0.9 * len(reference)  # the whole run is scored
     assert ev.ate.translation.rmse < bound_m, ev.ate.translation.rmse

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from vind.tools import Evaluation, NeesResult, Trajectory
+    from vind.tools import Evaluation, NeesResult, PoseTrajectory
 
 __all__ = ["add_alignment_arguments", "load_estimates", "register"]
 
@@ -55,14 +55,14 @@ def add_alignment_arguments(p: argparse.ArgumentParser, *, align_default: str | 
     )
 
 
-def load_estimates(paths: list[Path]) -> list[tuple[Path, Trajectory]]:
+def load_estimates(paths: list[Path]) -> list[tuple[Path, PoseTrajectory]]:
     """Every trajectory the paths stand for, with its file; names made unique (``dir/stem``)."""
     from vind.tools import read_trajectory, trajectory_files
 
     files = [f for p in paths for f in trajectory_files(p)]
     trajs = [read_trajectory(f) for f in files]
     names = [t.name for t in trajs]
-    out: list[tuple[Path, Trajectory]] = []
+    out: list[tuple[Path, PoseTrajectory]] = []
     for f, t in zip(files, trajs, strict=True):
         name = t.name
         if names.count(name) > 1:
@@ -95,7 +95,7 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _position_nees(tum: Path, traj: Trajectory, ev: Evaluation) -> NeesResult | str:
+def _position_nees(tum: Path, traj: PoseTrajectory, ev: Evaluation) -> NeesResult | str:
     """NEES of the paired positions from ``<stem>_state.csv``, or why it is not available."""
     import numpy as np
 

@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
         Alignment,
         AlignMethod,
         EvaluationError,
+        PoseTrajectory,
         StateTable,
-        Trajectory,
         align_trajectory,
         evaluate,
         read_state_csv,
@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
         "max_dt_s": args.max_dt_s,
         "time_offset_s": args.time_offset_s,
     }
-    shown: list[Trajectory] = []
+    shown: list[PoseTrajectory] = []
     alignments = []
     for _, traj in inputs:
         if reference is not None and align != "none":

@@ -3,7 +3,7 @@
 - :mod:`vind.tools.evaluate` — association by time, SE(3)/SE(2)/origin alignment, ATE, RPE,
   mean squared error, heading error, NEES (pure numpy);
 - :mod:`vind.tools.io` — TUM files, ASL/EuRoC pose CSVs and ``vind replay`` outputs as
-  :class:`Trajectory`;
+  :class:`PoseTrajectory`;
 - :mod:`vind.tools.plot` — matplotlib figures (the optional ``plot`` extra, imported only by
   that module's functions): trajectories, errors over time, covariance ellipses.
 
@@ -46,7 +46,7 @@ from vind.tools.io import (
     state_csv_for,
     trajectory_files,
 )
-from vind.tools.trajectory import Trajectory
+from vind.tools.trajectory import PoseTrajectory
 
 __all__ = [
     "AlignMethod",
@@ -60,10 +60,10 @@ __all__ = [
     "HeadingResult",
     "NeesResult",
     "PlotUnavailable",
+    "PoseTrajectory",
     "RpeResult",
     "RpeUnit",
     "StateTable",
-    "Trajectory",
     "absolute_trajectory_error",
     "align_trajectory",
     "associate",

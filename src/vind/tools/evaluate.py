@@ -1,4 +1,4 @@
-"""Trajectory evaluation against a reference: association, alignment and error metrics.
+"""PoseTrajectory evaluation against a reference: association, alignment and error metrics.
 
 Pure numpy (and scipy's χ² quantiles); no I/O. The metrics and their formulas are in
 ``docs/tools.md``. The usual pipeline is :func:`evaluate`; its steps are public too:
@@ -33,7 +33,7 @@ from vind.geometry import (
     rotation_angle_between,
 )
 from vind.tools.errors import EvaluationError
-from vind.tools.trajectory import Trajectory
+from vind.tools.trajectory import PoseTrajectory
 
 __all__ = [
     "AlignMethod",
@@ -69,7 +69,7 @@ RpeUnit = Literal["m", "s"]
 IntArray = NDArray[np.int64]
 
 
-def _label(t: Trajectory, default: str) -> str:
+def _label(t: PoseTrajectory, default: str) -> str:
     return t.name or default
 
 
@@ -140,8 +140,8 @@ class Association:
         time_offset_s: added to the estimate's stamps before pairing (s).
     """
 
-    estimate: Trajectory
-    reference: Trajectory
+    estimate: PoseTrajectory
+    reference: PoseTrajectory
     estimate_index: IntArray
     dt_s: FloatArray
     method: AssociationMethod
@@ -158,8 +158,8 @@ def _check_choice(value: str, choices: tuple[str, ...], what: str) -> None:
 
 
 def associate(
-    estimate: Trajectory,
-    reference: Trajectory,
+    estimate: PoseTrajectory,
+    reference: PoseTrajectory,
     *,
     method: AssociationMethod = "interpolate",
     max_dt_s: float = 0.05,
@@ -244,7 +244,7 @@ def associate(
             f"{ref_span}, method {method}); are the clocks on the same base?"
         )
     est = estimate.subset(idx)
-    ref = Trajectory(est.stamps_ns, pos, q, reference.name)
+    ref = PoseTrajectory(est.stamps_ns, pos, q, reference.name)
     return Association(est, ref, idx.astype(np.int64), dt_s, method, max_dt_s, time_offset_s)
 
 
@@ -294,12 +294,12 @@ class Alignment:
         out: FloatArray = self.scale * p @ self.rotation.T + self.translation_m
         return out
 
-    def apply(self, trajectory: Trajectory) -> Trajectory:
+    def apply(self, trajectory: PoseTrajectory) -> PoseTrajectory:
         """The trajectory expressed in the reference frame."""
         q = trajectory.q_wxyz
         if q is not None and len(trajectory):
             q = quat_multiply(quat_from_matrix(self.rotation, None), q).reshape(-1, 4)
-        return Trajectory(
+        return PoseTrajectory(
             trajectory.stamps_ns, self.apply_points(trajectory.position_m), q, trajectory.name
         )
 
@@ -393,8 +393,8 @@ def _yaw_only(
 
 
 def fit_alignment(
-    estimate: Trajectory,
-    reference: Trajectory,
+    estimate: PoseTrajectory,
+    reference: PoseTrajectory,
     method: AlignMethod = "se3",
     *,
     with_scale: bool = False,
@@ -448,15 +448,15 @@ def fit_alignment(
 
 
 def align_trajectory(
-    estimate: Trajectory,
-    reference: Trajectory,
+    estimate: PoseTrajectory,
+    reference: PoseTrajectory,
     method: AlignMethod = "se3",
     *,
     with_scale: bool = False,
     association: AssociationMethod = "interpolate",
     max_dt_s: float = 0.05,
     time_offset_s: float = 0.0,
-) -> tuple[Trajectory, Alignment]:
+) -> tuple[PoseTrajectory, Alignment]:
     """The whole estimate expressed in the reference frame, and the alignment used.
 
     Pairs the samples (:func:`associate`), fits the alignment on the pairs
@@ -475,7 +475,7 @@ def align_trajectory(
 # --- metrics --------------------------------------------------------------------------------------
 
 
-def _paired(estimate: Trajectory, reference: Trajectory, what: str) -> None:
+def _paired(estimate: PoseTrajectory, reference: PoseTrajectory, what: str) -> None:
     if len(estimate) != len(reference):
         raise EvaluationError(
             f"{what}: expected paired samples, got {len(estimate)} estimate and "
@@ -502,7 +502,7 @@ class AteResult:
     rotation: ErrorStats | None
 
 
-def absolute_trajectory_error(estimate: Trajectory, reference: Trajectory) -> AteResult:
+def absolute_trajectory_error(estimate: PoseTrajectory, reference: PoseTrajectory) -> AteResult:
     """ATE of paired, aligned samples: ``eᵢ = |p_est,i - p_ref,i|``; the orientation error
     ``∠(q_ref,i⁻¹ ⊗ q_est,i)`` too when both have orientations."""
     _paired(estimate, reference, "ATE")
@@ -543,7 +543,7 @@ class RpeResult:
 
 
 def relative_pose_error(
-    estimate: Trajectory, reference: Trajectory, delta: float = 1.0, unit: RpeUnit = "m"
+    estimate: PoseTrajectory, reference: PoseTrajectory, delta: float = 1.0, unit: RpeUnit = "m"
 ) -> RpeResult:
     """RPE of paired samples: for every sample i, j is the first later sample at least
     ``delta`` metres (along the reference path) or seconds after it, and the pair's error is
@@ -620,7 +620,7 @@ def squared_position_errors(position_m: ArrayLike, truth_m: ArrayLike) -> FloatA
     return out
 
 
-def mean_squared_error(estimate: Trajectory, reference: Trajectory) -> float:
+def mean_squared_error(estimate: PoseTrajectory, reference: PoseTrajectory) -> float:
     """Mean squared position error of paired samples, ``(1/N) Σ |p_est,i - p_ref,i|²`` (m²)."""
     _paired(estimate, reference, "MSE")
     if len(estimate) == 0:
@@ -641,7 +641,7 @@ class HeadingResult:
     stats: ErrorStats
 
 
-def heading_error(estimate: Trajectory, reference: Trajectory) -> HeadingResult:
+def heading_error(estimate: PoseTrajectory, reference: PoseTrajectory) -> HeadingResult:
     """Signed yaw differences ``wrap(ψ_est - ψ_ref)`` (ZYX yaw) of paired samples.
 
     Raises:
@@ -807,14 +807,14 @@ class Evaluation:
     name: str
     association: Association
     alignment: Alignment
-    aligned: Trajectory
+    aligned: PoseTrajectory
     ate: AteResult
     rpe: RpeResult
     mse_m2: float
     heading: HeadingResult | None
 
     @property
-    def reference(self) -> Trajectory:
+    def reference(self) -> PoseTrajectory:
         """The reference at the paired samples."""
         return self.association.reference
 
@@ -844,8 +844,8 @@ class Evaluation:
 
 
 def evaluate(
-    estimate: Trajectory,
-    reference: Trajectory,
+    estimate: PoseTrajectory,
+    reference: PoseTrajectory,
     *,
     align: AlignMethod = "se3",
     with_scale: bool = False,

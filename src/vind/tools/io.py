@@ -28,7 +28,7 @@ from vind.errors import InteropError
 from vind.geometry import FloatArray
 from vind.tools.errors import EvaluationError
 from vind.tools.evaluate import covariance_from_sigmas
-from vind.tools.trajectory import Trajectory
+from vind.tools.trajectory import PoseTrajectory
 
 __all__ = [
     "StateTable",
@@ -71,9 +71,9 @@ def _first_data_line(text: str) -> str | None:
 
 def _build(
     path: Path, stamps: ArrayLike, pos: ArrayLike, q: ArrayLike | None, name: str
-) -> Trajectory:
+) -> PoseTrajectory:
     try:
-        traj = Trajectory.from_unsorted(stamps, pos, q, name)
+        traj = PoseTrajectory.from_unsorted(stamps, pos, q, name)
     except EvaluationError as err:
         raise InteropError(f"{path}: {err}") from err
     if len(traj) == 0:
@@ -127,7 +127,7 @@ def _asl_pose_csv(folder: Path) -> Path:
     )
 
 
-def read_asl_poses(path: str | Path, name: str | None = None) -> Trajectory:
+def read_asl_poses(path: str | Path, name: str | None = None) -> PoseTrajectory:
     """Read an ASL/EuRoC pose CSV (or the folder holding it).
 
     Args:
@@ -180,7 +180,7 @@ def read_asl_poses(path: str | Path, name: str | None = None) -> Trajectory:
 # --- any trajectory -------------------------------------------------------------------------------
 
 
-def _read_tum(path: Path, name: str) -> Trajectory:
+def _read_tum(path: Path, name: str) -> PoseTrajectory:
     from vind.interop.tum import read_tum
 
     try:
@@ -208,7 +208,7 @@ def trajectory_files(path: str | Path) -> list[Path]:
     return [p]
 
 
-def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
+def read_trajectory(path: str | Path, name: str | None = None) -> PoseTrajectory:
     """Read one trajectory: a TUM file, an ASL/EuRoC pose CSV, or a folder holding exactly one
     of them (see the module docstring).
 
@@ -235,7 +235,7 @@ def read_trajectory(path: str | Path, name: str | None = None) -> Trajectory:
     return _read_tum(f, name if name is not None else f.stem)
 
 
-def read_trajectories(path: str | Path) -> list[Trajectory]:
+def read_trajectories(path: str | Path) -> list[PoseTrajectory]:
     """Every trajectory a path stands for (:func:`trajectory_files`), named by file stem."""
     return [read_trajectory(f) for f in trajectory_files(path)]
 

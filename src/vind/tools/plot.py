@@ -25,7 +25,7 @@ from vind.errors import InteropError
 from vind.geometry import FloatArray
 from vind.tools.errors import EvaluationError, PlotUnavailable
 from vind.tools.evaluate import Evaluation
-from vind.tools.trajectory import Trajectory
+from vind.tools.trajectory import PoseTrajectory
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -96,7 +96,7 @@ def new_figure(width_in: float, height_in: float) -> Figure:
     return fig
 
 
-def _time_origin(trajs: Sequence[Trajectory], origin_ns: int | None) -> int:
+def _time_origin(trajs: Sequence[PoseTrajectory], origin_ns: int | None) -> int:
     if origin_ns is not None:
         return int(origin_ns)
     firsts = [int(t.stamps_ns[0]) for t in trajs if len(t)]
@@ -116,13 +116,13 @@ def with_breaks(t: FloatArray, y: FloatArray, jump: float) -> tuple[FloatArray, 
     return np.insert(t, cut, np.nan), np.insert(y, cut, np.nan)
 
 
-def _label(t: Trajectory, k: int) -> str:
+def _label(t: PoseTrajectory, k: int) -> str:
     return t.name or f"trajectory {k + 1}"
 
 
 def plot_trajectories(
-    trajectories: Sequence[Trajectory],
-    reference: Trajectory | None = None,
+    trajectories: Sequence[PoseTrajectory],
+    reference: PoseTrajectory | None = None,
     *,
     title: str | None = None,
     time_origin_ns: int | None = None,
@@ -156,7 +156,7 @@ def plot_trajectories(
         top: Axes = fig.add_subplot(gs[:, 0])
         series: list[Axes] = [fig.add_subplot(gs[0, 1])]
         series += [fig.add_subplot(gs[k, 1], sharex=series[0]) for k in (1, 2, 3)]
-        lines: list[tuple[Trajectory, str, dict[str, Any]]] = []
+        lines: list[tuple[PoseTrajectory, str, dict[str, Any]]] = []
         if reference is not None:
             lines.append((reference, f"reference ({reference.name})" if reference.name else
                           "reference", dict(_REFERENCE_STYLE)))  # fmt: skip
@@ -257,12 +257,12 @@ def _covariances_xy(covariance: ArrayLike, n: int) -> FloatArray:
 
 
 def plot_covariance_ellipses(
-    trajectory: Trajectory,
+    trajectory: PoseTrajectory,
     covariance: ArrayLike,
     *,
     every: int = 10,
     n_sigma: float = 2.0,
-    reference: Trajectory | None = None,
+    reference: PoseTrajectory | None = None,
     title: str | None = None,
 ) -> Figure:
     """Top view of a trajectory with the ``n_sigma`` ellipses of its x–y covariance.

@@ -11,7 +11,7 @@ from vind.errors import GeometryError
 from vind.geometry import FloatArray, euler_zyx_from_quat, quat_normalize
 from vind.tools.errors import EvaluationError
 
-__all__ = ["Trajectory"]
+__all__ = ["PoseTrajectory"]
 
 IntArray = NDArray[np.int64]
 
@@ -23,7 +23,7 @@ def _readonly(a: NDArray[np.generic]) -> NDArray[np.generic]:
 
 
 @dataclass(frozen=True, eq=False)
-class Trajectory:
+class PoseTrajectory:
     """Poses of a body in a world frame at strictly increasing stamps.
 
     Immutable; the arrays are read-only copies and the quaternions are normalised.
@@ -64,7 +64,7 @@ class Trajectory:
             k = int(np.flatnonzero(steps <= 0)[0])
             raise EvaluationError(
                 f"{label}: stamps_ns must increase strictly; sample {k + 1} ({t[k + 1]} ns) "
-                f"follows {t[k]} ns (use Trajectory.from_unsorted to sort and drop duplicates)"
+                f"follows {t[k]} ns (use PoseTrajectory.from_unsorted to sort and drop duplicates)"
             )
         q: FloatArray | None = None
         if self.q_wxyz is not None:
@@ -88,7 +88,7 @@ class Trajectory:
         position_m: ArrayLike,
         q_wxyz: ArrayLike | None = None,
         name: str = "",
-    ) -> Trajectory:
+    ) -> PoseTrajectory:
         """Builds a trajectory from samples in any order: sorts by stamp (stable) and keeps the
         last sample of each repeated stamp."""
         t = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
@@ -144,12 +144,12 @@ class Trajectory:
         steps = np.linalg.norm(np.diff(self.position_m, axis=0), axis=1)
         return np.concatenate([[0.0], np.cumsum(steps)])
 
-    def subset(self, index: ArrayLike) -> Trajectory:
+    def subset(self, index: ArrayLike) -> PoseTrajectory:
         """The samples at ``index`` (increasing integer indices or a boolean mask)."""
         i = np.asarray(index)
         q = None if self.q_wxyz is None else self.q_wxyz[i]
-        return Trajectory(self.stamps_ns[i], self.position_m[i], q, self.name)
+        return PoseTrajectory(self.stamps_ns[i], self.position_m[i], q, self.name)
 
-    def renamed(self, name: str) -> Trajectory:
+    def renamed(self, name: str) -> PoseTrajectory:
         """The same poses under another name."""
-        return Trajectory(self.stamps_ns, self.position_m, self.q_wxyz, name)
+        return PoseTrajectory(self.stamps_ns, self.position_m, self.q_wxyz, name)

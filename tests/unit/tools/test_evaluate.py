@@ -20,7 +20,7 @@ from vind.tools import (
     Alignment,
     ErrorStats,
     EvaluationError,
-    Trajectory,
+    PoseTrajectory,
     absolute_trajectory_error,
     align_trajectory,
     associate,
@@ -41,33 +41,35 @@ from ._helpers import R_TRUE, T_TRUE, estimate_of, helix, transformed
 S = 1_000_000_000  # ns per s
 
 
-def _line(n: int, rate_hz: float, speed_m_s: float, t0_ns: int = 0, name: str = "") -> Trajectory:
+def _line(
+    n: int, rate_hz: float, speed_m_s: float, t0_ns: int = 0, name: str = ""
+) -> PoseTrajectory:
     """Straight line along x at constant speed, identity orientation."""
     stamps = t0_ns + np.round(np.arange(n) * S / rate_hz).astype(np.int64)
     t = (stamps - stamps[0]) * 1e-9
     pos = np.column_stack([speed_m_s * t, np.zeros(n), np.zeros(n)])
-    return Trajectory(stamps, pos, np.tile([1.0, 0, 0, 0], (n, 1)), name)
+    return PoseTrajectory(stamps, pos, np.tile([1.0, 0, 0, 0], (n, 1)), name)
 
 
-# --- Trajectory -----------------------------------------------------------------------------------
+# --- PoseTrajectory ----------------------------------------------------------------------------
 
 
 def test_trajectory_validates_shapes_order_and_values() -> None:
     with pytest.raises(EvaluationError, match=r"position_m: expected shape \(2, 3\)"):
-        Trajectory(np.array([0, 1]), np.zeros((3, 3)))
+        PoseTrajectory(np.array([0, 1]), np.zeros((3, 3)))
     with pytest.raises(EvaluationError, match="must increase strictly; sample 2"):
-        Trajectory(np.array([0, 5, 5]), np.zeros((3, 3)))
+        PoseTrajectory(np.array([0, 5, 5]), np.zeros((3, 3)))
     with pytest.raises(EvaluationError, match=r"est: position_m\[1\] is not finite"):
-        Trajectory(np.array([0, 1]), np.array([[0, 0, 0], [np.nan, 0, 0]]), name="est")
+        PoseTrajectory(np.array([0, 1]), np.array([[0, 0, 0], [np.nan, 0, 0]]), name="est")
     with pytest.raises(EvaluationError, match="q_wxyz"):
-        Trajectory(np.array([0, 1]), np.zeros((2, 3)), np.zeros((2, 4)))
+        PoseTrajectory(np.array([0, 1]), np.zeros((2, 3)), np.zeros((2, 4)))
     with pytest.raises(EvaluationError, match="integer nanoseconds"):
-        Trajectory(np.array([0.5, 1.5]), np.zeros((2, 3)))
+        PoseTrajectory(np.array([0.5, 1.5]), np.zeros((2, 3)))
 
 
 def test_trajectory_is_read_only_and_normalises_quaternions() -> None:
     q = np.array([[2.0, 0, 0, 0], [0, 0, 0, 3.0]])
-    tr = Trajectory(np.array([0, 1]), np.zeros((2, 3)), q)
+    tr = PoseTrajectory(np.array([0, 1]), np.zeros((2, 3)), q)
     assert tr.q_wxyz is not None
     np.testing.assert_allclose(tr.q_wxyz, [[1, 0, 0, 0], [0, 0, 0, 1]])
     with pytest.raises(ValueError, match="read-only"):
@@ -75,7 +77,9 @@ def test_trajectory_is_read_only_and_normalises_quaternions() -> None:
 
 
 def test_from_unsorted_sorts_and_keeps_the_last_duplicate() -> None:
-    tr = Trajectory.from_unsorted([30, 10, 20, 10], [[3, 0, 0], [1, 0, 0], [2, 0, 0], [9, 0, 0]])
+    tr = PoseTrajectory.from_unsorted(
+        [30, 10, 20, 10], [[3, 0, 0], [1, 0, 0], [2, 0, 0], [9, 0, 0]]
+    )
     np.testing.assert_array_equal(tr.stamps_ns, [10, 20, 30])
     np.testing.assert_array_equal(tr.position_m[:, 0], [9, 2, 3])
 
@@ -85,7 +89,7 @@ def test_trajectory_properties() -> None:
     assert len(tr) == 11 and tr.duration_s == pytest.approx(1.0)
     np.testing.assert_allclose(tr.path_length_m()[-1], 2.0)
     np.testing.assert_allclose(tr.yaw_rad, 0.0)
-    pos_only = Trajectory(tr.stamps_ns, tr.position_m, name="tracker")
+    pos_only = PoseTrajectory(tr.stamps_ns, tr.position_m, name="tracker")
     assert not pos_only.has_orientation
     with pytest.raises(EvaluationError, match="tracker: has no orientation"):
         _ = pos_only.yaw_rad
@@ -111,7 +115,7 @@ def test_interpolation_handles_a_time_offset_exactly_on_linear_motion() -> None:
     # estimate at 30 Hz, stamps 3 ms off the reference grid, same motion
     stamps = 10 * S + 3_000_000 + np.arange(50) * (S // 30)
     t = (stamps - 10 * S) * 1e-9
-    est = Trajectory(
+    est = PoseTrajectory(
         stamps, np.column_stack([1.5 * t, 0 * t, 0 * t]), np.tile([1.0, 0, 0, 0], (50, 1))
     )
     pairs = associate(est, ref, method="interpolate", max_dt_s=0.01)
@@ -130,7 +134,7 @@ def test_interpolation_handles_a_time_offset_exactly_on_linear_motion() -> None:
 
 def test_time_offset_parameter_undoes_a_clock_offset() -> None:
     ref = _line(300, 100.0, 1.0, t0_ns=5 * S, name="ref")
-    late = Trajectory(ref.stamps_ns + 200_000_000, ref.position_m, ref.q_wxyz, "est")
+    late = PoseTrajectory(ref.stamps_ns + 200_000_000, ref.position_m, ref.q_wxyz, "est")
     raw = evaluate(late, ref, align="none")
     assert raw.ate.translation.rmse == pytest.approx(0.2, abs=1e-9)  # 1 m/s × 0.2 s
     fixed = evaluate(late, ref, align="none", time_offset_s=-0.2)
@@ -142,9 +146,9 @@ def test_slerp_interpolates_orientation() -> None:
     n = 101
     stamps = np.arange(n) * (S // 10)
     yaw = 0.5 * np.arange(n) / 10  # 0.5 rad/s about z
-    ref = Trajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw, 0.0, 0.0), "ref")
+    ref = PoseTrajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw, 0.0, 0.0), "ref")
     mid = stamps[:-1] + S // 20
-    est = Trajectory(mid, np.zeros((n - 1, 3)), quat_from_euler_zyx(yaw[:-1] + 0.025, 0.0, 0.0))
+    est = PoseTrajectory(mid, np.zeros((n - 1, 3)), quat_from_euler_zyx(yaw[:-1] + 0.025, 0.0, 0.0))
     pairs = associate(est, ref, max_dt_s=0.06)
     assert len(pairs) == n - 1
     np.testing.assert_allclose(pairs.reference.yaw_rad, wrap_angle(yaw[:-1] + 0.025), atol=1e-12)
@@ -154,7 +158,7 @@ def test_tolerance_drops_samples_across_gaps_and_outside_the_reference() -> None
     ref = _line(100, 10.0, 1.0, name="ref")
     keep = np.r_[0:40, 60:100]  # a 2.1 s gap
     gappy = ref.subset(keep)
-    est = Trajectory(ref.stamps_ns + 20_000_000, ref.position_m, ref.q_wxyz)  # +20 ms
+    est = PoseTrajectory(ref.stamps_ns + 20_000_000, ref.position_m, ref.q_wxyz)  # +20 ms
     pairs = associate(est, gappy, max_dt_s=0.09)
     # inside the gap nothing is interpolated; the last sample lies after the reference ends
     assert not np.any((pairs.estimate_index >= 39) & (pairs.estimate_index < 60))
@@ -234,7 +238,7 @@ def test_origin_alignment_matches_the_first_pose() -> None:
     assert ev.ate.errors_m[0] < 1e-12
     assert ev.ate.translation.max < 1e-12  # a rigid transform: the first pose fixes it all
     # position only: translation of the first sample only
-    pos_only = Trajectory(est.stamps_ns, est.position_m + np.array([1.0, 2.0, 3.0]), name="p")
+    pos_only = PoseTrajectory(est.stamps_ns, est.position_m + np.array([1.0, 2.0, 3.0]), name="p")
     al = fit_alignment(pos_only, est, "origin")
     np.testing.assert_allclose(al.rotation, np.eye(3))
     np.testing.assert_allclose(al.translation_m, [-1.0, -2.0, -3.0])
@@ -243,7 +247,7 @@ def test_origin_alignment_matches_the_first_pose() -> None:
 def test_alignment_on_the_first_samples_only() -> None:
     ref = helix()
     est = estimate_of(ref)
-    drifted = Trajectory(
+    drifted = PoseTrajectory(
         est.stamps_ns, est.position_m + np.linspace(0, 1, len(est))[:, None] ** 4, est.q_wxyz
     )
     ev = evaluate(drifted, ref, n_align=50)
@@ -318,7 +322,7 @@ def test_ate_and_mse_of_known_noise() -> None:
     rng = np.random.default_rng(7)
     ref = helix(20_000, rate_hz=200.0)
     sigma = 0.05
-    noisy = Trajectory(
+    noisy = PoseTrajectory(
         ref.stamps_ns, ref.position_m + rng.normal(0.0, sigma, (len(ref), 3)), ref.q_wxyz
     )
     ev = evaluate(noisy, ref, align="none")
@@ -335,7 +339,7 @@ def test_ate_and_mse_of_known_noise() -> None:
 
 def test_constant_offset_gives_exact_statistics() -> None:
     ref = helix(100)
-    off = Trajectory(ref.stamps_ns, ref.position_m + np.array([0.0, 0.3, 0.4]), ref.q_wxyz)
+    off = PoseTrajectory(ref.stamps_ns, ref.position_m + np.array([0.0, 0.3, 0.4]), ref.q_wxyz)
     ate = absolute_trajectory_error(off, ref)
     s = ate.translation
     assert (s.rmse, s.mean, s.median, s.max) == pytest.approx((0.5, 0.5, 0.5, 0.5))
@@ -371,8 +375,8 @@ def test_rpe_rotation_known_rate_error() -> None:
     n = 51
     stamps = np.arange(n) * (S // 10)
     t = np.arange(n) / 10
-    ref = Trajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(0.2 * t, 0.0, 0.0))
-    est = Trajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(0.25 * t, 0.0, 0.0))
+    ref = PoseTrajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(0.2 * t, 0.0, 0.0))
+    est = PoseTrajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(0.25 * t, 0.0, 0.0))
     rpe = relative_pose_error(est, ref, 2.0, "s")
     assert rpe.rotation_errors_rad is not None
     np.testing.assert_allclose(rpe.rotation_errors_rad, 0.1, atol=1e-12)  # 0.05 rad/s × 2 s
@@ -382,7 +386,7 @@ def test_rpe_rotation_known_rate_error() -> None:
 
 def test_rpe_over_distance_picks_the_first_sample_far_enough() -> None:
     x = np.array([0.0, 0.3, 0.5, 1.2, 1.4, 2.6, 2.7])
-    ref = Trajectory(np.arange(7) * S, np.column_stack([x, 0 * x, 0 * x]), name="ref")
+    ref = PoseTrajectory(np.arange(7) * S, np.column_stack([x, 0 * x, 0 * x]), name="ref")
     rpe = relative_pose_error(ref, ref, 1.0, "m")
     np.testing.assert_array_equal(rpe.pairs, [[0, 3], [1, 4], [2, 5], [3, 5], [4, 5]])
     assert rpe.rotation is None
@@ -399,7 +403,7 @@ def test_rpe_over_distance_picks_the_first_sample_far_enough() -> None:
 def test_rpe_is_invariant_to_a_rigid_transform_of_the_estimate() -> None:
     rng = np.random.default_rng(5)
     ref = helix(300)
-    est0 = Trajectory(
+    est0 = PoseTrajectory(
         ref.stamps_ns, ref.position_m + rng.normal(0, 0.02, (300, 3)), ref.q_wxyz, "est"
     )
     moved = transformed(est0, R_TRUE, T_TRUE)
@@ -414,15 +418,15 @@ def test_heading_error_wraps_and_needs_orientation() -> None:
     n = 5
     stamps = np.arange(n) * S
     yaw = np.full(n, 3.1)
-    ref = Trajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw, 0.0, 0.0))
-    est = Trajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw + 0.1, 0.0, 0.0))
+    ref = PoseTrajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw, 0.0, 0.0))
+    est = PoseTrajectory(stamps, np.zeros((n, 3)), quat_from_euler_zyx(yaw + 0.1, 0.0, 0.0))
     h = heading_error(est, ref)
     np.testing.assert_allclose(h.errors_rad, 0.1, atol=1e-12)  # across ±π
     assert h.stats.max == pytest.approx(0.1)
     with pytest.raises(EvaluationError, match="has no orientation"):
-        heading_error(Trajectory(stamps, np.zeros((n, 3)), name="p"), ref)
+        heading_error(PoseTrajectory(stamps, np.zeros((n, 3)), name="p"), ref)
     # evaluate leaves heading out for a position-only side
-    pos_only = Trajectory(stamps, np.zeros((n, 3)), name="gps")
+    pos_only = PoseTrajectory(stamps, np.zeros((n, 3)), name="gps")
     assert evaluate(est, pos_only, align="none").heading is None
 
 

@@ -14,7 +14,7 @@ from vind.geometry import quat_from_euler_zyx
 from vind.tools import (
     EvaluationError,
     PlotUnavailable,
-    Trajectory,
+    PoseTrajectory,
     align_trajectory,
     covariance_from_sigmas,
     evaluate,
@@ -37,11 +37,11 @@ def _png_size(path: Path) -> tuple[int, int]:
     return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
 
 
-def _noisy(ref: Trajectory, seed: int, name: str) -> Trajectory:
+def _noisy(ref: PoseTrajectory, seed: int, name: str) -> PoseTrajectory:
     rng = np.random.default_rng(seed)
     drift = np.cumsum(rng.normal(0.0, 0.003, (len(ref), 3)), axis=0)
     est = estimate_of(ref)
-    return Trajectory(est.stamps_ns, est.position_m + drift, est.q_wxyz, name)
+    return PoseTrajectory(est.stamps_ns, est.position_m + drift, est.q_wxyz, name)
 
 
 def test_trajectories_figure(tmp_path: Path) -> None:
@@ -71,7 +71,7 @@ def test_trajectories_figure(tmp_path: Path) -> None:
 
 def test_trajectories_without_reference_or_orientation(tmp_path: Path) -> None:
     ref = helix(100)
-    pos_only = Trajectory(ref.stamps_ns, ref.position_m, name="gps")
+    pos_only = PoseTrajectory(ref.stamps_ns, ref.position_m, name="gps")
     fig = plot_trajectories([pos_only, ref])
     assert [len(ax.get_lines()) for ax in fig.axes] == [2, 2, 2, 2, 1]
     legend = fig.axes[0].get_legend()
@@ -101,7 +101,7 @@ def test_errors_figure(tmp_path: Path) -> None:
     out = save_figure(fig, tmp_path / "err.png", dpi=80)
     assert _png_size(out) == (720, 440)
     # position-only: one panel
-    gps = Trajectory(ref.stamps_ns, ref.position_m + 0.1, name="gps")
+    gps = PoseTrajectory(ref.stamps_ns, ref.position_m + 0.1, name="gps")
     fig1 = plot_errors([evaluate(gps, ref, align="none")])
     assert len(fig1.axes) == 1
     with pytest.raises(EvaluationError, match="at least one evaluation"):
@@ -111,7 +111,7 @@ def test_errors_figure(tmp_path: Path) -> None:
 def test_covariance_ellipses(tmp_path: Path) -> None:
     n = 95
     t = np.linspace(0.0, 2.0 * np.pi, n)
-    traj = Trajectory(
+    traj = PoseTrajectory(
         np.arange(n) * 10**8,
         np.column_stack([np.cos(t), np.sin(t), 0 * t]),
         quat_from_euler_zyx(t, 0.0, 0.0),
@@ -161,9 +161,9 @@ def test_plotting_never_imports_pyplot(tmp_path: Path) -> None:
     # that the figures are built on the Agg canvas without it
     code = (
         "import sys, numpy as np\n"
-        "from vind.tools import Trajectory\n"
+        "from vind.tools import PoseTrajectory\n"
         "from vind.tools.plot import plot_trajectories, save_figure\n"
-        "t = Trajectory(np.arange(3), np.zeros((3, 3)))\n"
+        "t = PoseTrajectory(np.arange(3), np.zeros((3, 3)))\n"
         f"save_figure(plot_trajectories([t]), {str(tmp_path / 'a.png')!r})\n"
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n"
     )
