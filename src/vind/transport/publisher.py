@@ -33,7 +33,8 @@ __all__ = ["Publisher"]
 
 log = logging.getLogger(__name__)
 _SEQ = struct.Struct(">Q")
-# a plain int: a flag enum per call costs about as much as sending the frame
+# a plain int: zmq.NOBLOCK is an enum member, and turning it into the int the C call takes
+# is Python work on every send of the hot path
 _NOBLOCK = int(zmq.NOBLOCK)
 _BACKEND_SEND = zmq.backend.Socket.send
 
@@ -101,8 +102,8 @@ class Publisher:
             sock.close(0)
             raise
         self._sock: zmq.Socket[bytes] | None = sock
-        # the Cython send itself: pyzmq's Socket.send is a Python wrapper (routing ids, groups)
-        # that doubles the cost of sending a small frame
+        # the Cython send itself: pyzmq's Socket.send is a Python wrapper (routing ids, groups,
+        # copy thresholds) whose work a publisher of single small frames never needs
         self._send: Callable[[bytes, int], object] = types.MethodType(_BACKEND_SEND, sock)
         #: where subscribers connect (wildcard host replaced by the advertised host).
         self.endpoint = connectable(bound, self.options)
