@@ -243,15 +243,15 @@ def run_paper_experiment(
 
 def _figure(result: PaperResult, path: Path) -> None:
     """Top views of the trajectories, one panel per IMU, plus the position error over time."""
-    try:
-        import matplotlib
+    from vind.tools.plot import new_figure, save_figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    imus = [i for i in ("XSens", "ArduIMU") if any(r.imu == i for r in result.results)]
+    # an Agg canvas of its own: no pyplot, so the caller's matplotlib backend is left alone
+    try:
+        fig = new_figure(6.5 * len(imus), 10.0)
     except ImportError as exc:  # pragma: no cover - the demo installs the plot extra
         raise VindError("the figure needs matplotlib: pip install 'vind[plot]'") from exc
-    imus = [i for i in ("XSens", "ArduIMU") if any(r.imu == i for r in result.results)]
-    fig, axes = plt.subplots(2, len(imus), figsize=(6.5 * len(imus), 10), squeeze=False)
+    axes = fig.subplots(2, len(imus), squeeze=False)
     colors = {"OptiTrack + noise": "tab:orange", "Hexamite": "tab:green"}
     for col, imu in enumerate(imus):
         ax = axes[0][col]
@@ -283,6 +283,4 @@ def _figure(result: PaperResult, path: Path) -> None:
         f"Simulated Pioneer, {result.duration_s:.0f} s (seed {result.seed}): "
         "EKF fusion of each sensor combination"
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110.0)
