@@ -40,24 +40,26 @@ from vind.config.loader import (
 from vind.config.options import OptionDoc, describe_options, dump_yaml, example_yaml
 from vind.config.schema import (
     CovarianceSpec,
-    DirectoryConfig,
     DriverConfig,
     Extrinsic,
     FilterParams,
     FilterTopology,
     Frames,
-    HostConfig,
     ImuNoise,
     Parameters,
     ProducerOptions,
-    SecurityConfig,
     SensorParams,
     SensorTopology,
-    SystemConfig,
     Topology,
-    TransportConfig,
     UkfParams,
     VindConfig,
+)
+from vind.config.system import (
+    DirectoryConfig,
+    HostConfig,
+    SecurityConfig,
+    SystemConfig,
+    TransportConfig,
 )
 from vind.config.views import Filter, NodeSpec, Sensor, Stream
 

@@ -35,12 +35,11 @@ if TYPE_CHECKING:
         CovarianceSpec,
         FilterParams,
         FilterTopology,
-        SecurityConfig,
         SensorParams,
         SensorTopology,
-        TransportConfig,
         VindConfig,
     )
+    from vind.config.system import SecurityConfig, TransportConfig
 
 __all__ = ["LOCALHOST", "Finding", "Parts", "cross_check"]
 

@@ -19,17 +19,13 @@ from typing import Annotated, Any, Literal, get_args, get_origin
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from vind.config.checks import Parts, cross_check
+from vind.config.fields import PATTERN_TEXT, QUATERNION_NORMALISE_TOL, QUATERNION_REJECT_TOL
 from vind.config.options import annotation_at, type_text, unwrap_annotation
 from vind.config.schema import (
-    PATTERN_TEXT,
-    QUATERNION_NORMALISE_TOL,
-    QUATERNION_REJECT_TOL,
     FilterParams,
     FilterTopology,
-    SecurityConfig,
     SensorParams,
     SensorTopology,
-    TransportConfig,
     VindConfig,
 )
 from vind.config.source import (
@@ -41,6 +37,7 @@ from vind.config.source import (
     load_document,
     sort_problems,
 )
+from vind.config.system import SecurityConfig, TransportConfig
 from vind.config.text import EXPECTED_OF_ERROR_TYPE, KeyPath, one_of, show, suggest, suggestion
 
 __all__ = [

@@ -19,8 +19,9 @@ from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
+from vind.config.fields import PATTERN_TEXT
 from vind.config.frozen import FrozenDict, thaw
-from vind.config.schema import PATTERN_TEXT, CovarianceSpec, VindConfig
+from vind.config.schema import CovarianceSpec, VindConfig
 from vind.config.text import KeyPath
 
 __all__ = [

@@ -11,6 +11,9 @@ Checks that relate several options (topology against parameters, masks against m
 matrix sizes against motion models, ...) live in :mod:`vind.config.checks` and run when a
 :class:`VindConfig` is built, so that no inconsistent configuration object can exist.
 
+The system-wide sections (directory, transport, security, hosts) are in
+:mod:`vind.config.system`, the strict scalar types and patterns in :mod:`vind.config.fields`.
+
 Units are SI and carried by the option names (``rate_hz``, ``timeout_s``, ``gravity_m_s2``);
 angles in configuration files are in degrees only where the name says ``_deg``.
 """
@@ -18,31 +21,56 @@ angles in configuration files are in degrees only where the name says ``_deg``.
 from __future__ import annotations
 
 import math
-import re
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
-from annotated_types import Ge, Gt, Le
+from annotated_types import Gt, Le
 from pydantic import (
     AfterValidator,
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
     Strict,
-    StringConstraints,
     ValidationInfo,
-    ValidatorFunctionWrapHandler,
-    WrapValidator,
-    field_validator,
     model_serializer,
     model_validator,
 )
 
 from vind.config.checks import LOCALHOST, Parts, cross_check
-from vind.config.frozen import FrozenDict, freeze
-from vind.config.layouts import RANGE_MESSAGE, MessageKind, MotionModelKind, SensorMessageKind
+from vind.config.fields import (
+    QUATERNION_REJECT_TOL,
+    BeaconName,
+    Bool,
+    ConfigModel,
+    FilterKind,
+    FrameName,
+    HostName,
+    Matrix,
+    Name,
+    NonNegativeNumber,
+    NonNegativeVector,
+    Number,
+    PositiveNumber,
+    ProducerKind,
+    Role,
+    SensorMessageType,
+    Text,
+    TopicName,
+    Vector,
+    Vector3,
+    Vector4,
+    as_tuple,
+    freeze_any,
+)
+from vind.config.frozen import FrozenDict
+from vind.config.layouts import MotionModelKind
+from vind.config.system import (
+    DirectoryConfig,
+    HostConfig,
+    SecurityConfig,
+    SystemConfig,
+    TransportConfig,
+)
 from vind.config.text import dotted, show
 from vind.geometry import matrix_from_quat, quat_from_euler_zyx
 
@@ -51,302 +79,31 @@ if TYPE_CHECKING:
 
     from vind.config.views import Filter, NodeSpec, Sensor
 
+
 __all__ = [
-    "BEACON_PATTERN",
-    "FRAME_PATTERN",
-    "HOST_PATTERN",
-    "NAME_PATTERN",
-    "QUATERNION_NORMALISE_TOL",
-    "QUATERNION_REJECT_TOL",
-    "TOPIC_PATTERN",
     "CovarianceSpec",
-    "DirectoryConfig",
     "DriverConfig",
     "Extrinsic",
     "FilterParams",
     "FilterTopology",
     "Frames",
-    "HostConfig",
     "ImuNoise",
     "Parameters",
-    "ProducerKind",
     "ProducerOptions",
     "RangeModel",
-    "Role",
-    "SecurityConfig",
     "SensorParams",
     "SensorTopology",
-    "SystemConfig",
     "Topology",
-    "TransportConfig",
     "UkfParams",
     "VindConfig",
 ]
-
-#: A quaternion whose norm is further than this from 1 is rejected.
-QUATERNION_REJECT_TOL = 1e-3
-#: A quaternion whose norm is further than this from 1 (but within the reject tolerance) is
-#: normalised with a warning.
-QUATERNION_NORMALISE_TOL = 1e-6
-
-NAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*$"
-TOPIC_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-]*(/[A-Za-z0-9_\-]+)*$"
-FRAME_PATTERN = r"^[A-Za-z_][A-Za-z0-9_\-/]*$"
-HOST_PATTERN = r"^[A-Za-z0-9]([A-Za-z0-9_\-.]*[A-Za-z0-9])?$"
-#: A beacon: a name, or a non-negative integer id (the ids range data sets give their beacons).
-BEACON_PATTERN = r"^([A-Za-z_][A-Za-z0-9_\-]*|[0-9]+)$"
-_ENDPOINT = re.compile(
-    r"^(tcp://(?P<host>[^\s:/]+|\*|\[[0-9a-fA-F:]+\]):(?P<port>\d+)|ipc://\S+|inproc://\S+)$"
-)
-
-#: Human descriptions of the string patterns, used in problem messages.
-PATTERN_TEXT: dict[str, str] = {
-    NAME_PATTERN: "a name of letters, digits, '_' or '-' starting with a letter or '_'",
-    TOPIC_PATTERN: "a topic: names of letters, digits, '_' or '-' separated by '/'",
-    FRAME_PATTERN: "a frame name of letters, digits, '_', '-' or '/'",
-    HOST_PATTERN: "a host name or IP address",
-    BEACON_PATTERN: "a beacon name (letters, digits, '_' or '-' starting with a letter or '_') "
-    "or a beacon id (a non-negative integer)",
-}
-
-# ---- scalar types: strict, so that YAML's "100" (a string) or yes (a string in YAML 1.2) is not
-# silently taken for a number or a boolean; integers are accepted where a number is expected.
-Number = Annotated[float, Strict()]
-PositiveNumber = Annotated[float, Strict(), Gt(0)]
-NonNegativeNumber = Annotated[float, Strict(), Ge(0)]
-PositiveInt = Annotated[int, Strict(), Gt(0)]
-NonNegativeInt = Annotated[int, Strict(), Ge(0)]
-Bool = Annotated[bool, Strict()]
-Text = Annotated[str, Strict()]
-Name = Annotated[str, Strict(), StringConstraints(pattern=NAME_PATTERN)]
-TopicName = Annotated[str, Strict(), StringConstraints(pattern=TOPIC_PATTERN)]
-FrameName = Annotated[str, Strict(), StringConstraints(pattern=FRAME_PATTERN)]
-HostName = Annotated[str, Strict(), StringConstraints(pattern=HOST_PATTERN)]
-BeaconName = Annotated[str, Strict(), StringConstraints(pattern=BEACON_PATTERN)]
-
-
-def _range_or_message(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
-    """``Range``, or one of the wire message types (whose error lists those types)."""
-    if value == RANGE_MESSAGE:
-        return value
-    if isinstance(value, str) and value.lower().startswith("range"):
-        raise ValueError(f"expected {RANGE_MESSAGE!r} (ranges to beacons), got {show(value)}")
-    return handler(value)
-
-
-# A sensor's message type: the wire types of MessageKind, which a bad value's problem lists, or
-# Range (checked first). Type checkers see the whole set.
-if TYPE_CHECKING:
-    SensorMessageType = SensorMessageKind
-else:
-    SensorMessageType = Annotated[MessageKind, WrapValidator(_range_or_message)]
-
-Role = Literal["input", "measurement"]
-ProducerKind = Literal["none", "trilateration", "gnss"]
-FilterKind = Literal["kf", "ekf", "ukf"]
-TransportKind = Literal["tcp", "ipc", "inproc"]
-
-
-def _length(n: int) -> AfterValidator:
-    def check(value: tuple[float, ...]) -> tuple[float, ...]:
-        if len(value) != n:
-            raise ValueError(f"expected a list of {n} numbers, got {show(list(value))}")
-        return value
-
-    check.vind_length = n  # type: ignore[attr-defined]  # read by the option docs
-    return AfterValidator(check)
-
-
-def _non_empty(value: tuple[Any, ...]) -> tuple[Any, ...]:
-    if not value:
-        raise ValueError("expected a non-empty list, got []")
-    return value
-
-
-Vector = Annotated[tuple[Number, ...], AfterValidator(_non_empty)]
-Vector3 = Annotated[tuple[Number, ...], _length(3)]
-Vector4 = Annotated[tuple[Number, ...], _length(4)]
-NonNegativeVector = Annotated[tuple[NonNegativeNumber, ...], AfterValidator(_non_empty)]
-
-
-def _square(value: tuple[tuple[float, ...], ...]) -> tuple[tuple[float, ...], ...]:
-    n = len(value)
-    if n == 0:
-        raise ValueError("expected a non-empty square matrix (a list of rows), got []")
-    for i, row in enumerate(value):
-        if len(row) != n:
-            raise ValueError(
-                f"expected a square matrix ({n} rows of {n} numbers), got row {i} of length "
-                f"{len(row)}"
-            )
-    return value
-
-
-Matrix = Annotated[tuple[tuple[Number, ...], ...], AfterValidator(_square)]
-
-
-def _as_tuple(value: Any) -> Any:
-    return (value,) if isinstance(value, str) else value
-
-
-def _freeze_any(value: Any) -> Any:
-    return freeze(value)
-
-
-class _Model(BaseModel):
-    """Base of every configuration model: immutable, unknown keys rejected, finite numbers."""
-
-    model_config = ConfigDict(
-        frozen=True,
-        extra="forbid",
-        allow_inf_nan=False,
-        validate_default=False,
-        protected_namespaces=(),
-    )
-
-
-# ---------------------------------------------------------------------------------------------
-# system-wide sections
-
-
-class SystemConfig(_Model):
-    """The robot or system as a whole."""
-
-    name: Name = Field(
-        default="vind", description="Name of the robot/system; tools show it and prefix logs."
-    )
-    description: Text = Field(default="", description="Free text describing the system.")
-
-
-class DirectoryConfig(_Model):
-    """The directory service: who publishes what, where (soft state with a time-to-live)."""
-
-    endpoint: Text = Field(
-        default="tcp://127.0.0.1:5550",
-        description="ZeroMQ endpoint of the directory server (tcp://host:port, ipc://, inproc://).",
-    )
-    ttl_s: PositiveNumber = Field(
-        default=3.0, description="Time-to-live of a registration; expired entries are dropped."
-    )
-    refresh_s: PositiveNumber = Field(
-        default=1.0, description="Interval at which nodes refresh their registrations (< ttl_s)."
-    )
-    request_timeout_s: PositiveNumber = Field(
-        default=0.5, description="Timeout of one request to the directory."
-    )
-    retries: NonNegativeInt = Field(
-        default=3, description="Retries of a directory request before giving up."
-    )
-
-    @field_validator("endpoint")
-    @classmethod
-    def _check_endpoint(cls, value: str) -> str:
-        _check_endpoint(value)
-        return value
-
-    @model_validator(mode="after")
-    def _check_refresh(self) -> DirectoryConfig:
-        if self.refresh_s >= self.ttl_s:
-            raise ValueError(
-                f"expected refresh_s < ttl_s, got refresh_s {self.refresh_s!r} >= "
-                f"ttl_s {self.ttl_s!r}"
-            )
-        return self
-
-
-def _check_endpoint(value: str) -> None:
-    match = _ENDPOINT.match(value)
-    if match is None:
-        raise ValueError(
-            "expected a ZeroMQ endpoint like 'tcp://127.0.0.1:5550', 'ipc:///tmp/x' or "
-            f"'inproc://x', got {show(value)}"
-        )
-    port = match.group("port")
-    if port is not None and not 0 < int(port) <= 65535:
-        raise ValueError(f"expected a TCP port in 1..65535, got {port} in {show(value)}")
-
-
-class TransportConfig(_Model):
-    """How messages travel between nodes (ZeroMQ PUB/SUB, peer to peer)."""
-
-    kind: TransportKind = Field(
-        default="tcp",
-        description="Transport: tcp (across hosts), ipc (one host), inproc (one process).",
-    )
-    heartbeat_ivl_s: PositiveNumber = Field(
-        default=0.5, description="ZMTP heartbeat interval on every socket crossing hosts."
-    )
-    heartbeat_timeout_s: PositiveNumber = Field(
-        default=1.5, description="A peer silent this long is considered gone (>= heartbeat_ivl_s)."
-    )
-    heartbeat_ttl_s: PositiveNumber = Field(
-        default=3.0, description="Time-to-live the remote peer applies to our heartbeats."
-    )
-    reconnect_ivl_s: PositiveNumber = Field(
-        default=0.1, description="First reconnection interval after a lost connection."
-    )
-    reconnect_ivl_max_s: PositiveNumber = Field(
-        default=1.0, description="Upper bound of the reconnection back-off (>= reconnect_ivl_s)."
-    )
-    send_hwm: PositiveInt = Field(
-        default=1000, description="Send high-water mark (messages queued per peer before drops)."
-    )
-    recv_hwm: PositiveInt = Field(default=1000, description="Receive high-water mark (messages).")
-    linger_s: NonNegativeNumber = Field(
-        default=0.0, description="How long a closing socket keeps trying to send pending messages."
-    )
-    ipc_dir: Text = Field(
-        default="/tmp/vind", description="Directory of the socket files when kind is ipc."
-    )
-
-    @model_validator(mode="after")
-    def _check_intervals(self) -> TransportConfig:
-        problems = []
-        if self.heartbeat_timeout_s < self.heartbeat_ivl_s:
-            problems.append(
-                f"expected heartbeat_timeout_s >= heartbeat_ivl_s, got "
-                f"{self.heartbeat_timeout_s!r} < {self.heartbeat_ivl_s!r}"
-            )
-        if self.reconnect_ivl_max_s < self.reconnect_ivl_s:
-            problems.append(
-                f"expected reconnect_ivl_max_s >= reconnect_ivl_s, got "
-                f"{self.reconnect_ivl_max_s!r} < {self.reconnect_ivl_s!r}"
-            )
-        if problems:
-            raise ValueError("; ".join(problems))
-        return self
-
-
-class SecurityConfig(_Model):
-    """Authentication (ZeroMQ CURVE) and per-topic publishing rights."""
-
-    enabled: Bool = Field(default=False, description="Encrypt and authenticate every connection.")
-    keys_dir: Text = Field(
-        default="keys",
-        description="Directory of the CURVE key pairs, relative to the configuration file.",
-    )
-    allow: FrozenDict[TopicName, tuple[Name, ...]] = Field(
-        default=FrozenDict(),
-        description="Topic -> nodes allowed to publish on it; topics not listed are open to all.",
-        json_schema_extra={"key": "topic", "example": {"imu0/gyro": ["imu0"]}},
-    )
-
-
-class HostConfig(_Model):
-    """A machine taking part in the system."""
-
-    address: HostName = Field(
-        description="Host name or IP address other hosts reach it at.",
-        json_schema_extra={"example": "192.168.1.10"},
-    )
-    description: Text = Field(default="", description="Free text describing the host.")
 
 
 # ---------------------------------------------------------------------------------------------
 # topology
 
 
-class SensorTopology(_Model):
+class SensorTopology(ConfigModel):
     """Where a sensor lives and who consumes its messages."""
 
     message: SensorMessageType = Field(
@@ -376,7 +133,7 @@ class SensorTopology(_Model):
     )
 
 
-class FilterTopology(_Model):
+class FilterTopology(ConfigModel):
     """Where a filter lives."""
 
     host: HostName = Field(default=LOCALHOST, description="Host the filter runs on.")
@@ -388,7 +145,7 @@ class FilterTopology(_Model):
     )
 
 
-class Topology(_Model):
+class Topology(ConfigModel):
     """Part one of a configuration: the sensors, the filters and how they connect."""
 
     sensors: FrozenDict[Name, SensorTopology] = Field(
@@ -406,21 +163,21 @@ class Topology(_Model):
 # parameters
 
 
-class DriverConfig(_Model):
+class DriverConfig(ConfigModel):
     """The program that produces a sensor's data."""
 
     kind: Name = Field(
         description="Driver kind (sim_imu, sim_odometry, replay, ...); drivers register by kind.",
         json_schema_extra={"example": "sim_imu"},
     )
-    options: Annotated[FrozenDict[Text, Any], AfterValidator(_freeze_any)] = Field(
+    options: Annotated[FrozenDict[Text, Any], AfterValidator(freeze_any)] = Field(
         default=FrozenDict(),
         description="Driver options, free-form; the driver validates them when it starts.",
         json_schema_extra={"key": "option", "example": {"seed": 1}},
     )
 
 
-class CovarianceSpec(_Model):
+class CovarianceSpec(ConfigModel):
     """A covariance matrix given in one of four forms (exactly one)."""
 
     std: NonNegativeVector | None = Field(
@@ -503,7 +260,7 @@ def _check_quaternion(value: tuple[float, ...]) -> tuple[float, ...]:
     return value
 
 
-class Extrinsic(_Model):
+class Extrinsic(ConfigModel):
     """Pose of the sensor frame in the body frame: p_body = R p_sensor + t."""
 
     translation: Vector3 = Field(
@@ -559,7 +316,7 @@ class Extrinsic(_Model):
         return self.translation == (0.0, 0.0, 0.0) and self.q_wxyz == (1.0, 0.0, 0.0, 0.0)
 
 
-class ImuNoise(_Model):
+class ImuNoise(ConfigModel):
     """Continuous-time IMU noise (datasheet or Allan-variance values)."""
 
     gyro_noise_density: PositiveNumber = Field(
@@ -588,7 +345,7 @@ def _check_datum(value: tuple[float, ...]) -> tuple[float, ...]:
     return value
 
 
-class ProducerOptions(_Model):
+class ProducerOptions(ConfigModel):
     """Options of the measurement producer running in the sensor node."""
 
     beacons: FrozenDict[BeaconName, Vector] | None = Field(
@@ -603,7 +360,7 @@ class ProducerOptions(_Model):
     )
 
 
-class RangeModel(_Model):
+class RangeModel(ConfigModel):
     """How a Range sensor's readings relate to the true distance: r = scale · d + bias_m.
 
     Fixed (the default), a reading is corrected to (r − bias_m) / scale before fusion. With
@@ -664,7 +421,7 @@ class RangeModel(_Model):
         return self.estimate_scale or self.estimate_bias
 
 
-class SensorParams(_Model):
+class SensorParams(ConfigModel):
     """Part two, per sensor: rate, driver, noise, geometry, timing and processing options."""
 
     rate_hz: PositiveNumber = Field(
@@ -740,7 +497,7 @@ class SensorParams(_Model):
         return self
 
 
-class Frames(_Model):
+class Frames(ConfigModel):
     """Frame names of the estimate (as in REP 105)."""
 
     world: FrameName = Field(default="odom", description="Fixed frame the pose is expressed in.")
@@ -753,7 +510,7 @@ class Frames(_Model):
         return self
 
 
-class UkfParams(_Model):
+class UkfParams(ConfigModel):
     """Unscented transform parameters (type ukf)."""
 
     alpha: Annotated[float, Strict(), Gt(0), Le(1)] = Field(
@@ -765,7 +522,7 @@ class UkfParams(_Model):
     kappa: Number = Field(default=0.0, description="Secondary scaling parameter.")
 
 
-class FilterParams(_Model):
+class FilterParams(ConfigModel):
     """Part two, per filter: the estimator, its motion model and its tuning."""
 
     type: FilterKind = Field(
@@ -815,7 +572,7 @@ class FilterParams(_Model):
     )
 
 
-class Parameters(_Model):
+class Parameters(ConfigModel):
     """Part two of a configuration: the parameters of every sensor and filter."""
 
     sensors: FrozenDict[Name, SensorParams] = Field(
@@ -833,7 +590,7 @@ class Parameters(_Model):
 # root
 
 
-class VindConfig(_Model):
+class VindConfig(ConfigModel):
     """A whole, validated Vind configuration (topology + parameters + system-wide sections).
 
     Build it with :func:`vind.config.load_config`; constructing it directly (``model_validate``)
@@ -841,7 +598,7 @@ class VindConfig(_Model):
     """
 
     version: Literal[1] = Field(default=1, description="Schema version of the file (only 1).")
-    extends: Annotated[tuple[Text, ...], BeforeValidator(_as_tuple)] = Field(
+    extends: Annotated[tuple[Text, ...], BeforeValidator(as_tuple)] = Field(
         default=(),
         description="Base files (relative to this file) deep-merged under this one, in order; "
         "later wins.",

@@ -6,11 +6,12 @@ options. docs/calibration.md ("Using vind calibrate") shows a file; :mod:`.loadi
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from annotated_types import Ge, Gt, Le
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
+from vind.config.fields import fixed_length, non_empty
 from vind.config.text import show
 
 __all__ = [
@@ -46,21 +47,6 @@ STREAM_PARTS: dict[str, tuple[str, ...]] = {
 }
 
 
-def _length(n: int) -> AfterValidator:
-    def check(value: tuple[float, ...]) -> tuple[float, ...]:
-        if len(value) != n:
-            raise ValueError(f"expected a list of {n} numbers, got {show(list(value))}")
-        return value
-
-    return AfterValidator(check)
-
-
-def _non_empty(value: tuple[Any, ...]) -> tuple[Any, ...]:
-    if not value:
-        raise ValueError("expected a non-empty list, got []")
-    return value
-
-
 def _unit_quaternion(value: tuple[float, ...]) -> tuple[float, ...]:
     norm = math.sqrt(sum(c * c for c in value))
     if abs(norm - 1.0) > 1e-3:
@@ -77,9 +63,9 @@ def _window(value: tuple[float, ...]) -> tuple[float, ...]:
     return value
 
 
-Vector3 = Annotated[tuple[Number, ...], _length(3)]
-Quaternion = Annotated[tuple[Number, ...], _length(4), AfterValidator(_unit_quaternion)]
-PositiveVector = Annotated[tuple[PositiveNumber, ...], AfterValidator(_non_empty)]
+Vector3 = Annotated[tuple[Number, ...], fixed_length(3)]
+Quaternion = Annotated[tuple[Number, ...], fixed_length(4), AfterValidator(_unit_quaternion)]
+PositiveVector = Annotated[tuple[PositiveNumber, ...], AfterValidator(non_empty)]
 Window = Annotated[tuple[NonNegativeNumber, ...], AfterValidator(_window)]
 
 
@@ -148,7 +134,7 @@ class InitialSetup(_Model):
     )
     gyro_bias_rad_s: Vector3 | None = Field(default=None, description="imu/gyro bias (rad/s).")
     accel_bias_m_s2: Vector3 | None = Field(default=None, description="imu/accel bias (m/s²).")
-    twist_bias: Annotated[tuple[Number, ...], _length(6)] | None = Field(
+    twist_bias: Annotated[tuple[Number, ...], fixed_length(6)] | None = Field(
         default=None, description="twist bias: vx vy vz (m/s), wx wy wz (rad/s)."
     )
     world_translation: Vector3 | None = Field(
