@@ -1,7 +1,9 @@
 """Evaluation and plotting tools: trajectories against a reference, figures of the results.
 
-- :mod:`vind.tools.evaluate` — association by time, SE(3)/SE(2)/origin alignment, ATE, RPE,
-  mean squared error, heading error, NEES (pure numpy);
+- :mod:`vind.tools.evaluate` — the evaluation pipeline over :mod:`~vind.tools.association`
+  (by time), :mod:`~vind.tools.alignment` (SE(3)/SE(2)/origin), :mod:`~vind.tools.metrics`
+  (ATE, RPE, mean squared error, heading error) and :mod:`~vind.tools.consistency` (NEES),
+  pure numpy;
 - :mod:`vind.tools.io` — TUM files, ASL/EuRoC pose CSVs and ``vind replay`` outputs as
   :class:`PoseTrajectory`;
 - :mod:`vind.tools.plot` — matplotlib figures (the optional ``plot`` extra, imported only by
@@ -10,33 +12,11 @@
 The metric definitions are in ``docs/tools.md``.
 """
 
+from vind.tools.alignment import Alignment, AlignMethod, align_trajectory, fit_alignment, umeyama
+from vind.tools.association import Association, AssociationMethod, associate
+from vind.tools.consistency import NeesResult, covariance_from_sigmas, nees, nees_test
 from vind.tools.errors import EvaluationError, PlotUnavailable
-from vind.tools.evaluate import (
-    Alignment,
-    AlignMethod,
-    Association,
-    AssociationMethod,
-    AteResult,
-    ErrorStats,
-    Evaluation,
-    HeadingResult,
-    NeesResult,
-    RpeResult,
-    RpeUnit,
-    absolute_trajectory_error,
-    align_trajectory,
-    associate,
-    covariance_from_sigmas,
-    evaluate,
-    fit_alignment,
-    heading_error,
-    mean_squared_error,
-    nees,
-    nees_test,
-    relative_pose_error,
-    squared_position_errors,
-    umeyama,
-)
+from vind.tools.evaluate import Evaluation, evaluate
 from vind.tools.io import (
     StateTable,
     read_asl_poses,
@@ -45,6 +25,18 @@ from vind.tools.io import (
     read_trajectory,
     state_csv_for,
     trajectory_files,
+)
+from vind.tools.metrics import (
+    AteResult,
+    ErrorStats,
+    HeadingResult,
+    RpeResult,
+    RpeUnit,
+    absolute_trajectory_error,
+    heading_error,
+    mean_squared_error,
+    relative_pose_error,
+    squared_position_errors,
 )
 from vind.tools.trajectory import PoseTrajectory
 

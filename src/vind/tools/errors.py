@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from vind.errors import VindError
 
-__all__ = ["EvaluationError", "PlotUnavailable"]
+__all__ = ["EvaluationError", "PlotUnavailable", "check_choice"]
 
 
 class EvaluationError(VindError, ValueError):
@@ -18,3 +18,9 @@ class EvaluationError(VindError, ValueError):
 
 class PlotUnavailable(VindError, ImportError):
     """matplotlib is not installed; ``pip install 'vind[plot]'`` brings it."""
+
+
+def check_choice(value: str, choices: tuple[str, ...], what: str) -> None:
+    """Raise :class:`EvaluationError` unless ``value`` is one of ``choices`` (``what`` names it)."""
+    if value not in choices:
+        raise EvaluationError(f"{what}: expected one of {', '.join(choices)}, got {value!r}")

@@ -26,8 +26,8 @@ from numpy.typing import ArrayLike
 
 from vind.errors import InteropError
 from vind.geometry import FloatArray
+from vind.tools.consistency import covariance_from_sigmas
 from vind.tools.errors import EvaluationError
-from vind.tools.evaluate import covariance_from_sigmas
 from vind.tools.trajectory import PoseTrajectory
 
 __all__ = [

@@ -11,7 +11,7 @@ from vind.errors import GeometryError
 from vind.geometry import FloatArray, euler_zyx_from_quat, quat_normalize
 from vind.tools.errors import EvaluationError
 
-__all__ = ["PoseTrajectory"]
+__all__ = ["PoseTrajectory", "display_name"]
 
 IntArray = NDArray[np.int64]
 
@@ -153,3 +153,8 @@ class PoseTrajectory:
     def renamed(self, name: str) -> PoseTrajectory:
         """The same poses under another name."""
         return PoseTrajectory(self.stamps_ns, self.position_m, self.q_wxyz, name)
+
+
+def display_name(trajectory: PoseTrajectory, default: str) -> str:
+    """The trajectory's name for messages, or ``default`` when it has none."""
+    return trajectory.name or default
