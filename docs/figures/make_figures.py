@@ -22,7 +22,7 @@ from vind.config import load_config
 from vind.interop import Recording, open_recording
 from vind.node.replay import FilterTrack, replay
 from vind.observers import EnuDatum, enu_from_geodetic
-from vind.tools import Trajectory, align_trajectory, evaluate
+from vind.tools import PoseTrajectory, align_trajectory, evaluate
 from vind.tools.plot import plot_trajectories, save_figure
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,18 +47,18 @@ RANGE_CASES = (
 )
 
 
-def _trajectory(track: FilterTrack, name: str) -> Trajectory:
-    return Trajectory(track.stamps_ns, track.position_m, track.q_wxyz, name)
+def _trajectory(track: FilterTrack, name: str) -> PoseTrajectory:
+    return PoseTrajectory(track.stamps_ns, track.position_m, track.q_wxyz, name)
 
 
-def _truth(rec: Recording, name: str, heading: bool) -> Trajectory:
+def _truth(rec: Recording, name: str, heading: bool) -> PoseTrajectory:
     truth = rec.stream(f"{name}#truth")
     xyz = np.column_stack([truth.values[:, :2], np.zeros(len(truth))])
     q = None
     if heading:
         half = truth.values[:, 2] / 2
         q = np.column_stack([np.cos(half), np.zeros((len(truth), 2)), np.sin(half)])
-    return Trajectory(truth.stamps_ns, xyz, q, "ground truth")
+    return PoseTrajectory(truth.stamps_ns, xyz, q, "ground truth")
 
 
 def range_figure(case: RangeCase, data: Path, out: Path) -> str:
@@ -107,7 +107,7 @@ def bag1_figure(data: Path, out: Path) -> str:
     fixes = rec.gnss["/fix"]
     lla = fixes.lat_lon_alt
     enu = enu_from_geodetic(lla[:, 0], lla[:, 1], lla[:, 2], EnuDatum(*options.datum))
-    ref = Trajectory(fixes.stamps_ns, enu, None, "GPS fixes (ENU)")
+    ref = PoseTrajectory(fixes.stamps_ns, enu, None, "GPS fixes (ENU)")
     est_gps = _trajectory(with_gps, "EKF + GPS (bag1_gps_ekf)")
     est_plain, al = align_trajectory(
         _trajectory(plain, "EKF, no GPS (bag1_ekf), aligned se2"), ref, "se2", max_dt_s=0.5
@@ -135,7 +135,7 @@ def bag1_figure(data: Path, out: Path) -> str:
     )
 
 
-def _horizontal_rms(est: Trajectory, ref: Trajectory) -> float:
+def _horizontal_rms(est: PoseTrajectory, ref: PoseTrajectory) -> float:
     d = est.position_m[:, :2] - ref.position_m[:, :2]
     return float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
 
