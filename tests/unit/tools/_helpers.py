@@ -13,6 +13,8 @@ from vind.geometry import (
 )
 from vind.tools import PoseTrajectory
 
+S = 1_000_000_000  # ns per s
+
 # a fixed rigid transform T_ref_est
 R_TRUE = matrix_from_rotvec([0.3, -0.2, 1.0])
 T_TRUE = np.array([1.0, -2.0, 0.5])
@@ -42,3 +44,13 @@ def transformed(
 def estimate_of(ref: PoseTrajectory, scale: float = 1.0) -> PoseTrajectory:
     """The estimate such that ``ref = s R_TRUE est + T_TRUE``."""
     return transformed(ref, R_TRUE.T, -R_TRUE.T @ T_TRUE / scale, 1.0 / scale)
+
+
+def line(
+    n: int, rate_hz: float, speed_m_s: float, t0_ns: int = 0, name: str = ""
+) -> PoseTrajectory:
+    """Straight line along x at constant speed, identity orientation."""
+    stamps = t0_ns + np.round(np.arange(n) * S / rate_hz).astype(np.int64)
+    t = (stamps - stamps[0]) * 1e-9
+    pos = np.column_stack([speed_m_s * t, np.zeros(n), np.zeros(n)])
+    return PoseTrajectory(stamps, pos, np.tile([1.0, 0, 0, 0], (n, 1)), name)
