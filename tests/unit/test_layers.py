@@ -13,9 +13,10 @@ other, it only moves the failure to run time. The checker then reports four kind
 - ``io``: a math module (geometry, models, filters, fusion, observers, calibration's solver)
   that imports middleware or file/format code, or calls ``open()``/``print()`` or a path's
   read/write methods;
-- ``external``: middleware or a file-format library imported outside the packages that own it
-  (:data:`EXTERNAL_OWNERS`: protobuf in the data layer and the transport, zmq in the transport
-  and the node, matplotlib in the plotting modules, ...).
+- ``owner``: the generated protobuf code, middleware or a file-format library imported outside
+  the packages that own it (:data:`OWNERS`: ``vind.v1`` in the data layer only, protobuf in the
+  data layer and the transport, zmq in the transport and the node, matplotlib in the plotting
+  modules, ...).
 
 Violations that live in code owned elsewhere on this branch are listed in
 :data:`KNOWN_VIOLATIONS`; the test fails on any other violation and on any entry that no longer
@@ -97,8 +98,10 @@ IO_MODULES = (
     "subprocess",
     "sqlite3",
 )
-#: Third-party middleware and format libraries, and the only packages that may import them.
-EXTERNAL_OWNERS: dict[str, tuple[str, ...]] = {
+#: Generated code, middleware and format libraries, and the only packages that may import them.
+OWNERS: dict[str, tuple[str, ...]] = {
+    # the data layer is the one place that knows the generated code
+    "vind.v1": ("vind.v1", "vind.msg"),
     # msg is the numpy <-> protobuf conversion; the transport's schema decoder and inspection
     # tools read the descriptors the directory serves (types unknown to this build)
     "google.protobuf": ("vind.v1", "vind.msg", "vind.transport"),
@@ -131,7 +134,7 @@ class Import:
 
 @dataclass(frozen=True, order=True)
 class Violation:
-    kind: str  # cycle | upward | private | io | external
+    kind: str  # cycle | upward | private | io | owner
     importer: str
     imported: str
     detail: str = ""
@@ -349,6 +352,7 @@ def check(
     math: Sequence[str] = MATH,
     math_except: Sequence[str] = MATH_EXCEPT,
     io_modules: Sequence[str] = IO_MODULES,
+    owners: Mapping[str, tuple[str, ...]] = OWNERS,
     allowed: Iterable[tuple[str, str, str]] = (),
 ) -> list[Violation]:
     """Every layering violation of package ``top`` under ``src``, except the ``allowed`` ones
@@ -357,7 +361,6 @@ def check(
     modules = module_files(src, top)
     every = [imp for module, path in modules.items() for imp in imports_of(module, path, modules)]
     internal = [imp for imp in every if _matches(imp.imported, top)]
-    external = [imp for imp in every if not _matches(imp.imported, top)]
     found: set[Violation] = set()
 
     def add(v: Violation) -> None:
@@ -414,15 +417,15 @@ def check(
             _matches(module, m) for m in math_except
         )
 
-    for imp in [*internal, *external]:
+    for imp in every:
         if is_math(imp.importer) and any(_matches(imp.imported, p) for p in io_modules):
             add(Violation("io", imp.importer, imp.imported, f"line {imp.line}: imports it"))
-    for imp in external:
-        for library, owners in EXTERNAL_OWNERS.items():
+    for imp in every:
+        for library, owned_by in owners.items():
             if _matches(imp.imported, library) and not any(
-                _matches(imp.importer, owner) for owner in owners
+                _matches(imp.importer, owner) for owner in owned_by
             ):
-                add(Violation("external", imp.importer, imp.imported, f"line {imp.line}"))
+                add(Violation("owner", imp.importer, imp.imported, f"line {imp.line}"))
     for module, path in modules.items():
         if is_math(module):
             for call, line in io_calls_of(path):
@@ -544,6 +547,19 @@ def test_the_checker_reports_a_module_cycle_inside_a_package(tmp_path: Path) -> 
         ("cycle", "pkg.math.a", "pkg.math.b"),
         ("cycle", "pkg.math.b", "pkg.math.a"),
     }
+
+
+def test_a_library_imported_outside_its_owners(tmp_path: Path) -> None:
+    src = _tree(
+        tmp_path,
+        {
+            "pkg/__init__.py": "",
+            "pkg/io/__init__.py": "import json\n",
+            "pkg/app/__init__.py": "def dump():\n    import json.decoder\n",
+        },
+    )
+    got = check(src, "pkg", layers=SYNTHETIC_LAYERS, math=(), owners={"json": ("pkg.io",)})
+    assert {v.key for v in got} == {("owner", "pkg.app", "json.decoder")}
 
 
 def test_a_fixed_violation_is_a_stale_entry(tmp_path: Path) -> None:
