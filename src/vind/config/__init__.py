@@ -17,6 +17,12 @@ Example::
 Every problem of a file is reported at once, each as
 ``file:line:col: key.path: expected ..., got ...`` (:class:`vind.errors.ConfigError` holds them
 in ``problems``).
+
+The YAML toolkit behind the loader is public, for other configuration files of Vind (the
+calibration's builds on it): :mod:`vind.config.source` (YAML with the position of every value,
+``extends``, problems sorted by file position, :func:`~vind.config.source.config_error`),
+:mod:`vind.config.text` (key paths, values and suggestions in problem messages) and
+:mod:`vind.config.fields` (strict scalar types, name patterns, the base model).
 """
 
 from vind.config.frozen import FrozenDict
