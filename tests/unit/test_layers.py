@@ -16,7 +16,9 @@ other, it only moves the failure to run time. The checker then reports four kind
 - ``owner``: the generated protobuf code, middleware or a file-format library imported outside
   the packages that own it (:data:`OWNERS`: ``vind.v1`` in the data layer only, protobuf in the
   data layer and the transport, zmq in the transport and the node, matplotlib in the plotting
-  modules, ...).
+  modules, ...);
+- ``eager``: a module of a lazily importing package (the CLI, :data:`LAZY`) that imports more
+  than the standard library and its few allowed modules at module level.
 
 Violations that live in code owned elsewhere on this branch are listed in
 :data:`KNOWN_VIOLATIONS`; the test fails on any other violation and on any entry that no longer
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import sys
 from collections import defaultdict
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -114,6 +117,12 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "mcap": ("vind.interop",),
 }
 
+#: Packages that import the library lazily (inside the functions that need it), so that starting
+#: them stays light: at module level they import the standard library and these modules only.
+LAZY: dict[str, tuple[str, ...]] = {
+    "vind.cli": ("vind", "vind.errors", "vind.cli"),
+}
+
 #: Calls a math module may not make: builtins, and methods that read or write files.
 IO_CALLS = frozenset({"open", "print", "input"})
 IO_METHODS = frozenset(
@@ -130,11 +139,12 @@ class Import:
     name: str | None  # the attribute imported from ``imported``, if not a module
     line: int
     type_only: bool = False  # under ``if TYPE_CHECKING:``
+    lazy: bool = False  # inside a function: runs when the function is called
 
 
 @dataclass(frozen=True, order=True)
 class Violation:
-    kind: str  # cycle | upward | private | io | owner
+    kind: str  # cycle | upward | private | io | owner | eager
     importer: str
     imported: str
     detail: str = ""
@@ -188,10 +198,10 @@ def imports_of(module: str, path: Path, modules: Mapping[str, Path]) -> Iterator
     """Every import in one module's source, at any depth."""
     tree = _parse(path)
     package = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
-    for node, typing_only in _import_statements(tree.body, False):
+    for node, typing_only, lazy in _import_statements(tree.body, False, False):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                yield Import(module, alias.name, None, node.lineno, typing_only)
+                yield Import(module, alias.name, None, node.lineno, typing_only, lazy)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base_parts = package[: len(package) - node.level + 1]
@@ -201,33 +211,34 @@ def imports_of(module: str, path: Path, modules: Mapping[str, Path]) -> Iterator
             for alias in node.names:
                 sub = f"{base}.{alias.name}"
                 if sub in modules:
-                    yield Import(module, sub, None, node.lineno, typing_only)
+                    yield Import(module, sub, None, node.lineno, typing_only, lazy)
                 else:
-                    yield Import(module, base, alias.name, node.lineno, typing_only)
+                    yield Import(module, base, alias.name, node.lineno, typing_only, lazy)
 
 
 def _import_statements(
-    body: Sequence[ast.stmt], type_only: bool
-) -> Iterator[tuple[ast.Import | ast.ImportFrom, bool]]:
+    body: Sequence[ast.stmt], type_only: bool, lazy: bool
+) -> Iterator[tuple[ast.Import | ast.ImportFrom, bool, bool]]:
     """Every import statement in ``body`` and the statements nested in it (functions, classes,
-    if/try/with/loops), with whether it sits under ``if TYPE_CHECKING:``. Imports are statements,
-    so the expressions are not walked."""
+    if/try/with/loops), with whether it sits under ``if TYPE_CHECKING:`` and whether inside a
+    function. Imports are statements, so the expressions are not walked."""
     for stmt in body:
         if isinstance(stmt, ast.Import | ast.ImportFrom):
-            yield stmt, type_only
+            yield stmt, type_only, lazy
             continue
         if isinstance(stmt, ast.If) and _is_type_checking(stmt.test):
-            yield from _import_statements(stmt.body, True)
-            yield from _import_statements(stmt.orelse, type_only)
+            yield from _import_statements(stmt.body, True, lazy)
+            yield from _import_statements(stmt.orelse, type_only, lazy)
             continue
+        inner_lazy = lazy or isinstance(stmt, ast.FunctionDef | ast.AsyncFunctionDef)
         for field in ("body", "orelse", "finalbody"):
             inner = getattr(stmt, field, None)
             if isinstance(inner, list):
-                yield from _import_statements(inner, type_only)
+                yield from _import_statements(inner, type_only, inner_lazy)
         for handler in getattr(stmt, "handlers", ()):
-            yield from _import_statements(handler.body, type_only)
+            yield from _import_statements(handler.body, type_only, lazy)
         for case in getattr(stmt, "cases", ()):
-            yield from _import_statements(case.body, type_only)
+            yield from _import_statements(case.body, type_only, lazy)
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -353,6 +364,7 @@ def check(
     math_except: Sequence[str] = MATH_EXCEPT,
     io_modules: Sequence[str] = IO_MODULES,
     owners: Mapping[str, tuple[str, ...]] = OWNERS,
+    lazy: Mapping[str, tuple[str, ...]] = LAZY,
     allowed: Iterable[tuple[str, str, str]] = (),
 ) -> list[Violation]:
     """Every layering violation of package ``top`` under ``src``, except the ``allowed`` ones
@@ -426,6 +438,14 @@ def check(
                 _matches(imp.importer, owner) for owner in owned_by
             ):
                 add(Violation("owner", imp.importer, imp.imported, f"line {imp.line}"))
+    for imp in every:
+        if imp.lazy or imp.type_only or imp.imported.split(".")[0] in sys.stdlib_module_names:
+            continue
+        for package, eager_ok in lazy.items():
+            if _matches(imp.importer, package) and not any(
+                imp.imported == m or (m != top and _matches(imp.imported, m)) for m in eager_ok
+            ):
+                add(Violation("eager", imp.importer, imp.imported, f"line {imp.line}"))
     for module, path in modules.items():
         if is_math(module):
             for call, line in io_calls_of(path):
@@ -560,6 +580,33 @@ def test_a_library_imported_outside_its_owners(tmp_path: Path) -> None:
     )
     got = check(src, "pkg", layers=SYNTHETIC_LAYERS, math=(), owners={"json": ("pkg.io",)})
     assert {v.key for v in got} == {("owner", "pkg.app", "json.decoder")}
+
+
+def test_the_cli_imports_the_library_lazily(tmp_path: Path) -> None:
+    src = _tree(
+        tmp_path,
+        {
+            "pkg/__init__.py": "",
+            "pkg/errors.py": "",
+            "pkg/io/__init__.py": "",
+            "pkg/app/__init__.py": (
+                "import argparse\n"
+                "from pkg.errors import E\n"
+                "from pkg.io import heavy\n"
+                "import numpy\n"
+                "def run():\n"
+                "    from pkg.io import fine\n"
+            ),
+        },
+    )
+    layers = (
+        ("base", ("pkg.errors",)),
+        ("root", ("pkg",)),
+        ("io", ("pkg.io",)),
+        ("app", ("pkg.app",)),
+    )
+    got = check(src, "pkg", layers=layers, math=(), lazy={"pkg.app": ("pkg", "pkg.errors")})
+    assert {v.key for v in got} == {("eager", "pkg.app", "pkg.io"), ("eager", "pkg.app", "numpy")}
 
 
 def test_a_fixed_violation_is_a_stale_entry(tmp_path: Path) -> None:
