@@ -162,14 +162,33 @@ KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = (
     ("cycle", "vind.interop.recording", "vind.interop.asl", "driver/reader helper"),
     ("cycle", "vind.interop.recording", "vind.interop.ranges", "driver/reader helper"),
     ("cycle", "vind.interop.recording", "vind.interop.rosbag", "driver/reader helper"),
-    # the compiled kernels of models are private to models, but filters and the fused pass
-    # call them: a public kernel module (or the one per-event step of vind.fusion) ends it
+    # the compiled kernels of models are private to models, but filters and the fusion step
+    # call them: a public kernel module ends it
     ("private", "vind.filters._kernels", "vind.models._kernels", "lead (filters) / layouts"),
     ("private", "vind.filters.base", "vind.models._kernels", "lead (filters) / layouts"),
     ("private", "vind.filters.kalman", "vind.models._kernels", "lead (filters) / layouts"),
-    ("private", "vind.node._sequence", "vind.filters._kernels", "lead (fusion)"),
-    ("private", "vind.node._sequence", "vind.models._kernels", "lead (fusion)"),
-    ("private", "vind.node.fusion", "vind.models._kernels", "lead (fusion)"),
+    ("private", "vind.fusion.step", "vind.filters._kernels", "lead (fusion)"),
+    ("private", "vind.fusion.step", "vind.models._kernels", "lead (fusion)"),
+    # the core's run_sequence shortcut imports the batch pass, which drives a core
+    ("cycle", "vind.fusion.core", "vind.fusion.batch", "lead (fusion)"),
+    # fusion is pure mathematics below the data layer and the configuration: messages become
+    # arrays (and the configuration a plan) above it, in vind.node / vind.apps
+    ("io", "vind.fusion.batch", "vind.msg", "lead (fusion)"),
+    ("upward", "vind.fusion.batch", "vind.msg", "lead (fusion)"),
+    ("io", "vind.fusion.core", "vind.msg", "lead (fusion)"),
+    ("upward", "vind.fusion.core", "vind.msg", "lead (fusion)"),
+    ("io", "vind.fusion.poses", "vind.msg", "lead (fusion)"),
+    ("upward", "vind.fusion.poses", "vind.msg", "lead (fusion)"),
+    ("io", "vind.fusion.plan", "vind.msg", "lead (fusion)"),
+    ("upward", "vind.fusion.plan", "vind.msg", "lead (fusion)"),
+    ("io", "vind.fusion.plan", "vind.config", "lead (fusion)"),
+    ("upward", "vind.fusion.plan", "vind.config", "lead (fusion)"),
+    ("io", "vind.fusion.plan", "vind.config.layouts", "lead (fusion) / layouts"),
+    ("upward", "vind.fusion.plan", "vind.config.layouts", "lead (fusion) / layouts"),
+    ("io", "vind.fusion.plan", "vind.config.schema", "lead (fusion)"),
+    ("upward", "vind.fusion.plan", "vind.config.schema", "lead (fusion)"),
+    # the paced replay (a node) reuses the offline replay's stream binding from vind.apps
+    ("upward", "vind.node.paced", "vind.apps.replay", "lead (node)"),
     # the trusted message constructor becomes public in the data layer (issue 10, item 3)
     ("private", "vind.transport.subscriber", "vind.msg.sensor", "layouts helper"),
 )
