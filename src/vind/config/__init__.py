@@ -17,6 +17,12 @@ Example::
 Every problem of a file is reported at once, each as
 ``file:line:col: key.path: expected ..., got ...`` (:class:`vind.errors.ConfigError` holds them
 in ``problems``).
+
+The YAML toolkit behind the loader is public, for other configuration files of Vind (the
+calibration's builds on it): :mod:`vind.config.source` (YAML with the position of every value,
+``extends``, problems sorted by file position, :func:`~vind.config.source.config_error`),
+:mod:`vind.config.text` (key paths, values and suggestions in problem messages) and
+:mod:`vind.config.fields` (strict scalar types, name patterns, the base model).
 """
 
 from vind.config.frozen import FrozenDict
@@ -40,26 +46,28 @@ from vind.config.loader import (
 from vind.config.options import OptionDoc, describe_options, dump_yaml, example_yaml
 from vind.config.schema import (
     CovarianceSpec,
-    DirectoryConfig,
     DriverConfig,
     Extrinsic,
     FilterParams,
     FilterTopology,
     Frames,
-    HostConfig,
     ImuNoise,
     Parameters,
     ProducerOptions,
-    SecurityConfig,
     SensorParams,
     SensorTopology,
-    SystemConfig,
     Topology,
-    TransportConfig,
     UkfParams,
     VindConfig,
 )
-from vind.config.views import Filter, Node, Sensor, Stream
+from vind.config.system import (
+    DirectoryConfig,
+    HostConfig,
+    SecurityConfig,
+    SystemConfig,
+    TransportConfig,
+)
+from vind.config.views import Filter, NodeSpec, Sensor, Stream
 
 __all__ = [
     "IMU_STREAMS",
@@ -77,7 +85,7 @@ __all__ = [
     "HostConfig",
     "ImuNoise",
     "MotionModelLayout",
-    "Node",
+    "NodeSpec",
     "OptionDoc",
     "Parameters",
     "ProducerOptions",
