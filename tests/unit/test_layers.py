@@ -48,12 +48,13 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("foundation", ("vind.errors", "vind.layouts")),
     ("root", ("vind",)),  # the package itself (version, error root): only ``vind/__init__``
     ("geometry", ("vind.geometry",)),
+    ("configuration", ("vind.config",)),
     ("models", ("vind.models",)),
     ("filters", ("vind.filters",)),
-    ("estimation", ("vind.fusion", "vind.observers", "vind.calibration")),
     ("wire schema", ("vind.v1",)),
     ("messages", ("vind.msg",)),
-    ("edges", ("vind.transport", "vind.interop", "vind.sim", "vind.config")),
+    ("estimation", ("vind.fusion", "vind.observers", "vind.calibration")),
+    ("edges", ("vind.transport", "vind.interop", "vind.sim")),
     ("analysis", ("vind.tools",)),
     ("nodes and calibration I/O", ("vind.node", "vind.calibration.io")),
     ("apps", ("vind.apps",)),
@@ -70,15 +71,21 @@ MATH = (
     "vind.observers",
     "vind.calibration",
 )
-#: ... except these, which are the I/O boundary of a math package.
-MATH_EXCEPT = ("vind.calibration.io",)
+#: ... except these, which are the I/O boundary of a math package (calibration's files and
+#: reports; fusion's plan, which reads a configuration).
+MATH_EXCEPT = ("vind.calibration.io", "vind.fusion.plan")
 
 #: What a math module may not import (prefixes of module names).
 IO_MODULES = (
     "zmq",
     "google.protobuf",
     "vind.v1",
-    "vind.msg",
+    # the data layer's message types (numpy) are what fusion consumes; its protobuf
+    # conversion, wire codec and schema registry are not
+    "vind.msg.proto",
+    "vind.msg.wire",
+    "vind.msg.registry",
+    "vind.msg.directory",
     "vind.transport",
     "vind.config",
     "vind.interop",
@@ -157,11 +164,6 @@ class Violation:
 #: (kind, importer, imported, owner): violations in code this branch does not own. Each must
 #: still be a violation (the test fails on a stale entry); the owners remove theirs.
 KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = (
-    # the recording reader dispatches to the format modules, which import Recording from it:
-    # a reader registry (issue 10, item 4) breaks the circle
-    ("cycle", "vind.interop.recording", "vind.interop.asl", "driver/reader helper"),
-    ("cycle", "vind.interop.recording", "vind.interop.ranges", "driver/reader helper"),
-    ("cycle", "vind.interop.recording", "vind.interop.rosbag", "driver/reader helper"),
     # the compiled kernels of models are private to models, but filters and the fusion step
     # call them: a public kernel module ends it
     ("private", "vind.filters._kernels", "vind.models._kernels", "lead (filters) / layouts"),
@@ -169,28 +171,6 @@ KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = (
     ("private", "vind.filters.kalman", "vind.models._kernels", "lead (filters) / layouts"),
     ("private", "vind.fusion.step", "vind.filters._kernels", "lead (fusion)"),
     ("private", "vind.fusion.step", "vind.models._kernels", "lead (fusion)"),
-    # the core's run_sequence shortcut imports the batch pass, which drives a core
-    ("cycle", "vind.fusion.core", "vind.fusion.batch", "lead (fusion)"),
-    # fusion is pure mathematics below the data layer and the configuration: messages become
-    # arrays (and the configuration a plan) above it, in vind.node / vind.apps
-    ("io", "vind.fusion.batch", "vind.msg", "lead (fusion)"),
-    ("upward", "vind.fusion.batch", "vind.msg", "lead (fusion)"),
-    ("io", "vind.fusion.core", "vind.msg", "lead (fusion)"),
-    ("upward", "vind.fusion.core", "vind.msg", "lead (fusion)"),
-    ("io", "vind.fusion.poses", "vind.msg", "lead (fusion)"),
-    ("upward", "vind.fusion.poses", "vind.msg", "lead (fusion)"),
-    ("io", "vind.fusion.plan", "vind.msg", "lead (fusion)"),
-    ("upward", "vind.fusion.plan", "vind.msg", "lead (fusion)"),
-    ("io", "vind.fusion.plan", "vind.config", "lead (fusion)"),
-    ("upward", "vind.fusion.plan", "vind.config", "lead (fusion)"),
-    ("io", "vind.fusion.plan", "vind.config.layouts", "lead (fusion) / layouts"),
-    ("upward", "vind.fusion.plan", "vind.config.layouts", "lead (fusion) / layouts"),
-    ("io", "vind.fusion.plan", "vind.config.schema", "lead (fusion)"),
-    ("upward", "vind.fusion.plan", "vind.config.schema", "lead (fusion)"),
-    # the paced replay (a node) reuses the offline replay's stream binding from vind.apps
-    ("upward", "vind.node.paced", "vind.apps.replay", "lead (node)"),
-    # the trusted message constructor becomes public in the data layer (issue 10, item 3)
-    ("private", "vind.transport.subscriber", "vind.msg.sensor", "layouts helper"),
 )
 
 

@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     recording = open_recording(args.recording)
     if args.rate is not None:
-        from vind.node.paced import replay_paced
+        from vind.apps.paced import replay_paced
 
         result = replay_paced(config, recording, args.rate, args.filters)
     else:

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from vind.filters.base import check_status
 from vind.fusion import poses, step
 from vind.fusion.codes import Outcome, Pre
+from vind.fusion.state import KernelState
 from vind.fusion.streams import SequenceOutput
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 
@@ -57,9 +58,6 @@ def run_sequence(
         TypeError: a batch a stream cannot take.
         EstimationError: a prediction that failed numerically.
     """
-    from vind.fusion.core import FusionCore
-
-    assert isinstance(core, FusionCore)
     if core.fed:
         raise ValueError("fusion: run_sequence needs a core that has not been fed yet")
     period = int(output_period_ns)
@@ -274,8 +272,6 @@ def _absorb(
 ) -> None:
     """The core's counters and final state after the pass (its history collapsed into the
     final state: a message older than the last one fused is late)."""
-    from vind.fusion.core import _State
-
     names = list(core.stats)
     n_streams = len(names)
     counts = np.zeros((n_streams, len(Outcome)), dtype=np.int64)
@@ -309,7 +305,7 @@ def _absorb(
         core._floor_key = (int(ev_stamp[-1]), int(ev_stream[-1]), int(ev_seq[-1]))
     core.fused += int(fin_n[0])
     core.rejected += int(fin_n[1])
-    core._floor = _State(
+    core._floor = KernelState(
         fin_x,
         fin_P,
         fin_si,

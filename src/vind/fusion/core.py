@@ -30,7 +30,6 @@ import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +39,7 @@ from vind.filters import BayesFilter, Belief, belief_from
 from vind.filters.base import check_status
 from vind.fusion import poses, step
 from vind.fusion.codes import Outcome, Pre
+from vind.fusion.state import KernelState, fresh_state
 from vind.fusion.streams import (
     InputPart,
     InputStream,
@@ -64,39 +64,6 @@ class _Event:
     key: tuple[int, int, int]  # (stamp_ns, stream index, seq)
     stream: int
     msg: SensorMessage  # stamp already shifted by the stream's offset
-
-
-class _State(NamedTuple):
-    """Everything processing depends on, after one event: the compiled step's kernel state
-    (belief, stamp and held inputs) and, per stream, the poses a relative or differential
-    stream needs."""
-
-    x: FloatArray
-    P: FloatArray
-    si: NDArray[np.int64]  # stamp set, stamp [ns], accel held, gyro held
-    sin: FloatArray  # (2, 3) held accel, gyro (body frame)
-    previous_pose: tuple[SensorMessage | None, ...]  # per stream: last pose (differential)
-    first_pose: tuple[SensorMessage | None, ...]  # per stream: first pose (relative)
-
-    @property
-    def stamp_ns(self) -> int | None:
-        return int(self.si[1]) if self.si[0] else None
-
-    @property
-    def belief(self) -> Belief:
-        return Belief(self.x, self.P)
-
-
-def _fresh_state(belief: Belief, n_streams: int) -> _State:
-    none: tuple[SensorMessage | None, ...] = tuple(None for _ in range(n_streams))
-    return _State(
-        np.array(belief.x, dtype=np.float64),
-        np.array(belief.P, dtype=np.float64),
-        np.zeros(4, dtype=np.int64),
-        np.zeros((2, 3)),
-        none,
-        none,
-    )
 
 
 class FusionCore:
@@ -157,11 +124,11 @@ class FusionCore:
         self._z = np.full(self.table.n_values, math.nan)
         self._c = np.zeros((self.table.n_dim, self.table.n_dim))
         self._info = np.zeros(step.INFO_SIZE)
-        self._initial = _fresh_state(belief_from(motion_model, x0, P0), len(names))
+        self._initial = fresh_state(belief_from(motion_model, x0, P0), len(names))
         self._events: list[_Event] = []
         self._keys: list[tuple[int, int, int]] = []
-        self._states: list[_State] = []  # state after each event in _events
-        self._floor: _State = self._initial  # state before the oldest event kept
+        self._states: list[KernelState] = []  # state after each event in _events
+        self._floor: KernelState = self._initial  # state before the oldest event kept
         self._floor_key: tuple[int, int, int] | None = None
         self.stats: dict[str, StreamStats] = {n: StreamStats() for n in names}
         self._sensor_timeout: dict[str, float] = {}
@@ -209,7 +176,7 @@ class FusionCore:
     # -- state -------------------------------------------------------------------------------
 
     @property
-    def _current(self) -> _State:
+    def _current(self) -> KernelState:
         return self._states[-1] if self._states else self._floor
 
     @property
@@ -229,7 +196,7 @@ class FusionCore:
 
     def reset(self, x0: Sequence[float] | FloatArray, P0: Sequence[float] | FloatArray) -> None:
         """Forget the history and restart from (x0, P0) at the next event."""
-        self._initial = _fresh_state(belief_from(self.motion_model, x0, P0), len(self._index))
+        self._initial = fresh_state(belief_from(self.motion_model, x0, P0), len(self._index))
         self._events.clear()
         self._keys.clear()
         self._states.clear()
@@ -240,7 +207,7 @@ class FusionCore:
         """Replace the current belief (set-pose): history before now is dropped."""
         cur = self._current
         b = belief_from(self.motion_model, x, P)
-        self._floor = _State(
+        self._floor = KernelState(
             np.array(b.x, dtype=np.float64),
             np.array(b.P, dtype=np.float64),
             cur.si.copy(),
@@ -410,10 +377,12 @@ class FusionCore:
 
     # -- processing ------------------------------------------------------------------------
 
-    def _ready(self, s: _State) -> bool:
+    def _ready(self, s: KernelState) -> bool:
         return bool(step.inputs_ready(self.table.needs, s.si))
 
-    def _apply(self, s: _State, e: _Event, replay: bool = False) -> tuple[_State, Outcome]:
+    def _apply(
+        self, s: KernelState, e: _Event, replay: bool = False
+    ) -> tuple[KernelState, Outcome]:
         k = e.stream
         msg = e.msg
         pre = Pre.NONE
@@ -473,13 +442,13 @@ class FusionCore:
             st.downweighted += int(info[2])
             self.fused += int(info[3])
             self.rejected += int(info[4])
-        return _State(ox, oP, osi, osin, previous_pose, first_pose), outcome
+        return KernelState(ox, oP, osi, osin, previous_pose, first_pose), outcome
 
     def warm_up(self) -> None:
         """Run the compiled step once on a copy of the belief, so that it compiles (or loads
         from its cache) now rather than inside the first callback of a live node."""
         s = self._current
-        scratch = _State(s.x.copy(), s.P.copy(), s.si.copy(), s.sin.copy(), (), ())
+        scratch = KernelState(s.x.copy(), s.P.copy(), s.si.copy(), s.sin.copy(), (), ())
         z = np.zeros(self.table.n_values)
         c = np.eye(self.table.n_dim)
         info = np.zeros(step.INFO_SIZE)

@@ -39,19 +39,13 @@ from vind.fusion.core import FusionCore
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
 from vind.models import (
-    Accel2DMeasurement,
-    Accel3DMeasurement,
     Augmented,
-    Imu3D,
     MeasurementModel,
     MotionModel,
-    Pose2DMeasurement,
-    Pose3DMeasurement,
     RangeMeasurement,
-    Twist2DMeasurement,
-    Twist3DMeasurement,
-    motion_model_from_name,
+    measurement_class,
 )
+from vind.models.registry import motion_model_spec
 from vind.msg import MessageKind, kind_from_name
 
 __all__ = [
@@ -66,14 +60,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-_MEASUREMENT_CLASSES: dict[MessageKind, type[MeasurementModel]] = {
-    MessageKind.POSE2D: Pose2DMeasurement,
-    MessageKind.POSE3D: Pose3DMeasurement,
-    MessageKind.TWIST2D: Twist2DMeasurement,
-    MessageKind.TWIST3D: Twist3DMeasurement,
-    MessageKind.ACCEL2D: Accel2DMeasurement,
-    MessageKind.ACCEL3D: Accel3DMeasurement,
-}
 #: the twist a differential pose sensor becomes, component by component
 _DIFFERENTIAL = {
     MessageKind.POSE2D: (MessageKind.TWIST2D, {"x": "vx", "y": "vy", "yaw": "yaw_rate"}),
@@ -146,31 +132,53 @@ def build_filter(f: Filter) -> BayesFilter:
     return KalmanFilter()
 
 
+#: constructor parameters a motion model may take, filled from the IMU its filter is driven by
+_IMU_PARAMETERS = {
+    "accel_noise_density": "accel_noise_density",
+    "gyro_noise_density": "gyro_noise_density",
+    "accel_bias_random_walk": "accel_random_walk",
+    "gyro_bias_random_walk": "gyro_random_walk",
+}
+
+
 def build_motion_model(f: Filter, config: VindConfig) -> MotionModel:
-    """The motion model of a configured filter, with its process noise."""
+    """The motion model of a configured filter, from the registry's spec of its name.
+
+    Each parameter the model's constructor takes is filled from the filter's configuration:
+    ``Qc`` from ``process_noise``, ``two_d`` and ``gravity_m_s2`` from the options of those
+    names, and IMU noise densities (a model that builds its process noise from them, as
+    ``imu3d`` does) from the filter's first input sensor's ``imu`` parameters.
+    """
     p = f.params
-    name = p.motion_model
-    if name == "imu3d":
+    try:
+        spec = motion_model_spec(p.motion_model)
+    except (EstimationError, KeyError, ValueError) as err:
+        raise _problem(f, str(err)) from err
+    accepted = {prm.name for prm in spec.parameters}
+    kwargs: dict[str, Any] = {}
+    if "Qc" in accepted:
+        kwargs["Qc"] = f.process_noise()
+    if "two_d" in accepted:
+        kwargs["two_d"] = p.two_d
+    if "gravity_m_s2" in accepted:
+        kwargs["gravity_m_s2"] = p.gravity_m_s2
+    wanted = [name for name in _IMU_PARAMETERS if name in accepted]
+    if wanted:
         if not f.inputs:
-            raise _problem(f, "imu3d needs an imu sensor with role input")
+            raise _problem(f, f"{spec.name} needs an imu sensor with role input")
         imu = config.sensor(f.inputs[0]).params.imu
         if imu is None:
             raise _problem(
                 f,
-                f"imu3d builds its process noise from the IMU noise densities: give "
+                f"{spec.name} builds its process noise from the IMU noise densities: give "
                 f"parameters.sensors.{f.inputs[0]}.imu",
             )
-        return Imu3D(
-            accel_noise_density=imu.accel_noise_density,
-            gyro_noise_density=imu.gyro_noise_density,
-            accel_bias_random_walk=imu.accel_random_walk,
-            gyro_bias_random_walk=imu.gyro_random_walk,
-            gravity_m_s2=p.gravity_m_s2,
-        )
-    kwargs: dict[str, Any] = {"Qc": f.process_noise()}
-    if name == "omni3d":
-        kwargs["two_d"] = p.two_d
-    return motion_model_from_name(name, **kwargs)
+        for name in wanted:
+            kwargs[name] = getattr(imu, _IMU_PARAMETERS[name])
+    try:
+        return spec.build(**kwargs)
+    except (EstimationError, ValueError, TypeError) as err:
+        raise _problem(f, str(err)) from err
 
 
 def _problem(f: Filter, text: str) -> ConfigError:
@@ -334,7 +342,7 @@ def _measurement_model(
         used = {rename[c] for c in used}
         comps = MESSAGE_COMPONENTS[model_kind.value]
     mask = [c in used for c in comps]
-    cls = _MEASUREMENT_CLASSES[model_kind]
+    cls = measurement_class(model_kind)
     kwargs: dict[str, Any] = {
         "mask": mask,
         "R_body_sensor": sensor.rotation_matrix(),
