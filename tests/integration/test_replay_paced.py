@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from vind.apps.demo import config_dir, to_recording
+from vind.apps.paced import replay_paced
 from vind.apps.replay import replay
 from vind.config import load_config
 from vind.errors import ConfigError
-from vind.apps.paced import replay_paced
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 
