@@ -130,19 +130,31 @@ def test_config_accepts_module_callable_kinds_only_when_well_formed() -> None:
             _cfg(bad)
 
 
-def test_range_sensors_have_no_live_driver() -> None:
+def test_a_simulated_range_sensor_publishes_range_messages() -> None:
     text = (
-        (CONFIG % ("replay", "{}"))
+        (CONFIG % ("sim", "{sensor: hexamite, duration_s: 3}"))
         .replace("Pose2D", "Range")
         .replace(
             "noise: {std: [0.1, 0.1, 0.1]}",
-            "noise: {diagonal: [1.0e-4]}\n"
-            "      producer_options: {beacons: {1: [0, 0], 2: [5, 0]}}",
+            "noise: {diagonal: [2.25e-4]}\n"
+            "      producer_options: {beacons: {0: [-4, -3, 2.8], 1: [4, -3, 2.8]}}",
         )
     )
     cfg = load_config_text(text, "r.yaml")
-    with pytest.raises(ConfigError, match="has no live driver"):
-        make_driver(None, cfg, cfg.sensor("pose"), 0)
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("pose")
+        got: list[Any] = []
+        system.node("listener").subscribe("pose", got.append, MessageKind.RANGE)
+        driver = make_driver(node, cfg, cfg.sensor("pose"), node.clock.now_ns())
+        assert isinstance(driver, PacedDriver)
+        pub = driver._pubs["pose"]
+        system.spin_until(lambda: pub.subscriber_count() > 0, timeout_s=10)
+        sent = driver.poll(node.clock.now_ns() + 10**10)  # everything due
+        system.spin_until(lambda: len(got) == sent, timeout_s=10)
+    assert sent >= 25  # 10 Hz × 3 s, one range or more heard each time
+    assert {m.kind for m in got} == {MessageKind.RANGE}
+    assert {int(m.beacon_id) for m in got} <= {0, 1, 2, 3}
+    assert all(0.0 < m.range_m < 10.0 for m in got)
 
 
 def test_paced_driver_publishes_when_due_and_skips_the_past() -> None:
