@@ -84,9 +84,15 @@ def test_live_ranges_over_zeromq_equal_the_replay() -> None:
                 sent += 1
             system.spin_until(functools.partial(_caught_up, live, sent), timeout_s=30)
     assert sum(s.late for s in live.core.stats.values()) == 0
-    # counters count first applications (an early gate decision may be revised when a late
-    # message rewinds the history); the belief is the re-applied one and must be equal
-    assert live.core.stats["hexamite_ranges"].received == radio.received
+    # the counters describe the events as last applied (a gate decision revised when a late
+    # message rewinds the history is counted as revised), as the replay counts them
+    live_radio = live.core.stats["hexamite_ranges"]
+    assert (live_radio.applied, live_radio.gated, live_radio.waiting) == (
+        radio.applied,
+        radio.gated,
+        radio.waiting,
+    )
+    assert (live.core.fused, live.core.rejected) == (offline.core.fused, offline.core.rejected)
     assert np.array_equal(live.core.belief.x, offline.core.belief.x)
     assert np.array_equal(live.core.belief.P, offline.core.belief.P)
 

@@ -30,6 +30,7 @@ import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,6 +65,17 @@ class _Event:
     key: tuple[int, int, int]  # (stamp_ns, stream index, seq)
     stream: int
     msg: SensorMessage  # stamp already shifted by the stream's offset
+
+
+class _Result(NamedTuple):
+    """What one event did, as the counters count it."""
+
+    outcome: Outcome
+    nis_counted: bool
+    nis: float
+    downweighted: int
+    fused: int
+    rejected: int
 
 
 class FusionCore:
@@ -128,6 +140,7 @@ class FusionCore:
         self._events: list[_Event] = []
         self._keys: list[tuple[int, int, int]] = []
         self._states: list[KernelState] = []  # state after each event in _events
+        self._results: list[_Result] = []  # what each event in _events did, as counted
         self._floor: KernelState = self._initial  # state before the oldest event kept
         self._floor_key: tuple[int, int, int] | None = None
         self.stats: dict[str, StreamStats] = {n: StreamStats() for n in names}
@@ -200,6 +213,7 @@ class FusionCore:
         self._events.clear()
         self._keys.clear()
         self._states.clear()
+        self._results.clear()
         self._floor = self._initial
         self._floor_key = None
 
@@ -219,6 +233,7 @@ class FusionCore:
         self._events.clear()
         self._keys.clear()
         self._states.clear()
+        self._results.clear()
 
     # -- feeding ---------------------------------------------------------------------------
 
@@ -317,23 +332,32 @@ class FusionCore:
             return Outcome.DUPLICATE
         event = _Event(key, idx, msg)
         if pos == len(self._keys):  # save
-            state, outcome = self._apply(self._current, event)
+            state, result = self._apply(self._current, event)
             self._events.append(event)
             self._keys.append(key)
             self._states.append(state)
+            self._results.append(result)
         else:  # revert to the checkpoint before it, re-apply everything after it
             before = self._states[pos - 1] if pos else self._floor
             self._events.insert(pos, event)
             self._keys.insert(pos, key)
             del self._states[pos:]
-            state, outcome = self._apply(before, event)
+            state, result = self._apply(before, event)
             self._states.append(state)
-            for later in self._events[pos + 1 :]:
-                state, _ = self._apply(state, later, replay=True)
+            self._results.insert(pos, result)
+            for j in range(pos + 1, len(self._events)):
+                later = self._events[j]
+                state, again = self._apply(state, later)
                 self._states.append(state)
-        self._count(st, outcome)
+                if again != self._results[j]:  # the late event changed what this one did
+                    self._tally(later.stream, self._results[j], -1)
+                    self._tally(later.stream, again, +1)
+                    self._results[j] = again
+        self._tally(idx, result, +1)
+        if result.nis_counted:
+            st.last_nis = result.nis
         self._expire()
-        return outcome
+        return result.outcome
 
     def run_sequence(
         self,
@@ -350,16 +374,26 @@ class FusionCore:
             self, streams, output_period_ns=output_period_ns, predict_to_now=predict_to_now
         )
 
-    @staticmethod
-    def _count(st: StreamStats, outcome: Outcome) -> None:
-        if outcome is Outcome.APPLIED:
-            st.applied += 1
-        elif outcome is Outcome.GATED:
-            st.gated += 1
-        elif outcome is Outcome.WAITING:
-            st.waiting += 1
-        elif outcome is Outcome.UNUSABLE:
-            st.unusable += 1
+    def _tally(self, stream: int, r: _Result, sign: int) -> None:
+        """Add (sign +1) or take back (−1) what one event did to the counters: the counters
+        always describe the events as last applied, so a late message that changes what a
+        later one did (a gate decision, a wait for the inputs) leaves them as a replay of the
+        same messages would."""
+        st = self.stats[self._name_list[stream]]
+        if r.outcome is Outcome.APPLIED:
+            st.applied += sign
+        elif r.outcome is Outcome.GATED:
+            st.gated += sign
+        elif r.outcome is Outcome.WAITING:
+            st.waiting += sign
+        elif r.outcome is Outcome.UNUSABLE:
+            st.unusable += sign
+        if r.nis_counted:
+            st.nis_sum += sign * r.nis
+            st.nis_count += sign
+        st.downweighted += sign * r.downweighted
+        self.fused += sign * r.fused
+        self.rejected += sign * r.rejected
 
     def _expire(self) -> None:
         """Let go of events older than the lag window (keeping the state before the oldest
@@ -374,15 +408,14 @@ class FusionCore:
             del self._events[:n]
             del self._keys[:n]
             del self._states[:n]
+            del self._results[:n]
 
     # -- processing ------------------------------------------------------------------------
 
     def _ready(self, s: KernelState) -> bool:
         return bool(step.inputs_ready(self.table.needs, s.si))
 
-    def _apply(
-        self, s: KernelState, e: _Event, replay: bool = False
-    ) -> tuple[KernelState, Outcome]:
+    def _apply(self, s: KernelState, e: _Event) -> tuple[KernelState, _Result]:
         k = e.stream
         msg = e.msg
         pre = Pre.NONE
@@ -432,21 +465,16 @@ class FusionCore:
         )  # fmt: skip
         if status:
             check_status(status, f"{type(self.filter).__name__}.predict to {e.key[0]} ns")
-        outcome = Outcome(oc)
-        if not replay:  # counters count first applications only, not re-applications
-            st = self.stats[self._name_list[k]]
-            if info[0]:
-                st.last_nis = float(info[1])
-                st.nis_sum += float(info[1])
-                st.nis_count += 1
-            st.downweighted += int(info[2])
-            self.fused += int(info[3])
-            self.rejected += int(info[4])
-        return KernelState(ox, oP, osi, osin, previous_pose, first_pose), outcome
+        result = _Result(
+            Outcome(oc), bool(info[0]), float(info[1]), int(info[2]), int(info[3]), int(info[4])
+        )
+        return KernelState(ox, oP, osi, osin, previous_pose, first_pose), result
 
     def warm_up(self) -> None:
-        """Run the compiled step once on a copy of the belief, so that it compiles (or loads
-        from its cache) now rather than inside the first callback of a live node."""
+        """Run the compiled step, the prediction and the estimate's pose view once on a copy of
+        the belief, so that they compile (or load from their cache) now rather than inside the
+        first callback of a live node, where the delay would make the messages queued behind
+        it late."""
         s = self._current
         scratch = KernelState(s.x.copy(), s.P.copy(), s.si.copy(), s.sin.copy(), (), ())
         z = np.zeros(self.table.n_values)
@@ -461,6 +489,7 @@ class FusionCore:
                     np.empty_like(s.P), np.empty_like(s.si), np.empty_like(s.sin), info,
                 )  # fmt: skip
         step.predict_to(self._tab, scratch.x, scratch.P, scratch.si, scratch.sin, 0)
+        poses.pose_view(self.motion_model, scratch.belief, 0, "", "")  # the estimate's kernels
 
     # -- output ----------------------------------------------------------------------------
 

@@ -683,6 +683,15 @@ _FAST: dict[MessageKind, tuple[int, int]] = {
 }
 
 
+def _nan_only_where_masked(values: Sequence[float], mask: int) -> bool:
+    """Every value finite, or NaN where its component's mask bit is clear (a sensor that did
+    not measure it): the common message of a partial sensor, for the kinds whose values are
+    their components."""
+    return all(
+        _isfinite(v) or (not (mask >> i) & 1 and math.isnan(v)) for i, v in enumerate(values)
+    )
+
+
 def checked_values(
     kind: MessageKind,
     stamp_ns: int,
@@ -711,7 +720,7 @@ def checked_values(
         and (covariance_checked or _covariance_surely_valid(cov))
     ):
         if how == 0:
-            if _isfinite(sum(values)):
+            if _isfinite(sum(values)) or _nan_only_where_masked(values, mask):
                 return values
         elif how == 1:
             if _isfinite(sum(values)):
