@@ -888,16 +888,17 @@ def _motion_Q_base(
     return Q
 
 
-def _angle_ranges() -> tuple[np.ndarray, np.ndarray]:
+def _angle_ranges() -> tuple[tuple[int, ...], tuple[int, ...]]:
     """Per base kernel id, [lo, hi) of the wrapped angles of a vector state (the table's)."""
-    lo = np.zeros(MOTION_AUGMENTED, dtype=np.int64)
-    hi = np.zeros(MOTION_AUGMENTED, dtype=np.int64)
+    n = max(MOTION_LINEAR, *(m.kernel_id for m in MOTION_LAYOUTS.values())) + 1
+    lo = [0] * n
+    hi = [0] * n
     for layout in MOTION_LAYOUTS.values():
         lo[layout.kernel_id], hi[layout.kernel_id] = layout.angle_range
-    return lo, hi
+    return tuple(lo), tuple(hi)
 
 
-# global arrays are frozen into the compiled code as constants: a model's angles come from the
+# global tuples are frozen into the compiled code as constants: a model's angles come from the
 # table, not from a branch per model
 _ANGLE_LO, _ANGLE_HI = _angle_ranges()
 
@@ -906,6 +907,8 @@ _ANGLE_LO, _ANGLE_HI = _angle_ranges()
 def _wrap_indices(mid: int) -> tuple[int, int]:
     """Range [lo, hi) of the angle components of a vector-state model (hi = lo if none)."""
     mid = base_id(mid)
+    if mid >= len(_ANGLE_LO):
+        return 0, 0
     return _ANGLE_LO[mid], _ANGLE_HI[mid]
 
 
