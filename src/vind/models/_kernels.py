@@ -5,8 +5,8 @@ scalars only, so that one compiled specialisation serves every model: a model is
 an integer id (``MOTION_*``, ``MEAS_*``) that a branch inside the kernel dispatches on, and
 carries its parameters as plain arrays. Jitted functions passed as first-class arguments
 instead would go through numba's dispatcher at every call and never be cached across processes
-(numba keys the cache on the dispatcher object); an integer id is a plain branch. The ids, and
-the angle ranges the ⊞/⊟ kernels wrap, come from the layout table (:mod:`vind.layouts`).
+(numba keys the cache on the dispatcher object); an integer id is a plain branch. The ids come
+from the layout table (:mod:`vind.layouts`).
 
 Compile-time notes (cold cache): numba array expressions (``a + b * c`` on arrays) each become
 a kernel of their own, and ``reshape`` drags in string formatting for its error path, so the
@@ -888,28 +888,19 @@ def _motion_Q_base(
     return Q
 
 
-def _angle_ranges() -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Per base kernel id, [lo, hi) of the wrapped angles of a vector state (the table's)."""
-    n = max(MOTION_LINEAR, *(m.kernel_id for m in MOTION_LAYOUTS.values())) + 1
-    lo = [0] * n
-    hi = [0] * n
-    for layout in MOTION_LAYOUTS.values():
-        lo[layout.kernel_id], hi[layout.kernel_id] = layout.angle_range
-    return tuple(lo), tuple(hi)
-
-
-# global tuples are frozen into the compiled code as constants: a model's angles come from the
-# table, not from a branch per model
-_ANGLE_LO, _ANGLE_HI = _angle_ranges()
-
-
 @njit(cache=True)
 def _wrap_indices(mid: int) -> tuple[int, int]:
-    """Range [lo, hi) of the angle components of a vector-state model (hi = lo if none)."""
+    """Range [lo, hi) of the angle components of a vector-state model (hi = lo if none): the
+    table's ``angle_range`` (a branch per model: read from a global constant instead, the
+    kernels calling this one were compiled anew in every process; tests check the two agree)."""
     mid = base_id(mid)
-    if mid >= len(_ANGLE_LO):
-        return 0, 0
-    return _ANGLE_LO[mid], _ANGLE_HI[mid]
+    if mid == MOTION_PLANAR_IMU:
+        return 4, 5
+    if mid == MOTION_OMNI3D:
+        return 3, 6
+    if mid in (MOTION_CV2D, MOTION_UNICYCLE2D):
+        return 2, 3
+    return 0, 0
 
 
 @njit(cache=True)

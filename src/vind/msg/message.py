@@ -690,8 +690,8 @@ def checked_values(
     """Validate one message given as lists; returns its values (quaternion normalised).
 
     The common valid case costs a few calls in C over short lists; only when a sufficient
-    condition fails does :func:`validate_rows` decide (and name the offending entry), so this
-    accepts exactly what the validator accepts.
+    condition fails do the rules run one by one (naming the offending entry), the same rules
+    as :func:`validate_rows`, so this accepts exactly what the validator accepts.
 
     Args:
         covariance_checked: the covariance is known to have passed (a decoder's cache of the
@@ -716,17 +716,23 @@ def checked_values(
                     return values
         elif how == 2 and _range_surely_valid(values):
             return values
-    verdict = validate_rows(
-        kind,
-        np.array([stamp_ns], dtype=np.int64),
-        np.array(values, dtype=np.float64)[None],
-        np.array(cov, dtype=np.float64)[None],
-        np.array([mask], dtype=np.int64),
-    )
-    if not verdict.accepted[0]:
-        raise verdict.error(kind, 0, row_prefix=False)
-    checked: list[float] = verdict.values[0].tolist()
-    return checked
+    # the rules row by row, in pure Python: on one short row cheaper than the numpy pass, and
+    # the same verdict (the tests hold validate_rows and _row_reason to it)
+    r = _RULES[kind]
+    why = _row_reason(r, stamp_ns, values, cov, mask)
+    if why is not None:
+        raise MessageError(f"{kind.value}.{why}")
+    if r.quaternion:
+        iw, ix, iy, iz = r.quaternion
+        w, x, y, z = values[iw], values[ix], values[iy], values[iz]
+        if all(math.isfinite(q) for q in (w, x, y, z)):
+            # validate_rows' expression, in the same order: the same doubles
+            norm = math.sqrt(w * w + x * x + y * y + z * z)
+            if 1e-12 < abs(norm - 1.0) <= QUATERNION_NORM_TOLERANCE:
+                out = list(values)
+                out[iw], out[ix], out[iy], out[iz] = w / norm, x / norm, y / norm, z / norm
+                return out
+    return values
 
 
 def sensor_message(
