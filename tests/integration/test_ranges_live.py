@@ -123,7 +123,6 @@ parameters:
       extrinsic: {translation: [-0.05, 0.0, 0.45]}
       time_offset_s: -0.030
       timeout_s: 1.0
-      mahalanobis_threshold: 16.0
       producer_options:
         beacons: {0: [-4.0, -3.0, 2.8], 1: [4.0, -3.0, 2.8], 2: [4.0, 3.0, 2.8],
                   3: [-4.0, 3.0, 2.8]}
@@ -184,7 +183,7 @@ def test_a_range_sensor_runs_under_vind_run(tmp_path: Path) -> None:
         monitor.start()
         deadline = time.monotonic() + 90
         while not (
-            estimates and not estimates[-1].missing_sensors and _ranges_fused(diagnostics) > 100
+            estimates and not estimates[-1].missing_sensors and _ranges_fused(diagnostics) > 300
         ):
             launcher.poll()
             assert time.monotonic() < deadline, f"no fused estimate; events: {launcher.events}"
@@ -197,11 +196,13 @@ def test_a_range_sensor_runs_under_vind_run(tmp_path: Path) -> None:
         launcher.stop()
     assert not [e for e in events if e.what == "restarting"], events
     radio = {d.sensor: d for d in diag.sensors}["hexamite_ranges"]
-    assert radio.role == "measurement" and radio.fused > 100
+    assert radio.role == "measurement" and radio.fused > 300
     t_sim = last.stamp_ns - launcher.start_ns  # the drivers map sim time 0 to start_ns
     k = int(np.searchsorted(track.stamps_ns, t_sim))
     assert 0 < k < len(track.stamps_ns)
     x_replay = track.states[k - 1]
-    # live, the filter fuses what arrived in time, so its estimate follows the replay closely
-    # rather than bit for bit (the bit-for-bit test above feeds both the same messages)
-    assert np.hypot(last.pose.values[0] - x_replay[0], last.pose.values[1] - x_replay[1]) < 0.1
+    # live, the filter fuses what arrived in time (on a loaded machine a node may start after
+    # sim time 0 and the filter from a robot that has moved; no gate, so the ranges pull it
+    # back), so its estimate follows the replay closely rather than bit for bit (the test
+    # above feeds both the same messages and compares bits)
+    assert np.hypot(last.pose.values[0] - x_replay[0], last.pose.values[1] - x_replay[1]) < 0.15
