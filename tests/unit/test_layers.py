@@ -163,15 +163,7 @@ class Violation:
 
 #: (kind, importer, imported, owner): violations in code this branch does not own. Each must
 #: still be a violation (the test fails on a stale entry); the owners remove theirs.
-KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = (
-    # the compiled kernels of models are private to models, but filters and the fusion step
-    # call them: a public kernel module ends it
-    ("private", "vind.filters._kernels", "vind.models._kernels", "lead (filters) / layouts"),
-    ("private", "vind.filters.base", "vind.models._kernels", "lead (filters) / layouts"),
-    ("private", "vind.filters.kalman", "vind.models._kernels", "lead (filters) / layouts"),
-    ("private", "vind.fusion.step", "vind.filters._kernels", "lead (fusion)"),
-    ("private", "vind.fusion.step", "vind.models._kernels", "lead (fusion)"),
-)
+KNOWN_VIOLATIONS: tuple[tuple[str, str, str, str], ...] = ()
 
 
 # -- the checker -----------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from vind.layouts import (
     message_layout,
 )
 from vind.models import MEASUREMENT_CLASSES, MOTION_MODEL_REGISTRY, LinearMotionModel
-from vind.models import _kernels as _k
+from vind.models import kernels as _k
 from vind.msg import proto, wire
 
 

@@ -6,7 +6,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from vind.filters._common import F64, ND, state_array
-from vind.filters._kernels import ekf_predict, ekf_step, ekf_update_into
 from vind.filters.base import (
     Belief,
     UpdateResult,
@@ -17,6 +16,7 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
+from vind.filters.kernels import ekf_predict, ekf_step, ekf_update_into
 from vind.models.measurement import MaskLike, MeasurementModel
 from vind.models.motion import MotionModel
 

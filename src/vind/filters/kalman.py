@@ -7,7 +7,6 @@ from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
 from vind.filters._common import state_array
-from vind.filters._kernels import kf_predict, kf_update
 from vind.filters.base import (
     Belief,
     UpdateResult,
@@ -16,7 +15,8 @@ from vind.filters.base import (
     check_step_models,
     gate_value,
 )
-from vind.models._kernels import meas_noise, meas_select
+from vind.filters.kernels import kf_predict, kf_update
+from vind.models.kernels import meas_noise, meas_select
 from vind.models.measurement import LinearMeasurement, MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import LinearMotionModel, MotionModel
 

@@ -7,7 +7,6 @@ from numpy.typing import ArrayLike
 
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
-from vind.filters._kernels import ukf_predict, ukf_step, ukf_update
 from vind.filters.base import (
     Belief,
     UpdateResult,
@@ -19,6 +18,7 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
+from vind.filters.kernels import ukf_predict, ukf_step, ukf_update
 from vind.models.measurement import MaskLike, MeasurementModel
 from vind.models.motion import MotionModel
 

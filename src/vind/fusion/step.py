@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vind.filters._kernels import (
+from vind.filters.kernels import (
     ekf_predict,
     ekf_update_into,
     kf_predict_into,
@@ -39,7 +39,7 @@ from vind.filters._kernels import (
     ukf_update,
 )
 from vind.fusion.codes import MIN_VARIANCE, FilterKind, Outcome, Pre, Role
-from vind.models._kernels import OK, kinematics, mv
+from vind.models.kernels import OK, kinematics, mv
 
 __all__ = [
     "INFO_SIZE",

@@ -6,7 +6,7 @@ body frame (``R_body_sensor``, ``t_body_sensor``: a point in the sensor frame p_
 R_bs p_s + t_bs in the body frame) and, for accelerometers, whether gravity is removed.
 
 What each rigid-body model predicts (k = the motion model's body kinematics, see
-:func:`vind.models._kernels.kinematics`; ω × t is the lever-arm effect):
+:func:`vind.models.kernels.kinematics`; ω × t is the lever-arm effect):
 
 * Pose: p_s = p + R_wb t_bs; orientation R_ws = R_wb R_bs. 3D: z = [x y z qw qx qy qz] as in
   ``vind.msg``'s Pose3D values and the orientation residual is the rotation vector
@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind, kind_from_name
-from vind.models import _kernels as _k
+from vind.models import kernels as _k
 from vind.models.motion import MotionModel
 
 __all__ = [
@@ -110,7 +110,7 @@ class MeasurementModel:
         components: names of the message's components, in covariance (and mask) order.
         value_size: number of entries of z (7 for Pose3D: position and q_wxyz).
         mask: configured mask as a bitfield.
-        iparams / fparams: kernel parameters (layout in :mod:`vind.models._kernels`).
+        iparams / fparams: kernel parameters (layout in :mod:`vind.models.kernels`).
     """
 
     kind: ClassVar[int] = -1

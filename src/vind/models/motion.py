@@ -1,7 +1,7 @@
 """Motion models: the time update x' = f(x, u, dt) with its Jacobian F and process noise Q.
 
 A motion model is configuration: a kernel id, parameter arrays and names. The mathematics is in
-:mod:`vind.models._kernels` (numba), shared by every filter; the methods here (``f``, ``F``,
+:mod:`vind.models.kernels` (numba), shared by every filter; the methods here (``f``, ``F``,
 ``Q``, ``boxplus``, ``boxminus``) call the same kernels and exist for tests, diagnostics and
 callers that need a single evaluation.
 
@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
 from vind.layouts import MOTION_LAYOUTS, MotionLayout
-from vind.models import _kernels as _k
+from vind.models import kernels as _k
 
 __all__ = [
     "KINEMATIC_QUANTITIES",
@@ -93,7 +93,7 @@ def _noise_matrix(value: ArrayLike | None, default: Sequence[float], what: str) 
 
 
 class MotionModel:
-    """Base of every motion model: configuration of one kernel of :mod:`vind.models._kernels`.
+    """Base of every motion model: configuration of one kernel of :mod:`vind.models.kernels`.
 
     Attributes:
         name: registry name.
@@ -220,7 +220,7 @@ class MotionModel:
 
         Returns p_world (3), R_world_body (3, 3), v_body (3), ω_body (3), a_body (3) and
         J = ∂(p, δθ, v_b, ω_b, a_b)/∂δx of shape (15, dim_dx) (rows ``K_P``, ``K_TH``, ``K_V``,
-        ``K_W``, ``K_A`` of :mod:`vind.models._kernels`). Quantities the model does not hold
+        ``K_W``, ``K_A`` of :mod:`vind.models.kernels`). Quantities the model does not hold
         (see ``kinematics``) are zero with zero rows.
         """
         p, R, vb, wb, ab, J = _k.kinematics(

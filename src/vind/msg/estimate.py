@@ -8,27 +8,25 @@ from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
-from google.protobuf.message import DecodeError
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.msg.kinds import MessageKind
 from vind.msg.message import SensorMessage, _readonly, check_covariance, check_stamp
-from vind.msg.proto import from_proto, to_proto
-from vind.v1 import estimate_pb2, sensor_pb2
 
 __all__ = ["EstimateData", "EstimateFlag", "decode_estimate", "encode_estimate"]
 
 
 class EstimateFlag(enum.IntFlag):
-    """Bits of ``Estimate.status`` (see estimate.proto)."""
+    """Bits of ``Estimate.status``: the numbers of estimate.proto's ``EstimateFlag`` (written
+    here so that the estimate type imports without protobuf; a test holds them equal)."""
 
     NONE = 0
-    INITIALISED = estimate_pb2.ESTIMATE_FLAG_INITIALISED
-    PREDICTED = estimate_pb2.ESTIMATE_FLAG_PREDICTED
-    SENSOR_MISSING = estimate_pb2.ESTIMATE_FLAG_SENSOR_MISSING
-    UNOBSERVABLE = estimate_pb2.ESTIMATE_FLAG_UNOBSERVABLE
-    DIVERGED = estimate_pb2.ESTIMATE_FLAG_DIVERGED
+    INITIALISED = 1
+    PREDICTED = 2
+    SENSOR_MISSING = 4
+    UNOBSERVABLE = 8
+    DIVERGED = 16
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -126,6 +124,11 @@ def _validate(state: list[float], cov: list[float], est: EstimateData) -> None:
 
 def encode_estimate(est: EstimateData) -> bytes:
     """Wire bytes of an estimate."""
+    # protobuf is loaded by the codec functions only, so that the estimate type (which the
+    # fusion core builds) imports without it
+    from vind.msg.proto import to_proto
+    from vind.v1 import estimate_pb2, sensor_pb2
+
     pb = estimate_pb2.Estimate()
     h = pb.header
     h.stamp_ns = est.stamp_ns
@@ -154,6 +157,11 @@ def encode_estimate(est: EstimateData) -> bytes:
 
 def decode_estimate(payload: bytes) -> EstimateData:
     """Parse and validate an ``Estimate``; raises MessageError."""
+    from google.protobuf.message import DecodeError
+
+    from vind.msg.proto import from_proto
+    from vind.v1 import estimate_pb2, sensor_pb2
+
     pb = estimate_pb2.Estimate()
     try:
         pb.ParseFromString(payload)

@@ -39,7 +39,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind, MessageLayout
-from vind.v1 import header_pb2
 
 __all__ = [
     "QUATERNION_NORM_TOLERANCE",
@@ -62,11 +61,12 @@ _UINT32_MAX = 2**32 - 1
 
 
 class ClockBase:
-    """Time bases of ``Header.clock`` (see header.proto)."""
+    """Time bases of ``Header.clock``: the numbers of header.proto's ``ClockBase`` (written here
+    so that the message types import without protobuf; a test holds them equal)."""
 
-    EPOCH = header_pb2.CLOCK_BASE_EPOCH
-    BOOT = header_pb2.CLOCK_BASE_BOOT
-    SIM = header_pb2.CLOCK_BASE_SIM
+    EPOCH = 0
+    BOOT = 1
+    SIM = 2
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:

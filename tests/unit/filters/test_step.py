@@ -186,7 +186,7 @@ def test_ukf_step_reports_a_failed_predict() -> None:
 def test_lean_ekf_update_equals_the_reference_kernel(motion: MotionModel) -> None:
     """``ExtendedKalmanFilter.update`` runs ``ekf_update_into`` (the lean residual, the in-place
     gain and Joseph update); ``ekf_update`` is the plain reference form: the same bytes."""
-    from vind.filters._kernels import ekf_update, ekf_update_into
+    from vind.filters.kernels import ekf_update, ekf_update_into
 
     rng = np.random.default_rng(11)
     A = rng.normal(size=(motion.dim_dx, motion.dim_dx))

@@ -8,7 +8,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from vind import geometry as geo
-from vind.models import _kernels as k
+from vind.models import kernels as k
 
 FloatArray = NDArray[np.float64]
 

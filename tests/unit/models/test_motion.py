@@ -20,7 +20,7 @@ from vind.models import (
     Unicycle2D,
     motion_model_from_name,
 )
-from vind.models import _kernels as _k
+from vind.models import kernels as _k
 
 FloatArray = NDArray[np.float64]
 

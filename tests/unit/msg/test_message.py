@@ -208,3 +208,18 @@ def test_the_verdict_and_its_explanation_agree(kind: MessageKind, data: st.DataO
         else:
             assert why is None
             np.testing.assert_array_equal(m.values, verdict.values[i])
+
+
+def test_time_bases_and_estimate_flags_equal_the_proto_enums() -> None:
+    """The message types carry the proto enums' numbers themselves (to import without
+    protobuf); they must stay those of header.proto and estimate.proto."""
+    from vind.msg import ClockBase, EstimateFlag
+    from vind.v1 import estimate_pb2, header_pb2
+
+    assert (ClockBase.EPOCH, ClockBase.BOOT, ClockBase.SIM) == (
+        header_pb2.CLOCK_BASE_EPOCH,
+        header_pb2.CLOCK_BASE_BOOT,
+        header_pb2.CLOCK_BASE_SIM,
+    )
+    for flag in EstimateFlag:
+        assert flag.value == getattr(estimate_pb2, f"ESTIMATE_FLAG_{flag.name}"), flag

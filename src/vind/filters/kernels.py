@@ -6,7 +6,7 @@ The Python layer calls these kernels directly, one call per predict or update (a
 Boolean flags are passed to the model kernels as ``bool(1)``/``bool(0)``, not as the literals
 ``True``/``False``: numba compiles a separate specialisation for every literal argument value.
 
-Each kernel takes the model's id and parameter arrays (see :mod:`vind.models._kernels`) and
+Each kernel takes the model's id and parameter arrays (see :mod:`vind.models.kernels`) and
 returns a status code first (``OK``, ``P_NOT_PD``, ``S_NOT_PD``) so that the Python layer can
 raise :class:`vind.errors.EstimationError` with a message.
 """
@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from vind.models._kernels import (
+from vind.models.kernels import (
     FP_T_BS,
     IP_DIM,
     IP_IS3D,
@@ -30,12 +30,12 @@ from vind.models._kernels import (
     OK,
     P_NOT_PD,
     S_NOT_PD,
-    _linear_matrices,
     boxminus,
     boxplus,
     dot,
     kinematics,
     lin2,
+    linear_matrices,
     meas_noise,
     meas_residual,
     meas_select,
@@ -190,7 +190,7 @@ def kf_predict_into(
 ) -> int:
     """:func:`kf_predict` with the F and B of a linear motion model's parameter array,
     written into the caller's buffers."""
-    F, B = _linear_matrices(prm)
+    F, B = linear_matrices(prm)
     xn, Pn = kf_predict(F, B, Qc, x, P, u)
     emit_belief(out_x, out_P, xn, Pn)
     return OK

@@ -574,7 +574,7 @@ def rot_z(yaw: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def _linear_matrices(prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def linear_matrices(prm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = int(prm[0])
     nu = int(prm[1])
     F = unflatten(prm, int(2), n, n)  # noqa: UP018, RUF046 (non-literal)
@@ -828,7 +828,7 @@ def _motion_f_base(
     if mid == MOTION_UNICYCLE2D:
         return _unicycle2d(x, dt, want_F)
     # MOTION_LINEAR: x' = F x + B u
-    F, B = _linear_matrices(prm)
+    F, B = linear_matrices(prm)
     xn = mv(F, x)
     if B.shape[1] > 0:
         xn = lin2(xn, 1.0, mv(B, u), 1.0)
