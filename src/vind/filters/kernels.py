@@ -1,7 +1,8 @@
 """Numba kernels of the filters: one call per predict or update, end to end.
 
-The Python layer calls these kernels directly, one call per predict or update (a single
-19-argument entry for everything was measured: 4.3 µs of argument unboxing per call).
+The Python layer calls these kernels directly, one call per predict or update: every argument
+of a numba entry point is unboxed on every call, so an entry takes what its operation needs and
+no more.
 
 Boolean flags are passed to the model kernels as ``bool(1)``/``bool(0)``, not as the literals
 ``True``/``False``: numba compiles a separate specialisation for every literal argument value.
@@ -242,8 +243,8 @@ def kf_update_into(
 
 @njit(cache=True)
 def emit_belief(out_x: np.ndarray, out_P: np.ndarray, x: np.ndarray, P: np.ndarray) -> None:
-    """Copy a result into the caller's buffers: boxing a new array at the numba boundary costs
-    ~0.6 µs, a Python ``np.empty`` ~0.15 µs."""
+    """Copy a result into the caller's buffers (a new array returned across the numba boundary
+    is boxed into a Python object, which costs more than the caller allocating it)."""
     put(out_x, x)
     n = P.shape[0]
     for i in range(n):
