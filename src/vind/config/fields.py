@@ -23,7 +23,7 @@ from pydantic import (
 )
 
 from vind.config.frozen import freeze
-from vind.config.layouts import RANGE_MESSAGE, MessageKind, SensorMessageKind
+from vind.config.layouts import RANGE_MESSAGE, ConfigMessageName, SensorMessageKind
 from vind.config.text import show
 
 __all__ = [
@@ -123,12 +123,12 @@ def _range_or_message(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
     return handler(value)
 
 
-# A sensor's message type: the wire types of MessageKind, which a bad value's problem lists, or
+# A sensor's message type: the wire types of ConfigMessageName, which a bad value's problem lists, or
 # Range (checked first). Type checkers see the whole set.
 if TYPE_CHECKING:
     SensorMessageType = SensorMessageKind
 else:
-    SensorMessageType = Annotated[MessageKind, WrapValidator(_range_or_message)]
+    SensorMessageType = Annotated[ConfigMessageName, WrapValidator(_range_or_message)]
 
 Role = Literal["input", "measurement"]
 ProducerKind = Literal["none", "trilateration", "gnss"]

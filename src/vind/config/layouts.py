@@ -37,7 +37,6 @@ __all__ = [
     "MOTION_MODELS",
     "RANGE_MESSAGE",
     "ConfigMessageName",
-    "MessageKind",
     "MotionModelKind",
     "MotionModelLayout",
     "SensorMessageKind",
@@ -151,10 +150,6 @@ MOTION_MODELS: Final[Mapping[str, MotionModelLayout]] = MappingProxyType(
         for name, m in MOTION_LAYOUTS.items()
     }
 )
-
-#: Deprecated name of :data:`ConfigMessageName`, kept while ``vind.config.schema`` imports it;
-#: the message kinds themselves are the enum :class:`vind.layouts.MessageKind`.
-MessageKind = ConfigMessageName
 
 assert set(MESSAGE_COMPONENTS) == set(get_args(SensorMessageKind))
 assert set(get_args(SensorMessageKind)) == {*get_args(ConfigMessageName), RANGE_MESSAGE}
