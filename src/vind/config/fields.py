@@ -123,8 +123,8 @@ def _range_or_message(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
     return handler(value)
 
 
-# A sensor's message type: the wire types of ConfigMessageName, which a bad value's problem lists, or
-# Range (checked first). Type checkers see the whole set.
+# A sensor's message type: the names of ConfigMessageName, which a bad value's problem lists,
+# or Range (checked first). Type checkers see the whole set.
 if TYPE_CHECKING:
     SensorMessageType = SensorMessageKind
 else:
