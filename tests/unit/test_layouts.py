@@ -24,6 +24,7 @@ from vind.layouts import (
 )
 from vind.models import MEASUREMENT_CLASSES, MOTION_MODEL_REGISTRY, LinearMotionModel
 from vind.models import kernels as _k
+from vind.models.kernels import motion as _k_motion
 from vind.msg import proto, wire
 
 
@@ -108,7 +109,7 @@ def test_motion_views_equal_the_table() -> None:
         assert cls.angle_indices == layout.angle_indices  # type: ignore[attr-defined]
         assert cls.input_names == layout.inputs  # type: ignore[attr-defined]
         assert cls.kinematics == layout.kinematics  # type: ignore[attr-defined]
-        assert tuple(_k._wrap_indices(layout.kernel_id)) == layout.angle_range
+        assert tuple(_k_motion._wrap_indices(layout.kernel_id)) == layout.angle_range
     assert (_k.MOTION_PLANAR_IMU, _k.MOTION_IMU3D, _k.MOTION_OMNI3D) == (1, 2, 3)
     assert (_k.MOTION_CV2D, _k.MOTION_UNICYCLE2D, _k.MOTION_LINEAR) == (4, 5, 0)
     assert MOTION_LINEAR_KERNEL_ID == LinearMotionModel.kernel_id == 0
