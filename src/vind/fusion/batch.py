@@ -84,9 +84,7 @@ def run_sequence(
         n = len(b.stamps_ns)
         if not isinstance(b, MessageBatch):
             raise TypeError(f"fusion: stream {name!r} takes a MessageBatch, got {type(b).__name__}")
-        if (idx >= core._n_updates) != (b.kind is MessageKind.RANGE):
-            wanted = "Range messages" if idx >= core._n_updates else "no Range messages"
-            raise TypeError(f"fusion: stream {name!r} takes {wanted}, got a {b.kind.value} batch")
+        core.check_kind(idx, name, b.kind)
         if idx >= core._n_updates:  # values: range, beacon id, ...; covariance: the variance
             if n:
                 vals[off : off + n, :5] = b.values
@@ -97,7 +95,6 @@ def run_sequence(
             mrows.append(rows[inverse].reshape(n) if n else np.zeros(0, np.int64))
             seqs.append(np.arange(n, dtype=np.int64) if b.seq is None else b.seq.astype(np.int64))
         else:
-            _check_batch(core, idx, name, b)
             vs = b.values.shape[1] if b.values.ndim == 2 else 0
             d = b.covariance.shape[1] if b.covariance.ndim == 3 else 0
             if idx >= core._n_inputs:
@@ -160,35 +157,6 @@ def run_sequence(
     _absorb(core, ev_stamp, ev_stream, ev_seq, outcome, s_nis, fin_x, fin_P, fin_si, fin_sin,
             fin_n)  # fmt: skip
     return SequenceOutput(out_t[:n_out].copy(), out_x[:n_out].copy(), out_P[:n_out].copy())
-
-
-def _check_batch(core: FusionCore, idx: int, name: str, b: MessageBatch) -> None:
-    """TypeError for a batch its stream cannot take (as :meth:`FusionCore.push` for one
-    message)."""
-    n = len(b.stamps_ns)
-    vs = b.values.shape[1] if b.values.ndim == 2 else 0
-    d = b.covariance.shape[1] if b.covariance.ndim == 3 else 0
-    if idx < core._n_inputs:
-        if n and vs < 6:
-            raise TypeError(
-                f"fusion: input stream {name!r} takes Accel3D or Twist3D messages, got "
-                f"{b.kind.value}"
-            )
-        return
-    spec = core.measurements[idx - core._n_inputs]
-    if spec.differential or spec.relative:
-        if b.kind not in _POSE_KINDS:
-            raise TypeError(
-                f"fusion: stream {name!r} (relative/differential) takes poses, got {b.kind.value}"
-            )
-        if spec.differential:
-            return
-    model = spec.model
-    if n and (vs, d) != (model.value_size, model.dim):
-        raise TypeError(
-            f"fusion: stream {name!r} ({type(model).__name__}) takes {model.value_size} values "
-            f"and a {model.dim}×{model.dim} covariance, got a {b.kind.value} batch"
-        )
 
 
 def _pose_events(

@@ -50,6 +50,7 @@ from vind.fusion.streams import (
     StreamStats,
 )
 from vind.fusion.table import StreamTable, build_table
+from vind.layouts import MESSAGE_LAYOUTS
 from vind.models import MotionModel
 from vind.msg import EstimateData, EstimateFlag, MessageBatch, MessageKind, SensorMessage
 
@@ -257,43 +258,37 @@ class FusionCore:
             return self.measurements[idx - self._n_inputs]
         return self.ranges[idx - self._n_updates]
 
-    def _check_message(self, idx: int, stream: str, msg: SensorMessage) -> None:
-        """TypeError for a message a stream cannot take (a programming error, not data)."""
-        if not isinstance(msg, SensorMessage):
-            raise TypeError(
-                f"fusion: stream {stream!r} takes a SensorMessage, got {type(msg).__name__}"
-            )
-        if (idx >= self._n_updates) != (msg.kind is MessageKind.RANGE):
+    def check_kind(self, idx: int, stream: str, kind: MessageKind) -> None:
+        """TypeError unless stream ``idx`` takes messages of ``kind`` (a programming error, not
+        data): ranges for a range stream, Accel3D or Twist3D for an input, poses for a
+        relative or differential stream, else the kind its measurement model has the sizes
+        of. Both drivers check a message (or a batch) with this before anything is counted."""
+        if (idx >= self._n_updates) != (kind is MessageKind.RANGE):
             wanted = "Range messages" if idx >= self._n_updates else "no Range messages"
-            raise TypeError(f"fusion: stream {stream!r} takes {wanted}, got a {msg.kind.value}")
+            raise TypeError(f"fusion: stream {stream!r} takes {wanted}, got a {kind.value}")
         if idx >= self._n_updates:
             return
+        layout = MESSAGE_LAYOUTS[kind]
         if idx < self._n_inputs:
-            if msg.values.size < 6:
+            if layout.value_size < 6:
                 raise TypeError(
                     f"fusion: input stream {stream!r} takes Accel3D or Twist3D messages, "
-                    f"got {msg.kind.value}"
+                    f"got a {kind.value}"
                 )
             return
         spec = self.measurements[idx - self._n_inputs]
-        if spec.differential or spec.relative:
-            if msg.kind not in _POSE_KINDS:
-                raise TypeError(
-                    f"fusion: stream {stream!r} (relative/differential) takes poses, got "
-                    f"{msg.kind.value}"
-                )
-            if spec.relative and not spec.differential:
-                self._check_sizes(spec, stream, msg)
-            return
-        self._check_sizes(spec, stream, msg)
-
-    @staticmethod
-    def _check_sizes(spec: MeasurementStream, stream: str, msg: SensorMessage) -> None:
+        if (spec.differential or spec.relative) and kind not in _POSE_KINDS:
+            raise TypeError(
+                f"fusion: stream {stream!r} (relative/differential) takes poses, got a {kind.value}"
+            )
         model = spec.model
-        if msg.values.size != model.value_size or msg.covariance.shape != (model.dim, model.dim):
+        if not spec.differential and (layout.value_size, layout.dim) != (
+            model.value_size,
+            model.dim,
+        ):
             raise TypeError(
                 f"fusion: stream {stream!r} ({type(model).__name__}) takes {model.value_size} "
-                f"values and a {model.dim}×{model.dim} covariance, got a {msg.kind.value}"
+                f"values and a {model.dim}×{model.dim} covariance, got a {kind.value}"
             )
 
     def push(self, stream: str, msg: SensorMessage) -> Outcome:
@@ -306,7 +301,11 @@ class FusionCore:
             EstimationError: a prediction that failed numerically.
         """
         idx = self.stream_index(stream)
-        self._check_message(idx, stream, msg)
+        if not isinstance(msg, SensorMessage):
+            raise TypeError(
+                f"fusion: stream {stream!r} takes a SensorMessage, got {type(msg).__name__}"
+            )
+        self.check_kind(idx, stream, msg.kind)
         st = self.stats[stream]
         st.received += 1
         spec = self._spec(idx)

@@ -145,11 +145,13 @@ def test_a_simulated_range_sensor_publishes_range_messages() -> None:
         node = system.node("pose")
         got: list[Any] = []
         system.node("listener").subscribe("pose", got.append, MessageKind.RANGE)
-        driver = make_driver(node, cfg, cfg.sensor("pose"), node.clock.now_ns())
+        # sim time 0 a minute ahead: building the driver (simulating, compiling) must not make
+        # its messages past, which a driver skips
+        driver = make_driver(node, cfg, cfg.sensor("pose"), node.clock.now_ns() + 60 * 10**9)
         assert isinstance(driver, PacedDriver)
         pub = driver._pubs["pose"]
         system.spin_until(lambda: pub.subscriber_count() > 0, timeout_s=10)
-        sent = driver.poll(node.clock.now_ns() + 10**10)  # everything due
+        sent = driver.poll(node.clock.now_ns() + 120 * 10**9)  # everything due
         system.spin_until(lambda: len(got) == sent, timeout_s=10)
     assert sent >= 25  # 10 Hz × 3 s, one range or more heard each time
     assert {m.kind for m in got} == {MessageKind.RANGE}
