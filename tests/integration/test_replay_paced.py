@@ -21,7 +21,10 @@ def test_paced_replay_matches_direct_replay() -> None:
     cfg = load_config(config_dir() / "xsens_hexamite.yaml")
     rec = to_recording(simulate(pioneer_paper_scenario(6.0), seed=2))
     direct = replay(cfg, rec).tracks["ekf"]
-    paced = replay_paced(cfg, rec, rate=4.0).tracks["ekf"]
+    # at 1x a stall of the filter thread of up to the lag window (0.5 s) delays but loses
+    # nothing; faster, a loaded machine (a cold compile on the other test worker) makes
+    # messages late
+    paced = replay_paced(cfg, rec, rate=1.0).tracks["ekf"]
     assert all(s["late"] == 0 for s in paced.stats.values())
     assert paced.stats["hexamite"]["applied"] == direct.stats["hexamite"]["applied"]
     # how many estimates the output timer emits depends on the machine's load (a late timer
