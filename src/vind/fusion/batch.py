@@ -25,7 +25,7 @@ from vind.fusion import poses, step
 from vind.fusion.codes import Outcome, Pre
 from vind.fusion.state import KernelState
 from vind.fusion.streams import SequenceOutput
-from vind.msg import MessageBatch, MessageKind, SensorMessage
+from vind.msg import MessageBatch, SensorMessage
 
 if TYPE_CHECKING:
     from vind.fusion.core import FusionCore
@@ -34,8 +34,6 @@ __all__ = ["run_sequence"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-_POSE_KINDS = (MessageKind.POSE2D, MessageKind.POSE3D)
 
 
 def run_sequence(

@@ -26,7 +26,6 @@ What an event does to the belief is decided by one compiled function,
 from __future__ import annotations
 
 import bisect
-import contextlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,7 +34,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vind.errors import EstimationError
 from vind.filters import BayesFilter, Belief, belief_from
 from vind.filters.base import check_status
 from vind.fusion import poses, step
@@ -476,17 +474,14 @@ class FusionCore:
         it late."""
         s = self._current
         scratch = KernelState(s.x.copy(), s.P.copy(), s.si.copy(), s.sin.copy(), (), ())
-        z = np.zeros(self.table.n_values)
-        c = np.eye(self.table.n_dim)
-        info = np.zeros(step.INFO_SIZE)
-        for k in range(len(self._index)):
-            with contextlib.suppress(EstimationError):
-                step.fuse_event(
-                    self._tab,
-                    scratch.x, scratch.P, scratch.si, scratch.sin, 0, k, z, c, -1,
-                    int(self.table.model_row[k]), int(Pre.NONE), np.empty_like(s.x),
-                    np.empty_like(s.P), np.empty_like(s.si), np.empty_like(s.sin), info,
-                )  # fmt: skip
+        if self._name_list:  # one call compiles the whole step, whatever the stream
+            step.fuse_event(
+                self._tab, scratch.x, scratch.P, scratch.si, scratch.sin, 0, 0,
+                np.zeros(self.table.n_values), np.eye(self.table.n_dim), -1,
+                int(self.table.model_row[0]), int(Pre.NONE), np.empty_like(s.x),
+                np.empty_like(s.P), np.empty_like(s.si), np.empty_like(s.sin),
+                np.zeros(step.INFO_SIZE),
+            )  # fmt: skip
         step.predict_to(self._tab, scratch.x, scratch.P, scratch.si, scratch.sin, 0)
         poses.pose_view(self.motion_model, scratch.belief, 0, "", "")  # the estimate's kernels
 
