@@ -16,8 +16,8 @@ import pytest
 from vind.config import load_config
 from vind.fusion.plan import FusionPlan, build_fusion
 from vind.msg import Estimate, FilterDiagnostics, MessageBatch, MessageKind, SensorMessage
+from vind.node import InprocSystem, Node, NodeOptions
 from vind.node.launcher import Launcher
-from vind.node.node import InprocSystem, Node, NodeOptions
 from vind.node.runtime import FilterNode
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario

@@ -23,9 +23,8 @@ import pytest
 from vind.config import load_config_text
 from vind.errors import ConfigError
 from vind.msg import MessageKind
-from vind.node import drivers
+from vind.node import InprocSystem, Node, NodeOptions, drivers
 from vind.node.launcher import Launcher, child_environment
-from vind.node.node import InprocSystem, Node, NodeOptions
 from vind.transport.options import DirectoryOptions
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -32,7 +32,7 @@ def replay_paced(
     """Publish the recording at ``rate`` × real time through the transport into live filter
     nodes; returns their estimates as tracks (the stamps are the recording's)."""
     from vind.node.clock import ReplayClock
-    from vind.node.node import InprocSystem
+    from vind.node.inproc import InprocSystem
     from vind.node.runtime import FilterNode
 
     if not rate > 0:

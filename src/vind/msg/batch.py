@@ -16,7 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind
-from vind.msg.message import _RULES, ClockBase, SensorMessage, new_message, validate_rows
+from vind.msg.message import ClockBase, SensorMessage, new_message
+from vind.msg.validation import _RULES, validate_rows
 
 __all__ = ["MessageBatch", "merge_batches"]
 

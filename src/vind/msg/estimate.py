@@ -12,7 +12,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import MessageError
 from vind.msg.kinds import MessageKind
-from vind.msg.message import SensorMessage, _readonly, check_covariance, check_stamp
+from vind.msg.message import SensorMessage, _readonly
+from vind.msg.validation import check_covariance, check_stamp
 
 __all__ = ["EstimateData", "EstimateFlag", "decode_estimate", "encode_estimate"]
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from vind.errors import MessageError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind, MessageLayout
-from vind.msg.message import SensorMessage, _readonly, checked_values, new_message
+from vind.msg.message import SensorMessage, _readonly, new_message
+from vind.msg.validation import checked_values
 from vind.v1 import sensor_pb2
 
 __all__ = [

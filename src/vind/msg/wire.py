@@ -19,13 +19,7 @@ from numpy.typing import NDArray
 
 from vind.errors import MessageError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind
-from vind.msg.message import (
-    SensorMessage,
-    _readonly,
-    checked_values,
-    new_message,
-    validate_rows,
-)
+from vind.msg.message import SensorMessage, _readonly, new_message
 from vind.msg.proto import (
     _PROTO_CLASSES,
     _SET_VALUES,
@@ -34,6 +28,7 @@ from vind.msg.proto import (
     from_proto,
     head,
 )
+from vind.msg.validation import checked_values, validate_rows
 
 __all__ = [
     "DecodedRows",

@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from vind.node.clock import Clock, ReplayClock, WallClock
-    from vind.node.node import InprocSystem, Node, NodeOptions, Subscription, Timer
+    from vind.node.handles import NodeOptions, Subscription, Timer
+    from vind.node.inproc import InprocSystem
+    from vind.node.node import Node
     from vind.node.status import build_status, health_name
 
 __all__ = [
@@ -32,11 +34,11 @@ _WHERE = {
     "Clock": "vind.node.clock",
     "ReplayClock": "vind.node.clock",
     "WallClock": "vind.node.clock",
-    "InprocSystem": "vind.node.node",
+    "InprocSystem": "vind.node.inproc",
     "Node": "vind.node.node",
-    "NodeOptions": "vind.node.node",
-    "Subscription": "vind.node.node",
-    "Timer": "vind.node.node",
+    "NodeOptions": "vind.node.handles",
+    "Subscription": "vind.node.handles",
+    "Timer": "vind.node.handles",
     "build_status": "vind.node.status",
     "health_name": "vind.node.status",
 }

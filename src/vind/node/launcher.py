@@ -256,7 +256,7 @@ def run_single_process(
     """Every node of the configuration in this process over inproc transport; returns the
     filter nodes by name."""
     from vind.node.drivers import attach_drivers, make_driver
-    from vind.node.node import InprocSystem
+    from vind.node.inproc import InprocSystem
     from vind.node.runtime import FilterNode
 
     filters: dict[str, Any] = {}

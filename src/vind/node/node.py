@@ -7,8 +7,9 @@ publishes its :class:`~vind.msg.NodeStatus` on ``/vind/status``. Run it with :me
 (this thread), :meth:`Node.start` (a background thread) or :meth:`Node.run_until_signal`
 (SIGINT/SIGTERM stop it cleanly).
 
-:class:`InprocSystem` is the single-process mode: several nodes sharing one ``zmq.Context``
-over ``inproc`` with an in-process directory, for tests, notebooks and the embedded demo.
+Its handles (:class:`~vind.node.handles.NodeOptions`, :class:`~vind.node.handles.Timer`,
+:class:`~vind.node.handles.Subscription`) are in :mod:`vind.node.handles`; several nodes in
+one process are :class:`vind.node.inproc.InprocSystem`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import socket as _socket
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
 from types import FrameType
 from typing import Any
 
@@ -36,6 +36,7 @@ from vind.errors import ReceiveTimeout, SecurityError, TransportError
 from vind.msg import NodeStatus
 from vind.msg.directory import NodeRegistration
 from vind.node.clock import Clock, ReplayClock, WallClock
+from vind.node.handles import NodeOptions, Subscription, Timer
 from vind.node.status import (
     HEALTH_DEGRADED,
     HEALTH_ERROR,
@@ -44,125 +45,19 @@ from vind.node.status import (
     build_status,
 )
 from vind.transport.agent import DirectoryAgent
-from vind.transport.codec import KindOrType, MessageType
-from vind.transport.directory import DirectoryServer
+from vind.transport.codec import KindOrType
 from vind.transport.framing import check_node_name, check_topic
-from vind.transport.options import (
-    STATUS_TOPIC,
-    DirectoryOptions,
-    SecurityOptions,
-    TransportKind,
-    TransportOptions,
-)
 from vind.transport.publisher import Publisher
 from vind.transport.records import PublisherEntry
 from vind.transport.security import CurveContext
 from vind.transport.stats import StreamStats
 from vind.transport.subscriber import Subscriber
 
-__all__ = ["InprocSystem", "Node", "NodeOptions", "Subscription", "Timer"]
+__all__ = ["Node", "NodeOptions", "Subscription", "Timer"]
 
 log = logging.getLogger(__name__)
 
 _ERROR_LOG_EVERY_S = 5.0
-
-
-@dataclass(frozen=True, slots=True)
-class NodeOptions:
-    """Everything a node is configured with.
-
-    Attributes:
-        transport: data sockets (kind, bind host, HWM, heartbeats, linger, timeouts).
-        directory: where the directory is (``endpoint=None``: no directory, connect by hand).
-        security: CURVE keys and access lists.
-        status_period_s: period of ``NodeStatus`` on ``status_topic`` (0: none).
-        status_topic: the well-known status topic.
-        host: host name registered at the directory (None: this machine's).
-        max_batch: messages read from one socket before the loop looks at the others.
-    """
-
-    transport: TransportOptions = field(default_factory=TransportOptions)
-    directory: DirectoryOptions = field(default_factory=DirectoryOptions)
-    security: SecurityOptions = field(default_factory=SecurityOptions)
-    status_period_s: float = 1.0
-    status_topic: str = STATUS_TOPIC
-    host: str | None = None
-    max_batch: int = 256
-
-    def __post_init__(self) -> None:
-        if not self.status_period_s >= 0:
-            raise ValueError(
-                f"NodeOptions.status_period_s: expected ≥ 0 s, got {self.status_period_s}"
-            )
-        if self.max_batch < 1:
-            raise ValueError(f"NodeOptions.max_batch: expected ≥ 1, got {self.max_batch}")
-        check_topic(self.status_topic)
-
-
-class Timer:
-    """A periodic (or one-shot) callback on the node's clock; see :meth:`Node.timer`."""
-
-    __slots__ = ("callback", "cancelled", "due_ns", "fired", "name", "oneshot", "period_ns")
-
-    def __init__(
-        self, period_s: float, callback: Callable[[], object], oneshot: bool, due_ns: int
-    ) -> None:
-        self.period_ns = round(period_s * 1e9)
-        self.callback = callback
-        self.oneshot = oneshot
-        self.due_ns = due_ns
-        self.cancelled = False
-        self.fired = 0
-        self.name = getattr(callback, "__qualname__", repr(callback))
-
-    def cancel(self) -> None:
-        """Stop the timer (it will not fire again)."""
-        self.cancelled = True
-
-    def __repr__(self) -> str:
-        return f"Timer({self.period_ns / 1e9:g} s, {self.name}, fired={self.fired})"
-
-
-class Subscription:
-    """A node's subscription to one topic; see :meth:`Node.subscribe`."""
-
-    def __init__(self, node: Node, subscriber: Subscriber) -> None:
-        self._node = node
-        self.subscriber = subscriber
-        self.sink: Callable[[object], None] = lambda _v: None
-
-    @property
-    def topic(self) -> str:
-        return self.subscriber.topic
-
-    @property
-    def type(self) -> MessageType | None:
-        return self.subscriber.type
-
-    @property
-    def latest_only(self) -> bool:
-        return self.subscriber.latest_only
-
-    @property
-    def stats(self) -> StreamStats:
-        return self.subscriber.stats
-
-    @property
-    def endpoints(self) -> list[str]:
-        """Endpoints of the publishers connected now."""
-        return self.subscriber.endpoints
-
-    @property
-    def publishers(self) -> list[str]:
-        """Names of the publishers connected now."""
-        return [c.publisher for c in self.subscriber.connections]
-
-    def close(self) -> None:
-        """Unsubscribe."""
-        self._node._unsubscribe(self)
-
-    def __repr__(self) -> str:
-        return f"Subscription({self.topic!r}, {self.subscriber!r})"
 
 
 def _is_queue(sink: object) -> bool:
@@ -858,97 +753,3 @@ class Node:
             f"Node({self.name!r}, {len(self._publishers)} publisher(s), "
             f"{len(self._subscriptions)} subscription(s){', secure' if self.secure else ''})"
         )
-
-
-class InprocSystem:
-    """Several nodes in one process: one ``zmq.Context``, one in-process directory.
-
-    For tests, notebooks and the embedded demo. Nodes made with :meth:`node` use ``inproc``
-    transport (or ``kind``) and the system's directory; spin them together with
-    :meth:`spin_once` / :meth:`spin_until` on one thread, or each in its own with
-    :meth:`start`.
-
-    Args:
-        kind: transport of the nodes (``inproc`` by default; ``tcp``/``ipc`` for loopback).
-        ttl_s, refresh_s: directory soft-state timing.
-        status_period_s: period of each node's ``NodeStatus`` (0: none).
-        transport: base transport options (``kind`` overrides their kind).
-    """
-
-    def __init__(
-        self,
-        *,
-        kind: TransportKind = "inproc",
-        ttl_s: float = 3.0,
-        refresh_s: float = 1.0,
-        status_period_s: float = 1.0,
-        transport: TransportOptions | None = None,
-    ) -> None:
-        import dataclasses
-
-        self.context: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
-        base = transport or TransportOptions()
-        self.transport = dataclasses.replace(base, kind=kind)
-        token = secrets.token_hex(4)
-        address = {
-            "inproc": f"inproc://vind-directory-{token}",
-            "ipc": f"ipc:///tmp/vind-ipc/directory-{token}",
-            "tcp": f"tcp://{base.bind_host}:*",
-        }[kind]
-        self.directory = DirectoryServer(
-            address, ttl_s=ttl_s, context=self.context, transport=self.transport
-        )
-        self.directory.start()
-        self.options = NodeOptions(
-            transport=self.transport,
-            directory=DirectoryOptions(
-                endpoint=self.directory.endpoint, ttl_s=ttl_s, refresh_s=refresh_s
-            ),
-            status_period_s=status_period_s,
-        )
-        self.nodes: list[Node] = []
-
-    def node(
-        self, name: str, *, clock: Clock | None = None, options: NodeOptions | None = None
-    ) -> Node:
-        """A new node of the system (closed with it)."""
-        n = Node(name, options or self.options, context=self.context, clock=clock)
-        self.nodes.append(n)
-        return n
-
-    def spin_once(self, timeout_s: float = 0.01) -> int:
-        """One iteration of every node not running in a thread (``timeout_s`` shared)."""
-        manual = [n for n in self.nodes if n._thread is None and not n.closed]
-        if not manual:
-            time.sleep(timeout_s)
-            return 0
-        each = timeout_s / len(manual)
-        return sum(n.spin_once(each) for n in manual)
-
-    def spin_until(self, predicate: Callable[[], bool], timeout_s: float = 5.0) -> None:
-        """Spin every node until ``predicate()`` holds (``ReceiveTimeout`` otherwise)."""
-        deadline = time.monotonic() + timeout_s
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise ReceiveTimeout(f"condition not met within {timeout_s} s")
-            self.spin_once(0.01)
-
-    def start(self) -> None:
-        """Run every node in its own background thread."""
-        for n in self.nodes:
-            if n._thread is None and not n.closed:
-                n.start()
-
-    def close(self) -> None:
-        for n in reversed(self.nodes):
-            n.close()
-        self.nodes.clear()
-        self.directory.stop()
-        if not self.context.closed:
-            self.context.destroy(linger=0)
-
-    def __enter__(self) -> InprocSystem:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

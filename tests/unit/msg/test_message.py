@@ -23,7 +23,7 @@ from vind.msg import (
     to_proto,
     validate_rows,
 )
-from vind.msg.message import _RULES, _row_reason
+from vind.msg.validation import _RULES, _row_reason
 
 NAN = math.nan
 

@@ -26,7 +26,7 @@ from vind.node.drivers import (
     driver_specs,
     make_driver,
 )
-from vind.node.node import InprocSystem
+from vind.node.inproc import InprocSystem
 
 CONFIG = """\
 version: 1

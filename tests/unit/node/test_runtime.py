@@ -6,7 +6,7 @@ import numpy as np
 
 from vind.config import load_config_text
 from vind.msg import Estimate, FilterDiagnostics, Header, MessageKind, sensor_message
-from vind.node.node import InprocSystem
+from vind.node.inproc import InprocSystem
 from vind.node.runtime import FilterNode
 
 CONFIG = """\
