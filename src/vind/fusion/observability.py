@@ -1,0 +1,285 @@
+"""Which states a filter's sensors can observe: the local observability of the real models.
+
+The question a configuration raises before any data is fused is whether the sensors it feeds a
+filter determine the filter's state at all: an EKF given only positions cannot know its
+heading while the robot stands still, a filter given only velocities cannot know where it is,
+a 3D model fed only planar sensors cannot know its height. This module answers it with the
+models the filter runs: the motion model's transition Jacobian F and each measurement model's
+Jacobian H, linearised at a state, stacked into the observability matrix
+
+    O = [H; H F; H F²; …; H Fⁿ⁻¹]     (H: every measurement's rows, n = size of δx)
+
+whose null space holds the error-state directions no sequence of measurements can tell apart.
+A state is *determined* when its unit vector is orthogonal to that null space; otherwise it is
+unobservable alone or only in a combination with others (a null direction mixing it with other
+states). States whose transition row is zero are held by the model itself (``omni3d`` in
+``two_d`` mode holds z, roll, pitch and their rates at zero) and are reported as such, not as
+unobservable.
+
+The analysis is run at two states because observability of a nonlinear model depends on the
+motion: at rest (the model's neutral state) and at a generic moving state (every error state
+perturbed by a fixed pseudo-random vector). A state unobservable at rest but observable while
+moving (the heading from positions alone) is reported as such.
+
+Pure numpy: no configuration, no I/O; :mod:`vind.apps.explain` builds the models from a
+configuration and renders the result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vind.layouts import MESSAGE_LAYOUTS
+from vind.models import MeasurementModel, MotionModel
+
+__all__ = [
+    "NullDirection",
+    "ObservabilityResult",
+    "SensorJacobian",
+    "analyse_observability",
+    "generic_inputs",
+    "generic_state",
+    "measurement_jacobian",
+    "observability_at",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Singular values below this fraction of the largest are taken as zero. The rows of O are
+#: products of Jacobians of order one with dt ≤ 1, so a rank drop shows as values at round-off
+#: level (≈1e-16 relative); 1e-9 leaves a wide margin on both sides.
+_RANK_TOL = 1e-9
+#: A state whose projection onto the null space exceeds this (of its unit length) is not
+#: determined by the measurements.
+_PROJECTION_TOL = 1e-6
+#: Step of the linearised transition (s): the rank of O does not depend on it, the
+#: conditioning does; 0.1 s is a typical filter step.
+_DT_S = 0.1
+#: Size of the perturbation of the generic moving state (error-state units: m, rad, m/s, ...).
+_GENERIC_SCALE = 0.3
+#: Components below this in a null direction are left out when it is described.
+_SHOW_TOL = 0.05
+
+
+@dataclass(frozen=True)
+class SensorJacobian:
+    """One measurement stream's Jacobian at a state.
+
+    Attributes:
+        stream: the stream's name.
+        sensor: the sensor's name.
+        H: (k, n) rows of the used components, H = ∂h/∂δx.
+        components: the used components' names (rows of ``H``).
+    """
+
+    stream: str
+    sensor: str
+    H: FloatArray
+    components: tuple[str, ...]
+
+    def observed_states(self, names: Sequence[str], tol: float = 1e-9) -> tuple[str, ...]:
+        """The error states this stream's measurement depends on (non-zero columns of H)."""
+        cols = np.max(np.abs(self.H), axis=0) if self.H.size else np.zeros(len(names))
+        return tuple(n for n, c in zip(names, cols, strict=True) if c > tol)
+
+
+@dataclass(frozen=True)
+class NullDirection:
+    """One unobservable direction of the error state: state name -> weight (unit norm)."""
+
+    weights: tuple[tuple[str, float], ...]
+
+    def __str__(self) -> str:
+        if len(self.weights) == 1:
+            return self.weights[0][0]
+        return " with ".join(name for name, _ in self.weights)
+
+
+@dataclass(frozen=True)
+class ObservabilityResult:
+    """The observability of a filter's state at one linearisation point.
+
+    Attributes:
+        states: the error states' names (columns of O).
+        rank: rank of O.
+        undetermined: states whose value the measurements cannot fix, in state order.
+        held: states the transition holds (zero row of F): constrained by the model.
+        directions: a basis of the null space, each direction's significant entries.
+        sensors: the Jacobian of every measurement stream.
+    """
+
+    states: tuple[str, ...]
+    rank: int
+    undetermined: tuple[str, ...]
+    held: tuple[str, ...]
+    directions: tuple[NullDirection, ...]
+    sensors: tuple[SensorJacobian, ...]
+
+
+def _probe_values(model: MeasurementModel) -> FloatArray:
+    """A measurement value vector valid for the model's message: zeros, an identity
+    quaternion for Pose3D (the residual's Jacobian is taken at a zero residual, so the value
+    only has to be well-formed)."""
+    z = np.zeros(model.value_size)
+    kind = model.message
+    if kind is not None and MESSAGE_LAYOUTS[kind].has_quaternion:
+        z[MESSAGE_LAYOUTS[kind].value_names.index("qw")] = 1.0
+    return z
+
+
+def measurement_jacobian(
+    model: MeasurementModel, x: FloatArray, stream: str = "", sensor: str = ""
+) -> SensorJacobian:
+    """H = ∂h/∂δx of ``model`` at state ``x``, over the components its mask uses."""
+    z = _probe_values(model)
+    R = np.eye(model.dim)
+    _y, H, _R, used = model.linearize(x, z, R)
+    names = tuple(model.components[int(i)] for i in used)
+    # linearize returns H = -∂y/∂δx with y = z ⊟ h(x): that is ∂h/∂δx
+    return SensorJacobian(stream, sensor, np.array(H, dtype=np.float64), names)
+
+
+def generic_state(motion_model: MotionModel, scale: float = _GENERIC_SCALE) -> FloatArray:
+    """A moving state with no special symmetry: the neutral state ⊞ a fixed pseudo-random δx.
+
+    Fixed (seeded) so that the analysis is reproducible; generic so that no velocity, angle
+    or bias is zero by accident (observability lost at a special point is not reported as a
+    property of the configuration).
+    """
+    rng = np.random.default_rng(20261223)
+    dx = scale * rng.uniform(0.5, 1.0, motion_model.dim_dx) * rng.choice([-1.0, 1.0], motion_model.dim_dx)
+    return np.asarray(motion_model.boxplus(motion_model.initial_state(), dx), dtype=np.float64)
+
+
+def generic_inputs(
+    motion_model: MotionModel, *, moving: bool, gravity_m_s2: float
+) -> FloatArray | None:
+    """IMU readings u for an IMU-driven model: at rest the accelerometer reads gravity on the
+    body z axis (3D models) and nothing else; moving, a fixed pseudo-random reading on top."""
+    n = motion_model.dim_u
+    if n == 0:
+        return None
+    u = np.zeros(n)
+    names = motion_model.input_names
+    if "a_z" in names:
+        u[names.index("a_z")] = gravity_m_s2
+    if moving:
+        rng = np.random.default_rng(1223)
+        u = u + _GENERIC_SCALE * rng.uniform(-1.0, 1.0, n)
+    return u
+
+
+def observability_at(
+    motion_model: MotionModel,
+    measurements: Sequence[tuple[str, str, MeasurementModel]],
+    x: FloatArray,
+    u: FloatArray | None,
+    dt_s: float = _DT_S,
+) -> ObservabilityResult:
+    """The observability of ``motion_model``'s state under ``measurements`` (stream, sensor,
+    model) linearised at ``x`` with input ``u``."""
+    names = tuple(motion_model.error_names)
+    n = len(names)
+    F = np.asarray(motion_model.F(x, u, dt_s), dtype=np.float64)
+    held = tuple(names[i] for i in range(n) if not np.any(F[i] != 0.0))
+    sensors = tuple(measurement_jacobian(m, x, s, sn) for s, sn, m in measurements)
+    rows = [j.H for j in sensors if j.H.size]
+    if not rows:
+        null = np.eye(n)
+        rank = 0
+    else:
+        H = np.vstack(rows)
+        blocks = []
+        Fk = np.eye(n)
+        for _ in range(n):
+            blocks.append(H @ Fk)
+            Fk = F @ Fk
+        O = np.vstack(blocks)
+        # scale each row to unit norm: the rank must not depend on units or on dt's powers
+        norms = np.linalg.norm(O, axis=1)
+        O = O[norms > 0] / norms[norms > 0, None]
+        _u, s, vt = np.linalg.svd(O)
+        top = s[0] if s.size else 0.0
+        rank = int(np.sum(s > _RANK_TOL * top)) if top > 0 else 0
+        null = vt[rank:].T
+    held_idx = {names.index(h) for h in held}
+    undetermined = tuple(
+        names[i]
+        for i in range(n)
+        if i not in held_idx and null.size and np.linalg.norm(null[i, :]) > _PROJECTION_TOL
+    )
+    directions = _directions(null, names, held_idx)
+    return ObservabilityResult(names, rank, undetermined, held, directions, sensors)
+
+
+def _directions(null: FloatArray, names: Sequence[str], held: set[int]) -> tuple[NullDirection, ...]:
+    """The null space as readable directions: the held states' own axes left out, the rest
+    reduced to a staircase (row echelon) form so that a single-state direction shows alone."""
+    if not null.size:
+        return ()
+    keep = [i for i in range(len(names)) if i not in held]
+    basis = null[keep, :]
+    # drop the directions that are only held states
+    cols = [k for k in range(basis.shape[1]) if np.linalg.norm(basis[:, k]) > _PROJECTION_TOL]
+    if not cols:
+        return ()
+    # orthonormal basis of the null space restricted to the free states, then reduced
+    q, _ = np.linalg.qr(basis[:, cols])
+    r = _echelon(q.T)
+    out: list[NullDirection] = []
+    for row in r:
+        norm = np.linalg.norm(row)
+        if norm < _PROJECTION_TOL:
+            continue
+        row = row / norm
+        weights = tuple(
+            (names[keep[i]], float(row[i])) for i in range(len(keep)) if abs(row[i]) > _SHOW_TOL
+        )
+        if weights:
+            out.append(NullDirection(weights))
+    return tuple(out)
+
+
+def _echelon(a: FloatArray) -> FloatArray:
+    """Reduced row echelon form with partial pivoting (rows span the same space)."""
+    m = np.array(a, dtype=np.float64)
+    rows, cols = m.shape
+    r = 0
+    for c in range(cols):
+        if r >= rows:
+            break
+        p = r + int(np.argmax(np.abs(m[r:, c])))
+        if abs(m[p, c]) < 1e-9:
+            continue
+        m[[r, p]] = m[[p, r]]
+        m[r] = m[r] / m[r, c]
+        for i in range(rows):
+            if i != r:
+                m[i] = m[i] - m[i, c] * m[r]
+        r += 1
+    return m[:r]
+
+
+def analyse_observability(
+    motion_model: MotionModel,
+    measurements: Sequence[tuple[str, str, MeasurementModel]],
+    gravity_m_s2: float = 9.80665,
+) -> tuple[ObservabilityResult, ObservabilityResult]:
+    """The observability at rest and at a generic moving state (see the module's text)."""
+    rest = observability_at(
+        motion_model,
+        measurements,
+        np.asarray(motion_model.initial_state(), dtype=np.float64),
+        generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2),
+    )
+    moving = observability_at(
+        motion_model,
+        measurements,
+        generic_state(motion_model),
+        generic_inputs(motion_model, moving=True, gravity_m_s2=gravity_m_s2),
+    )
+    return rest, moving
