@@ -86,8 +86,12 @@ class FilterExplanation:
                 comps.extend(c for c in j.components if c not in comps)
                 seen.update(j.observed_states(result.states))
         return [
-            (sensor, tuple(comps), tuple(s for s in self.states if s in seen))
-            for (sensor, _), (comps, seen) in out.items()
+            (
+                sensor if stream in (sensor, "") else f"{sensor} ({stream})",
+                tuple(comps),
+                tuple(s for s in self.states if s in seen),
+            )
+            for (sensor, stream), (comps, seen) in out.items()
         ]
 
     def warnings(self) -> list[str]:
@@ -193,9 +197,10 @@ def format_explanation(exp: Explanation, *, options: bool = True) -> str:
         if f.moving is not None and f.moving.held:
             lines.append(f"  held by the model (two_d): {', '.join(f.moving.held)}")
         if f.rest is not None and f.moving is not None:
-            n = len(f.states)
+            n = len(f.states) - len(f.moving.held)
             lines.append(
                 f"  observability rank: {f.rest.rank}/{n} at rest, {f.moving.rank}/{n} moving"
+                + (" (held states left out)" if f.moving.held else "")
             )
         if not f.warnings():
             lines.append("  every state is observable while the robot moves")

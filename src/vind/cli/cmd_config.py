@@ -5,6 +5,12 @@
 * ``vind config show`` lists every option with type, default and doc (``--format yaml``: a
   commented full example; ``--format markdown``: a table).
 * ``vind config show FILE`` prints the resolved configuration (bases merged, defaults filled).
+* ``vind config explain FILE`` shows the topology (text, or Graphviz with ``--dot``), what each
+  sensor observes, what each filter cannot observe, and every option's value and origin.
+* ``vind config init`` asks a few questions (or takes ``--sensors imu,odom,gnss``) and writes a
+  commented starting configuration.
+* ``vind config from-robot-localization PARAMS.yaml [-o OUT]`` converts a robot_localization
+  parameter file, naming every parameter it could not carry over.
 
 Light at import: :mod:`vind.config` is imported when a command runs.
 """
@@ -47,6 +53,79 @@ def register(subparsers: Any) -> None:
         "resolved FILE; default with FILE), markdown (option table)",
     )
     show.set_defaults(func=_show)
+    explain = actions.add_parser(
+        "explain",
+        help="topology diagram, what each sensor observes, unobservable states, option origins",
+        description="Explain a configuration: the topology as a diagram, the states each sensor "
+        "observes through its mask and model, warnings for what each filter cannot observe with "
+        "its sensors (from the models' Jacobians), and the effective value and origin "
+        "(file:line, extends, default) of every option.",
+    )
+    explain.add_argument("file", metavar="FILE", help="configuration file")
+    explain.add_argument(
+        "--dot", action="store_true", help="print only the topology as Graphviz dot"
+    )
+    explain.add_argument(
+        "--no-options", action="store_true", help="leave out the option/origin table"
+    )
+    explain.set_defaults(func=_explain)
+    init = actions.add_parser(
+        "init",
+        help="write a commented starting configuration (questionnaire or --sensors)",
+        description="Write a commented starting configuration that `vind config check` "
+        "accepts. Without --sensors, asks a few questions on the terminal.",
+    )
+    init.add_argument(
+        "--sensors",
+        metavar="LIST",
+        help="comma-separated sensors, any of imu, odom, gnss, pose, vo (no questions asked)",
+    )
+    init.add_argument("--planar", action="store_true", help="a planar ground robot (two_d)")
+    init.add_argument("--type", choices=("ekf", "ukf"), default="ekf", help="the filter")
+    init.add_argument("--name", default="robot", help="the system's name (default robot)")
+    init.add_argument(
+        "--datum", metavar="LAT,LON,ALT", help="gnss: the local frame's origin (deg, deg, m)"
+    )
+    init.add_argument("-o", "--output", metavar="FILE", help="write here (default: stdout)")
+    init.add_argument("--force", action="store_true", help="overwrite an existing --output")
+    init.set_defaults(func=_init)
+    rl = actions.add_parser(
+        "from-robot-localization",
+        help="convert a robot_localization parameter file (ROS 1 or ROS 2 style)",
+        description="Convert the parameters of robot_localization's ekf/ukf nodes into a Vind "
+        "configuration; every parameter that could not be carried over is named, in the "
+        "output and as a comment in the written file.",
+    )
+    rl.add_argument("params", metavar="PARAMS.yaml", help="robot_localization parameter file")
+    rl.add_argument("-o", "--output", metavar="OUT", help="write here (default: stdout)")
+    rl.add_argument("--force", action="store_true", help="overwrite an existing OUT")
+    rl.add_argument(
+        "--type", choices=("ekf", "ukf"), default=None, help="the filter (default: from the file)"
+    )
+    rl.add_argument(
+        "--mount",
+        action="append",
+        default=[],
+        metavar="INPUT=x,y,z,yaw,pitch,roll",
+        help="an input's mounting on base_link (m, degrees; tf's static transform order), "
+        "e.g. imu0=0,-0.3,0.52,-90,0,90; repeatable",
+    )
+    rl.add_argument(
+        "--rate",
+        action="append",
+        default=[],
+        metavar="INPUT=HZ",
+        help="an input's nominal rate (default: the filter's frequency); repeatable",
+    )
+    rl.add_argument(
+        "--replay",
+        metavar="RECORDING",
+        help="then run the converted configuration over RECORDING, as `vind replay` does",
+    )
+    rl.add_argument(
+        "--replay-output", metavar="DIR", help="with --replay: the output folder (required)"
+    )
+    rl.set_defaults(func=_from_robot_localization)
 
     def _help(_: argparse.Namespace) -> int:
         parser.print_help()
@@ -98,4 +177,157 @@ def _show(args: argparse.Namespace) -> int:
     merged = f", merged over {', '.join(files[1:])}" if len(files) > 1 else ""
     print(f"# {args.file} resolved: defaults filled in{merged}")
     print(dump_yaml(data), end="")
+    return 0
+
+
+def _explain(args: argparse.Namespace) -> int:
+    from vind.apps.explain import explain_config, explain_dot, format_explanation
+
+    exp = explain_config(args.file)
+    if args.dot:
+        print(explain_dot(exp), end="")
+    else:
+        print(format_explanation(exp, options=not args.no_options), end="")
+    return 0
+
+
+def _write(text: str, output: str | None, force: bool) -> None:
+    """Print ``text``, or write it to ``output`` (refusing to overwrite without ``force``)."""
+    from pathlib import Path
+
+    from vind.errors import VindError
+
+    if output is None:
+        print(text, end="")
+        return
+    path = Path(output)
+    if path.exists() and not force:
+        raise VindError(f"{output} exists; give --force to overwrite it")
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as err:
+        raise VindError(f"cannot write {output}: {err}") from err
+
+
+def _init(args: argparse.Namespace) -> int:
+    import sys
+
+    from vind.config.init import InitAnswers, parse_sensor_list, questionnaire, starter_config
+    from vind.errors import VindError
+
+    datum: tuple[float, float, float] | None = None
+    if args.datum is not None:
+        parts = args.datum.replace(",", " ").split()
+        try:
+            lat, lon, alt = (float(p) for p in parts)
+        except ValueError:
+            raise VindError(f"--datum: expected LAT,LON,ALT, got {args.datum!r}") from None
+        datum = (lat, lon, alt)
+    base = InitAnswers(
+        sensors=("imu", "odom"), planar=args.planar, name=args.name, filter_type=args.type,
+        datum=datum,
+    )
+    if args.sensors is not None:
+        try:
+            answers = InitAnswers(
+                sensors=parse_sensor_list(args.sensors), planar=args.planar, name=args.name,
+                filter_type=args.type, datum=datum,
+            )
+        except ValueError as err:
+            raise VindError(f"--sensors: {err}") from None
+    else:
+
+        def ask(prompt: str) -> str:
+            # prompts on stderr: stdout may be the configuration itself
+            print(prompt, end="", file=sys.stderr, flush=True)
+            line = sys.stdin.readline()
+            if not line:
+                raise EOFError
+            return line.rstrip("\n")
+
+        def tell(text: str) -> None:
+            print(text, file=sys.stderr, flush=True)
+
+        try:
+            answers = questionnaire(ask, tell, base)
+        except EOFError:
+            raise VindError(
+                "config init: the input ended before every question was answered "
+                "(give --sensors to write a configuration without questions)"
+            ) from None
+    try:
+        text = starter_config(answers)
+    except ValueError as err:
+        raise VindError(f"config init: {err}") from None
+    _write(text, args.output, args.force)
+    if args.output is not None:
+        print(f"wrote {args.output}: check it with `vind config check {args.output}`",
+              file=sys.stderr)
+    if "gnss" in answers.sensors and answers.datum is None:
+        print("note: gnss datum set to 0, 0, 0: replace it with a point near your site "
+              "(or pass --datum LAT,LON,ALT)", file=sys.stderr)
+    return 0
+
+
+def _from_robot_localization(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from vind.config.robot_localization import convert_robot_localization, parse_mount
+    from vind.errors import VindError
+
+    mounts = {}
+    for text in args.mount:
+        try:
+            name, mount = parse_mount(text)
+        except ValueError as err:
+            raise VindError(f"--mount: {err}") from None
+        mounts[name] = mount
+    rates: dict[str, float] = {}
+    for text in args.rate:
+        name, sep, value = text.partition("=")
+        try:
+            hz = float(value)
+        except ValueError:
+            hz = -1.0
+        if not sep or not name or not hz > 0:
+            raise VindError(f"--rate: expected INPUT=HZ with a positive rate, got {text!r}")
+        rates[name.strip()] = hz
+    try:
+        source = Path(args.params).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise VindError(f"cannot read {args.params}: {err}") from None
+    if args.replay is not None and args.replay_output is None:
+        raise VindError("--replay needs --replay-output DIR (where vind replay writes)")
+    system = Path(args.output).stem if args.output else None
+    conv = convert_robot_localization(
+        source, args.params, filter_type=args.type, mounts=mounts, rates=rates,
+        system_name=system,
+    )
+    _write(conv.text, args.output, args.force)
+    err = sys.stderr
+    filters = ", ".join(f"{v} -> {k}" for k, v in conv.filters.items())
+    print(f"converted {args.params}: {filters}", file=err)
+    print(f"  carried over: {len(conv.carried)} parameters", file=err)
+    if conv.dropped:
+        print(f"  not carried over ({len(conv.dropped)}):", file=err)
+        for param, reason in conv.dropped:
+            print(f"    {param}: {reason}", file=err)
+    if conv.assumptions:
+        print(f"  assumed ({len(conv.assumptions)}):", file=err)
+        for a in conv.assumptions:
+            print(f"    {a}", file=err)
+    if args.output is not None:
+        print(f"wrote {args.output}", file=err)
+    if args.replay is not None:
+        from vind.apps.replay import replay, write_outputs
+        from vind.config import load_config_text
+        from vind.interop import open_recording
+
+        config = load_config_text(conv.text, args.output or f"<converted {args.params}>")
+        result = replay(config, open_recording(args.replay))
+        out = Path(args.replay_output)
+        files = write_outputs(result, out)
+        print((out / "summary.txt").read_text(encoding="utf-8"), end="", file=err)
+        print(f"wrote {len(files)} files to {out}", file=err)
     return 0

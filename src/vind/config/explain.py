@@ -145,7 +145,7 @@ def topology_text(config: VindConfig) -> str:
             runs = [*(f"sensor {s}" for s in spec.sensors), *(f"filter {f}" for f in spec.filters)]
             lines.append(f"    node {name}: {', '.join(runs)}")
     lines.append("data flow:")
-    for f in config.filters:
+    for f in config.filters():
         p = f.params
         two_d = ", two_d" if p.two_d else ""
         lines.append(
@@ -157,7 +157,7 @@ def topology_text(config: VindConfig) -> str:
                 lines.append(f"      ◀── {role:<11} {_sensor_line(config.sensor(name))}")
         if not f.inputs and not f.measurements:
             lines.append("      (no sensor feeds this filter)")
-    unused = [s.name for s in config.sensors if not s.consumers]
+    unused = [s.name for s in config.sensors() if not s.consumers]
     if unused:
         lines.append(f"  sensors no filter consumes: {', '.join(unused)}")
     return "\n".join(lines)
@@ -178,12 +178,12 @@ def topology_dot(config: VindConfig) -> str:
         '  edge [fontname="Helvetica", fontsize=9];',
     ]
     by_host: dict[str, list[str]] = {}
-    for s in config.sensors:
+    for s in config.sensors():
         label = f"{s.name}\n{s.message} {s.params.rate_hz:g} Hz\n{', '.join(s.components)}"
         by_host.setdefault(s.host, []).append(
             f"    {_q('sensor:' + s.name)} [shape=box, label={_q(label)}];"
         )
-    for f in config.filters:
+    for f in config.filters():
         label = f"{f.name}\n{f.params.type} {f.params.motion_model}\n→ {f.topic}"
         by_host.setdefault(f.host, []).append(
             f"    {_q('filter:' + f.name)} [shape=ellipse, style=bold, label={_q(label)}];"
@@ -193,7 +193,7 @@ def topology_dot(config: VindConfig) -> str:
         out.append(f"    label={_q(f'{host} ({config.host_address(host)})')};")
         out.extend(items)
         out.append("  }")
-    for s in config.sensors:
+    for s in config.sensors():
         for filter_name, role in s.consumers.items():
             style = ", style=dashed" if role == "input" else ""
             out.append(
@@ -207,6 +207,6 @@ def topology_dot(config: VindConfig) -> str:
 def format_origins(origins: list[OptionOrigin]) -> list[str]:
     """``key.path = value    origin`` lines, aligned."""
     rows = [(o.key, inline_yaml(o.value), o.origin) for o in origins]
-    width = max((len(k) + len(v) + 3 for k, v, _ in rows), default=0)
-    width = min(width, 96)
+    # align the origins on the common lines; a long matrix pushes its own origin right only
+    width = min(max((len(k) + len(v) + 3 for k, v, _ in rows), default=0), 72)
     return [f"{f'{k} = {v}':<{width}}  {o}" for k, v, o in rows]

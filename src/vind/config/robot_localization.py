@@ -663,10 +663,12 @@ def _sensor_lines(s: _Sensor, filter_name: str, default_rate: float, conv: Conve
     rate = s.rate_hz
     if rate is None:
         rate = default_rate
-        conv.assumptions.append(
-            f"{s.name}: robot_localization does not know the rate of {s.rl}; rate_hz set to the "
-            f"filter's frequency ({default_rate:g} Hz): give --rate {s.rl}=HZ"
+        note = (
+            f"{s.rl}: robot_localization does not know its rate; rate_hz set to the filter's "
+            f"frequency ({default_rate:g} Hz): give --rate {s.rl}=HZ"
         )
+        if note not in conv.assumptions:
+            conv.assumptions.append(note)
     opts = f"topic: {s.topic}" + (f", part: {s.part}" if s.part else "")
     lines = [
         f"    {s.name}:" + (f"   # from {s.rl}" if s.name != s.rl else ""),
@@ -696,11 +698,13 @@ def _sensor_lines(s: _Sensor, filter_name: str, default_rate: float, conv: Conve
             f"        rotation_euler_zyx_deg: {inline_yaml([m.yaw_deg, m.pitch_deg, m.roll_deg])}"
         )
     else:
-        conv.assumptions.append(
-            f"{s.name}: robot_localization takes the mounting of {s.rl} from tf at run time; "
-            f"the file assumes the sensor frame is the body frame: give --mount "
+        note = (
+            f"{s.rl}: robot_localization takes its mounting from tf at run time; the file "
+            f"assumes the sensor frame is the body frame: give --mount "
             f"{s.rl}=x,y,z,yaw,pitch,roll if it is not"
         )
+        if note not in conv.assumptions:
+            conv.assumptions.append(note)
     return topo, lines
 
 
@@ -782,6 +786,16 @@ def convert_robot_localization(
         if not c.sensors:
             problems.add(c.path, f"node {c.node} has no input (odom0, imu0, pose0, twist0, ...) "
                          "that selects anything: a filter needs at least one sensor")
+    known = {s.rl for c in converters for s in c.sensors} | {
+        s.name for c in converters for s in c.sensors
+    }
+    for what, given in (("--mount", mounts or {}), ("--rate", rates or {})):
+        for key in given:
+            if key not in known:
+                problems.lines.append(
+                    f"{name}: {what} {key}: expected one of the inputs "
+                    f"{', '.join(sorted(known)) or '(none)'}, got {key!r}"
+                )
     if problems.lines:
         raise config_error(problems.lines, "robot_localization parameters")
     header = [

@@ -43,6 +43,7 @@ __all__ = [
     "analyse_observability",
     "generic_inputs",
     "generic_state",
+    "held_states",
     "measurement_jacobian",
     "observability_at",
 ]
@@ -105,7 +106,7 @@ class ObservabilityResult:
 
     Attributes:
         states: the error states' names (columns of O).
-        rank: rank of O.
+        rank: rank of O over the states not held (held states are known).
         undetermined: states whose value the measurements cannot fix, in state order.
         held: states the transition holds (zero row of F): constrained by the model.
         directions: a basis of the null space, each direction's significant entries.
@@ -143,16 +144,30 @@ def measurement_jacobian(
     return SensorJacobian(stream, sensor, np.array(H, dtype=np.float64), names)
 
 
-def generic_state(motion_model: MotionModel, scale: float = _GENERIC_SCALE) -> FloatArray:
+def generic_state(
+    motion_model: MotionModel, scale: float = _GENERIC_SCALE, held: Sequence[str] = ()
+) -> FloatArray:
     """A moving state with no special symmetry: the neutral state ⊞ a fixed pseudo-random δx.
 
     Fixed (seeded) so that the analysis is reproducible; generic so that no velocity, angle
     or bias is zero by accident (observability lost at a special point is not reported as a
-    property of the configuration).
+    property of the configuration). States in ``held`` (those the model holds, see
+    :func:`held_states`) keep their neutral value, as they do when the filter runs.
     """
+    n = motion_model.dim_dx
     rng = np.random.default_rng(20261223)
-    dx = scale * rng.uniform(0.5, 1.0, motion_model.dim_dx) * rng.choice([-1.0, 1.0], motion_model.dim_dx)
+    dx = scale * rng.uniform(0.5, 1.0, n) * rng.choice([-1.0, 1.0], n)
+    for name in held:
+        dx[motion_model.error_names.index(name)] = 0.0
     return np.asarray(motion_model.boxplus(motion_model.initial_state(), dx), dtype=np.float64)
+
+
+def held_states(motion_model: MotionModel, x: FloatArray, u: FloatArray | None) -> tuple[str, ...]:
+    """The error states whose transition row is zero at ``x``: the model resets them each step
+    (``two_d``), so they are known, not estimated."""
+    F = np.asarray(motion_model.F(x, u, _DT_S), dtype=np.float64)
+    names = motion_model.error_names
+    return tuple(names[i] for i in range(len(names)) if not np.any(F[i] != 0.0))
 
 
 def generic_inputs(
@@ -181,38 +196,43 @@ def observability_at(
     dt_s: float = _DT_S,
 ) -> ObservabilityResult:
     """The observability of ``motion_model``'s state under ``measurements`` (stream, sensor,
-    model) linearised at ``x`` with input ``u``."""
+    model) linearised at ``x`` with input ``u``. Held states (zero transition row) are known
+    and left out of the analysis."""
     names = tuple(motion_model.error_names)
     n = len(names)
     F = np.asarray(motion_model.F(x, u, dt_s), dtype=np.float64)
-    held = tuple(names[i] for i in range(n) if not np.any(F[i] != 0.0))
+    held_idx = [i for i in range(n) if not np.any(F[i] != 0.0)]
+    held = tuple(names[i] for i in held_idx)
+    free = [i for i in range(n) if i not in held_idx]
     sensors = tuple(measurement_jacobian(m, x, s, sn) for s, sn, m in measurements)
     rows = [j.H for j in sensors if j.H.size]
+    null = np.zeros((n, 0))
+    rank = 0
     if not rows:
-        null = np.eye(n)
-        rank = 0
+        null = np.eye(n)[:, free]
     else:
         H = np.vstack(rows)
         blocks = []
         Fk = np.eye(n)
         for _ in range(n):
-            blocks.append(H @ Fk)
+            blocks.append((H @ Fk)[:, free])
             Fk = F @ Fk
         O = np.vstack(blocks)
         # scale each row to unit norm: the rank must not depend on units or on dt's powers
         norms = np.linalg.norm(O, axis=1)
         O = O[norms > 0] / norms[norms > 0, None]
-        _u, s, vt = np.linalg.svd(O)
-        top = s[0] if s.size else 0.0
-        rank = int(np.sum(s > _RANK_TOL * top)) if top > 0 else 0
-        null = vt[rank:].T
-    held_idx = {names.index(h) for h in held}
+        if O.size:
+            _u, s, vt = np.linalg.svd(O)
+            rank = int(np.sum(s > _RANK_TOL * s[0])) if s[0] > 0 else 0
+            null_free = vt[rank:].T
+        else:
+            null_free = np.eye(len(free))
+        null = np.zeros((n, null_free.shape[1]))
+        null[free, :] = null_free
     undetermined = tuple(
-        names[i]
-        for i in range(n)
-        if i not in held_idx and null.size and np.linalg.norm(null[i, :]) > _PROJECTION_TOL
+        names[i] for i in free if null.size and np.linalg.norm(null[i, :]) > _PROJECTION_TOL
     )
-    directions = _directions(null, names, held_idx)
+    directions = _directions(null, names, set(held_idx))
     return ObservabilityResult(names, rank, undetermined, held, directions, sensors)
 
 
@@ -276,10 +296,15 @@ def analyse_observability(
         np.asarray(motion_model.initial_state(), dtype=np.float64),
         generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2),
     )
+    held = held_states(
+        motion_model,
+        np.asarray(motion_model.initial_state(), dtype=np.float64),
+        generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2),
+    )
     moving = observability_at(
         motion_model,
         measurements,
-        generic_state(motion_model),
+        generic_state(motion_model, held=held),
         generic_inputs(motion_model, moving=True, gravity_m_s2=gravity_m_s2),
     )
     return rest, moving

@@ -1,0 +1,128 @@
+"""vind.apps.explain: what each filter can observe, from its real models."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from vind.apps.explain import explain_config, format_explanation
+from vind.errors import ConfigError
+
+EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
+
+
+def _config(tmp_path: Path, sensors: str, params: str, filt: str) -> Path:
+    path = tmp_path / "robot.yaml"
+    path.write_text(
+        f"""\
+topology:
+  sensors:
+{sensors}
+  filters:
+    f: {{}}
+parameters:
+  sensors:
+{params}
+  filters:
+    f: {{process_noise: {{scalar_identity: 0.01}}, {filt}}}
+""",
+        encoding="utf-8",
+    )
+    return path
+
+
+def test_yaw_with_only_position_sensors_is_named(tmp_path: Path) -> None:
+    path = _config(
+        tmp_path,
+        "    gps: {message: Pose3D, consumers: {f: measurement}}",
+        "    gps: {rate_hz: 5, driver: {kind: replay}, mask: [x, y, z], noise: {std: [1, 1, 2]}}",
+        "motion_model: omni3d",
+    )
+    (warning,) = explain_config(path).warnings()
+    assert warning.startswith("filter f: cannot observe roll, pitch, yaw,")
+    assert "x, y" not in warning.split("(")[0]
+
+
+def test_heading_from_positions_and_odometry_only_while_moving(tmp_path: Path) -> None:
+    path = _config(
+        tmp_path,
+        "    gps: {message: Pose3D, consumers: {f: measurement}}\n"
+        "    odom: {message: Twist3D, consumers: {f: measurement}}\n"
+        "    imu: {message: imu, consumers: {f: measurement}}",
+        "    gps: {rate_hz: 5, driver: {kind: replay}, mask: [x, y, z], noise: {std: [1, 1, 2]}}\n"
+        "    odom: {rate_hz: 50, driver: {kind: replay}, noise: {scalar_identity: 0.01}}\n"
+        "    imu: {rate_hz: 100, driver: {kind: replay}, noise: {scalar_identity: 0.01},"
+        " remove_gravity: true}",
+        "motion_model: omni3d",
+    )
+    assert explain_config(path).warnings() == [
+        "filter f: yaw observable only while the robot moves: at rest no sensor constrains it"
+    ]
+
+
+def test_biases_without_an_absolute_reference_are_named(tmp_path: Path) -> None:
+    path = _config(
+        tmp_path,
+        "    imu: {message: imu, consumers: {f: input}}\n"
+        "    wheels: {message: Twist2D, consumers: {f: measurement}}",
+        "    imu: {rate_hz: 100, driver: {kind: replay}, mask: [yaw_rate, ax, ay],"
+        " noise: {std: [0.01, 0.1, 0.1]}}\n"
+        "    wheels: {rate_hz: 50, driver: {kind: replay}, mask: [vx, vy],"
+        " noise: {std: [0.05, 0.05]}}",
+        "motion_model: planar_imu",
+    )
+    exp = explain_config(path)
+    (f,) = exp.filters
+    assert {"b_accx", "b_accy", "x", "y", "yaw"} <= set(f.unobservable)
+    assert "b_accx" in exp.warnings()[0]
+    assert f.inputs == ("imu",)
+
+
+def test_z_in_a_planar_set_up_is_named_unless_two_d_holds_it(tmp_path: Path) -> None:
+    sensors = (
+        "    pose: {message: Pose3D, consumers: {f: measurement}}\n"
+        "    odom: {message: Twist3D, consumers: {f: measurement}}"
+    )
+    params = (
+        "    pose: {rate_hz: 10, driver: {kind: replay}, mask: [x, y, yaw],"
+        " noise: {std: [0.1, 0.1, 0.05]}}\n"
+        "    odom: {rate_hz: 50, driver: {kind: replay}, mask: [vx, vy, yaw_rate],"
+        " noise: {std: [0.05, 0.05, 0.02]}}"
+    )
+    free = explain_config(_config(tmp_path, sensors, params, "motion_model: omni3d"))
+    (f,) = free.filters
+    assert "z" in f.unobservable
+    held = explain_config(_config(tmp_path, sensors, params, "motion_model: omni3d, two_d: true"))
+    (g,) = held.filters
+    assert g.moving is not None and {"z", "roll", "pitch"} <= set(g.moving.held)
+    assert held.warnings() == []
+
+
+def test_a_filter_that_cannot_be_built_is_a_warning_not_a_traceback() -> None:
+    exp = explain_config(EXAMPLES / "config" / "robot_base.yaml")
+    assert exp.warnings()[0].startswith(
+        "filter ekf_imu: cannot be built: sensors.wheels: Twist2DMeasurement: motion model "
+        "'planar_imu' cannot predict yaw_rate"
+    )
+
+
+def test_text_shows_topology_observation_warnings_and_origins() -> None:
+    path = EXAMPLES / "robot_localization" / "bag1_gps_ekf.yaml"
+    exp = explain_config(path)
+    assert exp.warnings() == []
+    text = format_explanation(exp)
+    assert text.startswith(f"# {path} (extends ")
+    assert "  imu_orientation: measures roll, pitch -> observes roll, pitch, yaw\n" in text
+    assert "  gps: measures x, y, z -> observes x, y, z\n" in text
+    assert "## Warnings\nnone\n" in text
+    assert "parameters.sensors.gps.rate_hz = 2.5" in text
+    assert "bag1_ekf.yaml:31 (extends)" in text
+    assert "## Options" not in format_explanation(exp, options=False)
+
+
+def test_an_invalid_file_lists_its_problems(tmp_path: Path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text("topology: {sensors: {}}\nparameters: {sensors: {}}\nbogus: 1\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml:3:1: bogus: unknown option"):
+        explain_config(path)
