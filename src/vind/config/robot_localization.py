@@ -63,7 +63,7 @@ from vind.config.fields import NAME_PATTERN
 from vind.config.loader import load_config_text
 from vind.config.options import inline_yaml
 from vind.config.source import Document, config_error, parse_text
-from vind.config.text import KeyPath, dotted, show
+from vind.config.text import KeyPath, show
 
 __all__ = [
     "RL_STATES",
@@ -98,6 +98,9 @@ _DEFAULT_Q = (
 )
 _DEFAULT_P0 = 1e-9
 _DEFAULT_FREQUENCY = 30.0
+
+#: parameters only navsat_transform_node has
+_NAVSAT_KEYS = {"magnetic_declination_radians", "yaw_offset", "zero_altitude", "datum"}
 
 _SENSOR_KEY = re.compile(r"^(odom|pose|twist|imu)(\d+)$")
 _SENSOR_PARAM = re.compile(r"^(odom|pose|twist|imu)(\d+)_(.+)$")
@@ -222,6 +225,8 @@ class _Problems:
 
 def _is_filter_params(data: Mapping[str, Any]) -> bool:
     keys = set(data)
+    if keys & _NAVSAT_KEYS:  # navsat_transform shares "frequency" with the filters
+        return False
     markers = {"frequency", "two_d_mode", "process_noise_covariance", "world_frame"}
     return bool(keys & markers) or any(_SENSOR_KEY.match(str(k)) for k in keys)
 
@@ -248,9 +253,6 @@ def _nodes(
             params, path = value["ros__parameters"], (key, "ros__parameters")
         out.append((str(key), path, params))
     return out, other
-
-
-_NAVSAT_KEYS = {"magnetic_declination_radians", "yaw_offset", "zero_altitude", "datum"}
 
 
 def _bool(params: Mapping[str, Any], key: str, default: bool, p: _Problems, path: KeyPath) -> bool:
@@ -300,8 +302,11 @@ def _vector(
 def _config_vector(params: Mapping[str, Any], key: str, p: _Problems, path: KeyPath) -> list[bool]:
     value = params.get(key)
     if value is None:
-        p.add((*path, key), "expected the input's 15-element _config vector (it defaults to all "
-              "false: the input would be unused), got nothing")
+        p.add(
+            (*path, key.removesuffix("_config")),
+            f"{key}: expected the input's 15-element _config vector (it defaults to all false: "
+            "the input would be unused), got nothing",
+        )
         return [False] * _N
     if not isinstance(value, list) or len(value) != _N or not all(isinstance(v, bool) for v in value):
         got = f"{len(value)} values" if isinstance(value, list) else show(value)
@@ -351,8 +356,9 @@ class _NodeConverter:
         self.sensor_timeout: float | None = None
 
     def key(self, k: str) -> str:
-        # node.parameter, as ROS 2 names a parameter (ros__parameters is only the file's nesting)
-        return dotted((*(p for p in self.path if p != "ros__parameters"), k))
+        # node.parameter, as ROS 2 names a parameter (ros__parameters is only the file's
+        # nesting); a flat ROS 1 file's parameters by their own name
+        return f"{self.node}.{k}" if self.path else k
 
     def carry(self, k: str, where: str) -> None:
         self.used.add(k)
@@ -467,6 +473,16 @@ class _NodeConverter:
             self.params, f"{rl}_remove_gravitational_acceleration", False, self.p, self.path
         )
         timeout = self.sensor_timeout
+        names = ", ".join(f"{self.prefix}{m[0]}" for m in made)
+        present = [k for k in self.params if str(k).startswith(f"{rl}_")]
+        for k in present:
+            suffix = str(k)[len(rl) + 1 :]
+            if suffix == "config":
+                self.carry(k, f"mask of {names}")
+            elif suffix in ("differential", "relative") and k not in dict(self.conv.dropped):
+                self.carry(k, f"{suffix} of the pose sensors ({names})")
+            elif suffix.endswith("rejection_threshold"):
+                self.carry(k, f"mahalanobis_threshold (squared) of {names}")
         for name, message, part, mask, what in made:
             full = f"{self.prefix}{name}"
             s = _Sensor(full, message, topic, part, mask, rl)
@@ -783,7 +799,7 @@ def convert_robot_localization(
             t, ls = _sensor_lines(s, c.filter_name, frequency, conv)
             topo.append(t)
             sensor_lines.extend(ls)
-        if not c.sensors:
+        if not c.sensors and not problems.lines:
             problems.add(c.path, f"node {c.node} has no input (odom0, imu0, pose0, twist0, ...) "
                          "that selects anything: a filter needs at least one sensor")
     known = {s.rl for c in converters for s in c.sensors} | {
