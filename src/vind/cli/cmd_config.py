@@ -251,6 +251,7 @@ def _init(args: argparse.Namespace) -> int:
         try:
             answers = questionnaire(ask, tell, base)
         except EOFError:
+            print(file=sys.stderr)  # end the unanswered prompt's line
             raise VindError(
                 "config init: the input ended before every question was answered "
                 "(give --sensors to write a configuration without questions)"
