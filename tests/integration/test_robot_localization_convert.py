@@ -59,7 +59,9 @@ def test_converted_parameters_replay_as_the_hand_written_example(
     assert cli.main(["config", "check", str(tmp_path / "converted.yaml")]) == 0
     hand = tmp_path / "hand"
     assert (
-        cli.main(["replay", str(EXAMPLES / f"{example}.yaml"), str(recording), "-o", str(hand), "-q"])
+        cli.main(
+            ["replay", str(EXAMPLES / f"{example}.yaml"), str(recording), "-o", str(hand), "-q"]
+        )
         == 0
     )
     (got,) = converted.glob("*.tum")

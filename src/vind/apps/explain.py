@@ -155,7 +155,12 @@ def _filter_explanation(config: VindConfig, name: str) -> FilterExplanation:
             "the motion model, not as measurements)"
         )
     return FilterExplanation(
-        name, f.params.motion_model, tuple(core.motion_model.error_names), f.inputs, rest, moving,
+        name,
+        f.params.motion_model,
+        tuple(core.motion_model.error_names),
+        f.inputs,
+        rest,
+        moving,
         notes=tuple(notes),
     )
 
@@ -191,9 +196,8 @@ def format_explanation(exp: Explanation, *, options: bool = True) -> str:
         for note in f.notes:
             lines.append(f"  {note}")
         for sensor, comps, seen in f.observed_by():
-            lines.append(
-                f"  {sensor}: measures {', '.join(comps)} -> observes {', '.join(seen) or 'nothing'}"
-            )
+            observed = ", ".join(seen) or "nothing"
+            lines.append(f"  {sensor}: measures {', '.join(comps)} -> observes {observed}")
         if f.moving is not None and f.moving.held:
             lines.append(f"  held by the model (two_d): {', '.join(f.moving.held)}")
         if f.rest is not None and f.moving is not None:

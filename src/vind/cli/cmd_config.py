@@ -224,14 +224,20 @@ def _init(args: argparse.Namespace) -> int:
             raise VindError(f"--datum: expected LAT,LON,ALT, got {args.datum!r}") from None
         datum = (lat, lon, alt)
     base = InitAnswers(
-        sensors=("imu", "odom"), planar=args.planar, name=args.name, filter_type=args.type,
+        sensors=("imu", "odom"),
+        planar=args.planar,
+        name=args.name,
+        filter_type=args.type,
         datum=datum,
     )
     if args.sensors is not None:
         try:
             answers = InitAnswers(
-                sensors=parse_sensor_list(args.sensors), planar=args.planar, name=args.name,
-                filter_type=args.type, datum=datum,
+                sensors=parse_sensor_list(args.sensors),
+                planar=args.planar,
+                name=args.name,
+                filter_type=args.type,
+                datum=datum,
             )
         except ValueError as err:
             raise VindError(f"--sensors: {err}") from None
@@ -262,11 +268,15 @@ def _init(args: argparse.Namespace) -> int:
         raise VindError(f"config init: {err}") from None
     _write(text, args.output, args.force)
     if args.output is not None:
-        print(f"wrote {args.output}: check it with `vind config check {args.output}`",
-              file=sys.stderr)
+        print(
+            f"wrote {args.output}: check it with `vind config check {args.output}`", file=sys.stderr
+        )
     if "gnss" in answers.sensors and answers.datum is None:
-        print("note: gnss datum set to 0, 0, 0: replace it with a point near your site "
-              "(or pass --datum LAT,LON,ALT)", file=sys.stderr)
+        print(
+            "note: gnss datum set to 0, 0, 0: replace it with a point near your site "
+            "(or pass --datum LAT,LON,ALT)",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -274,7 +284,11 @@ def _from_robot_localization(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from vind.config.robot_localization import convert_robot_localization, parse_mount
+    from vind.config.robot_localization import (
+        convert_robot_localization,
+        parse_mount,
+        parse_rate,
+    )
     from vind.errors import VindError
 
     mounts = {}
@@ -286,14 +300,11 @@ def _from_robot_localization(args: argparse.Namespace) -> int:
         mounts[name] = mount
     rates: dict[str, float] = {}
     for text in args.rate:
-        name, sep, value = text.partition("=")
         try:
-            hz = float(value)
-        except ValueError:
-            hz = -1.0
-        if not sep or not name or not hz > 0:
-            raise VindError(f"--rate: expected INPUT=HZ with a positive rate, got {text!r}")
-        rates[name.strip()] = hz
+            name, hz = parse_rate(text)
+        except ValueError as err:
+            raise VindError(f"--rate: {err}") from None
+        rates[name] = hz
     try:
         source = Path(args.params).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
@@ -302,24 +313,28 @@ def _from_robot_localization(args: argparse.Namespace) -> int:
         raise VindError("--replay needs --replay-output DIR (where vind replay writes)")
     system = Path(args.output).stem if args.output else None
     conv = convert_robot_localization(
-        source, args.params, filter_type=args.type, mounts=mounts, rates=rates,
+        source,
+        args.params,
+        filter_type=args.type,
+        mounts=mounts,
+        rates=rates,
         system_name=system,
     )
     _write(conv.text, args.output, args.force)
-    err = sys.stderr
+    log = sys.stderr
     filters = ", ".join(f"{v} -> {k}" for k, v in conv.filters.items())
-    print(f"converted {args.params}: {filters}", file=err)
-    print(f"  carried over: {len(conv.carried)} parameters", file=err)
+    print(f"converted {args.params}: {filters}", file=log)
+    print(f"  carried over: {len(conv.carried)} parameters", file=log)
     if conv.dropped:
-        print(f"  not carried over ({len(conv.dropped)}):", file=err)
+        print(f"  not carried over ({len(conv.dropped)}):", file=log)
         for param, reason in conv.dropped:
-            print(f"    {param}: {reason}", file=err)
+            print(f"    {param}: {reason}", file=log)
     if conv.assumptions:
-        print(f"  assumed ({len(conv.assumptions)}):", file=err)
+        print(f"  assumed ({len(conv.assumptions)}):", file=log)
         for a in conv.assumptions:
-            print(f"    {a}", file=err)
+            print(f"    {a}", file=log)
     if args.output is not None:
-        print(f"wrote {args.output}", file=err)
+        print(f"wrote {args.output}", file=log)
     if args.replay is not None:
         from vind.apps.replay import replay, write_outputs
         from vind.config import load_config_text
@@ -329,6 +344,6 @@ def _from_robot_localization(args: argparse.Namespace) -> int:
         result = replay(config, open_recording(args.replay))
         out = Path(args.replay_output)
         files = write_outputs(result, out)
-        print((out / "summary.txt").read_text(encoding="utf-8"), end="", file=err)
-        print(f"wrote {len(files)} files to {out}", file=err)
+        print((out / "summary.txt").read_text(encoding="utf-8"), end="", file=log)
+        print(f"wrote {len(files)} files to {out}", file=log)
     return 0

@@ -121,7 +121,9 @@ def _sensor_line(sensor: Sensor) -> str:
     rate = f"{sensor.params.rate_hz:g} Hz"
     comps = ", ".join(sensor.components)
     producer = f", producer {sensor.producer}" if sensor.producer != "none" else ""
-    return f"{sensor.name} ({sensor.message} on {', '.join(sensor.topics)}, {rate}{producer}): {comps}"
+    return (
+        f"{sensor.name} ({sensor.message} on {', '.join(sensor.topics)}, {rate}{producer}): {comps}"
+    )
 
 
 def sensor_summary(sensor: Sensor) -> str:
@@ -152,9 +154,9 @@ def topology_text(config: VindConfig) -> str:
             f"  [{f.name}] {p.type} · {p.motion_model}{two_d} · {p.output_rate_hz:g} Hz "
             f"──▶ topic {f.topic} (frames {p.frames.world} → {p.frames.body})"
         )
-        for role, names in (("input", f.inputs), ("measurement", f.measurements)):
-            for name in names:
-                lines.append(f"      ◀── {role:<11} {_sensor_line(config.sensor(name))}")
+        for role, feeding in (("input", f.inputs), ("measurement", f.measurements)):
+            for sensor_name in feeding:
+                lines.append(f"      ◀── {role:<11} {_sensor_line(config.sensor(sensor_name))}")
         if not f.inputs and not f.measurements:
             lines.append("      (no sensor feeds this filter)")
     unused = [s.name for s in config.sensors() if not s.consumers]

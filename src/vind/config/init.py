@@ -210,7 +210,9 @@ def _list(values: Sequence[float]) -> str:
 
 def _initial_covariance(gnss: bool) -> list[str]:
     if not gnss:
-        return ["      initial_covariance: {scalar_identity: 1.0e-3}   # the start pose is the origin"]
+        return [
+            "      initial_covariance: {scalar_identity: 1.0e-3}   # the start pose is the origin"
+        ]
     # the first fix may be far from the datum and the heading is unknown until the robot has
     # moved: wide position and yaw variances let the fixes set them
     diag = [10.0, 10.0, 10.0, 1.0e-3, 1.0e-3, 9.87, *([1.0e-3] * 9)]
@@ -256,7 +258,9 @@ def starter_config(answers: InitAnswers) -> str:
     for c in choices:
         message = c.message_2d if planar else c.message_3d
         extra = f", producer: {c.producer}" if c.producer != "none" else ""
-        out.append(f"    {c.key}: {{message: {message}{extra}, consumers: {{{fname}: measurement}}}}")
+        out.append(
+            f"    {c.key}: {{message: {message}{extra}, consumers: {{{fname}: measurement}}}}"
+        )
     out += ["  filters:", f"    {fname}: {{}}", "", "parameters:", "  sensors:"]
     for c in choices:
         mask = c.mask_2d if planar else c.mask_3d
@@ -293,8 +297,12 @@ def starter_config(answers: InitAnswers) -> str:
                 datum: tuple[float, float, float] = (0.0, 0.0, 0.0)
             else:
                 datum = answers.datum
-            out.append(f"      producer_options: {{datum: [{', '.join(repr(float(v)) for v in datum)}]}}")
-            out.append("      mahalanobis_threshold: 16.27   # chi-square, 3 dof, 99.9 %: drop jumps")
+            out.append(
+                f"      producer_options: {{datum: [{', '.join(repr(float(v)) for v in datum)}]}}"
+            )
+            out.append(
+                "      mahalanobis_threshold: 16.27   # chi-square, 3 dof, 99.9 %: drop jumps"
+            )
     world = "enu" if "gnss" in keys else "odom"
     out += [
         "  filters:",
@@ -394,9 +402,7 @@ def questionnaire(ask: Ask, tell: Tell, defaults: InitAnswers | None = None) -> 
             d.topics.get(k, c.topic),
             lambda a: None if a and " " not in a else "expected a topic without spaces",
         )
-        rates[k] = float(
-            choice(f"{k}: rate (Hz)", _num(d.rates.get(k, c.rate_hz)), _positive)
-        )
+        rates[k] = float(choice(f"{k}: rate (Hz)", _num(d.rates.get(k, c.rate_hz)), _positive))
         if c.producer == "gnss":
 
             def datum_ok(answer: str) -> str | None:

@@ -71,6 +71,7 @@ __all__ = [
     "Mount",
     "convert_robot_localization",
     "parse_mount",
+    "parse_rate",
 ]
 
 #: robot_localization's 15 states, in the order of its ``_config`` vectors and matrices.
@@ -176,6 +177,22 @@ def parse_mount(text: str) -> tuple[str, Mount]:
     return name.strip(), Mount(*numbers)
 
 
+def parse_rate(text: str) -> tuple[str, float]:
+    """``odom0=50`` -> (``odom0``, 50.0).
+
+    Raises:
+        ValueError: not NAME=a positive number.
+    """
+    name, sep, value = text.partition("=")
+    try:
+        hz = float(value)
+    except ValueError:
+        hz = math.nan
+    if not sep or not name.strip() or not (hz > 0 and math.isfinite(hz)):
+        raise ValueError(f"expected INPUT=HZ with a positive rate, got {text!r}")
+    return name.strip(), hz
+
+
 @dataclass
 class Conversion:
     """The result of a conversion.
@@ -248,7 +265,8 @@ def _nodes(
         if not isinstance(value, dict):
             other.append(str(key))
             continue
-        params, path = value, (key,)
+        params: dict[str, Any] = value
+        path: KeyPath = (key,)
         if isinstance(value.get("ros__parameters"), dict):
             params, path = value["ros__parameters"], (key, "ros__parameters")
         out.append((str(key), path, params))
@@ -308,7 +326,11 @@ def _config_vector(params: Mapping[str, Any], key: str, p: _Problems, path: KeyP
             "the input would be unused), got nothing",
         )
         return [False] * _N
-    if not isinstance(value, list) or len(value) != _N or not all(isinstance(v, bool) for v in value):
+    if (
+        not isinstance(value, list)
+        or len(value) != _N
+        or not all(isinstance(v, bool) for v in value)
+    ):
         got = f"{len(value)} values" if isinstance(value, list) else show(value)
         p.add((*path, key), f"expected 15 booleans ({' '.join(RL_STATES)}), got {got}")
         return [False] * _N
@@ -393,8 +415,10 @@ class _NodeConverter:
             if two_d and selected & _TWO_D_OFF:
                 names = ", ".join(RL_STATES[i] for i in sorted(selected & _TWO_D_OFF))
                 self.conv.dropped.append(
-                    (self.key(f"{rl}_config"), f"{names}: two_d_mode ignores them (as "
-                     "robot_localization does)")
+                    (
+                        self.key(f"{rl}_config"),
+                        f"{names}: two_d_mode ignores them (as robot_localization does)",
+                    )
                 )
                 selected -= _TWO_D_OFF
             self._sensor(kind, rl, _topic(topic), selected)
@@ -407,7 +431,9 @@ class _NodeConverter:
         def comps(table: Mapping[int, str]) -> list[str]:
             return [table[i] for i in sorted(selected) if i in table]
 
-        made: list[tuple[str, str, str | None, list[str], str]] = []  # name, message, part, mask, what
+        made: list[
+            tuple[str, str, str | None, list[str], str]
+        ] = []  # name, message, part, mask, what
         ignored: list[int] = []
         if kind == "odom":
             pose, twist = comps(_POSE), comps(_TWIST)
@@ -434,7 +460,9 @@ class _NodeConverter:
             if rates:
                 made.append((rl, "imu", None, rates, "imu"))
             if orientation:
-                made.append((f"{rl}_orientation", "Pose3D", "orientation", orientation, "orientation"))
+                made.append(
+                    (f"{rl}_orientation", "Pose3D", "orientation", orientation, "orientation")
+                )
             ignored = [i for i in selected if i in (0, 1, 2, 6, 7, 8)]
             why = "an Imu message carries no position or linear velocity"
         if ignored:
@@ -451,15 +479,23 @@ class _NodeConverter:
                 self.used.add(f"{rl}_{suffix}")
         if differential and relative:
             self.conv.dropped.append(
-                (self.key(f"{rl}_relative"), "Vind takes differential or relative, not both: "
-                 "kept differential")
+                (
+                    self.key(f"{rl}_relative"),
+                    "Vind takes differential or relative, not both: kept differential",
+                )
             )
             relative = False
         thresholds = {
             "pose": _number(self.params, f"{rl}_pose_rejection_threshold", None, self.p, self.path),
-            "twist": _number(self.params, f"{rl}_twist_rejection_threshold", None, self.p, self.path),
+            "twist": _number(
+                self.params, f"{rl}_twist_rejection_threshold", None, self.p, self.path
+            ),
             "accel": _number(
-                self.params, f"{rl}_linear_acceleration_rejection_threshold", None, self.p, self.path
+                self.params,
+                f"{rl}_linear_acceleration_rejection_threshold",
+                None,
+                self.p,
+                self.path,
             ),
         }
         if kind in ("pose", "twist"):
@@ -494,15 +530,21 @@ class _NodeConverter:
             else:  # imu: one gate for the rates and the accelerations
                 gyro = any(c.endswith("_rate") for c in mask)
                 accel = any(c in ("ax", "ay", "az") for c in mask)
-                given = [t for t, used in ((thresholds["twist"], gyro), (thresholds["accel"], accel))
-                         if used and t is not None]
+                given = [
+                    t
+                    for t, used in ((thresholds["twist"], gyro), (thresholds["accel"], accel))
+                    if used and t is not None
+                ]
                 if given:
                     s.threshold = min(given)
                     if len(set(given)) > 1:
                         self.conv.dropped.append(
-                            (self.key(f"{rl}_twist_rejection_threshold"), "Vind gates an imu "
-                             "sensor's rates and accelerations with one threshold: the smaller "
-                             f"({min(given):g}) applies to both")
+                            (
+                                self.key(f"{rl}_twist_rejection_threshold"),
+                                "Vind gates an imu "
+                                "sensor's rates and accelerations with one threshold: the smaller "
+                                f"({min(given):g}) applies to both",
+                            )
                         )
                 s.remove_gravity = remove_gravity
                 if f"{rl}_remove_gravitational_acceleration" in self.params:
@@ -511,8 +553,10 @@ class _NodeConverter:
                 self.drop(f"{rl}_remove_gravitational_acceleration", "applies to imu inputs only")
             if what in ("twist", "imu") and (differential or relative):
                 self.conv.dropped.append(
-                    (self.key(f"{rl}_differential" if differential else f"{rl}_relative"),
-                     f"no effect on {full}'s velocities (as in robot_localization)")
+                    (
+                        self.key(f"{rl}_differential" if differential else f"{rl}_relative"),
+                        f"no effect on {full}'s velocities (as in robot_localization)",
+                    )
                 )
             s.mount = self.mounts.get(rl) or self.mounts.get(name)
             s.rate_hz = self.rates.get(rl) or self.rates.get(name)
@@ -532,7 +576,10 @@ class _NodeConverter:
             frequency = _DEFAULT_FREQUENCY
         self.sensor_timeout = _number(pr, "sensor_timeout", 1.0 / frequency, p, path)
         if self.sensor_timeout is not None and self.sensor_timeout <= 0:
-            p.add((*path, "sensor_timeout"), f"expected a positive number, got {show(pr['sensor_timeout'])}")
+            p.add(
+                (*path, "sensor_timeout"),
+                f"expected a positive number, got {show(pr['sensor_timeout'])}",
+            )
             self.sensor_timeout = 1.0 / frequency
         two_d = _bool(pr, "two_d_mode", False, p, path)
         name = self.filter_name
@@ -572,7 +619,12 @@ class _NodeConverter:
         body = pr.get("base_link_frame", "base_link")
         for k in ("odom_frame", "map_frame", "world_frame", "base_link_frame"):
             if k in pr:
-                self.carry(k, f"filters.{name}.frames" if k in ("world_frame", "base_link_frame", "odom_frame") else "(read to name the world frame)")
+                self.carry(
+                    k,
+                    f"filters.{name}.frames"
+                    if k in ("world_frame", "base_link_frame", "odom_frame")
+                    else "(read to name the world frame)",
+                )
         predict = _bool(pr, "predict_to_current_time", False, p, path)
         if "predict_to_current_time" in pr:
             self.carry("predict_to_current_time", f"filters.{name}.predict_to_now")
@@ -607,8 +659,21 @@ class _NodeConverter:
                 self.used.add(k)
                 continue
             self.drop(k, reason or "not a robot_localization filter parameter this converter knows")
-        return self._filter_lines(name, ftype, two_d, frequency, q, p0, x0, str(world), str(body),
-                                  predict, lag, gravity, ukf)
+        return self._filter_lines(
+            name,
+            ftype,
+            two_d,
+            frequency,
+            q,
+            p0,
+            x0,
+            str(world),
+            str(body),
+            predict,
+            lag,
+            gravity,
+            ukf,
+        )
 
     def _matrix(self, key: str, where: str) -> tuple[str, list[float] | list[list[float]]]:
         values = _vector(self.params, key, (_N, _N * _N), self.p, self.path)
@@ -670,11 +735,15 @@ class _NodeConverter:
             lines.append(f"      gravity_m_s2: {gravity:g}")
         if ftype == "ukf":
             u = {"alpha": 1e-3, "beta": 2.0, "kappa": 0.0, **ukf}
-            lines.append(f"      ukf: {{alpha: {u['alpha']:g}, beta: {u['beta']:g}, kappa: {u['kappa']:g}}}")
+            lines.append(
+                f"      ukf: {{alpha: {u['alpha']:g}, beta: {u['beta']:g}, kappa: {u['kappa']:g}}}"
+            )
         return lines
 
 
-def _sensor_lines(s: _Sensor, filter_name: str, default_rate: float, conv: Conversion) -> tuple[str, list[str]]:
+def _sensor_lines(
+    s: _Sensor, filter_name: str, default_rate: float, conv: Conversion
+) -> tuple[str, list[str]]:
     topo = f"    {s.name}: {{message: {s.message}, consumers: {{{filter_name}: measurement}}}}"
     rate = s.rate_hz
     if rate is None:
@@ -780,9 +849,12 @@ def convert_robot_localization(
             )
         )
     if not converters:
-        problems.add((), "expected the parameters of a robot_localization filter node "
-                     "(frequency, odom0, imu0, ... at the top, under the node's name, or under "
-                     "<node>: ros__parameters:), found none")
+        problems.add(
+            (),
+            "expected the parameters of a robot_localization filter node "
+            "(frequency, odom0, imu0, ... at the top, under the node's name, or under "
+            "<node>: ros__parameters:), found none",
+        )
     topo: list[str] = []
     sensor_lines: list[str] = []
     filter_lines: list[str] = []
@@ -794,14 +866,20 @@ def convert_robot_localization(
         filter_names.add(c.filter_name)
         conv.filters[c.filter_name] = c.node
         filter_lines.extend(lines)
-        frequency = _number(c.params, "frequency", _DEFAULT_FREQUENCY, problems, c.path) or _DEFAULT_FREQUENCY
+        frequency = (
+            _number(c.params, "frequency", _DEFAULT_FREQUENCY, problems, c.path)
+            or _DEFAULT_FREQUENCY
+        )
         for s in c.sensors:
             t, ls = _sensor_lines(s, c.filter_name, frequency, conv)
             topo.append(t)
             sensor_lines.extend(ls)
         if not c.sensors and not problems.lines:
-            problems.add(c.path, f"node {c.node} has no input (odom0, imu0, pose0, twist0, ...) "
-                         "that selects anything: a filter needs at least one sensor")
+            problems.add(
+                c.path,
+                f"node {c.node} has no input (odom0, imu0, pose0, twist0, ...) "
+                "that selects anything: a filter needs at least one sensor",
+            )
     known = {s.rl for c in converters for s in c.sensors} | {
         s.name for c in converters for s in c.sensors
     }
@@ -832,7 +910,8 @@ def convert_robot_localization(
     sys_name = _name(system_name or stem)
     body = [
         "version: 1",
-        f"system: {{name: {sys_name}, description: converted from robot_localization {inline_yaml(name)}}}",
+        f"system: {{name: {sys_name}, description: "
+        f"{inline_yaml(f'converted from robot_localization {name}')}}}",
         "",
         "topology:",
         "  sensors:",

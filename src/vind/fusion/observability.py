@@ -217,12 +217,12 @@ def observability_at(
         for _ in range(n):
             blocks.append((H @ Fk)[:, free])
             Fk = F @ Fk
-        O = np.vstack(blocks)
+        obs = np.vstack(blocks)
         # scale each row to unit norm: the rank must not depend on units or on dt's powers
-        norms = np.linalg.norm(O, axis=1)
-        O = O[norms > 0] / norms[norms > 0, None]
-        if O.size:
-            _u, s, vt = np.linalg.svd(O)
+        norms = np.linalg.norm(obs, axis=1)
+        obs = obs[norms > 0] / norms[norms > 0, None]
+        if obs.size:
+            _u, s, vt = np.linalg.svd(obs)
             rank = int(np.sum(s > _RANK_TOL * s[0])) if s[0] > 0 else 0
             null_free = vt[rank:].T
         else:
@@ -236,7 +236,9 @@ def observability_at(
     return ObservabilityResult(names, rank, undetermined, held, directions, sensors)
 
 
-def _directions(null: FloatArray, names: Sequence[str], held: set[int]) -> tuple[NullDirection, ...]:
+def _directions(
+    null: FloatArray, names: Sequence[str], held: set[int]
+) -> tuple[NullDirection, ...]:
     """The null space as readable directions: the held states' own axes left out, the rest
     reduced to a staircase (row echelon) form so that a single-state direction shows alone."""
     if not null.size:
@@ -251,11 +253,11 @@ def _directions(null: FloatArray, names: Sequence[str], held: set[int]) -> tuple
     q, _ = np.linalg.qr(basis[:, cols])
     r = _echelon(q.T)
     out: list[NullDirection] = []
-    for row in r:
-        norm = np.linalg.norm(row)
+    for raw in r:
+        norm = np.linalg.norm(raw)
         if norm < _PROJECTION_TOL:
             continue
-        row = row / norm
+        row = raw / norm
         weights = tuple(
             (names[keep[i]], float(row[i])) for i in range(len(keep)) if abs(row[i]) > _SHOW_TOL
         )

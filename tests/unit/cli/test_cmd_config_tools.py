@@ -33,8 +33,13 @@ def _vind(*args: str, stdin: str = "") -> subprocess.CompletedProcess[str]:
 def test_explain_prints_every_section(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["config", "explain", str(EXAMPLES / "config" / "rl_3d.yaml")]) == 0
     out = capsys.readouterr().out
-    for section in ("## Topology", "## Filter ekf_odom", "## Filter ekf_map", "## Warnings",
-                    "## Options (effective value, origin)"):
+    for section in (
+        "## Topology",
+        "## Filter ekf_odom",
+        "## Filter ekf_map",
+        "## Warnings",
+        "## Options (effective value, origin)",
+    ):
         assert section in out
     assert "warning: filter ekf_odom: cannot observe x, y, z, yaw with its sensors" in out
     assert "warning: filter ekf_map: yaw observable only while the robot moves" in out
@@ -116,9 +121,19 @@ def test_from_robot_localization_writes_and_names_what_it_dropped(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "husky.yaml"
-    args = ["config", "from-robot-localization", str(FIXTURES / "bag1_ekf_ros2.yaml"), "-o",
-            str(out), "--mount", "imu0=0,-0.3,0.52,-90,0,90", "--rate", "odom0=10",
-            "--rate", "imu0=30"]
+    args = [
+        "config",
+        "from-robot-localization",
+        str(FIXTURES / "bag1_ekf_ros2.yaml"),
+        "-o",
+        str(out),
+        "--mount",
+        "imu0=0,-0.3,0.52,-90,0,90",
+        "--rate",
+        "odom0=10",
+        "--rate",
+        "imu0=30",
+    ]
     assert main(args) == 0
     err = capsys.readouterr().err
     assert "not carried over (10):" in err
@@ -135,7 +150,10 @@ def test_from_robot_localization_writes_and_names_what_it_dropped(
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--rate", "odom0=fast"], "--rate: expected INPUT=HZ with a positive rate, got 'odom0=fast'"),
+        (
+            ["--rate", "odom0=fast"],
+            "--rate: expected INPUT=HZ with a positive rate, got 'odom0=fast'",
+        ),
         (["--mount", "imu0=1,2"], "--mount: expected NAME=x,y,z,yaw,pitch,roll"),
         (["--replay", "x.bag"], "--replay needs --replay-output DIR"),
     ],

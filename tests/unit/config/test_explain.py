@@ -110,4 +110,4 @@ def test_topology_dot_is_valid_graphviz() -> None:
     )
     assert done.returncode == 0, done.stderr
     assert "<svg" in done.stdout and "ekf_imu" in done.stdout
-    assert "cluster" in dot and done.stdout.count("<g id=\"clust") >= 2
+    assert "cluster" in dot and done.stdout.count('<g id="clust') >= 2

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator
 
 import pytest
 
@@ -33,7 +32,9 @@ def test_every_combination_of_sensors_loads(planar: bool, filter_type: str) -> N
 
 def test_the_written_file_explains_itself() -> None:
     text = starter_config(InitAnswers(("imu", "odom", "gnss"), datum=(42.0, -71.0, 7.0)))
-    assert text.startswith("# Vind configuration written by `vind config init --sensors imu,odom,gnss`")
+    assert text.startswith(
+        "# Vind configuration written by `vind config init --sensors imu,odom,gnss`"
+    )
     assert "vind config check THIS_FILE" in text
     assert "remove_gravity: true" in text
     assert "producer_options: {datum: [42.0, -71.0, 7.0]}" in text
@@ -68,12 +69,23 @@ def test_sensor_list_errors(text: str, message: str) -> None:
         parse_sensor_list(text)
 
 
-
-
 def test_questionnaire_asks_again_after_a_wrong_answer() -> None:
     answers = iter(
-        ["my-bot", "imu,lidar", "imu,gnss", "4d", "2d", "", "-5", "20", "", "200",
-         "/navsat/fix", "", "42.37, -71.14, 7.3"]
+        [
+            "my-bot",
+            "imu,lidar",
+            "imu,gnss",
+            "4d",
+            "2d",
+            "",
+            "-5",
+            "20",
+            "",
+            "200",
+            "/navsat/fix",
+            "",
+            "42.37, -71.14, 7.3",
+        ]
     )
     prompts: list[str] = []
     told: list[str] = []

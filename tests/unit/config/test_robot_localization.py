@@ -29,7 +29,13 @@ def test_every_input_kind_of_the_template() -> None:
     conv = _convert("template_ros1.yaml")
     config = load_config_text(conv.text)
     assert config.sensor_names == (
-        "odom0_pose", "odom0_twist", "odom1_pose", "odom1_twist", "pose0", "twist0", "imu0",
+        "odom0_pose",
+        "odom0_twist",
+        "odom1_pose",
+        "odom1_twist",
+        "pose0",
+        "twist0",
+        "imu0",
         "imu0_orientation",
     )
     s = config.sensor
@@ -55,8 +61,15 @@ def test_every_input_kind_of_the_template() -> None:
     assert f.initial_state()[[0, 1, 5]].tolist() == [1.0, 2.0, 0.5]
     assert np.allclose(np.diag(f.process_noise())[:3], [0.05, 0.05, 0.06])  # the default
     dropped = dict(conv.dropped)
-    for key in ("use_control", "control_config", "odom0_queue_size", "odom1_nodelay",
-                "dynamic_process_noise_covariance", "publish_tf", "debug_out_file"):
+    for key in (
+        "use_control",
+        "control_config",
+        "odom0_queue_size",
+        "odom1_nodelay",
+        "dynamic_process_noise_covariance",
+        "publish_tf",
+        "debug_out_file",
+    ):
         assert key in dropped, key
     assert dropped["odom1_config"] == "az: an Odometry message carries no acceleration"
     assert dropped["imu0_config"] == "x: an Imu message carries no position or linear velocity"
@@ -89,7 +102,9 @@ def test_ros2_nesting_filter_type_and_a_second_node() -> None:
         conv.dropped
     )
     assert not any("mounting" in a for a in conv.assumptions if a.startswith("imu0"))
-    assert any(a.startswith("odom0: robot_localization takes its mounting") for a in conv.assumptions)
+    assert any(
+        a.startswith("odom0: robot_localization takes its mounting") for a in conv.assumptions
+    )
 
 
 def test_ros1_ukf_from_its_parameters_and_relative_topic() -> None:
@@ -134,16 +149,25 @@ def test_filter_type_override() -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("frequency: 30\nodom0: /odom\nodom0_config: [true, false]\n",
-         r"p\.yaml:3:1: odom0_config: expected 15 booleans \(x y z roll pitch yaw vx vy vz "
-         r"vroll vpitch vyaw ax ay az\), got 2 values"),
-        ("frequency: fast\nodom0: /odom\nodom0_config: [" + ", ".join(["true"] * 15) + "]\n",
-         r"p\.yaml:1:12: frequency: expected a number, got 'fast'"),
-        ("frequency: 30\nodom0: /odom\n",
-         r"p\.yaml:2:8: odom0: odom0_config: expected the input's 15-element _config vector"),
-        ("frequency: 30\nprocess_noise_covariance: [1, 2, 3]\nimu0: /imu\nimu0_config: ["
-         + ", ".join(["true"] * 15) + "]\n",
-         r"p\.yaml:2:1: process_noise_covariance: expected a list of 15 or 225 numbers, got 3 "),
+        (
+            "frequency: 30\nodom0: /odom\nodom0_config: [true, false]\n",
+            r"p\.yaml:3:1: odom0_config: expected 15 booleans \(x y z roll pitch yaw vx vy vz "
+            r"vroll vpitch vyaw ax ay az\), got 2 values",
+        ),
+        (
+            "frequency: fast\nodom0: /odom\nodom0_config: [" + ", ".join(["true"] * 15) + "]\n",
+            r"p\.yaml:1:12: frequency: expected a number, got 'fast'",
+        ),
+        (
+            "frequency: 30\nodom0: /odom\n",
+            r"p\.yaml:2:8: odom0: odom0_config: expected the input's 15-element _config vector",
+        ),
+        (
+            "frequency: 30\nprocess_noise_covariance: [1, 2, 3]\nimu0: /imu\nimu0_config: ["
+            + ", ".join(["true"] * 15)
+            + "]\n",
+            r"p\.yaml:2:1: process_noise_covariance: expected a list of 15 or 225 numbers, got 3 ",
+        ),
         ("a: [\n", r"p\.yaml:2:1: invalid YAML"),
         ("just: text\n", r"expected the parameters of a robot_localization filter node"),
     ],
