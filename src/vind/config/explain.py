@@ -121,9 +121,11 @@ def _sensor_line(sensor: Sensor) -> str:
     rate = f"{sensor.params.rate_hz:g} Hz"
     comps = ", ".join(sensor.components)
     producer = f", producer {sensor.producer}" if sensor.producer != "none" else ""
-    return (
-        f"{sensor.name} ({sensor.message} on {', '.join(sensor.topics)}, {rate}{producer}): {comps}"
+    flags = "".join(
+        f", {flag}" for flag in ("differential", "relative") if getattr(sensor.params, flag)
     )
+    where = ", ".join(sensor.topics)
+    return f"{sensor.name} ({sensor.message} on {where}, {rate}{producer}{flags}): {comps}"
 
 
 def sensor_summary(sensor: Sensor) -> str:

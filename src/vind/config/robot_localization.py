@@ -122,7 +122,7 @@ _DROPPED_FILTER = {
     "publish_acceleration": "every Vind estimate carries the whole state",
     "transform_time_offset": "no tf output in Vind",
     "transform_timeout": "no tf lookups in Vind: mountings are configured (extrinsic)",
-    "print_diagnostics": "Vind's diagnostics are always published (vind top, vind topic)",
+    "print_diagnostics": "Vind's filters always publish their diagnostics",
     "debug": "no debug file in Vind",
     "debug_out_file": "no debug file in Vind",
     "permit_corrected_publication": "Vind publishes on its output grid only",
