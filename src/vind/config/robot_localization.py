@@ -549,8 +549,6 @@ class _NodeConverter:
                 s.remove_gravity = remove_gravity
                 if f"{rl}_remove_gravitational_acceleration" in self.params:
                     self.carry(f"{rl}_remove_gravitational_acceleration", f"{full}.remove_gravity")
-            if kind != "imu" and f"{rl}_remove_gravitational_acceleration" in self.params:
-                self.drop(f"{rl}_remove_gravitational_acceleration", "applies to imu inputs only")
             if what in ("twist", "imu") and (differential or relative):
                 self.conv.dropped.append(
                     (
@@ -562,6 +560,8 @@ class _NodeConverter:
             s.rate_hz = self.rates.get(rl) or self.rates.get(name)
             s.timeout_s = timeout
             self.sensors.append(s)
+        if kind != "imu" and f"{rl}_remove_gravitational_acceleration" in self.params:
+            self.drop(f"{rl}_remove_gravitational_acceleration", "applies to imu inputs only")
         for suffix, reason in _DROPPED_SENSOR.items():
             if f"{rl}_{suffix}" in self.params:
                 self.drop(f"{rl}_{suffix}", reason)

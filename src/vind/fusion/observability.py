@@ -1,25 +1,26 @@
 """Which states a filter's sensors can observe: the local observability of the real models.
 
 The question a configuration raises before any data is fused is whether the sensors it feeds a
-filter determine the filter's state at all: an EKF given only positions cannot know its
-heading while the robot stands still, a filter given only velocities cannot know where it is,
-a 3D model fed only planar sensors cannot know its height. This module answers it with the
-models the filter runs: the motion model's transition Jacobian F and each measurement model's
-Jacobian H, linearised at a state, stacked into the observability matrix
+filter determine the filter's state at all: an EKF given only positions cannot know how its body
+is turned, a filter given only velocities cannot know where it is, a 3D model fed only planar
+sensors cannot know its height. This module answers it with the models the filter runs: the
+motion model's transition Jacobian F and each measurement model's Jacobian H, linearised along a
+trajectory x₀, x₁, … of the model, stacked into the observability matrix
 
-    O = [H; H F; H F²; …; H Fⁿ⁻¹]     (H: every measurement's rows, n = size of δx)
+    O = [H₀; H₁ Φ₁; H₂ Φ₂; …]     Φₖ = Fₖ₋₁ ⋯ F₀,   Hₖ: every measurement's rows at xₖ
 
-whose null space holds the error-state directions no sequence of measurements can tell apart.
-A state is *determined* when its unit vector is orthogonal to that null space; otherwise it is
-unobservable alone or only in a combination with others (a null direction mixing it with other
-states). States whose transition row is zero are held by the model itself (``omni3d`` in
-``two_d`` mode holds z, roll, pitch and their rates at zero) and are reported as such, not as
-unobservable.
+whose null space holds the error-state directions no sequence of measurements can tell apart
+(the local observability of the nonlinear model along that trajectory). A state is
+*determined* when its unit vector is orthogonal to that null space; otherwise it is unobservable
+alone or only in a combination with others. States whose transition row is zero are held by the
+model itself (``omni3d`` in ``two_d`` mode holds z, roll, pitch and their rates at zero) and
+are reported as held, not as unobservable.
 
-The analysis is run at two states because observability of a nonlinear model depends on the
-motion: at rest (the model's neutral state) and at a generic moving state (every error state
-perturbed by a fixed pseudo-random vector). A state unobservable at rest but observable while
-moving (the heading from positions alone) is reported as such.
+Observability of a nonlinear model depends on the motion, so two trajectories are analysed: at
+rest (the neutral state, the accelerometer reading gravity only) and a generic motion (every
+error state perturbed by a fixed pseudo-random vector, IMU readings varying every step). A state
+unobservable at rest but observable in motion (the heading from positions and body velocities)
+is reported as such.
 
 Pure numpy: no configuration, no I/O; :mod:`vind.apps.explain` builds the models from a
 configuration and renders the result.
@@ -45,6 +46,7 @@ __all__ = [
     "generic_state",
     "held_states",
     "measurement_jacobian",
+    "observability_along",
     "observability_at",
 ]
 
@@ -171,59 +173,67 @@ def held_states(motion_model: MotionModel, x: FloatArray, u: FloatArray | None) 
 
 
 def generic_inputs(
-    motion_model: MotionModel, *, moving: bool, gravity_m_s2: float
-) -> FloatArray | None:
-    """IMU readings u for an IMU-driven model: at rest the accelerometer reads gravity on the
-    body z axis (3D models) and nothing else; moving, a fixed pseudo-random reading on top."""
+    motion_model: MotionModel, *, moving: bool, gravity_m_s2: float, steps: int = 1
+) -> list[FloatArray | None]:
+    """IMU readings u, one per step, for an IMU-driven model: at rest the accelerometer reads
+    gravity on the body z axis (3D models) and nothing else; moving, a fixed pseudo-random
+    reading on top that changes every step (the excitation that makes the heading and the
+    biases of an IMU-driven model observable). ``[None] * steps`` for a model without input."""
     n = motion_model.dim_u
     if n == 0:
-        return None
-    u = np.zeros(n)
+        return [None] * steps
+    base = np.zeros(n)
     names = motion_model.input_names
     if "a_z" in names:
-        u[names.index("a_z")] = gravity_m_s2
-    if moving:
-        rng = np.random.default_rng(1223)
-        u = u + _GENERIC_SCALE * rng.uniform(-1.0, 1.0, n)
-    return u
+        base[names.index("a_z")] = gravity_m_s2
+    if not moving:
+        return [base.copy() for _ in range(steps)]
+    rng = np.random.default_rng(1223)
+    return [base + _GENERIC_SCALE * rng.uniform(-1.0, 1.0, n) for _ in range(steps)]
 
 
-def observability_at(
+def observability_along(
     motion_model: MotionModel,
     measurements: Sequence[tuple[str, str, MeasurementModel]],
-    x: FloatArray,
-    u: FloatArray | None,
+    x0: FloatArray,
+    inputs: Sequence[FloatArray | None],
     dt_s: float = _DT_S,
 ) -> ObservabilityResult:
     """The observability of ``motion_model``'s state under ``measurements`` (stream, sensor,
-    model) linearised at ``x`` with input ``u``. Held states (zero transition row) are known
-    and left out of the analysis."""
+    model) along the trajectory from ``x0`` driven by ``inputs`` (one per step).
+
+    The rows are H(x_k) Φ_k with Φ_k = F(x_{k-1}) ⋯ F(x_0): the local observability of the
+    nonlinear model along that trajectory, which sees what a varying motion reveals (an IMU
+    model's heading and biases) and a single linearisation would not. Held states (zero
+    transition row at ``x0``) are known and left out of the analysis.
+    """
     names = tuple(motion_model.error_names)
     n = len(names)
-    F = np.asarray(motion_model.F(x, u, dt_s), dtype=np.float64)
-    held_idx = [i for i in range(n) if not np.any(F[i] != 0.0)]
+    F0 = np.asarray(motion_model.F(x0, inputs[0] if inputs else None, dt_s), dtype=np.float64)
+    held_idx = [i for i in range(n) if not np.any(F0[i] != 0.0)]
     held = tuple(names[i] for i in held_idx)
     free = [i for i in range(n) if i not in held_idx]
-    sensors = tuple(measurement_jacobian(m, x, s, sn) for s, sn, m in measurements)
-    rows = [j.H for j in sensors if j.H.size]
-    null = np.zeros((n, 0))
+    sensors = tuple(measurement_jacobian(m, x0, s, sn) for s, sn, m in measurements)
     rank = 0
-    if not rows:
+    if not any(j.H.size for j in sensors):
         null = np.eye(n)[:, free]
     else:
-        H = np.vstack(rows)
         blocks = []
-        Fk = np.eye(n)
-        for _ in range(n):
-            blocks.append((H @ Fk)[:, free])
-            Fk = F @ Fk
+        phi = np.eye(n)
+        x = np.array(x0, dtype=np.float64)
+        for u in inputs:
+            H = np.vstack([measurement_jacobian(m, x).H for _, _, m in measurements])
+            blocks.append((H @ phi)[:, free])
+            x_next, F, _Q = motion_model.transition(x, u, dt_s)
+            phi = np.asarray(F, dtype=np.float64) @ phi
+            x = np.asarray(x_next, dtype=np.float64)
         obs = np.vstack(blocks)
         # scale each row to unit norm: the rank must not depend on units or on dt's powers
         norms = np.linalg.norm(obs, axis=1)
         obs = obs[norms > 0] / norms[norms > 0, None]
         if obs.size:
-            _u, s, vt = np.linalg.svd(obs)
-            rank = int(np.sum(s > _RANK_TOL * s[0])) if s[0] > 0 else 0
+            _u, sv, vt = np.linalg.svd(obs)
+            rank = int(np.sum(sv > _RANK_TOL * sv[0])) if sv[0] > 0 else 0
             null_free = vt[rank:].T
         else:
             null_free = np.eye(len(free))
@@ -234,6 +244,18 @@ def observability_at(
     )
     directions = _directions(null, names, set(held_idx))
     return ObservabilityResult(names, rank, undetermined, held, directions, sensors)
+
+
+def observability_at(
+    motion_model: MotionModel,
+    measurements: Sequence[tuple[str, str, MeasurementModel]],
+    x: FloatArray,
+    u: FloatArray | None,
+    dt_s: float = _DT_S,
+) -> ObservabilityResult:
+    """:func:`observability_along` from ``x`` with the input held at ``u``."""
+    steps = 2 * motion_model.dim_dx
+    return observability_along(motion_model, measurements, x, [u] * steps, dt_s)
 
 
 def _directions(
@@ -291,22 +313,15 @@ def analyse_observability(
     measurements: Sequence[tuple[str, str, MeasurementModel]],
     gravity_m_s2: float = 9.80665,
 ) -> tuple[ObservabilityResult, ObservabilityResult]:
-    """The observability at rest and at a generic moving state (see the module's text)."""
-    rest = observability_at(
+    """The observability at rest and along a generic motion (see the module's text)."""
+    steps = 2 * motion_model.dim_dx
+    x_rest = np.asarray(motion_model.initial_state(), dtype=np.float64)
+    rest_u = generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2, steps=steps)
+    rest = observability_along(motion_model, measurements, x_rest, rest_u)
+    moving = observability_along(
         motion_model,
         measurements,
-        np.asarray(motion_model.initial_state(), dtype=np.float64),
-        generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2),
-    )
-    held = held_states(
-        motion_model,
-        np.asarray(motion_model.initial_state(), dtype=np.float64),
-        generic_inputs(motion_model, moving=False, gravity_m_s2=gravity_m_s2),
-    )
-    moving = observability_at(
-        motion_model,
-        measurements,
-        generic_state(motion_model, held=held),
-        generic_inputs(motion_model, moving=True, gravity_m_s2=gravity_m_s2),
+        generic_state(motion_model, held=rest.held),
+        generic_inputs(motion_model, moving=True, gravity_m_s2=gravity_m_s2, steps=steps),
     )
     return rest, moving

@@ -39,9 +39,11 @@ def test_yaw_with_only_position_sensors_is_named(tmp_path: Path) -> None:
         "    gps: {rate_hz: 5, driver: {kind: replay}, mask: [x, y, z], noise: {std: [1, 1, 2]}}",
         "motion_model: omni3d",
     )
-    (warning,) = explain_config(path).warnings()
-    assert warning.startswith("filter f: cannot observe roll, pitch, yaw,")
-    assert "x, y" not in warning.split("(")[0]
+    (f,) = explain_config(path).filters
+    assert "yaw" in f.only_while_moving
+    assert "roll" in f.unobservable
+    assert {"x", "y", "z"}.isdisjoint(f.unobservable + f.only_while_moving)
+    assert any("yaw" in w and "only while the robot moves" in w for w in f.warnings())
 
 
 def test_heading_from_positions_and_odometry_only_while_moving(tmp_path: Path) -> None:
@@ -62,19 +64,21 @@ def test_heading_from_positions_and_odometry_only_while_moving(tmp_path: Path) -
 
 
 def test_biases_without_an_absolute_reference_are_named(tmp_path: Path) -> None:
+    # an IMU-driven filter with a heading reference (a compass) but nothing measuring position
+    # or velocity: the gyro bias is observable, the accelerometer biases are not
     path = _config(
         tmp_path,
         "    imu: {message: imu, consumers: {f: input}}\n"
-        "    wheels: {message: Twist2D, consumers: {f: measurement}}",
+        "    compass: {message: Pose2D, consumers: {f: measurement}}",
         "    imu: {rate_hz: 100, driver: {kind: replay}, mask: [yaw_rate, ax, ay],"
         " noise: {std: [0.01, 0.1, 0.1]}}\n"
-        "    wheels: {rate_hz: 50, driver: {kind: replay}, mask: [vx, vy],"
-        " noise: {std: [0.05, 0.05]}}",
+        "    compass: {rate_hz: 10, driver: {kind: replay}, mask: [yaw], noise: {std: [0.05]}}",
         "motion_model: planar_imu",
     )
     exp = explain_config(path)
     (f,) = exp.filters
-    assert {"b_accx", "b_accy", "x", "y", "yaw"} <= set(f.unobservable)
+    assert {"b_accx", "b_accy", "x", "y", "vx", "vy"} <= set(f.unobservable)
+    assert "b_r" not in f.unobservable and "yaw" not in f.unobservable
     assert "b_accx" in exp.warnings()[0]
     assert f.inputs == ("imu",)
 

@@ -19,15 +19,17 @@ from vind.models import (
 )
 
 
-def test_positions_alone_leave_the_heading_unobservable() -> None:
-    # positions give the world velocity, never how the body is turned against it: a rotated
-    # heading with the body velocity rotated back explains the same positions
+def test_positions_alone_leave_the_attitude_to_the_motion() -> None:
+    # at rest positions say nothing of how the body is turned; along a motion that turns and
+    # accelerates they say almost all of it, not quite: one direction mixing roll with body
+    # velocities and rates stays unobservable
     mm = Omni3D()
     gps = Pose3DMeasurement(mm, mask=[True, True, True, False, False, False])
     rest, moving = analyse_observability(mm, [("gps", "gps", gps)])
-    assert "yaw" in rest.undetermined
-    assert {"roll", "pitch", "yaw", "vx", "vy"} <= set(moving.undetermined)
-    assert {"x", "y", "z"}.isdisjoint(moving.undetermined)
+    assert {"roll", "pitch", "yaw"} <= set(rest.undetermined)
+    assert {"x", "y", "z"}.isdisjoint(rest.undetermined)
+    assert "yaw" not in moving.undetermined
+    assert moving.rank == 14 and len(moving.directions) == 1
 
 
 def test_positions_and_body_velocity_fix_the_heading_only_while_moving() -> None:
