@@ -33,7 +33,13 @@ from vind.errors import ConfigError, EstimationError
 from vind.fusion.observability import ObservabilityResult, analyse_observability
 from vind.models import MeasurementModel
 
-__all__ = ["Explanation", "FilterExplanation", "explain_config", "format_explanation"]
+__all__ = [
+    "Explanation",
+    "FilterExplanation",
+    "explain_config",
+    "explain_dot",
+    "format_explanation",
+]
 
 
 @dataclass(frozen=True)

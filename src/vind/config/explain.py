@@ -117,7 +117,8 @@ def _written_at(doc: Document, path: KeyPath) -> Mark | None:
     return doc.values.get(path)
 
 
-def _sensor_line(sensor: Sensor) -> str:
+def sensor_summary(sensor: Sensor) -> str:
+    """One line naming a sensor's message, topics, rate, producer, flags and used components."""
     rate = f"{sensor.params.rate_hz:g} Hz"
     comps = ", ".join(sensor.components)
     producer = f", producer {sensor.producer}" if sensor.producer != "none" else ""
@@ -126,11 +127,6 @@ def _sensor_line(sensor: Sensor) -> str:
     )
     where = ", ".join(sensor.topics)
     return f"{sensor.name} ({sensor.message} on {where}, {rate}{producer}{flags}): {comps}"
-
-
-def sensor_summary(sensor: Sensor) -> str:
-    """One line naming a sensor's message, topics, rate, producer and used components."""
-    return _sensor_line(sensor)
 
 
 def topology_text(config: VindConfig) -> str:
@@ -158,7 +154,7 @@ def topology_text(config: VindConfig) -> str:
         )
         for role, feeding in (("input", f.inputs), ("measurement", f.measurements)):
             for sensor_name in feeding:
-                lines.append(f"      ◀── {role:<11} {_sensor_line(config.sensor(sensor_name))}")
+                lines.append(f"      ◀── {role:<11} {sensor_summary(config.sensor(sensor_name))}")
         if not f.inputs and not f.measurements:
             lines.append("      (no sensor feeds this filter)")
     unused = [s.name for s in config.sensors() if not s.consumers]
