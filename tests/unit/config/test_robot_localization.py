@@ -9,20 +9,26 @@ filters with navsat_transform (as dual_ekf_navsat_example.yaml).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from vind.config import load_config_text
-from vind.config.robot_localization import Mount, convert_robot_localization, parse_mount
+from vind.config.robot_localization import (
+    Conversion,
+    Mount,
+    convert_robot_localization,
+    parse_mount,
+)
 from vind.errors import ConfigError
 
 FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "robot_localization"
 
 
-def _convert(name: str, **kwargs: object):  # type: ignore[no-untyped-def]
+def _convert(name: str, **kwargs: Any) -> Conversion:
     path = FIXTURES / name
-    return convert_robot_localization(path.read_text(encoding="utf-8"), name, **kwargs)  # type: ignore[arg-type]
+    return convert_robot_localization(path.read_text(encoding="utf-8"), name, **kwargs)
 
 
 def test_every_input_kind_of_the_template() -> None:
