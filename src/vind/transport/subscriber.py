@@ -16,21 +16,19 @@ from __future__ import annotations
 import collections
 import logging
 import time
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
 import zmq
 
-from vind.errors import MessageError, ReceiveTimeout, SecurityError, TransportError
+from vind.errors import MessageError, ReceiveTimeout, TransportError
 from vind.msg import MessageBatch, MessageKind, SensorMessage, decode_rows
 from vind.msg import new_message as _new_message
 from vind.transport.codec import KindOrType, MessageType, message_type
-from vind.transport.framing import FRAME_COUNT, META, RawMessage, message_prefix, topic_frame
+from vind.transport.framing import FRAME_COUNT, META, RawMessage, message_prefix
+from vind.transport.links import Connection, PublisherLinks
 from vind.transport.options import TransportOptions
-from vind.transport.records import PublisherEntry
 from vind.transport.security import CurveContext
-from vind.transport.sockets import configure, connect
 from vind.transport.stats import StreamStats
 
 __all__ = ["Connection", "Sink", "Subscriber"]
@@ -53,28 +51,7 @@ def _position_of(reject: tuple[int, str, Connection, bool]) -> int:
     return reject[0]
 
 
-@dataclass(slots=True)
-class Connection:
-    """One publisher connection of a subscriber.
-
-    Attributes:
-        endpoint: the publisher's endpoint.
-        publisher: node name expected ("" if unknown: a connection made by hand, plain mode).
-        instance: the node's instance (0 if unknown).
-        authenticated: CURVE pinned the publisher's key.
-        allowed: the policy allows ``publisher`` on this topic.
-    """
-
-    socket: zmq.Socket[bytes]
-    endpoint: str
-    publisher: str
-    instance: int
-    authenticated: bool
-    allowed: bool
-    name_bytes: bytes
-
-
-class Subscriber:
+class Subscriber(PublisherLinks):
     """Subscribes to one topic, from any number of publishers.
 
     Args:
@@ -104,16 +81,19 @@ class Subscriber:
         security: CurveContext | None = None,
         on_socket: Callable[[zmq.Socket[bytes], bool], None] | None = None,
     ) -> None:
-        self._context = context
-        self.options = options or TransportOptions()
-        self.topic = topic
-        self.type: MessageType | None = None if kind_or_type is None else message_type(kind_or_type)
-        self.hwm = hwm if hwm is not None else self.options.hwm_of(topic)
-        self.latest_only = latest_only
-        self.security = security
-        self.secure = security is not None
-        self._on_socket = on_socket
-        self._topic_frame = topic_frame(topic)
+        opts = options or TransportOptions()
+        mtype = None if kind_or_type is None else message_type(kind_or_type)
+        super().__init__(
+            context,
+            topic,
+            mtype,
+            opts,
+            hwm if hwm is not None else opts.hwm_of(topic),
+            latest_only,
+            security,
+            on_socket,
+            StreamStats(topic, mtype.name if mtype else "", outgoing=False),
+        )
         # what every message must start with: topic and type (generic mode: topic only)
         self._prefix = (
             self._topic_frame if self.type is None else message_prefix(topic, self.type.name)
@@ -121,170 +101,19 @@ class Subscriber:
         self._typed = self.type is not None
         self._decode = None if self.type is None else self.type.decode
         self._seq_of = None if self.type is None else self.type.seq_of
-        self.stats = StreamStats(topic, self.type.name if self.type else "", outgoing=False)
-        self._conns: dict[zmq.Socket[bytes], Connection] = {}
-        self._by_endpoint: dict[str, Connection] = {}
         self._last_seq: dict[bytes, int] = {}
         self._last_log = -_LOG_EVERY_S
-        self._poller = zmq.Poller()
         self._buffer: collections.deque[object] = collections.deque()
         #: the sensor kind ``recv`` reads ahead in batches (None: not a typed sensor subscriber)
         self._batch_kind: MessageKind | None = (
             None if self.type is None or self.type.kind is None else self.type.kind
         )
-        self._closed = False
-        self._single: Connection | None = None
         self._unpack = META.unpack_from
         self._meta_at = len(self._prefix)
         # scratch of the receive path: where the message just checked has its metadata and
         # payload; position in the batch being read and its rejections (recv_batch)
         self._at = self._start = self._position = self._read_count = 0
         self._deferred: list[tuple[int, str, Connection, bool]] | None = None
-
-    # --- connections --------------------------------------------------------------------------
-
-    @property
-    def connections(self) -> list[Connection]:
-        return list(self._by_endpoint.values())
-
-    @property
-    def endpoints(self) -> list[str]:
-        return list(self._by_endpoint)
-
-    @property
-    def sockets(self) -> list[zmq.Socket[bytes]]:
-        return list(self._conns)
-
-    def connect(self, endpoint: str, *, publisher: str = "", instance: int = 0) -> bool:
-        """Connect to a publisher; returns False if already connected to ``endpoint``.
-
-        Raises:
-            SecurityError: secure mode, and the publisher's public key is unknown.
-            TransportError: malformed endpoint.
-        """
-        if self._closed:
-            raise TransportError(f"subscriber of {self.topic!r} is closed")
-        if endpoint in self._by_endpoint:
-            return False
-        authenticated = False
-        allowed = True
-        sock = self._context.socket(zmq.SUB)
-        try:
-            configure(sock, self.options, hwm=self.hwm)
-            if self.security is not None:
-                allowed = self.security.options.may_publish(self.topic, publisher)
-                if not endpoint.startswith("inproc://"):
-                    if not publisher:
-                        raise SecurityError(
-                            f"topic {self.topic!r}: secure mode needs the publisher's node name "
-                            f"to pin its key when connecting to {endpoint}"
-                        )
-                    key = self.security.keyring.public_key(publisher)
-                    if key is None:
-                        raise SecurityError(
-                            f"topic {self.topic!r}: no public key of publisher {publisher!r} in "
-                            f"{self.security.keyring.keys_dir}; not connecting to {endpoint}"
-                        )
-                    self.security.make_client(sock, key)
-                    authenticated = True
-                if not allowed:
-                    log.warning(
-                        "topic %r: publisher %r is not allowed by the policy; its messages "
-                        "will be rejected",
-                        self.topic,
-                        publisher,
-                    )
-            sock.setsockopt(zmq.SUBSCRIBE, self._topic_frame)
-            connect(sock, endpoint)
-        except BaseException:
-            sock.close(0)
-            raise
-        conn = Connection(
-            sock, endpoint, publisher, instance, authenticated, allowed, publisher.encode()
-        )
-        self._conns[sock] = conn
-        self._by_endpoint[endpoint] = conn
-        self._update_single()
-        self._poller.register(sock, zmq.POLLIN)
-        if self._on_socket is not None:
-            self._on_socket(sock, True)
-        log.debug("topic %r: connected to %s (%s)", self.topic, endpoint, publisher or "?")
-        return True
-
-    def _update_single(self) -> None:
-        # recv reads the only connection directly (not in latest-only mode, which drains)
-        conns = self._conns
-        only = len(conns) == 1 and not self.latest_only
-        self._single = next(iter(conns.values())) if only else None
-
-    def disconnect(self, endpoint: str) -> bool:
-        """Close the connection to ``endpoint``; returns False if there was none."""
-        conn = self._by_endpoint.pop(endpoint, None)
-        if conn is None:
-            return False
-        del self._conns[conn.socket]
-        self._update_single()
-        self._poller.unregister(conn.socket)
-        if self._on_socket is not None:
-            self._on_socket(conn.socket, False)
-        conn.socket.close(0)
-        log.debug("topic %r: disconnected from %s", self.topic, endpoint)
-        return True
-
-    def update_publishers(
-        self, publishers: Iterable[PublisherEntry], *, prune: bool = True
-    ) -> tuple[int, int]:
-        """Connect to the publishers listed, close connections to the others.
-
-        Args:
-            publishers: the topic's publishers as the directory lists them.
-            prune: close connections to publishers not listed. Without it only connections
-                replaced by a newer instance of the same node are closed (used while a freshly
-                restarted directory may not know every node yet).
-
-        Returns:
-            (connections made, connections closed).
-        """
-        wanted = {p.endpoint: p for p in publishers if p.endpoint}
-        by_node: dict[str, set[str]] = {}
-        for p in wanted.values():
-            by_node.setdefault(p.node, set()).add(p.endpoint)
-        closed = made = 0
-        for endpoint, conn in list(self._by_endpoint.items()):
-            if endpoint in wanted:
-                conn.instance = wanted[endpoint].instance
-                continue
-            if prune or conn.publisher in by_node:
-                closed += self.disconnect(endpoint)
-        for endpoint, p in wanted.items():
-            if endpoint in self._by_endpoint:
-                continue
-            if self.type is not None and p.message_type and p.message_type != self.type.name:
-                log.warning(
-                    "topic %r: publisher %s sends %s, this subscription expects %s; its "
-                    "messages will be rejected",
-                    self.topic,
-                    p.node,
-                    p.message_type,
-                    self.type.name,
-                )
-            try:
-                made += self.connect(endpoint, publisher=p.node, instance=p.instance)
-            except (SecurityError, TransportError) as err:
-                self.stats.last_error = str(err)
-                log.warning("%s", err)
-        return made, closed
-
-    def drop_instance(self, node: str, instance: int) -> int:
-        """Close the connections to one instance of a node (it went down); returns how many."""
-        gone = [
-            c.endpoint
-            for c in self._by_endpoint.values()
-            if c.publisher == node and (instance == 0 or c.instance in (0, instance))
-        ]
-        for endpoint in gone:
-            self.disconnect(endpoint)
-        return len(gone)
 
     # --- the receive path ---------------------------------------------------------------------
 
@@ -856,15 +685,6 @@ class Subscriber:
         value = self.recv(timeout_s)
         assert isinstance(value, RawMessage)
         return value
-
-    def close(self) -> None:
-        for endpoint in list(self._by_endpoint):
-            self.disconnect(endpoint)
-        self._closed = True
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     def __repr__(self) -> str:
         t = self.type.name if self.type else "any type"
