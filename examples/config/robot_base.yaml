@@ -3,7 +3,9 @@
 #   xsens   an IMU (two streams: xsens/gyro and xsens/accel) driving the prediction of ekf_imu
 #   wheels  wheel odometry (body velocities), a measurement for both filters
 #   uwb     UWB ranges to four anchors, trilaterated into a 2D position in the sensor node
-# deployment_lab.yaml extends this file and places the nodes on the lab's machines.
+# The drivers simulate the Pioneer of vind.sim's calibration_imu_odom_beacon scenario.
+# deployment_lab.yaml extends this file, places the nodes on the lab's machines and replaces
+# the simulated drivers by the real devices'.
 version: 1
 system:
   name: pioneer
@@ -32,7 +34,7 @@ parameters:
   sensors:
     xsens:
       rate_hz: 100
-      driver: {kind: sim_imu, options: {seed: 1}}
+      driver: {kind: sim, options: {scenario: calibration_imu_odom_beacon, sensor: imu}}
       mask: [yaw_rate, ax, ay]       # a planar model uses the yaw rate and the planar accels
       imu:                           # MTi-3 datasheet values
         gyro_noise_density: 1.7e-4   # rad/s/√Hz
@@ -44,14 +46,14 @@ parameters:
         rotation_euler_zyx_deg: [90.0, 0.0, 0.0]   # mounted turned by 90° about z
     wheels:
       rate_hz: 50
-      driver: {kind: sim_odometry, options: {seed: 2}}
+      driver: {kind: sim, options: {scenario: calibration_imu_odom_beacon, sensor: odom}}
       mask: [vx, yaw_rate]           # no lateral slip measured
       noise: {std: [0.02, 0.05]}     # m/s, rad/s
       time_offset_s: -0.005
       timeout_s: 0.5
     uwb:
       rate_hz: 10
-      driver: {kind: sim_uwb, options: {seed: 3}}
+      driver: {kind: sim, options: {scenario: calibration_imu_odom_beacon, sensor: hexamite}}
       noise: {std: [0.10, 0.10]}     # x, y (m): the mask defaults to the position
       mahalanobis_threshold: 9.21    # chi-square, 2 dof, 99 %
       extrinsic: {translation: [0.0, 0.0, 0.45]}

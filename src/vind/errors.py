@@ -10,6 +10,7 @@ from __future__ import annotations
 __all__ = [
     "CalibrationError",
     "ConfigError",
+    "DeviceError",
     "DirectoryError",
     "EstimationError",
     "GeometryError",
@@ -56,6 +57,10 @@ class DirectoryError(TransportError):
 
 class SecurityError(VindError, PermissionError):
     """Keys missing or unreadable, or an identity not allowed by the policy."""
+
+
+class DeviceError(VindError, OSError):
+    """A sensor device (serial port, socket, file) is missing, went away or cannot be read."""
 
 
 class EstimationError(VindError, ArithmeticError):

@@ -1,7 +1,9 @@
 """``vind config``: check configuration files and show the options or a resolved file.
 
 * ``vind config check FILE...`` prints ``FILE: ok (N sensors, M filters)`` per valid file, and
-  every problem of every file (``vind: error: file:line:col: key.path: ...``, exit code 1).
+  every problem of every file (``vind: error: file:line:col: key.path: ...``, exit code 1):
+  the schema's and cross-checks' problems, then whether it can run here (driver kinds, their
+  options, and, without ``--offline``, their devices, files and programs).
 * ``vind config show`` lists every option with type, default and doc (``--format yaml``: a
   commented full example; ``--format markdown``: a table).
 * ``vind config show FILE`` prints the resolved configuration (bases merged, defaults filled).
@@ -31,6 +33,12 @@ def register(subparsers: Any) -> None:
         description="Validate configuration files (with their bases); print every problem.",
     )
     check.add_argument("files", nargs="+", metavar="FILE", help="configuration file(s)")
+    check.add_argument(
+        "--offline",
+        action="store_true",
+        help="skip the checks of this machine's devices, files and programs (check a robot's "
+        "configuration on another computer); driver kinds and options are still checked",
+    )
     check.set_defaults(func=_check)
     show = actions.add_parser(
         "show",
@@ -60,13 +68,21 @@ def _plural(n: int, word: str) -> str:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from vind.config.loader import try_load_config
-    from vind.config.source import config_error
+    from vind.config.loader import config_document, try_load_config
+    from vind.config.source import config_error, sort_problems
+    from vind.node.drivers import check_drivers
 
     problems: list[str] = []
     for file in args.files:
         config, lines = try_load_config(file)
         if config is not None:
+            # can it run here: drivers that exist, their options, their devices
+            found = check_drivers(config, offline=args.offline)
+            if found:
+                doc = config_document(file)
+                at = [doc.problem(path, message) for path, message in found]
+                problems.extend(str(p) for p in sort_problems(doc, at))
+                continue
             sensors = _plural(len(config.sensor_names), "sensor")
             filters = _plural(len(config.filter_names), "filter")
             print(f"{file}: ok ({sensors}, {filters})", flush=True)

@@ -42,6 +42,7 @@ from vind.config.text import EXPECTED_OF_ERROR_TYPE, KeyPath, one_of, show, sugg
 
 __all__ = [
     "check_config",
+    "config_document",
     "load_config",
     "load_config_text",
     "resolve_config",
@@ -97,6 +98,13 @@ def check_config(path: str | Path) -> list[str]:
 def try_load_config(path: str | Path) -> tuple[VindConfig | None, list[str]]:
     """(config, []) for a valid file, (None, every problem as a line) otherwise."""
     return _load_path(path)
+
+
+def config_document(path: str | Path) -> Document:
+    """The merged YAML document of ``path`` (its bases merged in), with the position of every
+    key and value: for problems found after loading (``vind config check``'s driver and device
+    checks) to point at their file:line:col."""
+    return _read(path)[0]
 
 
 def resolve_config(path: str | Path) -> tuple[VindConfig, tuple[str, ...]]:

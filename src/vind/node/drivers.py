@@ -4,9 +4,12 @@ A driver kind is a :class:`DriverSpec`: its name (the ``driver.kind`` of a senso
 configuration), a one-line description, the options it takes (``driver.options``) and the
 factory that builds it. Kinds come from three places, looked up in this order:
 
-1. the built-in kinds, ``sim`` (a :mod:`vind.sim` scenario's sensor, paced on the wall clock)
-   and ``replay`` (a recorded stream at ``rate`` × real time), and any kind registered in this
-   process with :func:`register_driver`;
+1. the built-in kinds, ``sim`` (a :mod:`vind.sim` scenario's sensor, paced on the wall clock),
+   ``replay`` (a recorded stream at ``rate`` × real time), the device drivers ``mavlink``
+   (:mod:`vind.node.mavlink`) and ``nmea`` (:mod:`vind.node.nmea`), ``process`` (a sensor
+   program writing JSON lines, :mod:`vind.node.process_driver`) and ``external`` (published by
+   a program outside ``vind run``), and any kind registered in this process with
+   :func:`register_driver`;
 2. the Python entry point group ``vind.drivers``: an installed distribution declares
    ``<kind> = <module>:<DriverSpec object>``. Every process ``vind run`` starts looks the group
    up itself (the launcher gives its children the parent's ``sys.path``, so a plugin installed in
@@ -16,7 +19,12 @@ factory that builds it. Kinds come from three places, looked up in this order:
 
 Dependency direction: this module imports :mod:`vind.sim` (lazily, when a ``sim`` driver
 starts); :mod:`vind.sim` is a lower layer (a source of data) and imports nothing from
-:mod:`vind.node`.
+:mod:`vind.node`. The device modules import nothing from this one (their specs are defined
+here), so they are imported lazily when such a driver starts, with their optional
+dependencies (the ``devices`` extra).
+
+:func:`check_drivers` is what ``vind config check`` asks of the drivers: a kind that exists,
+options it takes, and (unless offline) a device that is there.
 """
 
 from __future__ import annotations
@@ -36,7 +44,12 @@ from vind.errors import ConfigError
 from vind.msg import MessageBatch, MessageKind, SensorMessage, kind_from_name
 
 __all__ = [
+    "DEVICE_KINDS",
     "ENTRY_POINT_GROUP",
+    "EXTERNAL",
+    "MAVLINK",
+    "NMEA",
+    "PROCESS",
     "REPLAY",
     "SIM",
     "Driver",
@@ -48,6 +61,7 @@ __all__ = [
     "SimDriver",
     "attach_drivers",
     "check_driver_kind",
+    "check_drivers",
     "driver_spec",
     "driver_specs",
     "make_driver",
@@ -493,3 +507,207 @@ REPLAY = DriverSpec(
 
 register_driver(SIM)
 register_driver(REPLAY)
+
+
+# --- device drivers (their modules are imported when such a driver starts) ----------------------
+
+
+def _mavlink(
+    node: Any, config: VindConfig, sensor: Sensor, options: Mapping[str, Any], start_ns: int
+) -> Driver:
+    from vind.node.mavlink import make_mavlink_driver
+
+    return make_mavlink_driver(node, config, sensor, options, start_ns)
+
+
+def _nmea(
+    node: Any, config: VindConfig, sensor: Sensor, options: Mapping[str, Any], start_ns: int
+) -> Driver:
+    from vind.node.nmea import make_nmea_driver
+
+    return make_nmea_driver(node, config, sensor, options, start_ns)
+
+
+def _process(
+    node: Any, config: VindConfig, sensor: Sensor, options: Mapping[str, Any], start_ns: int
+) -> Driver:
+    from vind.node.process_driver import make_process_driver
+
+    return make_process_driver(node, config, sensor, options, start_ns)
+
+
+class ElsewhereDriver:
+    """The driver of an ``external`` sensor: its data are published by a program of the user's
+    (a :class:`~vind.node.Node`) that ``vind run`` does not start, so there is nothing to do
+    here; the launcher starts no process for a node made of such sensors only."""
+
+    def poll(self, now_ns: int) -> int:
+        return 0
+
+    @property
+    def done(self) -> bool:
+        return True
+
+
+#: The ``mavlink`` driver kind.
+MAVLINK = DriverSpec(
+    "mavlink",
+    "a MAVLink board (ArduPilot, PX4, ArduIMU) over serial or UDP: IMU, attitude or GNSS",
+    (
+        DriverParameter(
+            "device",
+            "serial device path (/dev/ttyACM0) or udp://HOST:PORT to listen on",
+            required=True,
+        ),
+        DriverParameter("baud", "serial speed [baud]", 57600),
+        DriverParameter(
+            "board_frame",
+            "frd: MAVLink's forward-right-down body and north-east-down attitude, published as "
+            "forward-left-up / east-north-up; flu: published as they come",
+            "frd",
+        ),
+        DriverParameter("system_id", "only messages from this MAVLink system id (default: any)"),
+        DriverParameter("gnss_message", "GPS_RAW_INT or GLOBAL_POSITION_INT", "GPS_RAW_INT"),
+        DriverParameter(
+            "raw_accel_scale", "RAW_IMU accelerometer unit [m/s² per count]", 9.80665e-3
+        ),
+        DriverParameter("raw_gyro_scale", "RAW_IMU gyroscope unit [rad/s per count]", 1e-3),
+        DriverParameter("uere_m", "GNSS σ per unit of DOP when h_acc is not sent [m]", 4.0),
+        DriverParameter("reconnect_s", "how often a missing device is tried again [s]", 1.0),
+    ),
+    _mavlink,
+)
+
+#: The ``nmea`` driver kind.
+NMEA = DriverSpec(
+    "nmea",
+    "an NMEA 0183 GNSS receiver (GGA/RMC/GST) over serial, TCP or a file, as local positions",
+    (
+        DriverParameter(
+            "device",
+            "serial device path, tcp://HOST:PORT, or a file (replayed) / FIFO",
+            required=True,
+        ),
+        DriverParameter("baud", "serial speed [baud]", 9600),
+        DriverParameter(
+            "uere_m", "σ_horizontal = HDOP × uere_m when the receiver sends no GST [m]", 4.0
+        ),
+        DriverParameter("gst_wait_s", "how long a GGA waits for its epoch's GST [s]", 0.5),
+        DriverParameter("require_checksum", "refuse sentences without a checksum", True),
+        DriverParameter("rate", "a file's playback speed, x real time", 1.0),
+        DriverParameter("reconnect_s", "how often a missing device is tried again [s]", 1.0),
+    ),
+    _nmea,
+)
+
+#: The ``process`` driver kind.
+PROCESS = DriverSpec(
+    "process",
+    "a sensor program of yours, started by the node, writing one JSON message per line",
+    (
+        DriverParameter(
+            "command",
+            "the program and its arguments (a list, or a string split like a shell); "
+            "the word {python} stands for this Python",
+            required=True,
+        ),
+        DriverParameter("cwd", "its working directory (relative: to where the node started)"),
+        DriverParameter("env", "environment variables to add (a mapping)"),
+        DriverParameter(
+            "restart_s", "delay before a program that exited is started again [s]", 1.0
+        ),
+    ),
+    _process,
+)
+
+#: The ``external`` driver kind.
+EXTERNAL = DriverSpec(
+    "external",
+    "published by a program outside vind run (your own Node); vind run starts nothing for it",
+    (),
+    lambda _node, _config, _sensor, _options, _start_ns: ElsewhereDriver(),
+)
+
+#: The kinds that read a device given by their ``device`` option.
+DEVICE_KINDS = ("mavlink", "nmea")
+
+for _spec in (MAVLINK, NMEA, PROCESS, EXTERNAL):
+    register_driver(_spec)
+
+
+def check_drivers(
+    config: VindConfig, *, offline: bool = False
+) -> list[tuple[tuple[str, ...], str]]:
+    """What keeps the configuration's drivers from starting on this machine, as (key path,
+    message) pairs: a kind that no process will find, an option the kind does not take or a
+    required one missing, a ``module:callable`` that does not import, and unless ``offline``
+    a device (serial port, file) that is not there or not readable, or a sensor program that
+    is not found.
+
+    Built-in and registered kinds are checked here; entry points and ``module:callable``
+    kinds are looked up on this process's ``sys.path`` (which ``vind run`` gives its node
+    processes) without importing a plugin.
+    """
+    from vind.node.devices import device_problem
+
+    out: list[tuple[tuple[str, ...], str]] = []
+    path = list(sys.path)
+    for name in config.sensor_names:
+        sensor = config.sensor(name)
+        d = sensor.params.driver
+        base = ("parameters", "sensors", name, "driver")
+        kind = d.kind
+        spec = _REGISTERED.get(kind)
+        if spec is None:
+            try:
+                check_driver_kind(kind, "driver.kind", path)
+            except ConfigError as err:
+                out.append(((*base, "kind"), str(err).removeprefix("driver.kind: ")))
+            continue
+        try:
+            spec.check_options(name, d.options)
+        except ConfigError as err:
+            msg = str(err).split(": ", 1)[1] if ": " in str(err) else str(err)
+            out.append(((*base, "options"), msg))
+            continue
+        if offline:
+            continue
+        if kind in DEVICE_KINDS:
+            problem = device_problem(d.options.get("device"))
+            if problem is not None:
+                out.append(((*base, "options", "device"), problem))
+        elif kind == "process":
+            problem = _program_problem(d.options.get("command"))
+            if problem is not None:
+                out.append(((*base, "options", "command"), problem))
+        elif kind == "replay" and "file" in d.options:
+            from pathlib import Path
+
+            if not Path(str(d.options["file"])).exists():
+                out.append(
+                    (
+                        (*base, "options", "file"),
+                        f"no recording {d.options['file']} on this machine",
+                    )
+                )
+    return out
+
+
+def _program_problem(command: Any) -> str | None:
+    import shlex
+    import shutil
+
+    if isinstance(command, str):
+        words = shlex.split(command)
+    elif isinstance(command, list | tuple) and all(isinstance(w, str) for w in command):
+        words = list(command)
+    else:
+        return f"expected a command line (a string or a list of strings), got {command!r}"
+    if not words:
+        return "expected a command line, got an empty one"
+    program = words[0]
+    if program == "{python}":
+        return None
+    if shutil.which(program) is None:
+        return f"no program {program!r} on this machine (not found on PATH, not an executable)"
+    return None

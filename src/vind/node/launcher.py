@@ -107,8 +107,17 @@ class Launcher:
                 f"--host {self.host}: not a host of the configuration; it has "
                 + ", ".join(self.config.host_names)
             )
+        # a node made only of ``external`` sensors is a program of the user's, not ours to start
         self.node_names = [
-            n for n, spec in nodes.items() if self.host is None or spec.host == self.host
+            n
+            for n, spec in nodes.items()
+            if (self.host is None or spec.host == self.host)
+            and (
+                spec.filters
+                or any(
+                    self.config.sensor(s).params.driver.kind != "external" for s in spec.sensors
+                )
+            )
         ]
         if not self.node_names:
             raise ConfigError(f"no node of the configuration runs on host {self.host!r}")

@@ -272,8 +272,10 @@ def run_node_process(
     opts = node_options(config, directory_endpoint=directory_endpoint, host=spec.host)
     node = Node(node_name, opts)
     start = start_ns if start_ns is not None else time.time_ns()
+    drivers: list[Any] = []
     try:
-        drivers = [make_driver(node, config, config.sensor(s), start) for s in spec.sensors]
+        for s in spec.sensors:
+            drivers.append(make_driver(node, config, config.sensor(s), start))
         filters = [FilterNode(node, config, f) for f in spec.filters]
         attach_drivers(node, drivers)
         log.info("node %s: %d driver(s), %d filter(s)", node_name, len(drivers), len(filters))
@@ -284,4 +286,9 @@ def run_node_process(
         raise
     finally:
         node.close()
+        # drivers holding a device or a child program (process) let it go
+        for d in drivers:
+            close = getattr(d, "close", None)
+            if close is not None:
+                close()
     return 0
