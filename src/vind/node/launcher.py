@@ -114,9 +114,7 @@ class Launcher:
             if (self.host is None or spec.host == self.host)
             and (
                 spec.filters
-                or any(
-                    self.config.sensor(s).params.driver.kind != "external" for s in spec.sensors
-                )
+                or any(self.config.sensor(s).params.driver.kind != "external" for s in spec.sensors)
             )
         ]
         if not self.node_names:

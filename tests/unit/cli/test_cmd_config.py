@@ -19,7 +19,7 @@ topology:
     ekf: {}
 parameters:
   sensors:
-    odom: {rate_hz: 50, driver: {kind: sim_odometry}, noise: {std: [0.1, 0.1, 0.05]}}
+    odom: {rate_hz: 50, driver: {kind: sim}, noise: {std: [0.1, 0.1, 0.05]}}
   filters:
     ekf: {motion_model: cv2d, type: kf, process_noise: {scalar_identity: 0.01}}
 """
@@ -166,3 +166,83 @@ def test_command_module_is_light_at_import() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# --- can it run here: drivers and devices -------------------------------------------------------
+
+DEVICES = """\
+topology:
+  sensors:
+    gps: {message: Pose2D, producer: gnss, consumers: {ekf: measurement}}
+    imu: {message: imu, consumers: {ekf: input}}
+  filters:
+    ekf: {}
+parameters:
+  sensors:
+    gps:
+      rate_hz: 5
+      driver: {kind: nmea, options: {device: %(gps)s}}
+      noise: {std: [2.0, 2.0]}
+      producer_options: {datum: [47.0, 8.0, 400.0]}
+    imu:
+      rate_hz: 100
+      driver: {kind: %(imu_kind)s, options: {device: %(imu)s}}
+      imu: {gyro_noise_density: 1.7e-4, accel_noise_density: 5.9e-4}
+  filters:
+    ekf: {motion_model: planar_imu, process_noise: {scalar_identity: 0.01}}
+"""
+
+
+def test_check_rejects_an_unknown_driver_kind(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = DEVICES % {"gps": "/dev/null", "imu_kind": "xsens_serial", "imu": "/dev/null"}
+    path = _write(tmp_path, "robot.yaml", text)
+    for offline in ([], ["--offline"]):  # a kind that does not exist is never fine
+        assert main(["config", "check", *offline, str(path)]) == 1
+        captured = capsys.readouterr()
+        assert captured.out == ""
+        assert captured.err.startswith(
+            f"vind: error: {path}:16:22: parameters.sensors.imu.driver.kind: no driver "
+            "'xsens_serial' on this machine; registered kinds: external, mavlink, nmea, "
+            "process, replay, sim"
+        )
+
+
+def test_check_rejects_missing_devices_unless_offline(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gone = tmp_path / "ttyUSB0"
+    text = DEVICES % {"gps": str(gone), "imu_kind": "mavlink", "imu": "udp://0.0.0.0:14550"}
+    path = _write(tmp_path, "robot.yaml", text)
+    assert main(["config", "check", str(path)]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == (
+        f"vind: error: {path}:11:46: parameters.sensors.gps.driver.options.device: no device "
+        f"{gone} on this machine (unplugged? --offline skips this check)\n"
+    )
+    assert main(["config", "check", "--offline", str(path)]) == 0
+    assert capsys.readouterr().out == f"{path}: ok (2 sensors, 1 filter)\n"
+    gone.write_text("")  # now there is something at the path: the check passes
+    assert main(["config", "check", str(path)]) == 0
+
+
+def test_check_rejects_options_a_driver_does_not_take(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = DEVICES % {"gps": "/dev/null", "imu_kind": "mavlink", "imu": "/dev/null, bod: 9600"}
+    path = _write(tmp_path, "robot.yaml", text)
+    assert main(["config", "check", "--offline", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}:16:31: parameters.sensors.imu.driver.options: driver 'mavlink' takes no " in err
+    assert "option 'bod'; its options: baud, board_frame," in err
+
+
+def test_the_lab_deployment_uses_drivers_that_exist(capsys: pytest.CaptureFixture[str]) -> None:
+    lab = EXAMPLES / "deployment_lab.yaml"
+    assert main(["config", "check", "--offline", str(lab)]) == 0
+    assert capsys.readouterr().out == f"{lab}: ok (4 sensors, 2 filters)\n"
+    # on this machine the robot's devices are not plugged in
+    assert main(["config", "check", str(lab)]) == 1
+    err = capsys.readouterr().err
+    assert "parameters.sensors.xsens.driver.options.device: no device /dev/ttyACM0" in err

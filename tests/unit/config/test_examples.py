@@ -43,19 +43,22 @@ def test_deployment_extends_the_base() -> None:
     assert config.extends == ("robot_base.yaml",)
     assert config.system.name == "pioneer-lab"
     assert config.system.description.startswith("Pioneer 3-DX")  # from the base
-    assert [s.name for s in config.sensors_on_host("robot")] == ["xsens", "wheels", "uwb"]
+    assert [s.name for s in config.sensors_on_host("robot")] == ["xsens", "wheels", "uwb", "gnss"]
     assert [f.name for f in config.filters_on_host("lab-pc")] == ["ekf_imu", "ukf_odom"]
     assert config.host_address("lab-pc") == "192.168.1.10"
     assert config.security.enabled
     uwb = config.sensor("uwb")
-    assert uwb.params.driver.kind == "uwb_serial"
-    assert dict(uwb.params.driver.options) == {"seed": 3, "port": "/dev/ttyACM0"}  # merged
+    assert uwb.params.driver.kind == "process"  # !replace: the simulator's options are gone
+    assert dict(uwb.params.driver.options) == {"command": ("uwb-bridge", "--port", "/dev/ttyUSB1")}
     np.testing.assert_allclose(np.sqrt(np.diag(uwb.covariance())), [0.15, 0.15])
     assert uwb.params.mahalanobis_threshold == 9.21  # kept from the base
-    xsens = config.sensor("xsens").params.driver  # !replace: no options of the base
-    assert (xsens.kind, dict(xsens.options)) == (
-        "xsens_serial", {"port": "/dev/ttyUSB0", "baud": 921600},
+    xsens = config.sensor("xsens")
+    assert (xsens.params.driver.kind, dict(xsens.params.driver.options)) == (
+        "mavlink", {"device": "/dev/ttyACM0", "baud": 115200},
     )  # fmt: skip
+    # the IMU and the GNSS receiver of one board share its serial port, so one node reads it
+    assert xsens.node == config.sensor("gnss").node == "autopilot"
+    assert config.sensor("wheels").params.driver.kind == "external"
 
 
 def test_robot_localization_style_3d() -> None:

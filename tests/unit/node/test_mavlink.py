@@ -12,7 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from tests.support.devices import Pty
 from vind.config import VindConfig, load_config_text
+from vind.errors import ConfigError
 from vind.geometry import euler_zyx_from_quat
 from vind.msg import MessageKind
 from vind.node import mavlink as mavlink_module
@@ -20,8 +22,6 @@ from vind.node.drivers import make_driver
 from vind.node.mavlink import MavlinkDriver
 from vind.node.node import InprocSystem
 from vind.observers import EnuDatum, enu_from_geodetic
-
-from tests.support.devices import Pty
 
 mavlink = pytest.importorskip("pymavlink.dialects.v20.common", reason="pymavlink (vind[devices])")
 
@@ -103,7 +103,8 @@ class Rig:
         self.system = system
         node = system.node("board")
         self.drivers = [
-            make_driver(node, cfg, cfg.sensor(n), node.clock.now_ns()) for n in ("imu", "att", "gps")
+            make_driver(node, cfg, cfg.sensor(n), node.clock.now_ns())
+            for n in ("imu", "att", "gps")
         ]
         self.node = node
         self.got: dict[str, list[Any]] = {t: [] for t in TOPICS}
@@ -228,7 +229,9 @@ def test_udp_stream_on_loopback() -> None:
         rig = Rig(system, _cfg(f"udp://127.0.0.1:{port}"))
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             for i in range(20):
-                tx.sendto(board.highres((0.0, 0.0, -9.8), (0.0, 0.0, 0.01 * i)), ("127.0.0.1", port))
+                tx.sendto(
+                    board.highres((0.0, 0.0, -9.8), (0.0, 0.0, 0.01 * i)), ("127.0.0.1", port)
+                )
                 tx.sendto(board.attitude(0.0, 0.0, 0.01 * i), ("127.0.0.1", port))
             rig.pump_until(lambda: len(rig.got["imu/gyro"]) == 20 and len(rig.got["att"]) == 20)
     yaw_rates = [m.values[5] for m in rig.got["imu/gyro"]]
@@ -249,9 +252,12 @@ def test_frames_from_another_system_id_are_ignored(tmp_path: Path) -> None:
 
 def test_a_sensor_the_driver_cannot_publish_is_a_config_error() -> None:
     text = CONFIG.replace("att: {message: Pose3D, node: board}", "att: {message: Twist2D}")
-    text = text.replace("mask: [roll, pitch, yaw]\n      noise: {std: [0.02, 0.02, 0.05]}", "noise: {std: [0.1, 0.1, 0.1]}")
+    text = text.replace(
+        "mask: [roll, pitch, yaw]\n      noise: {std: [0.02, 0.02, 0.05]}",
+        "noise: {std: [0.1, 0.1, 0.1]}",
+    )
     cfg = load_config_text(text % {"device": "/dev/null", "extra": ""}, "m.yaml")
     with InprocSystem(status_period_s=0) as system:
         node = system.node("board")
-        with pytest.raises(Exception, match="mavlink driver publishes imu"):
+        with pytest.raises(ConfigError, match="mavlink driver publishes imu"):
             MavlinkDriver(node, cfg.sensor("att"), cfg.sensor("att").params.driver.options)
