@@ -17,13 +17,12 @@ from typing import Any
 
 import pytest
 
+from tests.support.devices import Pty
 from vind.msg import Estimate, FilterDiagnostics
 from vind.node.launcher import Launcher, child_environment
 from vind.node.node import Node, NodeOptions
 from vind.observers import EnuDatum, enu_from_geodetic
 from vind.transport.options import DirectoryOptions
-
-from tests.support.devices import Pty
 
 pynmea2 = pytest.importorskip("pynmea2", reason="pynmea2 (vind[devices])")
 mavlink = pytest.importorskip("pymavlink.dialects.v20.common", reason="pymavlink (vind[devices])")
