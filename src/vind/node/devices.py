@@ -517,24 +517,36 @@ class GnssFixes:
     """Turns GNSS fixes into local ENU positions (``Pose2D`` or ``Pose3D``) for a sensor with
     ``producer: gnss``.
 
-    The datum is ``producer_options.datum`` when configured, else the first valid fix (logged,
-    so a run can be repeated with the same origin).
+    Args:
+        kind: Pose2D (east, north) or Pose3D (east, north, up).
+        name: the sensor, for the log.
+        datum: [latitude deg, longitude deg, height m] of the local frame's origin, or ``None``:
+            the first valid fix (logged, so that a run can be repeated with the same origin).
     """
 
-    def __init__(self, sensor: Sensor, datum: Sequence[float] | None = None) -> None:
-        self.sensor = sensor
-        options = sensor.params.producer_options
-        configured = datum if datum is not None else (options.datum if options else None)
+    def __init__(self, kind: MessageKind, name: str, datum: Sequence[float] | None) -> None:
+        if kind not in (MessageKind.POSE2D, MessageKind.POSE3D):
+            raise ConfigError(
+                f"sensors.{name}: a GNSS driver publishes Pose2D or Pose3D positions, the "
+                f"sensor is configured as {kind.value}"
+            )
+        self.kind = kind
+        self.name = name
         self.datum: EnuDatum | None = (
-            EnuDatum(*(float(v) for v in configured)) if configured is not None else None
+            EnuDatum(*(float(v) for v in datum)) if datum is not None else None
         )
-        kinds = [kind_from_name(s.message) for s in sensor.streams]
-        if not kinds or kinds[0] not in (MessageKind.POSE2D, MessageKind.POSE3D):
+
+    @classmethod
+    def for_sensor(cls, sensor: Sensor) -> GnssFixes:
+        """The producer of a configured sensor: its message kind, ``producer_options.datum``."""
+        options = sensor.params.producer_options
+        if sensor.message not in ("Pose2D", "Pose3D"):
             raise ConfigError(
                 f"sensors.{sensor.name}: a GNSS driver publishes Pose2D or Pose3D positions, "
                 f"the sensor is configured as {sensor.message}"
             )
-        self.kind = kinds[0]
+        kind = kind_from_name(sensor.message)
+        return cls(kind, sensor.name, options.datum if options is not None else None)
 
     def position(
         self,
@@ -559,7 +571,7 @@ class GnssFixes:
                 log.warning(
                     "%s: GNSS datum taken from the first fix: [%.8f, %.8f, %.3f] (configure "
                     "producer_options.datum to keep it across runs)",
-                    self.sensor.name, lat_deg, lon_deg, alt_m,
+                    self.name, lat_deg, lon_deg, alt_m,
                 )  # fmt: skip
             enu = enu_from_geodetic(lat_deg, lon_deg, alt_m, self.datum)
             cov = covariance_enu_from_local_enu(cov_enu_m2, lat_deg, lon_deg, self.datum)

@@ -159,7 +159,7 @@ class MavlinkDriver:
         self._gnss: GnssFixes | None = None
         self._handlers: dict[str, Callable[[Any, int], None]] = {}
         if sensor.producer == "gnss":
-            self._gnss = GnssFixes(sensor)
+            self._gnss = GnssFixes.for_sensor(sensor)
             which = str(options.get("gnss_message", "GPS_RAW_INT"))
             if which not in GNSS_MESSAGES:
                 raise ConfigError(

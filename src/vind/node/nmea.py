@@ -261,7 +261,7 @@ class NmeaDriver:
             gst_wait_s=option(options, "gst_wait_s", 0.5, name, float),
             require_checksum=option(options, "require_checksum", True, name, bool),
         )
-        self.gnss = GnssFixes(sensor)
+        self.gnss = GnssFixes.for_sensor(sensor)
         self.out = StreamPublisher(node, sensor)
         self._replay: list[Fix] | None = None
         self._i = 0

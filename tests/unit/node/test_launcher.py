@@ -85,3 +85,21 @@ def test_kinds_found_on_the_node_path_pass(tmp_path: Path, monkeypatch: pytest.M
             Launcher(cfg)
         monkeypatch.setenv("PYTHONPATH", str(site))  # where the node processes will find it
         assert Launcher(cfg).node_names == ["pose"]
+
+
+def test_external_sensors_get_no_process(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.yaml"
+    text = (CONFIG % "external").replace(
+        "    pose: {message: Pose2D}",
+        "    pose: {message: Pose2D, consumers: {ekf: measurement}}\n"
+        "    other: {message: Pose2D, node: ekf_node, consumers: {ekf: measurement}}\n"
+        "  filters:\n    ekf: {node: ekf_node}",
+    )
+    text += (
+        "    other: {rate_hz: 10, driver: {kind: external}, noise: {std: [0.1, 0.1, 0.1]}}\n"
+        "  filters:\n"
+        "    ekf: {motion_model: cv2d, process_noise: {scalar_identity: 0.01}}\n"
+    )
+    cfg.write_text(text)
+    # pose is published by a program of the user's; ekf_node runs a filter, so it is started
+    assert Launcher(cfg).node_names == ["ekf_node"]
