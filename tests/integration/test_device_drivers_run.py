@@ -18,9 +18,10 @@ from typing import Any
 import pytest
 
 from tests.support.devices import Pty
-from vind.msg import Estimate, FilterDiagnostics
+from vind.msg import Estimate, FilterDiagnostics, NodeStatus
 from vind.node.launcher import Launcher, child_environment
 from vind.node.node import Node, NodeOptions
+from vind.node.status import HEALTH_DEGRADED
 from vind.observers import EnuDatum, enu_from_geodetic
 from vind.transport.options import DirectoryOptions
 
@@ -69,6 +70,7 @@ class System:
         self.launcher = Launcher(config, log_dir=log_dir)
         self.estimates: list[Any] = []
         self.diagnostics: list[Any] = []
+        self.statuses: list[Any] = []
         self.monitor: Node | None = None
 
     def start(self) -> None:
@@ -82,6 +84,7 @@ class System:
         )
         self.monitor.subscribe("ekf", self.estimates.append, Estimate)
         self.monitor.subscribe("ekf/diagnostics", self.diagnostics.append, FilterDiagnostics)
+        self.monitor.subscribe("/vind/status", self.statuses.append, NodeStatus)
         self.monitor.start()
 
     def wait(self, predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -199,6 +202,15 @@ def test_unplugged_receiver_goes_missing_and_is_fused_again(
         s.wait(lambda: s.fused() > 10 and not s.missing(), 240, "GNSS fixes fused")
         receiver.unplug()
         s.wait(lambda: "gps" in s.missing(), 20, "the unplugged receiver reported missing")
+        # the driver's node says so too: DEGRADED, with the reason
+        s.wait(
+            lambda: any(
+                st.node == "gps" and st.health == HEALTH_DEGRADED and "device" in st.last_error
+                for st in s.statuses[-10:]
+            ),
+            20,
+            "the gps node DEGRADED with the device's error",
+        )
         fused = s.fused()
         time.sleep(0.5)
         assert s.fused() == fused  # nothing fused while it is away

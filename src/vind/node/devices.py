@@ -31,7 +31,7 @@ import os
 import socket
 import stat
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -352,15 +352,29 @@ class Reconnecting:
     """Keeps a :class:`Link` open: opens it when due, reports a missing or lost device once per
     outage and retries every ``reconnect_s``.
 
+    Args:
+        link: the device.
+        name: how the log names it.
+        reconnect_s: delay between attempts to open it.
+        on_error: called with the reason at every failed attempt and loss (a node's
+            ``set_error``: its status says DEGRADED, with the reason, while the device is away).
+
     Attributes:
         connected: the link is open now.
         outages: how many times the device went away (or was missing at start).
     """
 
-    def __init__(self, link: Link, name: str, reconnect_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        link: Link,
+        name: str,
+        reconnect_s: float = 1.0,
+        on_error: Callable[[str], None] | None = None,
+    ) -> None:
         self.link = link
         self.name = name
         self.reconnect_s = reconnect_s
+        self.on_error = on_error
         self.connected = False
         self.outages = 0
         self._retry_at = 0.0
@@ -376,6 +390,8 @@ class Reconnecting:
                 self.link.open()
             except DeviceError as err:
                 self._retry_at = now + self.reconnect_s
+                if self.on_error is not None:
+                    self.on_error(f"{self.name}: device missing: {err}")
                 if not self._reported:
                     self._reported = True
                     self.outages += 1
@@ -398,6 +414,8 @@ class Reconnecting:
             self.outages += 1
             self._reported = True
             self._retry_at = time.monotonic() + self.reconnect_s
+            if self.on_error is not None:
+                self.on_error(f"{self.name}: device lost: {err}")
             log.warning(
                 "%s: device lost: %s (retrying every %.1f s)", self.name, err, self.reconnect_s
             )
@@ -411,18 +429,25 @@ class Reconnecting:
 class Faults:
     """Malformed data of one driver, counted per kind; each kind logged once with its reason.
 
+    Args:
+        name: how the log names the driver.
+        on_error: called with the first fault of each kind (a node's ``set_error``).
+
     Attributes:
         counts: kind -> how many.
     """
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, name: str, on_error: Callable[[str], None] | None = None) -> None:
         self.name = name
+        self.on_error = on_error
         self.counts: dict[str, int] = {}
 
     def __call__(self, kind: str, reason: str) -> None:
         n = self.counts.get(kind, 0) + 1
         self.counts[kind] = n
         if n == 1:
+            if self.on_error is not None:
+                self.on_error(f"{self.name}: malformed data ({kind}): {reason}")
             log.warning(
                 "%s: malformed data (%s): %s; dropped (further ones are counted, not logged)",
                 self.name, kind, reason,
@@ -591,6 +616,12 @@ class GnssFixes:
 def option(options: Mapping[str, Any], name: str, default: Any, sensor: str, kind: type) -> Any:
     """A driver option converted to ``kind``, or a ConfigError naming it."""
     value = options.get(name, default)
+    if kind is bool:  # bool("no") is True: only a YAML boolean is one
+        if not isinstance(value, bool):
+            raise ConfigError(
+                f"sensors.{sensor}.driver.options.{name}: expected true or false, got {value!r}"
+            )
+        return value
     try:
         return kind(value)
     except (TypeError, ValueError):

@@ -79,10 +79,18 @@ _Listener = Callable[[Any, int], None]
 class MavlinkConnection:
     """One device's MAVLink stream, shared by the drivers of one process that name it."""
 
-    def __init__(self, address: str, baud: int, reconnect_s: float, name: str) -> None:
+    def __init__(
+        self,
+        address: str,
+        baud: int,
+        reconnect_s: float,
+        name: str,
+        on_error: Callable[[str], None] | None = None,
+    ) -> None:
         mavlink = require("pymavlink.dialects.v20.common", "mavlink")
-        self.link = Reconnecting(open_link(address, baud=baud, driver="mavlink"), name, reconnect_s)
-        self.faults = Faults(name)
+        link = open_link(address, baud=baud, driver="mavlink")
+        self.link = Reconnecting(link, name, reconnect_s, on_error)
+        self.faults = Faults(name, on_error)
         self._parser = mavlink.MAVLink(None)
         # robust parsing: garbage and bad checksums come back as MAVLink_bad_data (counted)
         # instead of exceptions that would lose the rest of the buffer
@@ -120,10 +128,12 @@ class MavlinkConnection:
 _CONNECTIONS: dict[str, MavlinkConnection] = {}
 
 
-def _connection(address: str, baud: int, reconnect_s: float, name: str) -> MavlinkConnection:
+def _connection(
+    address: str, baud: int, reconnect_s: float, name: str, on_error: Callable[[str], None] | None
+) -> MavlinkConnection:
     conn = _CONNECTIONS.get(address)
     if conn is None:
-        conn = MavlinkConnection(address, baud, reconnect_s, name)
+        conn = MavlinkConnection(address, baud, reconnect_s, name, on_error)
         _CONNECTIONS[address] = conn
     return conn
 
@@ -179,7 +189,9 @@ class MavlinkDriver:
                 f"{sensor.message}"
             )
         self._imu_rank = len(IMU_MESSAGES)
-        self.conn = _connection(address, baud, reconnect_s, f"mavlink {address}")
+        self.conn = _connection(
+            address, baud, reconnect_s, f"mavlink {address}", getattr(node, "set_error", None)
+        )
         self.conn.listen(self._on_message)
 
     @property

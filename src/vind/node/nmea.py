@@ -254,7 +254,8 @@ class NmeaDriver:
                 f"tcp://HOST:PORT or a file, got {address!r}"
             )
         self.sensor = sensor
-        self.faults = Faults(f"nmea {address}")
+        on_error = getattr(node, "set_error", None)  # the node's status shows what is wrong
+        self.faults = Faults(f"nmea {address}", on_error)
         self.parser = NmeaParser(
             self.faults,
             uere_m=option(options, "uere_m", 4.0, name, float),
@@ -274,9 +275,8 @@ class NmeaDriver:
             self._replay = self._paced(path, start_ns, rate)
             self.link: Reconnecting | None = None
         else:
-            self.link = Reconnecting(link, f"nmea {address}", option(
-                options, "reconnect_s", 1.0, name, float
-            ))  # fmt: skip
+            reconnect_s = option(options, "reconnect_s", 1.0, name, float)
+            self.link = Reconnecting(link, f"nmea {address}", reconnect_s, on_error)
 
     def _paced(self, path: str, start_ns: int, rate: float) -> list[Fix]:
         data = Path(path).read_bytes()

@@ -86,7 +86,8 @@ class ProcessDriver:
             raise ConfigError(f"sensors.{name}.driver.options.env: expected a mapping, got {env!r}")
         self.env = {**os.environ, **{str(k): str(v) for k, v in env.items()}}
         self.out = StreamPublisher(node, sensor)
-        self.faults = Faults(f"process {name}")
+        self._on_error = getattr(node, "set_error", None)
+        self.faults = Faults(f"process {name}", self._on_error)
         self._streams: dict[str, MessageKind] = {}
         for s in sensor.streams:
             kind = kind_from_name(s.message)
@@ -153,6 +154,8 @@ class ProcessDriver:
             proc.stdout.close()
             self._proc = None
             self._start_at = time.monotonic() + self.restart_s
+            if self._on_error is not None:
+                self._on_error(f"{self.sensor.name}: the sensor program exited with code {code}")
             log.warning(
                 "%s: the sensor program %s exited with code %s; starting it again in %.1f s",
                 self.sensor.name, shlex.join(self.command), code, self.restart_s,

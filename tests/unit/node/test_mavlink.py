@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from vind.node import mavlink as mavlink_module
 from vind.node.drivers import make_driver
 from vind.node.mavlink import MavlinkDriver
 from vind.node.node import InprocSystem
+from vind.node.status import HEALTH_DEGRADED
 from vind.observers import EnuDatum, enu_from_geodetic
 
 mavlink = pytest.importorskip("pymavlink.dialects.v20.common", reason="pymavlink (vind[devices])")
@@ -261,3 +263,41 @@ def test_a_sensor_the_driver_cannot_publish_is_a_config_error() -> None:
         node = system.node("board")
         with pytest.raises(ConfigError, match="mavlink driver publishes imu"):
             MavlinkDriver(node, cfg.sensor("att"), cfg.sensor("att").params.driver.options)
+
+
+def test_global_position_int_with_the_configured_noise(tmp_path: Path) -> None:
+    dev = Pty(tmp_path / "tty")
+    board = Board()
+    with InprocSystem(status_period_s=0) as system:
+        rig = Rig(system, _cfg(str(dev.path), ", gnss_message: GLOBAL_POSITION_INT"))
+        m = board.mav.global_position_int_encode(1, 473987000, 85466000, 490000, 2000, 0, 0, 0, 0)
+        dev.write(bytes(m.pack(board.mav)) + board.gps(47.0, 8.0, 0.0))  # GPS_RAW_INT: unused
+        rig.pump_until(lambda: rig.got["gps"])
+        settle = time.monotonic() + 0.3  # the GPS_RAW_INT would have come by now
+        rig.pump_until(lambda: time.monotonic() > settle)
+    dev.close()
+    (gps,) = rig.got["gps"]
+    expected = enu_from_geodetic(47.3987, 8.5466, 490.0, EnuDatum(47.3977, 8.5456, 488.0))
+    np.testing.assert_allclose(gps.values[:3], expected, atol=1e-3)
+    # no accuracy in GLOBAL_POSITION_INT: the sensor's configured σ (2, 2, 4 m)
+    np.testing.assert_allclose(np.diag(gps.covariance)[:3], [4.0, 4.0, 16.0], atol=1e-6)
+
+
+def test_an_unplugged_board_is_reopened_and_the_node_degraded(tmp_path: Path) -> None:
+    dev = Pty(tmp_path / "ttyACM0")
+    board = Board()
+    with InprocSystem(status_period_s=0) as system:
+        rig = Rig(system, _cfg(str(dev.path), ", reconnect_s: 0.05"))
+        conn = rig.drivers[0].conn  # type: ignore[attr-defined]
+        dev.write(board.attitude(0.0, 0.0, 0.0))
+        rig.pump_until(lambda: len(rig.got["att"]) == 1)
+        dev.unplug()
+        rig.pump_until(lambda: not conn.link.connected)
+        assert "device lost" in rig.node.last_error
+        assert rig.node.health() == HEALTH_DEGRADED
+        dev.plug()
+        rig.pump_until(lambda: conn.link.connected)
+        dev.write(board.attitude(0.0, 0.0, 1.0))
+        rig.pump_until(lambda: len(rig.got["att"]) == 2)
+    dev.close()
+    assert conn.link.outages == 1
