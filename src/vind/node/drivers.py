@@ -641,8 +641,9 @@ def check_drivers(
     """What keeps the configuration's drivers from starting on this machine, as (key path,
     message) pairs: a kind that no process will find, an option the kind does not take or a
     required one missing, a ``module:callable`` that does not import, and unless ``offline``
-    a device (serial port, file) that is not there or not readable, or a sensor program that
-    is not found.
+    a device (serial port, file) of a device driver that is not there or not readable, or a
+    sensor program that is not found. (Recordings, keys and other files are the loader's
+    checks.)
 
     Built-in and registered kinds are checked here; entry points and ``module:callable``
     kinds are looked up on this process's ``sys.path`` (which ``vind run`` gives its node
@@ -667,8 +668,9 @@ def check_drivers(
         try:
             spec.check_options(name, d.options)
         except ConfigError as err:
-            msg = str(err).split(": ", 1)[1] if ": " in str(err) else str(err)
-            out.append(((*base, "options"), msg))
+            # "sensors.<name>.driver.options[.<option>]: message" → that key path, that message
+            where, _, msg = str(err).partition(": ")
+            out.append((("parameters", *where.split(".")), msg))
             continue
         if offline:
             continue
@@ -680,16 +682,6 @@ def check_drivers(
             problem = _program_problem(d.options.get("command"))
             if problem is not None:
                 out.append(((*base, "options", "command"), problem))
-        elif kind == "replay" and "file" in d.options:
-            from pathlib import Path
-
-            if not Path(str(d.options["file"])).exists():
-                out.append(
-                    (
-                        (*base, "options", "file"),
-                        f"no recording {d.options['file']} on this machine",
-                    )
-                )
     return out
 
 

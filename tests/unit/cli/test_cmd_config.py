@@ -246,3 +246,16 @@ def test_the_lab_deployment_uses_drivers_that_exist(capsys: pytest.CaptureFixtur
     assert main(["config", "check", str(lab)]) == 1
     err = capsys.readouterr().err
     assert "parameters.sensors.xsens.driver.options.device: no device /dev/ttyACM0" in err
+
+
+def test_check_names_a_missing_required_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = DEVICES % {"gps": "/dev/null", "imu_kind": "mavlink", "imu": "/dev/null"}
+    text = text.replace("{kind: nmea, options: {device: /dev/null}}", "{kind: nmea}")
+    path = _write(tmp_path, "robot.yaml", text)
+    assert main(["config", "check", "--offline", str(path)]) == 1
+    assert capsys.readouterr().err == (
+        f"vind: error: {path}:11:7: parameters.sensors.gps.driver.options.device: required by "
+        "driver 'nmea' (serial device path, tcp://HOST:PORT, or a file (replayed) / FIFO)\n"
+    )
