@@ -4,6 +4,7 @@ by UDP on loopback, published as Vind messages; garbage is counted, never a cras
 from __future__ import annotations
 
 import logging
+import os
 import socket
 import time
 from collections.abc import Iterator
@@ -301,3 +302,39 @@ def test_an_unplugged_board_is_reopened_and_the_node_degraded(tmp_path: Path) ->
         rig.pump_until(lambda: len(rig.got["att"]) == 2)
     dev.close()
     assert conn.link.outages == 1
+
+
+def test_frames_through_a_socat_null_modem(tmp_path: Path) -> None:
+    """socat's two linked ptys are a virtual null-modem cable: one end is the board's, the
+    driver reads the other, with termios settings socat (not the test) made."""
+    import shutil
+    import subprocess
+
+    socat = shutil.which("socat")
+    if socat is None:
+        pytest.skip("socat is not installed (make deps-system installs it)")
+    board_end, vind_end = tmp_path / "board", tmp_path / "ttyS9"
+    proc = subprocess.Popen(
+        [socat, f"pty,raw,echo=0,link={board_end}", f"pty,raw,echo=0,link={vind_end}"]
+    )
+    fd = -1
+    try:
+        deadline = time.monotonic() + 10
+        while not (board_end.exists() and vind_end.exists()):
+            assert time.monotonic() < deadline, "socat made no ptys"
+            time.sleep(0.02)
+        fd = os.open(board_end, os.O_RDWR | os.O_NOCTTY)
+        board = Board()
+        with InprocSystem(status_period_s=0) as system:
+            rig = Rig(system, _cfg(str(vind_end), ", baud: 921600"))
+            for i in range(50):
+                os.write(fd, board.highres((0.0, 0.0, -9.8), (0.0, 0.0, 0.001 * i)))
+            rig.pump_until(lambda: len(rig.got["imu/gyro"]) == 50)
+    finally:
+        if fd >= 0:
+            os.close(fd)
+        proc.terminate()
+        proc.wait(5)
+    np.testing.assert_allclose(
+        [m.values[5] for m in rig.got["imu/gyro"]], [-0.001 * i for i in range(50)], atol=1e-7
+    )
