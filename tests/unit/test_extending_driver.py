@@ -188,7 +188,7 @@ def test_registry_lists_the_entry_point_and_checks_options(
     parser = build_parser()
     commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     page = " ".join(commands.choices["run"].format_help().split())
-    assert "Driver kinds: counter: a counter published as 2-D positions (a toy); replay: " in page
+    assert "Driver kinds: counter: a counter published as 2-D positions (a toy); external: " in page
     cfg = load_config_text(files["counter.yaml"], "counter.yaml")
     bad = load_config_text(files["counter.yaml"].replace("step_m: 0.5", "stepm: 0.5"), "b.yaml")
     with pytest.raises(ConfigError, match=r"takes no option 'stepm'; its options: count, step_m"):
