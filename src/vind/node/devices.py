@@ -391,7 +391,7 @@ class Reconnecting:
             except DeviceError as err:
                 self._retry_at = now + self.reconnect_s
                 if self.on_error is not None:
-                    self.on_error(f"{self.name}: device missing: {err}")
+                    self.on_error(f"device missing: {err}")
                 if not self._reported:
                     self._reported = True
                     self.outages += 1
@@ -415,7 +415,7 @@ class Reconnecting:
             self._reported = True
             self._retry_at = time.monotonic() + self.reconnect_s
             if self.on_error is not None:
-                self.on_error(f"{self.name}: device lost: {err}")
+                self.on_error(f"device lost: {err}")
             log.warning(
                 "%s: device lost: %s (retrying every %.1f s)", self.name, err, self.reconnect_s
             )

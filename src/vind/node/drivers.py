@@ -62,6 +62,7 @@ __all__ = [
     "attach_drivers",
     "check_driver_kind",
     "check_drivers",
+    "check_known_options",
     "driver_spec",
     "driver_specs",
     "make_driver",
@@ -299,6 +300,18 @@ def check_driver_kind(kind: str, where: str, path: Sequence[str]) -> None:
         f"(or name a factory as module:callable, or install one in the entry point group "
         f"{ENTRY_POINT_GROUP})"
     )
+
+
+def check_known_options(sensor: Sensor) -> None:
+    """Check the options of a sensor whose kind is built in or registered in this process
+    (other kinds are checked by their node process, which imports them).
+
+    Raises:
+        ConfigError: an option the kind does not take, or a required one missing.
+    """
+    spec = _REGISTERED.get(sensor.params.driver.kind)
+    if spec is not None:
+        spec.check_options(sensor.name, sensor.params.driver.options)
 
 
 def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) -> Driver:

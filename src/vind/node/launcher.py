@@ -119,13 +119,15 @@ class Launcher:
         ]
         if not self.node_names:
             raise ConfigError(f"no node of the configuration runs on host {self.host!r}")
-        from vind.node.drivers import check_driver_kind
+        from vind.node.drivers import check_driver_kind, check_known_options
 
         path = child_environment()["PYTHONPATH"].split(os.pathsep)
         for name in self.node_names:
             for sensor in nodes[name].sensors:
                 kind = self.config.sensor(sensor).params.driver.kind
                 check_driver_kind(kind, f"sensors.{sensor}.driver.kind", path)
+                # a misspelt option is one clear error now, not a node restarting forever
+                check_known_options(self.config.sensor(sensor))
         self._server: Any = None
         self.start_ns = 0
         self._t0 = time.monotonic()

@@ -103,3 +103,14 @@ def test_external_sensors_get_no_process(tmp_path: Path) -> None:
     cfg.write_text(text)
     # pose is published by a program of the user's; ekf_node runs a filter, so it is started
     assert Launcher(cfg).node_names == ["ekf_node"]
+
+
+def test_an_option_a_built_in_kind_does_not_take_stops_vind_run_at_once(tmp_path: Path) -> None:
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(
+        CONFIG.replace(
+            "{kind: %s}", "{kind: nmea, options: {device: /dev/ttyUSB0, baudrate: 9600}}"
+        )
+    )
+    with pytest.raises(ConfigError, match="driver 'nmea' takes no option 'baudrate'; its options"):
+        Launcher(cfg)
