@@ -185,17 +185,22 @@ class UdpLink:
         self._sock = s
 
     def read(self) -> bytes:
+        return b"".join(self.read_datagrams())
+
+    def read_datagrams(self) -> list[bytes]:
+        """What arrived, one item per datagram (a sender puts whole frames in each: a parser
+        restarted at each one loses no frame to a truncated one before it)."""
         if self._sock is None:
             raise DeviceError(f"{self._address}: not open")
-        chunks: list[bytes] = []
+        out: list[bytes] = []
         while True:
             try:
-                chunks.append(self._sock.recv(_READ_SIZE))
+                out.append(self._sock.recv(_READ_SIZE))
             except BlockingIOError:
                 break
             except OSError as err:
                 raise DeviceError(f"{self._address}: {err}") from err
-        return b"".join(chunks)
+        return out
 
     def close(self) -> None:
         if self._sock is not None:
@@ -420,6 +425,20 @@ class Reconnecting:
                 "%s: device lost: %s (retrying every %.1f s)", self.name, err, self.reconnect_s
             )
             return b""
+
+    def read_datagrams(self) -> list[bytes] | None:
+        """A datagram link's datagrams (``[]`` while it is away); ``None`` for a byte stream."""
+        if not isinstance(self.link, UdpLink):
+            return None
+        if not self.connected:
+            data = self.read()  # opens it when due
+            if not self.connected:
+                return []
+            return [data] if data else []
+        try:
+            return self.link.read_datagrams()
+        except DeviceError:
+            return [self.read()]  # read() reports the loss and schedules the reopening
 
     def close(self) -> None:
         self.link.close()

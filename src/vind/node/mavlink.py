@@ -87,25 +87,42 @@ class MavlinkConnection:
         name: str,
         on_error: Callable[[str], None] | None = None,
     ) -> None:
-        mavlink = require("pymavlink.dialects.v20.common", "mavlink")
+        self._mavlink = require("pymavlink.dialects.v20.common", "mavlink")
         link = open_link(address, baud=baud, driver="mavlink")
         self.link = Reconnecting(link, name, reconnect_s, on_error)
         self.faults = Faults(name, on_error)
-        self._parser = mavlink.MAVLink(None)
-        # robust parsing: garbage and bad checksums come back as MAVLink_bad_data (counted)
-        # instead of exceptions that would lose the rest of the buffer
-        self._parser.robust_parsing = True
+        self._parser = self._new_parser()
         self._listeners: list[_Listener] = []
         self.received = 0
 
     def listen(self, listener: _Listener) -> None:
         self._listeners.append(listener)
 
+    def _new_parser(self) -> Any:
+        parser = self._mavlink.MAVLink(None)
+        # robust parsing: garbage and bad checksums come back as MAVLink_bad_data (counted)
+        # instead of exceptions that would lose the rest of the buffer
+        parser.robust_parsing = True
+        return parser
+
     def pump(self, now_ns: int) -> None:
         """Read what arrived and hand every decoded message to the listeners."""
-        data = self.link.read()
-        if not data:
+        datagrams = self.link.read_datagrams()
+        if datagrams is None:  # a byte stream: frames may span reads
+            data = self.link.read()
+            if data:
+                self._parse(data, now_ns)
             return
+        for d in datagrams:
+            # each datagram holds whole frames: a parser restarted at each loses no frame to
+            # a truncated or foreign datagram before it (~6 µs per datagram)
+            self._parser = self._new_parser()
+            self._parse(d, now_ns)
+            left = len(getattr(self._parser, "buf", b"")) - getattr(self._parser, "buf_index", 0)
+            if left > 0:
+                self.faults("truncated datagram", f"{left} bytes of an unfinished frame")
+
+    def _parse(self, data: bytes, now_ns: int) -> None:
         try:
             messages = self._parser.parse_buffer(data) or []
         except Exception as err:  # pymavlink raises its own MAVError and struct/index errors

@@ -235,10 +235,14 @@ def test_udp_stream_on_loopback() -> None:
                 tx.sendto(
                     board.highres((0.0, 0.0, -9.8), (0.0, 0.0, 0.01 * i)), ("127.0.0.1", port)
                 )
+                # the start of a MAVLink 1 frame that never ends: a stream parser would take
+                # the next datagram's bytes for its rest and lose that frame
+                tx.sendto(b"\xfe\x09\x00\x01", ("127.0.0.1", port))
                 tx.sendto(board.attitude(0.0, 0.0, 0.01 * i), ("127.0.0.1", port))
             rig.pump_until(lambda: len(rig.got["imu/gyro"]) == 20 and len(rig.got["att"]) == 20)
     yaw_rates = [m.values[5] for m in rig.got["imu/gyro"]]
     np.testing.assert_allclose(yaw_rates, [-0.01 * i for i in range(20)], atol=1e-7)
+    assert rig.drivers[0].faults.counts["truncated datagram"] == 20  # type: ignore[attr-defined]
 
 
 def test_frames_from_another_system_id_are_ignored(tmp_path: Path) -> None:
