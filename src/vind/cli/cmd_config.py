@@ -30,7 +30,9 @@ def register(subparsers: Any) -> None:
     check = actions.add_parser(
         "check",
         help="validate files; print every problem with file:line:col",
-        description="Validate configuration files (with their bases); print every problem.",
+        description="Validate configuration files (with their bases) and whether they can run "
+        "on this machine: driver kinds and options, and (without --offline) their devices and "
+        "programs; print every problem.",
     )
     check.add_argument("files", nargs="+", metavar="FILE", help="configuration file(s)")
     check.add_argument(
