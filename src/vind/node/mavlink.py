@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -167,6 +168,12 @@ class MavlinkDriver:
             raise ConfigError(
                 f"sensors.{name}.driver.options.device: expected a serial device path or "
                 f"udp://HOST:PORT, got {address!r}"
+            )
+        path = Path(address.removeprefix("file://"))
+        if path.is_file():  # a FIFO is a device; a file of frames has no pace to read them at
+            raise ConfigError(
+                f"sensors.{name}.driver.options.device: {address} is a file, not a device (a "
+                "MAVLink log has no pace for a live driver: record it and use the replay driver)"
             )
         baud = option(options, "baud", 57600, name, int)
         reconnect_s = option(options, "reconnect_s", 1.0, name, float)

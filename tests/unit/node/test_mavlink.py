@@ -342,3 +342,11 @@ def test_frames_through_a_socat_null_modem(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         [m.values[5] for m in rig.got["imu/gyro"]], [-0.001 * i for i in range(50)], atol=1e-7
     )
+
+
+def test_a_file_of_frames_is_not_a_device(tmp_path: Path) -> None:
+    log = tmp_path / "flight.tlog"
+    log.write_bytes(Board().attitude(0.0, 0.0, 0.0))
+    cfg = _cfg(str(log))
+    with InprocSystem(status_period_s=0) as system, pytest.raises(ConfigError, match="is a file"):
+        make_driver(system.node("board"), cfg, cfg.sensor("att"), 0)
