@@ -21,8 +21,8 @@ from vind.geometry import euler_zyx_from_quat
 from vind.msg import MessageKind
 from vind.node import mavlink as mavlink_module
 from vind.node.drivers import make_driver
-from vind.node.mavlink import MavlinkDriver
 from vind.node.inproc import InprocSystem
+from vind.node.mavlink import MavlinkDriver
 from vind.node.status import HEALTH_DEGRADED
 from vind.observers import EnuDatum, enu_from_geodetic
 

@@ -20,8 +20,8 @@ from vind.errors import ConfigError
 from vind.msg import MessageKind
 from vind.node.devices import Faults
 from vind.node.drivers import make_driver
-from vind.node.nmea import NmeaDriver, NmeaParser
 from vind.node.inproc import InprocSystem
+from vind.node.nmea import NmeaDriver, NmeaParser
 from vind.observers import EnuDatum, enu_from_geodetic
 
 pynmea2 = pytest.importorskip("pynmea2", reason="pynmea2 (vind[devices])")
