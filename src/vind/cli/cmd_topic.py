@@ -441,7 +441,7 @@ def _pub(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from vind.errors import ConfigError, ReceiveTimeout
+    from vind.errors import ConfigError, DirectoryError, ReceiveTimeout
     from vind.msg import KIND_SPECS, MessageKind, sensor_message
     from vind.node import Node, NodeOptions
     from vind.transport import DirectoryOptions, SecurityOptions
@@ -489,6 +489,16 @@ def _pub(args: argparse.Namespace) -> int:
     node = Node(args.name, NodeOptions(directory=directory, security=security, status_period_s=0))
     try:
         pub = node.publisher(args.topic, kind)
+        # a publisher nobody can find sends into the void: without the directory's answer
+        # there is no subscriber to reach, so say so instead of counting messages sent
+        try:
+            node.spin_until(lambda: node.registered, timeout_s=args.timeout_s)
+        except ReceiveTimeout:
+            raise DirectoryError(
+                f"directory {directory.endpoint}: no answer within {args.timeout_s:g} s; "
+                "nothing published (start one with `vind directory` or `vind run`, or give "
+                "--directory)"
+            ) from None
         if args.wait_s > 0:
             try:
                 node.spin_until(lambda: pub.subscriber_count() > 0, timeout_s=args.wait_s)

@@ -311,3 +311,19 @@ def test_pub_bad_input_is_one_line_and_exit_1(
         assert code == 1 and out == "", argv
         last = err.strip().splitlines()[-1]
         assert last.startswith("vind: error: ") and expected in last, (argv, last)
+
+
+def test_pub_without_a_directory_fails_and_says_nothing_was_published(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    argv = ["topic", "pub", "x", "Pose2D", "1", "2", "3", "-n", "3", "--wait-s", "0"]
+    code, out, err = run(
+        capsys, *argv, "--directory", f"tcp://127.0.0.1:{port}", "--timeout-s", "1"
+    )
+    assert code == 1 and "published" not in out
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("vind: error: directory tcp://127.0.0.1:")
+    assert "no answer within 1 s; nothing published" in last
