@@ -36,6 +36,7 @@ __all__ = [
     "MOTION_AUGMENTED_OFFSET",
     "MOTION_LAYOUTS",
     "MOTION_LINEAR_KERNEL_ID",
+    "OUT_OF_PLANE_COMPONENTS",
     "Manifold",
     "ManifoldBlock",
     "MessageKind",
@@ -223,6 +224,13 @@ _MS, _RADS = "m/s", "rad/s"
 _MS2, _RADS2 = "m/s²", "rad/s²"
 
 #: Every sensor message kind's layout.
+#: The 3D message components a planar (``two_d``) filter does not fuse: height, roll, pitch and
+#: their rates and accelerations, as robot_localization's ``two_d_mode`` drops them. Fused
+#: against states held at zero they would only add large innovations.
+OUT_OF_PLANE_COMPONENTS: Final = frozenset(
+    {"z", "roll", "pitch", "vz", "roll_rate", "pitch_rate", "az", "roll_accel", "pitch_accel"}
+)
+
 MESSAGE_LAYOUTS: Final[Mapping[MessageKind, MessageLayout]] = MappingProxyType(
     {
         MessageKind.POSE2D: _layout(

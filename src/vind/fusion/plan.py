@@ -38,6 +38,7 @@ from vind.filters import (
 from vind.fusion.core import FusionCore
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
+from vind.layouts import OUT_OF_PLANE_COMPONENTS
 from vind.models import (
     Augmented,
     MeasurementModel,
@@ -341,6 +342,14 @@ def _measurement_model(
         model_kind, rename = _DIFFERENTIAL[kind]
         used = {rename[c] for c in used}
         comps = MESSAGE_COMPONENTS[model_kind.value]
+    if getattr(mm, "two_d", False) and used & OUT_OF_PLANE_COMPONENTS:
+        kept = used - OUT_OF_PLANE_COMPONENTS
+        if not kept:
+            raise ConfigError(
+                f"sensors.{sensor.name}: two_d drops every component it measures "
+                f"({', '.join(c for c in comps if c in used)}): nothing is left to fuse"
+            )
+        used = kept
     mask = [c in used for c in comps]
     cls = measurement_class(model_kind)
     kwargs: dict[str, Any] = {
