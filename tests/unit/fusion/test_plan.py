@@ -22,6 +22,7 @@ def _fused(two_d: bool, text: str | None = None) -> dict[str, set[str]]:
     core = build_fusion(cfg, "jackal").core
     out = {}
     for s in core.measurements:
+        assert s.model.message is not None
         comps = MESSAGE_LAYOUTS[s.model.message].components
         out[s.name] = {c for i, c in enumerate(comps) if (s.model.mask >> i) & 1}
     return out
