@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -33,22 +34,36 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--duration-s", type=float, help="stop after this long")
     p.add_argument("--log-dir", type=Path, help="write each node's output to DIR/<node>.log")
-    p.add_argument("--quiet", "-q", action="store_true", help="no live view")
+    p.add_argument(
+        "--quiet", "-q", action="store_true", help="no live view (failures are still printed)"
+    )
+    p.add_argument(
+        "--give-up-after",
+        type=int,
+        default=5,
+        metavar="N",
+        help="end the run, exit code 1, when a node has failed at start N+1 times in a row "
+        "(default: %(default)s)",
+    )
     p.set_defaults(func=run)
 
 
 class _Monitor:
     """A node in the launcher that watches status, estimates and diagnostics for the view."""
 
-    def __init__(self, endpoint: str, filters: list[tuple[str, str]]) -> None:
+    def __init__(self, endpoint: str, filters: list[tuple[str, str]], security: Any = None) -> None:
         from vind.msg import Estimate, FilterDiagnostics, NodeStatus
         from vind.node.node import Node, NodeOptions
-        from vind.transport.options import DirectoryOptions
+        from vind.transport.options import DirectoryOptions, SecurityOptions
 
         self.status: dict[str, Any] = {}
         self.estimates: dict[str, Any] = {}
         self.diagnostics: dict[str, Any] = {}
-        opts = NodeOptions(directory=DirectoryOptions(endpoint=endpoint), status_period_s=0)
+        opts = NodeOptions(
+            directory=DirectoryOptions(endpoint=endpoint),
+            security=security or SecurityOptions(),
+            status_period_s=0,
+        )
         self.node = Node(f"vind-run-monitor-{time.time_ns() % 10**6}", opts)
         self.node.subscribe("/vind/status", self._on_status, NodeStatus)
         for name, topic in filters:
@@ -139,6 +154,12 @@ def run(args: argparse.Namespace) -> int:
         return 0
 
     def report(ev: Any) -> None:
+        if ev.what == "failed":
+            if live is not None:
+                live.console.print(f"vind run: {ev.node} failed: {ev.detail}")
+            else:
+                print(f"vind run: {ev.node} failed: {ev.detail}", file=sys.stderr, flush=True)
+            return
         if args.quiet:
             return
         if ev.what in ("exited", "restarting") and live is None:
@@ -146,16 +167,27 @@ def run(args: argparse.Namespace) -> int:
 
     live: Any = None
     launcher = Launcher(
-        args.config, host=args.host, directory=not args.join, on_event=report, log_dir=args.log_dir
+        args.config,
+        host=args.host,
+        directory=not args.join,
+        on_event=report,
+        log_dir=args.log_dir,
+        give_up_after=args.give_up_after,
     )
+    # checked before anything starts, so that an error leaves nothing running
+    monitor_security = None if args.quiet else _monitor_security(launcher.config)
     launcher.start()
     if args.quiet:
         launcher.run(args.duration_s)
-        return 0
+        return _verdict(launcher)
     from rich.live import Live
 
     filters = [(f.name, f.topic) for f in launcher.config.filters()]
-    monitor = _Monitor(launcher.directory_endpoint, filters)
+    try:
+        monitor = _Monitor(launcher.directory_endpoint, filters, monitor_security)
+    except BaseException:
+        launcher.stop()
+        raise
     try:
         with Live(_render(launcher, monitor), refresh_per_second=2, transient=False) as live_view:
             live = live_view
@@ -166,4 +198,34 @@ def run(args: argparse.Namespace) -> int:
             launcher.run(args.duration_s, tick=tick)
     finally:
         monitor.close()
-    return 0
+    return _verdict(launcher)
+
+
+def _monitor_security(config: Any) -> Any:
+    """The live view's node in secure mode: the tools' key pair, ``vind-tool``, of the keys
+    folder (its status and estimates are then read authenticated, like any node's)."""
+    from vind.errors import SecurityError
+    from vind.transport.options import SecurityOptions
+
+    sec = config.security
+    if not sec.enabled:
+        return None
+    keys = Path(sec.keys_dir)
+    if not (keys / "vind-tool.key_secret").is_file():
+        raise SecurityError(
+            f"security.enabled: the live view needs the tools' key pair in {keys} "
+            f"(create: vind keys generate vind-tool --dir {keys}), or run with --quiet"
+        )
+    return SecurityOptions(
+        enabled=True, keys_dir=keys, key_name="vind-tool", topic_publishers=dict(sec.allow)
+    )
+
+
+def _verdict(launcher: Any) -> int:
+    """Exit code of the run, with one line per failure on stderr (also under --quiet)."""
+    if not launcher.failures:
+        return 0
+    print(f"vind run: failed ({len(launcher.failures)}):", file=sys.stderr)
+    for line in launcher.failures:
+        print(f"  {line}", file=sys.stderr)
+    return 1

@@ -14,9 +14,11 @@ import argparse
 import contextlib
 import logging
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -26,7 +28,14 @@ from typing import Any
 from vind.config import VindConfig, load_config
 from vind.errors import ConfigError
 
-__all__ = ["Launcher", "NodeProcess", "SupervisorEvent", "child_environment", "main"]
+__all__ = [
+    "Launcher",
+    "NodeProcess",
+    "SupervisorEvent",
+    "child_environment",
+    "last_error",
+    "main",
+]
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +44,10 @@ log = logging.getLogger(__name__)
 BACKOFF_FIRST_S = 0.5
 BACKOFF_MAX_S = 8.0
 STABLE_AFTER_S = 10.0
+#: Restarts of a node that keeps failing before it has run STABLE_AFTER_S, before giving up.
+GIVE_UP_AFTER = 5
+#: How long the nodes have to register with the run's own directory [s].
+REGISTER_TIMEOUT_S = 60.0
 
 
 def child_environment(environ: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -59,7 +72,7 @@ class SupervisorEvent:
 
     t_s: float
     node: str
-    what: str  # "started", "exited", "restarting", "stopped"
+    what: str  # "started", "exited", "restarting", "failed", "stopped"
     detail: str = ""
 
 
@@ -74,6 +87,10 @@ class NodeProcess:
     restarts: int = 0
     backoff_s: float = BACKOFF_FIRST_S
     restart_at_s: float | None = None
+    failures: int = 0  # exits in a row, each before the node had run STABLE_AFTER_S
+    log_path: Path | None = None
+    #: why the supervisor gave up on the node (None while it is supervised)
+    failed: str | None = None
 
     @property
     def pid(self) -> int | None:
@@ -89,6 +106,12 @@ class Launcher:
         host: run only the nodes of this host (None: every node).
         directory: run a directory here (True), or join the configured one (False).
         on_event: called with every :class:`SupervisorEvent`.
+        log_dir: where each node's output goes, ``<node>.log`` (None: a private folder, removed
+            at :meth:`stop`; the supervisor reads a failing node's last error from it).
+        give_up_after: restarts of a node that keeps failing at start before the supervisor
+            gives up on it and the run ends (see :attr:`failures`).
+        register_timeout_s: with the run's own directory, the run ends as failed when no node
+            has registered by then.
     """
 
     config_path: Path
@@ -96,6 +119,8 @@ class Launcher:
     directory: bool = True
     on_event: Callable[[SupervisorEvent], None] | None = None
     log_dir: Path | None = None
+    give_up_after: int = GIVE_UP_AFTER
+    register_timeout_s: float = REGISTER_TIMEOUT_S
     events: list[SupervisorEvent] = field(default_factory=list)
     processes: dict[str, NodeProcess] = field(default_factory=dict)
 
@@ -128,9 +153,31 @@ class Launcher:
                 check_driver_kind(kind, f"sensors.{sensor}.driver.kind", path)
                 # a misspelt option is one clear error now, not a node restarting forever
                 check_known_options(self.config.sensor(sensor))
+        if self.give_up_after < 0:
+            raise ConfigError(f"give_up_after: expected ≥ 0 restarts, got {self.give_up_after}")
+        if self.config.security.enabled and self.directory:
+            self._check_keys()
         self._server: Any = None
         self.start_ns = 0
         self._t0 = time.monotonic()
+        self._private_logs: Path | None = None
+        #: why the run failed: one line per node given up on, or the registration timeout
+        self.failures: list[str] = []
+        self._registered_once = False
+
+    def _check_keys(self) -> None:
+        """Secure mode: the directory's key pair and every node's must be in the keys folder
+        before anything starts (a node without its key could only crash-loop)."""
+        from vind.errors import SecurityError
+
+        keys = Path(self.config.security.keys_dir)
+        names = ["directory", *self.node_names]
+        missing = [n for n in names if not (keys / f"{n}.key_secret").is_file()]
+        if missing:
+            cmds = "; ".join(f"vind keys generate {n} --dir {keys}" for n in missing)
+            raise SecurityError(
+                f"security.enabled: no key pair in {keys} for {', '.join(missing)} (create: {cmds})"
+            )
 
     def _event(self, node: str, what: str, detail: str = "") -> None:
         ev = SupervisorEvent(time.monotonic() - self._t0, node, what, detail)
@@ -155,7 +202,18 @@ class Launcher:
             from vind.transport.directory import DirectoryServer
 
             d = self.config.directory
-            self._server = DirectoryServer(d.endpoint, ttl_s=d.ttl_s)
+            security = None
+            if self.config.security.enabled:
+                from vind.transport.options import SecurityOptions
+
+                sec = self.config.security
+                security = SecurityOptions(
+                    enabled=True,
+                    keys_dir=Path(sec.keys_dir),
+                    key_name="directory",
+                    topic_publishers=dict(sec.allow),
+                )
+            self._server = DirectoryServer(d.endpoint, ttl_s=d.ttl_s, security=security)
             self._server.start()
             self._event("directory", "started", self._server.endpoint)
         self.start_ns = time.time_ns() + round(start_delay_s * 1e9)
@@ -176,15 +234,17 @@ class Launcher:
             self._spawn(np_)
 
     def _spawn(self, np_: NodeProcess) -> None:
-        out: Any = subprocess.DEVNULL
-        if self.log_dir is not None:
-            self.log_dir.mkdir(parents=True, exist_ok=True)
-            out = (self.log_dir / f"{np_.name}.log").open("ab")
-        np_.proc = subprocess.Popen(
-            np_.argv, stdout=out, stderr=subprocess.STDOUT, env=child_environment()
-        )
-        if out is not subprocess.DEVNULL:
-            out.close()
+        log_dir = self.log_dir
+        if log_dir is None:
+            if self._private_logs is None:
+                self._private_logs = Path(tempfile.mkdtemp(prefix="vind-run-logs-"))
+            log_dir = self._private_logs
+        log_dir.mkdir(parents=True, exist_ok=True)
+        np_.log_path = log_dir / f"{np_.name}.log"
+        with np_.log_path.open("ab") as out:
+            np_.proc = subprocess.Popen(
+                np_.argv, stdout=out, stderr=subprocess.STDOUT, env=child_environment()
+            )
         np_.started_s = time.monotonic()
         np_.restart_at_s = None
         self._event(np_.name, "started", f"pid {np_.proc.pid}")
@@ -205,11 +265,36 @@ class Launcher:
                 if now - np_.started_s > STABLE_AFTER_S:
                     np_.backoff_s = BACKOFF_FIRST_S
                 continue
+            if np_.failed is not None:
+                continue
             how = f"signal {signal.Signals(-code).name}" if code < 0 else f"exit code {code}"
             self._event(np_.name, "exited", how)
+            quick = now - np_.started_s < STABLE_AFTER_S
+            np_.failures = np_.failures + 1 if quick else 1
+            if quick and np_.failures > self.give_up_after:
+                np_.failed = (
+                    f"{np_.name}: failed at start {np_.failures} times in a row ({how}); "
+                    f"last error: {last_error(np_.log_path)}"
+                )
+                self.failures.append(np_.failed)
+                self._event(np_.name, "failed", np_.failed)
+                continue
             np_.restart_at_s = now + np_.backoff_s
             self._event(np_.name, "restarting", f"in {np_.backoff_s:.1f} s")
             np_.backoff_s = min(np_.backoff_s * 2.0, BACKOFF_MAX_S)
+        self._check_registered(now)
+
+    def _check_registered(self, now: float) -> None:
+        if self._server is None or self._registered_once or self.failures:
+            return
+        if self._server.registered_nodes():
+            self._registered_once = True
+        elif now - self._t0 > self.register_timeout_s:
+            self.failures.append(
+                f"no node registered with the directory at {self._server.endpoint} within "
+                f"{self.register_timeout_s:g} s"
+            )
+            self._event("directory", "failed", self.failures[-1])
 
     def stop(self, timeout_s: float = 3.0) -> None:
         """Stop every process (SIGTERM, then SIGKILL after ``timeout_s``) and the directory."""
@@ -232,6 +317,9 @@ class Launcher:
             self._server.stop()
             self._event("directory", "stopped")
             self._server = None
+        if self._private_logs is not None:
+            shutil.rmtree(self._private_logs, ignore_errors=True)
+            self._private_logs = None
 
     def run(
         self,
@@ -239,7 +327,8 @@ class Launcher:
         tick: Callable[[], None] | None = None,
         period_s: float = 0.2,
     ) -> None:
-        """Supervise until SIGINT/SIGTERM or ``duration_s``; ``tick`` runs every period."""
+        """Supervise until SIGINT/SIGTERM, ``duration_s`` or a failure (:attr:`failures`);
+        ``tick`` runs every period."""
         stop: list[int] = []
 
         def handler(signum: int, _frame: object) -> None:
@@ -248,7 +337,7 @@ class Launcher:
         previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
         end = None if duration_s is None else time.monotonic() + duration_s
         try:
-            while not stop and (end is None or time.monotonic() < end):
+            while not stop and not self.failures and (end is None or time.monotonic() < end):
                 self.poll()
                 if tick is not None:
                     tick()
@@ -257,6 +346,27 @@ class Launcher:
             for s, h in previous.items():
                 signal.signal(s, h)
             self.stop()
+
+
+def last_error(log_path: Path | None, max_chars: int = 300) -> str:
+    """The last error a node process wrote: its last ``vind: error:`` line, else the last line
+    of a traceback or log line naming an error, else its last line ("-" if it wrote nothing)."""
+    if log_path is None or not log_path.is_file():
+        return "-"
+    with log_path.open("rb") as f:
+        f.seek(max(0, log_path.stat().st_size - 16384))
+        lines = [ln.strip() for ln in f.read().decode("utf-8", "replace").splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines:
+        return "-"
+    for pick in (
+        lambda ln: ln.startswith("vind: error:"),
+        lambda ln: "Error" in ln or " ERROR " in ln or "error" in ln,
+    ):
+        found = [ln for ln in lines if pick(ln)]
+        if found:
+            return found[-1][:max_chars]
+    return lines[-1][:max_chars]
 
 
 def run_single_process(

@@ -435,6 +435,10 @@ class DirectoryServer:
         log.info("directory: %s unregistered", name)
         self._emit(events, DIRECTORY_EVENT_KIND_NODE_DOWN, rec, rec.published, "unregistered")
 
+    def registered_nodes(self) -> list[str]:
+        """Names of the nodes registered now (read from another thread: a snapshot)."""
+        return list(self._nodes)
+
     def _lookup(self, topics: list[str], with_schemas: bool, reply: DirectoryReply) -> None:
         publishers: dict[str, list[tuple[_Record, int]]] = {}
         subscribers: dict[str, list[str]] = {}
