@@ -15,7 +15,7 @@ from tests.integration.test_run_supervised import CONFIG, _free_port
 from vind.config import load_config
 from vind.msg import Estimate
 from vind.node import Node, NodeOptions
-from vind.node.launcher import Launcher
+from vind.node.launcher import Launcher, port_holder
 from vind.transport import generate_keys
 from vind.transport.options import DirectoryOptions, SecurityOptions
 
@@ -128,3 +128,66 @@ def test_secure_mode_through_vind_run_delivers_estimates_to_an_authenticated_nod
     assert proc.returncode == 0, err
     assert "failed" not in err
     assert got[-1].stamp_ns > got[0].stamp_ns
+
+
+@pytest.mark.integration
+@pytest.mark.xdist_group("vind-run")
+def test_a_held_directory_port_names_its_holder_and_the_way_out(tmp_path: Path) -> None:
+    port = _free_port()
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(CONFIG % {"port": port}, encoding="utf-8")
+    other = subprocess.Popen(
+        [sys.executable, "-m", "vind", "directory", "--endpoint", f"tcp://127.0.0.1:{port}"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while port_holder(port) is None:
+            assert time.monotonic() < deadline, "the other directory never listened"
+            time.sleep(0.1)
+        r = _vind("run", str(cfg), "--quiet", "--duration-s", "2", timeout_s=60)
+        assert r.returncode == 1
+        last = r.stderr.strip().splitlines()[-1]
+        assert f"tcp://127.0.0.1:{port} is in use (held by pid {other.pid} (" in last
+        assert "--directory tcp://HOST:PORT" in last and "--join" in last
+        # and the way out works: the same system on another port
+        free = _free_port()
+        r = _vind(
+            "run", str(cfg), "--quiet", "--duration-s", "3", "--directory",
+            f"tcp://127.0.0.1:{free}", timeout_s=90,
+        )  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    finally:
+        other.terminate()
+        other.wait(10)
+
+
+def test_with_host_only_the_directory_s_host_runs_it(capsys: pytest.CaptureFixture[str]) -> None:
+    from vind.cli.cmd_run import _runs_directory
+    from vind.config import load_config_text
+
+    text = """\
+version: 1
+system: {name: two-hosts}
+hosts: {robot: {address: 192.168.1.20}, base: {address: 192.168.1.10}}
+directory: {endpoint: "tcp://192.168.1.10:5550"}
+topology:
+  sensors:
+    gps: {message: Pose2D, host: robot, consumers: {ekf: measurement}}
+  filters:
+    ekf: {host: base}
+parameters:
+  sensors:
+    gps: {rate_hz: 1, driver: {kind: external}, noise: {diagonal: [1.0, 1.0, 1.0]}}
+  filters:
+    ekf: {motion_model: cv2d, process_noise: {diagonal: [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]}}
+"""
+    config = load_config_text(text, "two.yaml")
+    assert _runs_directory(config, None, False, None)
+    assert _runs_directory(config, "base", False, None)
+    assert not _runs_directory(config, "robot", False, None)
+    assert "joining the directory at tcp://192.168.1.10:5550" in capsys.readouterr().err
+    assert not _runs_directory(config, "base", True, None)
+    assert _runs_directory(config, "robot", False, "tcp://192.168.1.20:6000")

@@ -30,6 +30,11 @@ def register(sub: Any) -> None:
         "--join", action="store_true", help="join the configured directory instead of running one"
     )
     p.add_argument(
+        "--directory",
+        metavar="ENDPOINT",
+        help="the directory's endpoint, tcp://host:port, instead of the configuration's",
+    )
+    p.add_argument(
         "--single-process", action="store_true", help="every node in this process (inproc)"
     )
     p.add_argument("--duration-s", type=float, help="stop after this long")
@@ -166,10 +171,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"vind run: {ev.node} {ev.what} {ev.detail}", flush=True)
 
     live: Any = None
+    config = load_config(args.config)
     launcher = Launcher(
         args.config,
         host=args.host,
-        directory=not args.join,
+        directory=_runs_directory(config, args.host, args.join, args.directory),
+        directory_endpoint_override=args.directory,
         on_event=report,
         log_dir=args.log_dir,
         give_up_after=args.give_up_after,
@@ -199,6 +206,28 @@ def run(args: argparse.Namespace) -> int:
     finally:
         monitor.close()
     return _verdict(launcher)
+
+
+def _runs_directory(config: Any, host: str | None, join: bool, endpoint: str | None) -> bool:
+    """Whether this ``vind run`` runs the directory: unless ``--join``, the one that runs every
+    host's nodes does, and with ``--host`` the host whose address the directory's endpoint
+    names (the others join it; said on stderr)."""
+    if join:
+        return False
+    if host is None:
+        return True
+    where = (endpoint or config.directory.endpoint).removeprefix("tcp://").rpartition(":")[0]
+    local = {"*", "0.0.0.0", "127.0.0.1", "localhost", host}
+    if host in config.host_names:
+        local.add(config.host_address(host))
+    if where in local:
+        return True
+    print(
+        f"vind run: joining the directory at {endpoint or config.directory.endpoint} "
+        f"(it runs on the host of that address; this is {host})",
+        file=sys.stderr,
+    )
+    return False
 
 
 def _monitor_security(config: Any) -> Any:

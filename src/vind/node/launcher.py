@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from vind.config import VindConfig, load_config
-from vind.errors import ConfigError
+from vind.errors import ConfigError, TransportError
 
 __all__ = [
     "Launcher",
@@ -35,6 +35,7 @@ __all__ = [
     "child_environment",
     "last_error",
     "main",
+    "port_holder",
 ]
 
 log = logging.getLogger(__name__)
@@ -106,6 +107,7 @@ class Launcher:
         host: run only the nodes of this host (None: every node).
         directory: run a directory here (True), or join the configured one (False).
         on_event: called with every :class:`SupervisorEvent`.
+        directory_endpoint_override: the directory's endpoint, instead of the configuration's.
         log_dir: where each node's output goes, ``<node>.log`` (None: a private folder, removed
             at :meth:`stop`; the supervisor reads a failing node's last error from it).
         give_up_after: restarts of a node that keeps failing at start before the supervisor
@@ -117,6 +119,8 @@ class Launcher:
     config_path: Path
     host: str | None = None
     directory: bool = True
+    #: the directory's endpoint instead of the configuration's (``vind run --directory``)
+    directory_endpoint_override: str | None = None
     on_event: Callable[[SupervisorEvent], None] | None = None
     log_dir: Path | None = None
     give_up_after: int = GIVE_UP_AFTER
@@ -190,7 +194,7 @@ class Launcher:
     def directory_endpoint(self) -> str:
         if self._server is not None:
             return str(self._server.endpoint)
-        return self.config.directory.endpoint
+        return self.directory_endpoint_override or self.config.directory.endpoint
 
     def start(self, start_delay_s: float = 2.0) -> None:
         """Start the directory (if asked) and every node process.
@@ -213,8 +217,21 @@ class Launcher:
                     key_name="directory",
                     topic_publishers=dict(sec.allow),
                 )
-            self._server = DirectoryServer(d.endpoint, ttl_s=d.ttl_s, security=security)
-            self._server.start()
+            endpoint = self.directory_endpoint_override or d.endpoint
+            try:
+                self._server = DirectoryServer(endpoint, ttl_s=d.ttl_s, security=security)
+                self._server.start()
+            except TransportError as err:
+                if "Address already in use" not in str(err):
+                    raise
+                holder = port_holder(_port_of(endpoint))
+                by = f"held by {holder}" if holder else "held by another process"
+                raise TransportError(
+                    f"directory: {endpoint} is in use ({by}); another system on this host? "
+                    f"Give this one its own port with --directory tcp://HOST:PORT or "
+                    f"directory.endpoint in {self.config_path}, or join the running directory "
+                    "with --join"
+                ) from err
             self._event("directory", "started", self._server.endpoint)
         self.start_ns = time.time_ns() + round(start_delay_s * 1e9)
         for name in self.node_names:
@@ -346,6 +363,38 @@ class Launcher:
             for s, h in previous.items():
                 signal.signal(s, h)
             self.stop()
+
+
+def _port_of(endpoint: str) -> int | None:
+    head, _, port = endpoint.rpartition(":")
+    return int(port) if head.startswith("tcp://") and port.isdigit() else None
+
+
+def port_holder(port: int | None) -> str | None:
+    """Which process listens on TCP ``port`` ("pid N (command line)"), from ``/proc`` (Linux;
+    None where it cannot be told, e.g. another user's process or another system)."""
+    if port is None:
+        return None
+    inodes: set[str] = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with contextlib.suppress(OSError), Path(table).open(encoding="ascii") as f:
+            for line in f.readlines()[1:]:
+                fields = line.split()
+                # local address "HEX_IP:HEX_PORT", state 0A is LISTEN
+                if int(fields[1].rsplit(":", 1)[1], 16) == port and fields[3] == "0A":
+                    inodes.add(fields[9])
+    if not inodes:
+        return None
+    targets = {f"socket:[{i}]" for i in inodes}
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        with contextlib.suppress(OSError):
+            for fd in (proc / "fd").iterdir():
+                if str(fd.readlink()) in targets:
+                    cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+                    return f"pid {proc.name} ({cmd[:120]})"
+    return None
 
 
 def last_error(log_path: Path | None, max_chars: int = 300) -> str:
