@@ -72,3 +72,23 @@ def test_gps_configuration_tracks_the_fixes(shared_data: Path, tmp_path: Path) -
     ey = np.interp(fixes.stamps_ns, t, p[:, 1]) - enu[:, 1]
     rms = float(np.sqrt(np.mean(ex**2 + ey**2)))
     assert rms < 5.0  # measured 3.7 m horizontal RMS against 0.9 m-sigma SBAS fixes
+
+
+@pytest.mark.slow
+def test_gps_without_a_datum_takes_the_first_fix(shared_data: Path, tmp_path: Path) -> None:
+    bag = shared_data / "robot_localization" / "test1_husky_gps_imu_odom.bag"
+    text = (EXAMPLES / "bag1_gps_ekf.yaml").read_text(encoding="utf-8")
+    line = "      producer_options: {datum: [42.375812, -71.14739467, 7.3]}   # the first fix\n"
+    assert line in text
+    cfg = tmp_path / "no_datum.yaml"
+    text = text.replace(line, "").replace(
+        "extends: bag1_ekf.yaml", f"extends: {EXAMPLES / 'bag1_ekf.yaml'}"
+    )
+    cfg.write_text(text, encoding="utf-8")
+    assert cli.main(["config", "check", str(cfg)]) == 0
+    for name, path in (("given", EXAMPLES / "bag1_gps_ekf.yaml"), ("first", cfg)):
+        assert cli.main(["replay", str(path), str(bag), "-o", str(tmp_path / name), "-q"]) == 0
+    _, p_given, _ = read_tum(tmp_path / "given" / "husky.tum")
+    _, p_first, _ = read_tum(tmp_path / "first" / "husky.tum")
+    # the example's datum is the first fix written to 1e-8 degrees (about 1 mm)
+    assert np.abs(p_first - p_given).max() < 0.01

@@ -520,23 +520,15 @@ def _check_producer(
                     at_key=True,
                 )
             )
-    elif producer == "gnss":
-        if options is None or options.datum is None:
-            out.append(
-                Finding(
-                    (*base, "producer_options", "datum"),
-                    "missing required option for producer gnss (expected: [latitude, "
-                    "longitude, altitude])",
-                )
+    # gnss without a datum: the first valid fix is the local frame's origin
+    elif producer == "gnss" and options is not None and options.beacons is not None:
+        out.append(
+            Finding(
+                (*base, "producer_options", "beacons"),
+                "expected no beacons: they apply to producer trilateration, got producer gnss",
+                at_key=True,
             )
-        if options is not None and options.beacons is not None:
-            out.append(
-                Finding(
-                    (*base, "producer_options", "beacons"),
-                    "expected no beacons: they apply to producer trilateration, got producer gnss",
-                    at_key=True,
-                )
-            )
+        )
 
 
 def _check_range_beacons(base: KeyPath, params: SensorParams, out: list[Finding]) -> None:

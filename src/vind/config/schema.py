@@ -359,7 +359,8 @@ class ProducerOptions(ConfigModel):
     )
     datum: Annotated[Vector3, AfterValidator(_check_datum)] | None = Field(
         default=None,
-        description="gnss: origin of the local frame [latitude deg, longitude deg, altitude m].",
+        description="gnss: origin of the local frame [latitude deg, longitude deg, altitude m]; "
+        "absent: the first valid fix.",
     )
 
 

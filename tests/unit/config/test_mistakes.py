@@ -318,16 +318,6 @@ CASES: list[tuple[str, list[Change], str, str]] = [
         r"expected a Pose2D or Pose3D message for producer 'gnss', got message Twist2D",
     ),
     (
-        "gnss producer without datum",
-        [
-            (_ODOM_MESSAGE, "      message: Pose2D\n      producer: gnss\n"),
-            ("    odom:\n" + _ODOM_RATE, "    @@odom:\n" + _ODOM_RATE),
-        ],
-        "parameters.sensors.odom.producer_options.datum",
-        r"missing required option for producer gnss \(expected: \[latitude, longitude, "
-        r"altitude\]\)",
-    ),
-    (
         "trilateration with too few beacons",
         [
             (_ODOM_MESSAGE, "      message: Pose2D\n      producer: trilateration\n"),
