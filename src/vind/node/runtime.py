@@ -6,8 +6,8 @@
   the sensors the configuration names, routes each by role into a
   :class:`~vind.fusion.FusionCore` (the same core ``vind replay`` uses), publishes
   ``Estimate`` at the output rate (optionally predicted to now), per-sensor
-  ``FilterDiagnostics`` every second, and listens for set-pose (``<topic>/set_pose``, Pose3D)
-  and reset (``<topic>/reset``, a Header).
+  ``FilterDiagnostics`` every second, and listens for set-pose (``<topic>/set_pose``: Pose2D for
+  a planar model, Pose3D otherwise) and reset (``<topic>/reset``, a Header).
 * :func:`run_node_process` is what each process of ``vind run`` executes: the drivers
   (:mod:`vind.node.drivers`) and filter nodes the configuration places in one node.
 """
@@ -148,7 +148,10 @@ class FilterNode:
             node.subscribe(b.topic, self._make_callback(b.stream), b.kind)
         self._est_pub = node.publisher(self.plan.topic, Estimate)
         self._diag_pub = node.publisher(f"{self.plan.topic}/diagnostics", FilterDiagnostics)
-        node.subscribe(f"{self.plan.topic}/set_pose", self._on_set_pose, MessageKind.POSE3D)
+        names = set(self.core.motion_model.state_names)
+        #: what ``<topic>/set_pose`` takes: the filter's natural pose (planar: no height state)
+        self.set_pose_kind = MessageKind.POSE3D if names & {"z", "pz"} else MessageKind.POSE2D
+        node.subscribe(f"{self.plan.topic}/set_pose", self._on_set_pose, self.set_pose_kind)
         node.subscribe(f"{self.plan.topic}/reset", self._on_reset, Header)
         node.timer(1.0 / self.plan.output_rate_hz, self.publish_estimate)
         node.timer(1.0, self.publish_diagnostics)
@@ -212,34 +215,41 @@ class FilterNode:
         self._diag_pub.publish_raw(self.diagnostics())
 
     def _on_set_pose(self, msg: SensorMessage) -> None:
-        """Set the pose part of the state (position, orientation) from a Pose3D."""
+        """Set the pose part of the state from the filter's natural pose message (Pose2D: x, y,
+        yaw; Pose3D: position and orientation): each component the message's mask uses
+        replaces its state, with the message's variance and no correlation."""
         mm = self.core.motion_model
         x = self.core.belief.x.copy()
         P = self.core.belief.P.copy()
         names = mm.state_names
         cov = msg.covariance
         pos = ("x", "y", "z") if "x" in names else ("px", "py", "pz")
-        for i, n in enumerate(pos):
-            if n in names and msg.mask >> i & 1:
-                k = names.index(n)
-                x[k] = msg.values[i]
-                e = mm.error_names.index(n)
-                P[e, :] = 0.0
-                P[:, e] = 0.0
-                P[e, e] = max(cov[i, i], 1e-12)
-        if msg.mask & 0b111000 and np.all(np.isfinite(msg.values[3:])):
-            if "qw" in names:
-                k = names.index("qw")
-                x[k : k + 4] = msg.values[3:]
-            else:
-                yaw, pitch, roll = (float(v) for v in euler_zyx_from_quat(msg.values[3:]))
-                for i, (n, v) in enumerate((("roll", roll), ("pitch", pitch), ("yaw", yaw))):
-                    if n in names and msg.mask >> (3 + i) & 1:
-                        x[names.index(n)] = v
-                        e = mm.error_names.index(n)
-                        P[e, :] = 0.0
-                        P[:, e] = 0.0
-                        P[e, e] = max(cov[3 + i, 3 + i], 1e-12)
+        values: list[tuple[str, float, float]] = []  # (state, value, variance)
+        if msg.kind is MessageKind.POSE2D:
+            for i, n in enumerate((pos[0], pos[1], "yaw")):
+                if msg.mask >> i & 1:
+                    values.append((n, float(msg.values[i]), float(cov[i, i])))
+        else:
+            for i, n in enumerate(pos):
+                if msg.mask >> i & 1:
+                    values.append((n, float(msg.values[i]), float(cov[i, i])))
+            if msg.mask & 0b111000 and np.all(np.isfinite(msg.values[3:])):
+                if "qw" in names:
+                    k = names.index("qw")
+                    x[k : k + 4] = msg.values[3:]
+                else:
+                    yaw, pitch, roll = (float(v) for v in euler_zyx_from_quat(msg.values[3:]))
+                    for i, (n, v) in enumerate((("roll", roll), ("pitch", pitch), ("yaw", yaw))):
+                        if msg.mask >> (3 + i) & 1:
+                            values.append((n, v, float(cov[3 + i, 3 + i])))
+        for n, v, var in values:
+            if n not in names:
+                continue
+            x[names.index(n)] = v
+            e = mm.error_names.index(n)
+            P[e, :] = 0.0
+            P[:, e] = 0.0
+            P[e, e] = max(var, 1e-12)
         self.core.set_state(x, P)
         log.info("%s: pose set by %s", self.name, msg.source_id or "set_pose")
 

@@ -38,7 +38,7 @@ def test_filter_node_estimates_diagnostics_set_pose_reset() -> None:
         fn = FilterNode(node, cfg, "f")
         src = system.node("src")
         pub = src.publisher("pose", MessageKind.POSE2D)
-        set_pose = src.publisher("f/set_pose", MessageKind.POSE3D)
+        set_pose = src.publisher("f/set_pose", MessageKind.POSE2D)
         reset = src.publisher("f/reset", Header)
         got: list[object] = []
         diags: list[object] = []
@@ -54,11 +54,13 @@ def test_filter_node_estimates_diagnostics_set_pose_reset() -> None:
         system.spin_until(lambda: len(diags) > 0, timeout_s=3)
         d = diags[-1]
         assert [s.stream for s in d.sensors] == ["pose"]  # type: ignore[attr-defined]
-        # set-pose: position and yaw from a Pose3D
-        q = [np.cos(0.25), 0.0, 0.0, np.sin(0.25)]  # yaw 0.5 rad
-        set_pose.publish(sensor_message(MessageKind.POSE3D, now, [5, 6, 0, *q], np.eye(6) * 1e-6))
+        # set-pose: a planar filter's natural pose, Pose2D (x, y, yaw)
+        assert fn.set_pose_kind is MessageKind.POSE2D
+        set_pose.publish(sensor_message(MessageKind.POSE2D, now, [5, 6, 0.5], np.eye(3) * 1e-6))
         system.spin_until(lambda: abs(fn.core.belief.x[0] - 5.0) < 1e-9)
         assert abs(fn.core.belief.x[1] - 6.0) < 1e-9 and abs(fn.core.belief.x[2] - 0.5) < 1e-9
+        e = fn.core.motion_model.error_names.index("x")
+        assert fn.core.belief.P[e, e] == 1e-6
         reset.publish_raw(Header())
         system.spin_until(lambda: abs(fn.core.belief.x[0]) < 1e-12)
 
@@ -88,3 +90,25 @@ def test_a_range_sensor_is_fused_live() -> None:
                 )
             )
         system.spin_until(lambda: fn.core.stats["pose"].applied == 4, timeout_s=10)
+
+
+def test_a_3d_filter_takes_a_pose3d_on_set_pose() -> None:
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[3] / "examples" / "robot_localization" / "bag1_ekf.yaml"
+    cfg = load_config_text(path.read_text(encoding="utf-8"), str(path))
+    with InprocSystem(status_period_s=0) as system:
+        fn = FilterNode(system.node("husky"), cfg, "husky")
+        assert fn.set_pose_kind is MessageKind.POSE3D
+        src = system.node("src")
+        set_pose = src.publisher("husky/set_pose", MessageKind.POSE3D)
+        system.spin_until(lambda: set_pose.subscriber_count() > 0)
+        q = [np.cos(0.25), 0.0, 0.0, np.sin(0.25)]  # yaw 0.5 rad
+        cov = np.eye(6) * 1e-4
+        msg = sensor_message(MessageKind.POSE3D, 0, [5, 6, 7, *q], cov, mask=0b100111)
+        set_pose.publish(msg)
+        names = fn.core.motion_model.state_names
+        system.spin_until(lambda: abs(fn.core.belief.x[names.index("x")] - 5.0) < 1e-9)
+        x = fn.core.belief.x
+        assert abs(x[names.index("z")] - 7.0) < 1e-9
+        assert abs(x[names.index("yaw")] - 0.5) < 1e-9
