@@ -37,6 +37,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from importlib.machinery import PathFinder
+from pathlib import Path
 from typing import Any, Protocol
 
 from vind.config import Sensor, VindConfig
@@ -655,8 +656,8 @@ def check_drivers(
     message) pairs: a kind that no process will find, an option the kind does not take or a
     required one missing, a ``module:callable`` that does not import, and unless ``offline``
     a device (serial port, file) of a device driver that is not there or not readable, or a
-    sensor program that is not found. (Recordings, keys and other files are the loader's
-    checks.)
+    sensor program that is not found, or a replay driver's recording that is not there. (Keys
+    and other files are the loader's checks.)
 
     Built-in and registered kinds are checked here; entry points and ``module:callable``
     kinds are looked up on this process's ``sys.path`` (which ``vind run`` gives its node
@@ -695,6 +696,16 @@ def check_drivers(
             problem = _program_problem(d.options.get("command"))
             if problem is not None:
                 out.append(((*base, "options", "command"), problem))
+        elif kind == "replay" and "file" in d.options:
+            # the node process opens it as given, from the working directory vind run has
+            file = Path(str(d.options["file"]))
+            if not file.exists():
+                out.append(
+                    (
+                        (*base, "options", "file"),
+                        f"no recording {str(file)!r} on this machine (from {Path.cwd()})",
+                    )
+                )
     return out
 
 

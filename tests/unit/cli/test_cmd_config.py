@@ -259,3 +259,23 @@ def test_check_names_a_missing_required_option(
         f"vind: error: {path}:11:7: parameters.sensors.gps.driver.options.device: required by "
         "driver 'nmea' (serial device path, tcp://HOST:PORT, or a file (replayed) / FIFO)\n"
     )
+
+
+def test_check_rejects_a_missing_recording_of_a_replay_driver_unless_offline(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    gone = tmp_path / "run.bag"
+    text = DEVICES % {"gps": "/dev/null", "imu_kind": "replay", "imu": "/dev/null"}
+    text = text.replace(
+        "{kind: replay, options: {device: /dev/null}}",
+        f"{{kind: replay, options: {{file: {gone}}}}}",
+    )
+    path = _write(tmp_path, "robot.yaml", text)
+    assert f"file: {gone}" in path.read_text()
+    assert main(["config", "check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "driver.options.file: no recording" in err and str(gone) in err
+    assert main(["config", "check", "--offline", str(path)]) == 0
+    capsys.readouterr()
+    gone.write_bytes(b"")
+    assert main(["config", "check", str(path)]) == 0
