@@ -39,7 +39,12 @@ log = logging.getLogger(__name__)
 ENTRY_POINT_GROUP = "vind.readers"
 
 # the modules of the built-in readers, in probing order; each has READERS: tuple[ReaderSpec, ...]
-_BUILTIN_MODULES = ("vind.interop.rosbag", "vind.interop.asl", "vind.interop.ranges")
+_BUILTIN_MODULES = (
+    "vind.interop.rosbag",
+    "vind.interop.asl",
+    "vind.interop.ranges",
+    "vind.interop.mcap_file",
+)
 
 _REGISTERED: list[ReaderSpec] = []
 _LOADED: dict[str, list[ReaderSpec]] = {}
