@@ -181,6 +181,7 @@ class Recorder:
         self._stop = threading.Event()
         self.summary = RecordSummary(str(self.path))
         self.started_ns = 0
+        self._started = False
         for topic in options.topics:
             self._subscribe(topic)
 
@@ -274,6 +275,13 @@ class Recorder:
             n += 1
         return n
 
+    def start(self) -> None:
+        """Start receiving (the node's loop) now; :meth:`run` writes. Called by :meth:`run`
+        if not before."""
+        if not self._started:
+            self._started = True
+            self.node.start()
+
     def stop(self) -> None:
         """Ask :meth:`run` to finish (from another thread or a signal handler)."""
         self._stop.set()
@@ -285,7 +293,7 @@ class Recorder:
             on_progress: called with the summary so far about once a second.
         """
         opts = self.options
-        self.node.start()
+        self.start()
         start = time.monotonic()
         self.started_ns = time.time_ns()
         next_flush = start + opts.flush_s
