@@ -41,6 +41,7 @@ from vind import __version__
 from vind.errors import InteropError, MessageError
 from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import Recording
+from vind.msg import Header as _Header
 from vind.msg import MessageBatch, MessageKind, decode_rows, kind_from_name
 
 __all__ = [
@@ -102,6 +103,15 @@ def header_fields(payload: bytes) -> tuple[int, int] | None:
     as field 1 and ``seq`` as field 4; reading those two varints costs far less than parsing the
     message with its class, and works for types this build does not know.
     """
+    if len(payload) > 2 and payload[0] == 0x0A and payload[1] < 0x80:
+        # the common case, as every Vind encoder writes it: the header first, shorter than
+        # 128 bytes; the generated Header parses it in C
+        try:
+            head = _Header.FromString(payload[2 : 2 + payload[1]])
+        except Exception:  # DecodeError of whichever protobuf backend: try the long way
+            pass
+        else:
+            return int(head.stamp_ns), int(head.seq)
     try:
         at = 0
         while at < len(payload):

@@ -242,6 +242,8 @@ def test_header_fields_of_payloads() -> None:
     assert header_fields(b"") is None
     assert header_fields(b"\x0a\x80") is None  # a length that runs past the end
     assert header_fields(b"\x10\x05") is None  # field 2 only: no header
+    # a header that is not the first field is found the long way
+    assert header_fields(b"\x10\x05" + encode(_gyro(2), 9)) == (_gyro(2).stamp_ns, 9)
 
 
 def test_stream_names() -> None:
