@@ -9,7 +9,9 @@ FILE.mcap`` as its own process. The publisher waits until the recorder is connec
 three topics, sends for ``duration_s`` and reports what it sent per topic. Figures per load
 (the base system, 1 kHz IMU + 100 Hz pose = 2100 messages/s, and multiples of it):
 
-* messages/s recorded, and ``lost`` = sent − recorded (0 = recorded without loss);
+* messages/s offered (sent over the sending window) and recorded (over the span of the
+  recorder's receive times), and ``lost`` = sent − recorded (0 = recorded without loss; the
+  publisher's sockets linger until what is queued is delivered);
 * the recorder's CPU share over the sending window [% of one core], from its
   ``/proc/<pid>/stat`` user + system ticks;
 * the recorder's own account (dropped because it fell behind; sequence gaps it saw);
@@ -91,9 +93,14 @@ def _messages(n: int) -> list[tuple[str, Any]]:
 
 def _publish(ns: argparse.Namespace) -> int:
     from vind.node import Node, NodeOptions
-    from vind.transport import DirectoryOptions
+    from vind.transport import DirectoryOptions, TransportOptions
 
-    node = Node("bench-imu", NodeOptions(directory=DirectoryOptions(endpoint=ns.directory)))
+    # a long linger: closing waits until what is queued for a slow recorder is delivered, so
+    # the tail a recorder is behind by is not discarded and counted as lost
+    opts = NodeOptions(
+        directory=DirectoryOptions(endpoint=ns.directory), transport=TransportOptions(linger_s=60)
+    )
+    node = Node("bench-imu", opts)
     kinds = (MessageKind.TWIST3D, MessageKind.ACCEL3D, MessageKind.POSE3D)
     pubs = {t: node.publisher(t, k, hwm=100_000) for t, k in zip(TOPICS, kinds, strict=True)}
     node.spin_until(lambda: all(p.subscriber_count() > 0 for p in pubs.values()), timeout_s=30)
@@ -199,7 +206,8 @@ def _live(scale: float, duration_s: float, folder: Path) -> dict[str, float]:
     return {
         f"{key}_load_avg_1min": load,
         f"{key}_offered_msgs_per_s": total / report["elapsed_s"],
-        f"{key}_recorded_msgs_per_s": sum(recorded.values()) / report["elapsed_s"],
+        # over the span of its receive times: a recorder behind the publisher takes longer
+        f"{key}_recorded_msgs_per_s": sum(recorded.values()) / info.duration_s,
         f"{key}_lost_msgs": float(lost),
         f"{key}_recorder_dropped": float(sum((info.recorder.get("dropped") or {}).values())),
         f"{key}_recorder_seq_gaps_seen": float(sum((info.recorder.get("lost") or {}).values())),
