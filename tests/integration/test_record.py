@@ -268,6 +268,12 @@ def test_play_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[
         (["info", str(text)], "not an MCAP file"),
         (["record", "-o", str(tmp_path / "x.mcap"), *nowhere], "name the topics to record"),
         (["record", "pose", "-o", str(tmp_path / "x.txt"), *nowhere], "expected a .mcap file"),
+        # no directory there: one line, not a node waiting for ever
+        (
+            ["record", "pose", "-o", str(tmp_path / "x.mcap"), *nowhere, "--timeout-s", "0.4"],
+            "no answer within 0.4 s",
+        ),
+        (["play", str(path), *nowhere, "--timeout-s", "0.4"], "no answer within 0.4 s"),
     ):
         assert main_module.main(args) == 1, args
         err = capsys.readouterr().err

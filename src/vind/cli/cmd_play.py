@@ -53,14 +53,15 @@ def run(args: argparse.Namespace) -> int:
         wait_s=args.wait_s,
         name=args.name,
     )
-    player = Player(args.file, options, node_options(args))
+    player = Player(args.file, options)  # the file's problems first, then the directory's
+    node = node_options(args)
 
     def stop(_signum: int, _frame: object) -> None:
         player.stop()
 
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        summary = player.run()
+        summary = player.run(node_options=node)
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)

@@ -26,10 +26,10 @@ _KEYS_ENV = "VIND_KEYS_DIR"
 
 def node_options(args: argparse.Namespace) -> NodeOptions:
     """Node options from the common ``--directory``/``--keys-dir`` options (plain mode said on
-    stderr)."""
-    from vind.errors import ConfigError
+    stderr); ``DirectoryError`` if the directory does not answer."""
+    from vind.errors import ConfigError, DirectoryError
     from vind.node import NodeOptions
-    from vind.transport import DirectoryOptions, SecurityOptions
+    from vind.transport import DirectoryClient, DirectoryOptions, SecurityOptions
     from vind.transport.inspection import default_directory
 
     if not args.timeout_s > 0:
@@ -49,7 +49,24 @@ def node_options(args: argparse.Namespace) -> NodeOptions:
     directory = DirectoryOptions(
         endpoint=args.directory or default_directory(), request_timeout_s=args.timeout_s
     )
-    return NodeOptions(directory=directory, security=security, status_period_s=1.0)
+    options = NodeOptions(directory=directory, security=security, status_period_s=1.0)
+    # a directory that does not answer is one line now, not a node waiting for ever
+    probe = DirectoryOptions(
+        endpoint=directory.endpoint, request_timeout_s=args.timeout_s / 2, retries=1
+    )
+    try:
+        with DirectoryClient(
+            probe, security=security if security.enabled else None, name=args.key_name
+        ) as client:
+            client.ping()
+    except DirectoryError as err:
+        if "no reply to" in str(err):
+            raise DirectoryError(
+                f"directory {directory.endpoint}: no answer within {args.timeout_s:g} s; "
+                "is `vind directory` (or `vind run`) running there?"
+            ) from err
+        raise
+    return options
 
 
 def register(subparsers: Any) -> None:

@@ -76,6 +76,8 @@ class PlaySummary:
 class Player:
     """Republishes a recording (see the module). Use :meth:`run`.
 
+    The constructor reads and checks the file; :meth:`run` starts the node.
+
     Raises:
         InteropError: the file is not a readable recording, or has none of ``topics``.
     """
@@ -117,16 +119,26 @@ class Player:
             except MessageError as err:
                 raise InteropError(f"{self.path}: cannot play {t}: {err}") from err
         self.types = types
-        self.node = Node(options.name, node_options or NodeOptions())
+        self.node_options = node_options or NodeOptions()
         self._stop = threading.Event()
         self.summary = PlaySummary()
 
     def stop(self) -> None:
         self._stop.set()
 
-    def run(self, on_progress: Callable[[PlaySummary], None] | None = None) -> PlaySummary:
-        """Play until the end (every pass with ``loop``) or :meth:`stop`; close the node."""
+    def run(
+        self,
+        on_progress: Callable[[PlaySummary], None] | None = None,
+        *,
+        node_options: NodeOptions | None = None,
+    ) -> PlaySummary:
+        """Play until the end (every pass with ``loop``) or :meth:`stop`; close the node.
+
+        The node (``node_options``, default: those given to the constructor) starts here:
+        the file's problems are found before any connection is made.
+        """
         opts = self.options
+        self.node = Node(opts.name, node_options or self.node_options)
         try:
             pubs: dict[str, Publisher] = {
                 t: self.node.publisher(t, type_name) for t, type_name in sorted(self.types.items())

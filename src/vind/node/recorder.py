@@ -177,6 +177,7 @@ class Recorder:
         self._dropped: dict[str, int] = collections.defaultdict(int)
         self._schemas: dict[str, bytes] = {}
         self._directory_schemas: dict[str, bytes] = {}
+        self._missing: dict[str, float] = {}  # type name -> when to ask for its schema again
         self._channels: dict[tuple[str, str, str, int], int] = {}
         self._stop = threading.Event()
         self.summary = RecordSummary(str(self.path))
@@ -226,6 +227,8 @@ class Recorder:
 
     def _schema(self, type_name: str) -> bytes:
         schema = self._schemas.get(type_name)
+        if schema is None and self._missing.get(type_name, 0.0) > time.monotonic():
+            return b""  # asked the directory lately: not again for every message
         if schema is None:
             try:
                 schema = schema_of(message_class(type_name))
@@ -247,6 +250,8 @@ class Recorder:
                     schema = self._directory_schemas.get(type_name, b"")
             if schema:
                 self._schemas[type_name] = schema
+            else:
+                self._missing[type_name] = time.monotonic() + 5.0
         return schema
 
     def _write_queued(self, limit: int | None) -> int:
