@@ -352,26 +352,30 @@ def test_live_system_recorded_then_calibrated(
     port = _free_port()
     endpoint = f"tcp://127.0.0.1:{port}"
     config = tmp_path / "run.yaml"
-    sim_s = 25
-    config.write_text(RUN_CONFIG % {"port": port, "dur": sim_s}, encoding="utf-8")
+    # the simulated run is longer than the test records: each sensor process starts, simulates
+    # and then publishes from where the shared wall-clock start has got to, so on a loaded
+    # machine the first seconds are skipped; recording stops once every sensor has given 12 s
+    config.write_text(RUN_CONFIG % {"port": port, "dur": 150}, encoding="utf-8")
     out = tmp_path / "live.mcap"
-    run = Proc(
-        [
-            *("run", str(config), "--quiet", "--log-dir", str(tmp_path / "logs")),
-            *("--duration-s", str(sim_s + 8)),
-        ],
-        module="vind",
-    )
-    with run, _recorder(endpoint, out, "--all", "--timeout-s", "5") as rec:
-        # until vind run stops (its sensors have played the whole simulated run)
-        run.popen.wait(sim_s + 60)
+    need = {"imu/gyro": 200 * 12, "imu/accel": 200 * 12, "pose_a": 100 * 12, "pose_b": 100 * 12}
+    run = Proc(["run", str(config), "--quiet", "--log-dir", str(tmp_path / "logs")], module="vind")
+    with run, _recorder(endpoint, out, "--all", "--timeout-s", "10") as rec:
+        deadline = time.monotonic() + 130
+        counts: dict[str, int] = {}
+        while any(counts.get(t, 0) < n for t, n in need.items()):
+            assert time.monotonic() < deadline, f"recorded {counts}; vind run: {run.stderr[-5:]}"
+            assert run.popen.poll() is None, run.stderr[-5:]
+            assert rec.popen.poll() is None, rec.stderr[-5:]
+            time.sleep(2.0)
+            if out.exists():  # read while it is written: up to the last finished chunk
+                counts = {row[0]: row[2] for row in recording_info(out).topics()}
         rec.kill(signal.SIGTERM)
         assert rec.popen.wait(20) == 0, rec.stderr
+        run.stop(20.0)
     info = recording_info(out)
     topics = {t[0]: t for t in info.topics()}
-    assert set(topics) == {"imu/gyro", "imu/accel", "pose_a", "pose_b"}, topics
+    assert set(topics) == set(need), topics
     assert all(row[4] == 0 for row in topics.values())  # nothing lost
-    assert topics["imu/gyro"][2] > 200 * 8  # several seconds of each sensor
     calib = tmp_path / "calib.yaml"
     calib.write_text(CALIBRATION, encoding="utf-8")
     result = tmp_path / "out" / "result.yaml"
