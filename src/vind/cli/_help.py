@@ -35,3 +35,17 @@ class RegistryHelpFormatter(argparse.HelpFormatter):
         if DRIVER_KINDS in text:
             text = text.replace(DRIVER_KINDS, _driver_kinds())
         return super()._format_text(text)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        # format and driver names hold hyphens (vind-mcap, poses-csv): a line break inside one
+        # would print half a name, so lines break at spaces only
+        import textwrap
+
+        text = self._whitespace_matcher.sub(" ", text).strip()
+        return textwrap.fill(
+            text,
+            width,
+            initial_indent=indent,
+            subsequent_indent=indent,
+            break_on_hyphens=False,
+        )
