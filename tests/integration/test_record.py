@@ -2,7 +2,7 @@
 publishers and subscribers over tcp, the recorder as its own process stopped by SIGTERM and
 killed by SIGKILL; and the whole workflow: a simulated system under ``vind run`` recorded with
 ``vind record``, then ``vind calibrate`` on that file recovers the simulated extrinsics and
-delays."""
+delays; ``vind replay`` of a recording equals the replay of its messages to the bit."""
 
 from __future__ import annotations
 
@@ -394,3 +394,38 @@ def test_live_system_recorded_then_calibrated(
         assert d_tau < MAX_DELAY_ERR_S, (name, d_tau)
         assert d_t < MAX_TRANSLATION_ERR_M, (name, d_t)
         assert d_R < MAX_ROTATION_ERR_DEG, (name, d_R)
+
+
+@pytest.mark.slow
+def test_replay_of_a_recording_equals_the_replay_of_its_messages(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``vind replay`` reads the file through the reader registry: the filter's states are the
+    bits it computes from the same messages in memory."""
+    from vind.apps.demo import config_dir, to_recording
+    from vind.apps.replay import replay
+    from vind.config import load_config
+    from vind.sim.recording import simulate
+    from vind.sim.scenarios import pioneer_paper_scenario
+
+    sim = simulate(pioneer_paper_scenario(6.0), seed=2)
+    path = tmp_path / "pioneer.mcap"
+    parts = {MessageKind.TWIST3D: "/gyro", MessageKind.ACCEL3D: "/accel"}
+    with RecordingWriter(path) as w:
+        for name, messages in sim.streams.items():
+            for i, m in enumerate(messages):
+                topic = name + parts.get(m.kind, "")
+                type_name = f"vind.v1.{m.kind.value}"
+                c = w.channel(topic, type_name, schema_of(message_class(type_name)), name, 1)
+                w.write(c, encode(m, i), seq=i, receive_ns=m.stamp_ns + 1_000_000)
+    cfg_path = config_dir() / "xsens_hexamite.yaml"
+    cfg = load_config(cfg_path)
+    direct = replay(cfg, to_recording(sim)).tracks["ekf"]
+    recorded = replay(cfg, open_recording(path)).tracks["ekf"]
+    assert len(direct.stamps_ns) > 10
+    np.testing.assert_array_equal(recorded.stamps_ns, direct.stamps_ns)
+    np.testing.assert_array_equal(recorded.states, direct.states)
+    np.testing.assert_array_equal(recorded.covariances, direct.covariances)
+    out = tmp_path / "out"
+    assert main_module.main(["replay", str(cfg_path), str(path), "-o", str(out)]) == 0
+    assert (out / "ekf.tum").stat().st_size > 0, capsys.readouterr().err
