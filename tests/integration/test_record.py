@@ -111,7 +111,9 @@ def test_a_recorder_killed_by_sigkill_leaves_a_readable_file(
     assert len(rec_.stream("pose#pose")) == len(messages)
 
 
-def test_a_recorder_that_falls_behind_drops_and_counts(directory: str, tmp_path: Path) -> None:
+def test_a_recorder_that_falls_behind_drops_and_counts(
+    directory: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from vind.node import Node, NodeOptions
     from vind.node.recorder import Recorder, RecordOptions
     from vind.transport import DirectoryOptions
@@ -139,6 +141,8 @@ def test_a_recorder_that_falls_behind_drops_and_counts(directory: str, tmp_path:
     assert summary.lost == {}
     info = recording_info(out)
     assert info.messages == 100 and info.recorder["dropped"] == {"pose": 900}
+    assert main_module.main(["info", str(out)]) == 0
+    assert "recorder: 900 dropped (fell behind)" in capsys.readouterr().out
 
 
 # --- vind play ----------------------------------------------------------------------------------

@@ -107,11 +107,11 @@ def header_fields(payload: bytes) -> tuple[int, int] | None:
         # the common case, as every Vind encoder writes it: the header first, shorter than
         # 128 bytes; the generated Header parses it in C
         try:
-            head = _Header.FromString(payload[2 : 2 + payload[1]])
+            header = _Header.FromString(payload[2 : 2 + payload[1]])
         except Exception:  # DecodeError of whichever protobuf backend: try the long way
             pass
         else:
-            return int(head.stamp_ns), int(head.seq)
+            return int(header.stamp_ns), int(header.seq)
     try:
         at = 0
         while at < len(payload):
@@ -174,6 +174,7 @@ class RecordingWriter:
         self, path: str | Path, *, chunk_size: int = 1 << 20, compression: str = "zstd"
     ) -> None:
         _require_mcap()
+        from mcap.exceptions import McapError
         from mcap.writer import CompressionType, Writer
 
         kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
@@ -187,7 +188,11 @@ class RecordingWriter:
             self._file: BinaryIO = self.path.open("wb")
         except OSError as err:
             raise InteropError(f"{self.path}: cannot write: {err.strerror or err}") from err
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        try:
+            self._writer = Writer(self._file, chunk_size=chunk_size, compression=kinds[compression])
+        except McapError as err:  # the compression's package is missing
+            self._file.close()
+            raise InteropError(f"{self.path}: compression {compression}: {err}") from err
         self._writer.start(profile="", library=_LIBRARY)
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str, int], int] = {}
