@@ -236,10 +236,13 @@ class Recorder:
                 schema = self._directory_schemas.get(type_name, b"")
                 if not schema and self._client is None:
                     try:
+                        security = self.node.options.security
                         client = DirectoryClient(
                             self.node.options.directory,
                             context=self.node.context,
                             transport=self.node.options.transport,
+                            security=security if security.enabled else None,
+                            name=self.options.name,
                         )
                         try:
                             self._directory_schemas.update(client.schemas())
