@@ -194,6 +194,7 @@ class RecordingWriter:
             self._file.close()
             raise InteropError(f"{self.path}: compression {compression}: {err}") from err
         self._writer.start(profile="", library=_LIBRARY)
+        self._file.flush()  # the magic and header on disk now: a reader sees a recording
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple[str, str, int], int] = {}
         self.messages = 0
