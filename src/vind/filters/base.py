@@ -25,7 +25,7 @@ from vind.models.kernels import OK, P_NOT_PD, S_NOT_PD
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
-__all__ = ["BayesFilter", "Belief", "UpdateResult", "belief_from"]
+__all__ = ["BayesFilter", "Belief", "StepBuffers", "UpdateResult", "belief_from"]
 
 FloatArray = NDArray[np.float64]
 
@@ -318,3 +318,61 @@ def output_buffers(
     components."""
     n = motion_model.dim_dx
     return _EMPTY(motion_model.dim_x), _EMPTY((n, n)), _EMPTY(k), _EMPTY((k, k)), _EMPTY(k, _I64)
+
+
+class StepBuffers:
+    """A belief and a step's outputs in preallocated arrays, bound to one (motion model,
+    measurement model) pair: what :meth:`ExtendedKalmanFilter.step_into` and
+    :meth:`UnscentedKalmanFilter.step_into` read and overwrite, so that a loop of steps
+    allocates nothing and checks the models and the belief once, here.
+
+    Attributes:
+        x, P: the belief, updated in place by every ``step_into`` (copy them to keep one).
+        y, S, used: the last update's innovation, its covariance and the components used, in
+            their first ``m`` entries (``m`` as ``step_into`` returns it).
+    """
+
+    __slots__ = ("P", "S", "measurement_model", "motion_model", "used", "x", "y")
+
+    def __init__(
+        self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
+    ) -> None:
+        where = "step_buffers"
+        check_step_models(motion_model, measurement_model, where)
+        check_belief(belief, motion_model, where)
+        self.motion_model = motion_model
+        self.measurement_model = measurement_model
+        self.x: FloatArray = np.array(belief.x, dtype=np.float64, order="C")
+        self.P: FloatArray = np.array(belief.P, dtype=np.float64, order="C")
+        k = measurement_model.dim
+        self.y: FloatArray = _EMPTY(k)
+        self.S: FloatArray = _EMPTY((k, k))
+        self.used: NDArray[np.int64] = _EMPTY(k, _I64)
+
+    @property
+    def belief(self) -> Belief:
+        """A copy of the current belief."""
+        return Belief(self.x.copy(), self.P.copy())
+
+
+def step_into_inputs(
+    buffers: StepBuffers, u: ArrayLike | None, z: ArrayLike, R: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(u, z, R) as the step kernels take them: the arrays themselves when they already are
+    float64 C arrays of the right shapes, else checked copies."""
+    mm_ = buffers.measurement_model
+    if not (
+        type(z) is ND
+        and type(R) is ND
+        and z.dtype is F64
+        and R.dtype is F64
+        and z.shape == mm_._z_shape
+        and R.shape == mm_._R_shape
+        and z.flags.carray
+        and R.flags.carray
+    ):
+        z, R = mm_.prepare(z, R)
+    motion_model = buffers.motion_model
+    if not (type(u) is ND and u.dtype is F64 and u.shape == motion_model._u_shape):
+        u = motion_model.input_array(u)
+    return u, z, R

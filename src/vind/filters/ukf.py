@@ -9,11 +9,13 @@ from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
     Belief,
+    StepBuffers,
     UpdateResult,
     check_belief,
     check_status,
     output_buffers,
     step_inputs,
+    step_into_inputs,
     step_options,
     update_arrays,
     update_result,
@@ -176,3 +178,39 @@ class UnscentedKalmanFilter:
         if st and m < 0:
             check_status(st, "UnscentedKalmanFilter.step (predict)")
         return update_result(st, m, nis, gated, out, "UnscentedKalmanFilter.step")
+
+    def step_buffers(
+        self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
+    ) -> StepBuffers:
+        """Buffers for :meth:`step_into`: a copy of ``belief`` and room for the outputs,
+        the models checked once."""
+        return StepBuffers(motion_model, measurement_model, belief)
+
+    def step_into(
+        self,
+        buffers: StepBuffers,
+        u: ArrayLike | None,
+        dt_s: float,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> tuple[int, float, bool]:
+        """:meth:`step` on the belief held in ``buffers``, overwritten with the result (see
+        :meth:`ExtendedKalmanFilter.step_into`)."""
+        mo = buffers.motion_model
+        me = buffers.measurement_model
+        u, z, R = step_into_inputs(buffers, u, z, R)
+        bits, _, gate = step_options(me, mask, nis_gate)
+        x = buffers.x
+        P = buffers.P
+        iters = self.mean_iterations if mo.dim_x != mo.dim_dx else 1
+        st, m, nis, gated = ukf_step(
+            mo.kernel_id, mo.params, mo.Qc, x, P, u, float(dt_s), self.alpha, self.beta,
+            self.kappa, iters, me.iparams, me.fparams, z, R, bits, gate,
+            x, P, buffers.y, buffers.S, buffers.used,
+        )  # fmt: skip
+        if st:
+            check_status(st, "UnscentedKalmanFilter.step_into")
+        return m, nis, gated
