@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
+from vind.filters.kernels import PK_HEAD
 from vind.models.kernels import OK, P_NOT_PD, S_NOT_PD
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
@@ -321,33 +322,78 @@ def output_buffers(
 
 
 class StepBuffers:
-    """A belief and a step's outputs in preallocated arrays, bound to one (motion model,
-    measurement model) pair: what :meth:`ExtendedKalmanFilter.step_into` and
-    :meth:`UnscentedKalmanFilter.step_into` read and overwrite, so that a loop of steps
-    allocates nothing and checks the models and the belief once, here.
+    """A belief and a step's outputs in preallocated arrays, bound to one filter and one
+    (motion model, measurement model) pair: what ``step_into`` of that filter reads and
+    overwrites, so that a loop of steps allocates nothing in Python and checks the models and
+    the belief once, here. Make them with the filter's ``step_buffers``.
 
     Attributes:
         x, P: the belief, updated in place by every ``step_into`` (copy them to keep one).
-        y, S, used: the last update's innovation, its covariance and the components used, in
-            their first ``m`` entries (``m`` as ``step_into`` returns it).
+        y, S: the last update's innovation and its covariance in their first ``m`` entries
+            (``m`` as ``step_into`` returns it); :attr:`used` the components used.
     """
 
-    __slots__ = ("P", "S", "measurement_model", "motion_model", "used", "x", "y")
+    __slots__ = (
+        "P",
+        "S",
+        "_used",
+        "filter",
+        "floats",
+        "ints",
+        "measurement_model",
+        "motion_model",
+        "work",
+        "x",
+        "y",
+    )
 
     def __init__(
-        self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
+        self,
+        flt: object,
+        motion_model: MotionModel,
+        measurement_model: MeasurementModel,
+        belief: Belief,
+        filter_floats: tuple[float, ...] = (),
+        mean_iterations: int = 0,
     ) -> None:
-        where = "step_buffers"
+        where = f"{type(flt).__name__}.step_buffers"
         check_step_models(motion_model, measurement_model, where)
         check_belief(belief, motion_model, where)
+        if not (np.all(np.isfinite(belief.x)) and np.all(np.isfinite(belief.P))):
+            raise EstimationError(f"{where}: x and P must be finite")
+        self.filter = flt
         self.motion_model = motion_model
         self.measurement_model = measurement_model
-        self.x: FloatArray = np.array(belief.x, dtype=np.float64, order="C")
-        self.P: FloatArray = np.array(belief.P, dtype=np.float64, order="C")
-        k = measurement_model.dim
-        self.y: FloatArray = _EMPTY(k)
-        self.S: FloatArray = _EMPTY((k, k))
-        self.used: NDArray[np.int64] = _EMPTY(k, _I64)
+        nx, n, k = motion_model.dim_x, motion_model.dim_dx, measurement_model.dim
+        prm = np.asarray(motion_model.params, dtype=np.float64).reshape(-1)
+        Qc = np.asarray(motion_model.Qc, dtype=np.float64)
+        fprm = np.asarray(measurement_model.fparams, dtype=np.float64).reshape(-1)
+        iprm = np.asarray(measurement_model.iparams, dtype=np.int64).reshape(-1)
+        q0 = prm.size
+        f0 = q0 + Qc.size
+        head = [
+            motion_model.kernel_id, nx, n, k, 0, prm.size, q0, Qc.shape[0], Qc.shape[1],
+            f0, fprm.size, PK_HEAD, iprm.size, mean_iterations, 0, 0,
+        ]  # fmt: skip
+        self.ints = np.concatenate([np.array(head, dtype=np.int64), iprm])
+        self.floats = np.concatenate(
+            [prm, Qc.reshape(-1), fprm, np.array(filter_floats, dtype=np.float64)]
+        )
+        self.work = np.zeros(nx + n * n + k + k * k + k)
+        self.x = self.work[0:nx]
+        self.P = self.work[nx : nx + n * n].reshape(n, n)
+        o = nx + n * n
+        self.y = self.work[o : o + k]
+        self.S = self.work[o + k : o + k + k * k].reshape(k, k)
+        self._used = self.work[o + k + k * k :]
+        self.x[:] = belief.x
+        self.P[:] = belief.P
+
+    @property
+    def used(self) -> NDArray[np.int64]:
+        """Indices (message covariance order) of the components the last update used, in
+        the first ``m`` entries."""
+        return self._used.astype(np.int64)
 
     @property
     def belief(self) -> Belief:

@@ -5,13 +5,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
+    _INF,
     Belief,
     StepBuffers,
     UpdateResult,
     check_belief,
     check_status,
+    gate_value,
     output_buffers,
     step_inputs,
     step_into_inputs,
@@ -19,8 +22,8 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
-from vind.filters.kernels import ekf_predict, ekf_step, ekf_update_into
-from vind.models.measurement import MaskLike, MeasurementModel
+from vind.filters.kernels import ekf_predict, ekf_step, ekf_step_packed, ekf_update_into
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
 __all__ = ["ExtendedKalmanFilter"]
@@ -158,8 +161,8 @@ class ExtendedKalmanFilter:
         self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
     ) -> StepBuffers:
         """Buffers for :meth:`step_into`: a copy of ``belief`` and room for the outputs,
-        the models checked once."""
-        return StepBuffers(motion_model, measurement_model, belief)
+        the models and the belief checked once."""
+        return StepBuffers(self, motion_model, measurement_model, belief)
 
     def step_into(
         self,
@@ -176,19 +179,20 @@ class ExtendedKalmanFilter:
         for bit :meth:`step`'s); the innovation goes to ``buffers.y``, ``.S``, ``.used``.
 
         Returns (m, nis, gated): the number of components used, the NIS and whether the gate
-        rejected the update. Raises :class:`EstimationError` as :meth:`step` does; the
-        buffers' belief is then not to be used.
+        rejected the update (the predicted belief is then kept). Raises
+        :class:`EstimationError` as :meth:`step` does; the buffers' belief is then the
+        predicted one (S not positive definite).
         """
-        mo = buffers.motion_model
-        me = buffers.measurement_model
+        if buffers.filter is not self:
+            raise EstimationError(
+                "ExtendedKalmanFilter.step_into: the buffers were made by another filter"
+            )
         u, z, R = step_into_inputs(buffers, u, z, R)
-        bits, _, gate = step_options(me, mask, nis_gate)
-        x = buffers.x
-        P = buffers.P
-        st, m, nis, gated = ekf_step(
-            mo.kernel_id, mo.params, mo.Qc, x, P, u, float(dt_s), me.iparams, me.fparams,
-            z, R, bits, gate, x, P, buffers.y, buffers.S, buffers.used,
-        )  # fmt: skip
+        bits = -1 if mask is None else mask_bits(mask, buffers.measurement_model.dim)
+        gate = _INF if nis_gate is None else gate_value(nis_gate)
+        st, m, nis, gated = ekf_step_packed(
+            buffers.ints, buffers.floats, buffers.work, u, float(dt_s), z, R, bits, gate
+        )
         if st:
             check_status(st, "ExtendedKalmanFilter.step_into")
         return m, nis, gated

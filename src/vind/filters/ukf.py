@@ -8,11 +8,13 @@ from numpy.typing import ArrayLike
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
+    _INF,
     Belief,
     StepBuffers,
     UpdateResult,
     check_belief,
     check_status,
+    gate_value,
     output_buffers,
     step_inputs,
     step_into_inputs,
@@ -20,8 +22,8 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
-from vind.filters.kernels import ukf_predict, ukf_step, ukf_update
-from vind.models.measurement import MaskLike, MeasurementModel
+from vind.filters.kernels import ukf_predict, ukf_step, ukf_step_packed, ukf_update
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
 __all__ = ["UnscentedKalmanFilter"]
@@ -183,8 +185,12 @@ class UnscentedKalmanFilter:
         self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
     ) -> StepBuffers:
         """Buffers for :meth:`step_into`: a copy of ``belief`` and room for the outputs,
-        the models checked once."""
-        return StepBuffers(motion_model, measurement_model, belief)
+        the models and the belief checked once."""
+        iters = self.mean_iterations if motion_model.dim_x != motion_model.dim_dx else 1
+        return StepBuffers(
+            self, motion_model, measurement_model, belief,
+            (self.alpha, self.beta, self.kappa), iters,
+        )  # fmt: skip
 
     def step_into(
         self,
@@ -198,19 +204,19 @@ class UnscentedKalmanFilter:
         nis_gate: float | None = None,
     ) -> tuple[int, float, bool]:
         """:meth:`step` on the belief held in ``buffers``, overwritten with the result (see
-        :meth:`ExtendedKalmanFilter.step_into`)."""
-        mo = buffers.motion_model
-        me = buffers.measurement_model
+        :meth:`ExtendedKalmanFilter.step_into`; a failed predict leaves the belief as it
+        was)."""
+        if buffers.filter is not self:
+            raise EstimationError(
+                "UnscentedKalmanFilter.step_into: the buffers were made by another filter"
+            )
         u, z, R = step_into_inputs(buffers, u, z, R)
-        bits, _, gate = step_options(me, mask, nis_gate)
-        x = buffers.x
-        P = buffers.P
-        iters = self.mean_iterations if mo.dim_x != mo.dim_dx else 1
-        st, m, nis, gated = ukf_step(
-            mo.kernel_id, mo.params, mo.Qc, x, P, u, float(dt_s), self.alpha, self.beta,
-            self.kappa, iters, me.iparams, me.fparams, z, R, bits, gate,
-            x, P, buffers.y, buffers.S, buffers.used,
-        )  # fmt: skip
+        bits = -1 if mask is None else mask_bits(mask, buffers.measurement_model.dim)
+        gate = _INF if nis_gate is None else gate_value(nis_gate)
+        st, m, nis, gated = ukf_step_packed(
+            buffers.ints, buffers.floats, buffers.work, u, float(dt_s), z, R, bits, gate
+        )
         if st:
-            check_status(st, "UnscentedKalmanFilter.step_into")
+            check_status(st, "UnscentedKalmanFilter.step_into (predict)" if m < 0
+                         else "UnscentedKalmanFilter.step_into")  # fmt: skip
         return m, nis, gated

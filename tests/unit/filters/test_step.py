@@ -223,3 +223,87 @@ def test_lean_ekf_update_equals_the_reference_kernel(motion: MotionModel) -> Non
             assert oa[2][:m].tobytes() == ob[2][:m].tobytes()
             assert oa[3][:m, :m].tobytes() == ob[3][:m, :m].tobytes()
             assert oa[4][:m].tobytes() == ob[4][:m].tobytes()
+
+
+def _run_into(flt: BayesFilter, motion: MotionModel, meas: MeasurementModel, seed: int) -> None:
+    """``step_into`` on preallocated buffers gives ``step``'s beliefs and outputs, bit for bit."""
+    assert isinstance(flt, ExtendedKalmanFilter | UnscentedKalmanFilter)
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(motion.dim_dx, motion.dim_dx))
+    b = belief_from(motion, motion.initial_state(), 0.05 * A @ A.T + 0.1 * np.eye(motion.dim_dx))
+    buf = flt.step_buffers(motion, meas, b)
+    for k in range(12):
+        u, z = _u(motion, rng), _z(meas, rng)
+        R = np.diag(10.0 ** rng.uniform(-3, 0, meas.dim))
+        mask = None if k % 3 else int(rng.integers(0, 1 << meas.dim))
+        gate = None if k % 4 else 5.0
+        if k % 5 == 4:
+            z[0] = np.nan
+        dt = 0.02 + 0.01 * k
+        ref = flt.step(b, motion, u, dt, meas, z, R, mask=mask, nis_gate=gate)
+        m, nis, gated = flt.step_into(buf, u, dt, z, R, mask=mask, nis_gate=gate)
+        got = UpdateResult(buf.belief, buf.y[:m].copy(), buf.S[:m, :m].copy(), nis, gated,
+                           buf.used[:m])  # fmt: skip
+        _assert_same(got, ref)
+        b = ref.belief
+
+
+@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: f"{m.name}{m.dim_x}")
+@pytest.mark.parametrize("flt", [ExtendedKalmanFilter(), UnscentedKalmanFilter(alpha=0.5)])
+def test_step_into_equals_step(flt: BayesFilter, motion: MotionModel) -> None:
+    for i, meas in enumerate(_measurements(motion)):
+        _run_into(flt, motion, meas, seed=i)
+
+
+def test_step_into_on_a_linear_model() -> None:
+    motion = LinearMotionModel(
+        np.array([[1, 0, 0.1, 0], [0, 1, 0, 0.1], [0, 0, 1, 0], [0, 0, 0, 1.0]]),
+        np.diag([1e-4, 1e-4, 1e-2, 1e-2]),
+        [[0.005, 0], [0, 0.005], [0.1, 0], [0, 0.1]],
+    )
+    meas = LinearMeasurement(motion, [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0.5, 0, 0.5, 0]])
+    for flt in (ExtendedKalmanFilter(), UnscentedKalmanFilter()):
+        _run_into(flt, motion, meas, seed=7)
+
+
+def test_step_into_takes_lists_and_keeps_its_own_copy_of_the_belief() -> None:
+    motion = PlanarImu()
+    meas = Pose2DMeasurement(motion, mask=[True, True, False])
+    x0, P0 = np.zeros(8), np.eye(8)
+    b = belief_from(motion, x0, P0)
+    ekf = ExtendedKalmanFilter()
+    buf = ekf.step_buffers(motion, meas, b)
+    ref = ekf.step(b, motion, [0.1, 0.2, 0.3], 0.1, meas, [0.3, -0.2, 0.0], [0.1, 0.2, 1.0])
+    assert ekf.step_into(buf, [0.1, 0.2, 0.3], 0.1, [0.3, -0.2, 0.0], [0.1, 0.2, 1.0])[0] == 2
+    assert buf.x.tobytes() == ref.belief.x.tobytes()
+    assert buf.P.tobytes() == ref.belief.P.tobytes()
+    np.testing.assert_array_equal(b.x, x0)  # the belief passed in is not touched
+    np.testing.assert_array_equal(b.P, P0)
+
+
+def test_step_into_errors() -> None:
+    motion = Cv2D()
+    meas = Pose2DMeasurement(motion)
+    other = Pose2DMeasurement(Cv2D())
+    b = belief_from(motion, np.zeros(6), np.eye(6))
+    ekf, ukf = ExtendedKalmanFilter(), UnscentedKalmanFilter()
+    with pytest.raises(EstimationError, match="step_buffers: the measurement model observes"):
+        ekf.step_buffers(motion, other, b)
+    with pytest.raises(EstimationError, match="step_buffers: belief has x"):
+        ekf.step_buffers(motion, meas, b._replace(x=np.zeros(5)))
+    with pytest.raises(EstimationError, match="step_buffers: x and P must be finite"):
+        ukf.step_buffers(motion, meas, b._replace(x=np.full(6, np.nan)))
+    buf = ekf.step_buffers(motion, meas, b)
+    with pytest.raises(EstimationError, match="the buffers were made by another filter"):
+        ukf.step_into(buf, None, 0.1, np.zeros(3), np.eye(3))
+    with pytest.raises(EstimationError, match="expected z with 3 values, got 2"):
+        ekf.step_into(buf, None, 0.1, np.zeros(2), np.eye(3))
+    with pytest.raises(EstimationError, match="nis_gate: expected a positive threshold"):
+        ekf.step_into(buf, None, 0.1, np.zeros(3), np.eye(3), nis_gate=-1.0)
+    with pytest.raises(EstimationError, match="step_into: innovation covariance S is not posit"):
+        ekf.step_into(buf, None, 0.1, np.zeros(3), -10.0 * np.eye(3))
+    bad = ukf.step_buffers(motion, meas, b)
+    bad.P[:] = -np.eye(6)
+    with pytest.raises(EstimationError, match=r"step_into \(predict\): covariance P is not pos"):
+        ukf.step_into(bad, None, 0.1, np.zeros(3), np.eye(3))
+    np.testing.assert_array_equal(bad.P, -np.eye(6))  # a failed predict leaves the belief
