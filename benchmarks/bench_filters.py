@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter, belief_from
 from vind.filters.base import Belief
+from vind.filters.kernels import ekf_step_packed
 from vind.models import Omni3D, PlanarImu, Pose2DMeasurement, Pose3DMeasurement
 
 FloatArray = NDArray[np.float64]
@@ -1090,6 +1091,57 @@ def bench_omni(steps: int = 100, repeats: int = 9, seed: int = 2) -> dict[str, f
     return out
 
 
+@njit(cache=True)
+def _kernel_loop(which: int, ints: np.ndarray, floats: np.ndarray, work: np.ndarray,
+                 x0: np.ndarray, P0: np.ndarray, Q: np.ndarray, zs: np.ndarray,
+                 R: np.ndarray, dt: float) -> float:  # fmt: skip
+    """The omni EKF's steps inside one compiled loop, no Python per step: which = 0, Vind's
+    kernel (``ekf_step_packed``, what ``step_into`` calls); 1, the floor's."""
+    u = np.zeros(0)
+    x = x0.copy()
+    P = P0.copy()
+    xo = np.empty_like(x)
+    Po = np.empty_like(P)
+    for k in range(zs.shape[0]):
+        if which == 0:
+            ekf_step_packed(ints, floats, work, u, dt, zs[k], R, -1, math.inf)
+        else:
+            floor_ekf_step(OMNI, x, P, u, dt, Q, zs[k], R, xo, Po)
+            x, P = xo, Po
+    return float(work[0] + x[0])
+
+
+def breakdown(steps: int = 100, repeats: int = 15) -> dict[str, float]:
+    """Where the omni EKF step's time goes: the compiled arithmetic alone (Vind's kernel and the
+    floor's, each in a compiled loop), the rest of ``step_into``/``step`` (numba dispatch and the
+    Python wrapper), µs per step, median of interleaved trials."""
+    d = _omni_data(steps, 2)
+    motion = Omni3D(Qc=d["Qc"])
+    pose = Pose3DMeasurement(motion)
+    b0 = belief_from(motion, d["x0"], d["P0"])
+    ekf = ExtendedKalmanFilter()
+    buf = ekf.step_buffers(motion, pose, b0)
+    dt, zs, R, Q = d["dt"], d["zs"], d["R"], d["Qc"] * d["dt"]
+    args = (buf.ints, buf.floats, buf.work, d["x0"], d["P0"], Q, zs, R, dt)
+    runs = _vind_runs(ekf, motion, pose, b0, [None] * steps, dt, zs, R)
+
+    def vind_kernel() -> None:
+        buf.x[:] = b0.x
+        buf.P[:] = b0.P
+        _kernel_loop(0, *args)
+
+    def floor_kernel() -> None:
+        _kernel_loop(1, *args)
+
+    vind_kernel()
+    floor_kernel()
+    t = _race(
+        {"vind_kernel": vind_kernel, "floor_kernel": floor_kernel, "vind_into": runs["vind_into"],
+         "vind": runs["vind"]}, steps, repeats,
+    )  # fmt: skip
+    return {k: v for k, v in t.items() if k.endswith("_us") and not k.endswith("best_us")}
+
+
 CASES = ("planar_ekf", "planar_ukf", "omni_ekf", "omni_ukf")
 TARGETS = {"ekf": (0.15, 2.0), "ukf": (0.08, math.nan)}  # (× FilterPy, × floor)
 
@@ -1109,8 +1161,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--breakdown", action="store_true", help="where the omni EKF step goes")
     a = ap.parse_args()
     t = time.perf_counter()
+    if a.breakdown:
+        for k, v in breakdown(a.steps, a.repeats).items():
+            print(f"{k:20s} {v:8.2f} µs/step (median)")
+        return
     res = run(a.steps, a.repeats)
     print("µs per step, median of the trials (best in brackets); ratios: median of the paired")
     print("trial ratios (ratio of the bests in brackets)")

@@ -2,13 +2,19 @@
 
 Side by side over tcp loopback, a sender (this process) and a receiver (a child process):
 
-* **raw**: a pyzmq PUB socket (an XPUB, only to see the subscription arrive) sending two frames
-  (topic, payload); the payload is a ``vind.v1.Pose3D`` filled field by field and serialized
-  with ``SerializeToString``; the receiver's SUB parses it with ``ParseFromString``, no
-  validation.
+* **raw** (two frames): a pyzmq PUB socket (an XPUB, only to see the subscription arrive)
+  sending two frames with ``send_multipart`` (topic, payload); the payload is a
+  ``vind.v1.Pose3D`` filled field by field and serialized with ``SerializeToString``; the
+  receiver's SUB reads them with ``recv_multipart`` and parses the payload with
+  ``ParseFromString``, no validation.
+* **raw1** (one frame, the fast way pyzmq offers): the same payload behind a topic prefix in one
+  frame (``send(topic + b"\0" + payload)``); the receiver's plain ``recv()`` and
+  ``ParseFromString`` of the bytes after the prefix. Vind also sends one frame; the targets
+  hold against this baseline.
 * **vind**: :class:`~vind.transport.Publisher` publishing a :class:`~vind.msg.SensorMessage`
   (Pose3D) and :class:`~vind.transport.Subscriber` receiving the validated ``SensorMessage``
-  (``recv``): the four-frame wire format, sequence and identity checks, ``vind.msg`` decoding.
+  (``recv``; ``vind-batch``: ``recv_batch``): Vind's one-frame wire format, sequence and
+  identity checks, ``vind.msg`` decoding.
 
 Each runs plain and with CURVE (raw: curve keys set by hand on both sockets; Vind: secure mode,
 keys from a temporary keys folder, the subscriber pinning the publisher's key). Figures:
@@ -21,7 +27,7 @@ keys from a temporary keys folder, the subscriber pinning the publisher's key). 
   before it is encoded; the receiver subtracts the stamp from its own clock once the message is
   decoded.
 * **ratios**: Vind/raw throughput (target ≥ 0.8) and Vind's added p50 latency (target
-  ≤ 50 µs), plain and CURVE.
+  ≤ 50 µs), plain and CURVE, against both raw baselines (the targets: against ``raw1``).
 * **per-message costs in one process** (best of several loops): raw parse, ``vind.msg.decode``
   (parse + validation + numpy view; with the benchmark's fixed covariance, and with one that
   changes every message), the receive-path checks, encode on both sides (Vind: the
@@ -75,8 +81,12 @@ TOPIC = "pose3d"
 PUB_NAME, SUB_NAME = "bench-pub", "bench-sub"
 RATE_HZ = 1000.0
 HWM = 1_000_000
-#: raw pyzmq; Vind with Subscriber.recv (one message per call); Vind with recv_batch
-MODES = ("raw", "vind", "vind-batch")
+#: raw pyzmq (two frames, one frame); Vind with Subscriber.recv (one message per call); Vind
+#: with recv_batch
+MODES = ("raw", "raw1", "vind", "vind-batch")
+RAWS = ("raw", "raw1")
+#: the one-frame raw message: the topic, a separator, the payload
+PREFIX = TOPIC.encode() + b"\0"
 
 # one Pose3D: position, unit quaternion, a symmetric 6x6 covariance
 _POSITION = (1.0, 2.0, 3.0)
@@ -133,7 +143,7 @@ def _emit(**fields: Any) -> None:
 def _receiver(ns: argparse.Namespace) -> int:
     ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
     timeout_ms = 120_000  # the other pair's trials run meanwhile
-    if ns.mode == "raw":
+    if ns.mode in RAWS:
         sock = ctx.socket(zmq.SUB)
         sock.setsockopt(zmq.RCVHWM, HWM)
         sock.setsockopt(zmq.LINGER, 0)
@@ -146,14 +156,24 @@ def _receiver(ns: argparse.Namespace) -> int:
             sock.setsockopt(zmq.CURVE_SECRETKEY, secret)
         sock.setsockopt(zmq.SUBSCRIBE, TOPIC.encode())
         sock.connect(ns.endpoint)
-        recv = sock.recv_multipart
         Pose3D = sensor_pb2.Pose3D
+        if ns.mode == "raw":
+            recv = sock.recv_multipart
 
-        def receive() -> int:
-            frames = recv()
-            pb = Pose3D()
-            pb.ParseFromString(frames[1])
-            return pb.header.stamp_ns
+            def receive() -> int:
+                frames = recv()
+                pb = Pose3D()
+                pb.ParseFromString(frames[1])
+                return pb.header.stamp_ns
+
+        else:
+            recv1 = sock.recv
+            n = len(PREFIX)
+
+            def receive() -> int:
+                pb = Pose3D()
+                pb.ParseFromString(recv1()[n:])
+                return pb.header.stamp_ns
 
         close: Callable[[], None] = sock.close
     else:
@@ -305,7 +325,7 @@ class _Pair:
         self.p50s: list[float] = []
         self.p99s: list[float] = []
         try:
-            if mode == "raw":
+            if mode in RAWS:
                 raw = self._raw = self.ctx.socket(zmq.XPUB)
                 raw.setsockopt(zmq.SNDHWM, HWM)
                 raw.setsockopt(zmq.LINGER, 0)
@@ -318,12 +338,19 @@ class _Pair:
                 raw.bind("tcp://127.0.0.1:*")
                 endpoint = raw.getsockopt_string(zmq.LAST_ENDPOINT)
                 send_multipart = raw.send_multipart
+                send1 = raw.send
                 topic = TOPIC.encode()
                 seq = [0]
 
                 def send(stamp_ns: int) -> None:
                     send_multipart((topic, _raw_payload(stamp_ns, seq[0])))
                     seq[0] += 1
+
+                if mode == "raw1":
+
+                    def send(stamp_ns: int) -> None:
+                        send1(PREFIX + _raw_payload(stamp_ns, seq[0]))
+                        seq[0] += 1
 
             else:
                 if secure:
@@ -386,7 +413,7 @@ class _Pair:
         self.p99s.append(done["p99_us"])
 
     def figures(self) -> dict[str, float]:
-        if self.mode != "raw" and self._child is not None:
+        if self.mode not in RAWS and self._child is not None:
             stats = self._child.line("stats")
             if stats["lost"] or stats["rejected"]:
                 raise RuntimeError(f"vind receiver lost or rejected messages: {stats}")
@@ -427,18 +454,19 @@ def _run_pairs(secure: bool, flood: int, paced: int, repeats: int) -> dict[str, 
             for pair in pairs.values():
                 pair.paced_trial()
         out = {mode: pair.figures() for mode, pair in pairs.items()}
-        raw = pairs["raw"]
         # trial by trial (the same moment's load on both), then the median
-        for mode in MODES[1:]:
-            vind = pairs[mode]
-            out[f"paired_{mode}"] = {
-                "throughput_ratio": statistics.median(
-                    v / r for v, r in zip(vind.rates, raw.rates, strict=True)
-                ),
-                "added_p50_us": statistics.median(
-                    v - r for v, r in zip(vind.p50s, raw.p50s, strict=True)
-                ),
-            }
+        for base in RAWS:
+            raw = pairs[base]
+            for mode in MODES[2:]:
+                vind = pairs[mode]
+                out[f"paired_{mode}_{base}"] = {
+                    "throughput_ratio": statistics.median(
+                        v / r for v, r in zip(vind.rates, raw.rates, strict=True)
+                    ),
+                    "added_p50_us": statistics.median(
+                        v - r for v, r in zip(vind.p50s, raw.p50s, strict=True)
+                    ),
+                }
         return out
     finally:
         for pair in pairs.values():
@@ -538,6 +566,19 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
 
         send_us, recv_us = _best_batch_us(raw_fill, raw_drain, loops)
         out["cost_raw_send_us"], out["cost_raw_recv_us"] = send_us, recv_us
+        n_prefix = len(PREFIX)
+
+        def raw1_fill(n: int) -> None:
+            for i in range(n):
+                xpub.send(PREFIX + _raw_payload(5, i))
+
+        def raw1_drain(n: int) -> None:
+            for _ in range(n):
+                pb = Pose3D()
+                pb.ParseFromString(sub.recv()[n_prefix:])
+
+        send_us, recv_us = _best_batch_us(raw1_fill, raw1_drain, loops)
+        out["cost_raw1_send_us"], out["cost_raw1_recv_us"] = send_us, recv_us
         for label, kind in (("generic", None), ("typed", MessageKind.POSE3D)):
             pub = Publisher(ctx, TOPIC, MessageKind.POSE3D, node=PUB_NAME, instance=1,
                             options=inproc)  # fmt: skip
@@ -584,8 +625,8 @@ def _costs(loops: int = 10_000) -> dict[str, float]:
 
 
 def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, float]:
-    """Runs the six pairs (raw / vind recv / vind recv_batch, plain / CURVE) and the in-process
-    costs.
+    """Runs the eight pairs (raw / raw1 / vind recv / vind recv_batch, plain / CURVE) and the
+    in-process costs.
 
     Args:
         flood: messages per throughput trial.
@@ -593,10 +634,10 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, 
         repeats: trials per pair (best taken: the machine is shared and noisy).
 
     Returns:
-        Figures per pair (``plain_raw_throughput_msg_s``, ``curve_vind_batch_latency_p99_us``...),
-        the ratios of the bests ``<label>_<vind|vind_batch>_throughput_ratio_over_raw`` and
-        ``..._added_p50_latency_us``, the medians of the trial-by-trial ratios
-        (``..._paired_median_...``), and the per-message costs.
+        Figures per pair (``plain_raw1_throughput_msg_s``, ``curve_vind_batch_latency_p99_us``...),
+        the ratios of the bests ``<label>_<vind|vind_batch>_throughput_ratio_over_<raw|raw1>``
+        and ``..._added_p50_latency_us_over_<raw|raw1>``, the medians of the trial-by-trial
+        ratios (``..._paired_median_...``), and the per-message costs.
     """
     figures: dict[str, float] = {"flood": flood, "paced": paced, "repeats": repeats}
     for label, secure in (("plain", False), ("curve", True)):
@@ -604,17 +645,22 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, 
         for mode in MODES:
             for key, value in pair[mode].items():
                 figures[f"{label}_{mode.replace('-', '_')}_{key}"] = value
-        for mode in MODES[1:]:
-            m = mode.replace("-", "_")
-            paired = pair[f"paired_{mode}"]
-            figures[f"{label}_{m}_paired_median_throughput_ratio"] = paired["throughput_ratio"]
-            figures[f"{label}_{m}_paired_median_added_p50_us"] = paired["added_p50_us"]
-            figures[f"{label}_{m}_throughput_ratio_over_raw"] = (
-                pair[mode]["throughput_msg_s"] / pair["raw"]["throughput_msg_s"]
-            )
-            figures[f"{label}_{m}_added_p50_latency_us"] = (
-                pair[mode]["latency_p50_us"] - pair["raw"]["latency_p50_us"]
-            )
+        for base in RAWS:
+            for mode in MODES[2:]:
+                m = mode.replace("-", "_")
+                paired = pair[f"paired_{mode}_{base}"]
+                figures[f"{label}_{m}_paired_median_throughput_ratio_over_{base}"] = paired[
+                    "throughput_ratio"
+                ]
+                figures[f"{label}_{m}_paired_median_added_p50_us_over_{base}"] = paired[
+                    "added_p50_us"
+                ]
+                figures[f"{label}_{m}_throughput_ratio_over_{base}"] = (
+                    pair[mode]["throughput_msg_s"] / pair[base]["throughput_msg_s"]
+                )
+                figures[f"{label}_{m}_added_p50_latency_us_over_{base}"] = (
+                    pair[mode]["latency_p50_us"] - pair[base]["latency_p50_us"]
+                )
     figures.update(_costs())
     return figures
 
@@ -622,7 +668,7 @@ def run(flood: int = 30_000, paced: int = 2_000, repeats: int = 5) -> dict[str, 
 def main() -> int:
     """Prints the figures of :func:`run` and whether the targets are met."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--serve", choices=("raw", "vind", "vind-batch"), help=argparse.SUPPRESS)
+    parser.add_argument("--serve", choices=MODES, help=argparse.SUPPRESS)
     parser.add_argument("--endpoint", help=argparse.SUPPRESS)
     parser.add_argument("--keys-dir", help=argparse.SUPPRESS)
     parser.add_argument("--flood", type=int, default=30_000, help="messages per throughput trial")
@@ -637,13 +683,16 @@ def main() -> int:
         print(f"{key:48s} {value:14.6g}")
     for label in ("plain", "curve"):
         for mode, api in (("vind", "recv"), ("vind_batch", "recv_batch")):
-            ratio = figures[f"{label}_{mode}_throughput_ratio_over_raw"]
-            added = figures[f"{label}_{mode}_added_p50_latency_us"]
-            print(
-                f"{label}, {api}: throughput Vind/raw {ratio:.2f} (target ≥ 0.8: "
-                f"{'met' if ratio >= 0.8 else 'NOT met'}), added p50 latency {added:.1f} µs "
-                f"(target ≤ 50 µs: {'met' if added <= 50 else 'NOT met'})"
-            )
+            for base in RAWS:
+                ratio = figures[f"{label}_{mode}_throughput_ratio_over_{base}"]
+                added = figures[f"{label}_{mode}_added_p50_latency_us_over_{base}"]
+                pr = figures[f"{label}_{mode}_paired_median_throughput_ratio_over_{base}"]
+                pa = figures[f"{label}_{mode}_paired_median_added_p50_us_over_{base}"]
+                target = " (targets ≥ 0.8, ≤ 50 µs)" if base == "raw1" else ""
+                print(
+                    f"{label}, {api} vs {base}: throughput {ratio:.2f} (paired median "
+                    f"{pr:.2f}), added p50 {added:.1f} µs (paired median {pa:.1f}){target}"
+                )
     return 0
 
 
