@@ -169,13 +169,16 @@ def meas_residual(
         return y, H
     RbsT = np.ascontiguousarray(Rbs.T)
     if kind == MEAS_POSE:
+        # without H (a UKF's sigma points) only e is computed: D and the Jacobians feed H alone
         ps = lin2(p, 1.0, mv(Rwb, t), 1.0)  # p_sensor = p + R_wb t_bs
-        G = mm(Rwb, skew(vscale(t, -1.0)))  # ∂p_sensor/∂δθ
         for i in range(3):
             e[i] = (z[i] if (is3d == 1 or i < 2) else 0.0) - ps[i]
-            D[i, K_P + i] = 1.0
-            for j in range(3):
-                D[i, K_TH + j] = G[i, j]
+        if want_H:
+            G = mm(Rwb, skew(vscale(t, -1.0)))  # ∂p_sensor/∂δθ
+            for i in range(3):
+                D[i, K_P + i] = 1.0
+                for j in range(3):
+                    D[i, K_TH + j] = G[i, j]
         need_rot = False
         for r in range(m):
             if used[r] >= (3 if is3d == 1 else 2):
@@ -187,25 +190,27 @@ def meas_residual(
             Rz = matrix_from_quat(z[3:7])
             phi = so3_log(mtm(Rws, Rz))  # y_rot = Log(R_hᵀ R_z), sensor frame
             put(e[3:6], phi)
-            A = mm(so3_jl_inv(phi), RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
-            for i in range(3):
-                for j in range(3):
-                    D[3 + i, K_TH + j] = A[i, j]
+            if want_H:
+                A = mm(so3_jl_inv(phi), RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
+                for i in range(3):
+                    for j in range(3):
+                        D[3 + i, K_TH + j] = A[i, j]
         else:
             r00 = Rws[0, 0]
             r10 = Rws[1, 0]
             den = r00 * r00 + r10 * r10
             e[5] = wrap(z[2] - math.atan2(r10, r00))  # y_yaw = wrap(z − yaw(R_ws))
-            # ∂yaw/∂δθ_s from R_ws Exp(δθ_s), δθ_s = R_bsᵀ δθ
-            gvec = np.empty(3)
-            for k in range(3):
-                ek = np.zeros(3)
-                ek[k] = 1.0
-                M = mm(Rws, skew(ek))
-                gvec[k] = (r00 * M[1, 0] - r10 * M[0, 0]) / den
-            gb = mv(Rbs, gvec)
-            for j in range(3):
-                D[5, K_TH + j] = gb[j]
+            if want_H:
+                # ∂yaw/∂δθ_s from R_ws Exp(δθ_s), δθ_s = R_bsᵀ δθ
+                gvec = np.empty(3)
+                for k in range(3):
+                    ek = np.zeros(3)
+                    ek[k] = 1.0
+                    M = mm(Rws, skew(ek))
+                    gvec[k] = (r00 * M[1, 0] - r10 * M[0, 0]) / den
+                gb = mv(Rbs, gvec)
+                for j in range(3):
+                    D[5, K_TH + j] = gb[j]
     elif kind == MEAS_TWIST:
         vs = mv(RbsT, lin2(vb, 1.0, cross(wb, t), 1.0))  # v_s = R_bsᵀ (v_b + ω × t)
         ws = mv(RbsT, wb)  # ω_s = R_bsᵀ ω

@@ -160,19 +160,26 @@ def _omni3d(
     v = x[6:9]
     w = x[9:12]
     a = x[12:15]
-    d = lin2(v, dt, a, 0.5 * dt * dt)
+    # The same sums as lin2/mv, in their order, written into xn: f runs once per sigma point
+    # of a UKF and once per event of a replay, and each small temporary array is an allocation.
+    h2 = 0.5 * dt * dt
+    d0 = dt * v[0] + h2 * a[0]  # d = v dt + ½ a dt²
+    d1 = dt * v[1] + h2 * a[1]
+    d2 = dt * v[2] + h2 * a[2]
     xn = x.copy()
-    put(xn[0:3], lin2(x[0:3], 1.0, mv(Rot, d), 1.0))  # p' = p + R(rpy) (v dt + ½ a dt²)
-    put(xn[3:6], lin2(x[3:6], 1.0, mv(T, w), dt))  # rpy' = rpy + T(roll, pitch) ω dt
-    put(xn[6:9], lin2(v, 1.0, a, dt))  # v' = v + a dt
-    for i in range(3, 6):
-        xn[i] = wrap(xn[i])
+    for i in range(3):
+        rd = ((0.0 + Rot[i, 0] * d0) + Rot[i, 1] * d1) + Rot[i, 2] * d2
+        xn[i] = 1.0 * x[i] + 1.0 * rd  # p' = p + R(rpy) (v dt + ½ a dt²)
+        tw = ((0.0 + T[i, 0] * w[0]) + T[i, 1] * w[1]) + T[i, 2] * w[2]
+        xn[3 + i] = wrap(1.0 * x[3 + i] + dt * tw)  # rpy' = rpy + T(roll, pitch) ω dt
+        xn[6 + i] = 1.0 * v[i] + dt * a[i]  # v' = v + a dt
     two_d = prm[0] != 0.0
     if two_d:
         for i in OMNI_TWO_D_STATES:
             xn[i] = 0.0
     if not want_F:
         return xn, np.empty((0, 0))
+    d = lin2(v, dt, a, h2)
     F = np.eye(15)
     cr = math.cos(r)
     sr = math.sin(r)
