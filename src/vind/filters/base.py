@@ -21,11 +21,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
+from vind.filters.kernels import PK_HEAD
 from vind.models.kernels import OK, P_NOT_PD, S_NOT_PD
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
-__all__ = ["BayesFilter", "Belief", "UpdateResult", "belief_from"]
+__all__ = ["BayesFilter", "Belief", "StepBuffers", "UpdateResult", "belief_from"]
 
 FloatArray = NDArray[np.float64]
 
@@ -318,3 +319,106 @@ def output_buffers(
     components."""
     n = motion_model.dim_dx
     return _EMPTY(motion_model.dim_x), _EMPTY((n, n)), _EMPTY(k), _EMPTY((k, k)), _EMPTY(k, _I64)
+
+
+class StepBuffers:
+    """A belief and a step's outputs in preallocated arrays, bound to one filter and one
+    (motion model, measurement model) pair: what ``step_into`` of that filter reads and
+    overwrites, so that a loop of steps allocates nothing in Python and checks the models and
+    the belief once, here. Make them with the filter's ``step_buffers``.
+
+    Attributes:
+        x, P: the belief, updated in place by every ``step_into`` (copy them to keep one).
+        y, S: the last update's innovation and its covariance in their first ``m`` entries
+            (``m`` as ``step_into`` returns it); :attr:`used` the components used.
+    """
+
+    __slots__ = (
+        "P",
+        "S",
+        "_used",
+        "filter",
+        "floats",
+        "ints",
+        "measurement_model",
+        "motion_model",
+        "work",
+        "x",
+        "y",
+    )
+
+    def __init__(
+        self,
+        flt: object,
+        motion_model: MotionModel,
+        measurement_model: MeasurementModel,
+        belief: Belief,
+        filter_floats: tuple[float, ...] = (),
+        mean_iterations: int = 0,
+    ) -> None:
+        where = f"{type(flt).__name__}.step_buffers"
+        check_step_models(motion_model, measurement_model, where)
+        check_belief(belief, motion_model, where)
+        if not (np.all(np.isfinite(belief.x)) and np.all(np.isfinite(belief.P))):
+            raise EstimationError(f"{where}: x and P must be finite")
+        self.filter = flt
+        self.motion_model = motion_model
+        self.measurement_model = measurement_model
+        nx, n, k = motion_model.dim_x, motion_model.dim_dx, measurement_model.dim
+        prm = np.asarray(motion_model.params, dtype=np.float64).reshape(-1)
+        Qc = np.asarray(motion_model.Qc, dtype=np.float64)
+        fprm = np.asarray(measurement_model.fparams, dtype=np.float64).reshape(-1)
+        iprm = np.asarray(measurement_model.iparams, dtype=np.int64).reshape(-1)
+        q0 = prm.size
+        f0 = q0 + Qc.size
+        head = [
+            motion_model.kernel_id, nx, n, k, 0, prm.size, q0, Qc.shape[0], Qc.shape[1],
+            f0, fprm.size, PK_HEAD, iprm.size, mean_iterations, 0, 0,
+        ]  # fmt: skip
+        self.ints = np.concatenate([np.array(head, dtype=np.int64), iprm])
+        self.floats = np.concatenate(
+            [prm, Qc.reshape(-1), fprm, np.array(filter_floats, dtype=np.float64)]
+        )
+        self.work = np.zeros(nx + n * n + k + k * k + k)
+        self.x = self.work[0:nx]
+        self.P = self.work[nx : nx + n * n].reshape(n, n)
+        o = nx + n * n
+        self.y = self.work[o : o + k]
+        self.S = self.work[o + k : o + k + k * k].reshape(k, k)
+        self._used = self.work[o + k + k * k :]
+        self.x[:] = belief.x
+        self.P[:] = belief.P
+
+    @property
+    def used(self) -> NDArray[np.int64]:
+        """Indices (message covariance order) of the components the last update used, in
+        the first ``m`` entries."""
+        return self._used.astype(np.int64)
+
+    @property
+    def belief(self) -> Belief:
+        """A copy of the current belief."""
+        return Belief(self.x.copy(), self.P.copy())
+
+
+def step_into_inputs(
+    buffers: StepBuffers, u: ArrayLike | None, z: ArrayLike, R: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(u, z, R) as the step kernels take them: the arrays themselves when they already are
+    float64 C arrays of the right shapes, else checked copies."""
+    mm_ = buffers.measurement_model
+    if not (
+        type(z) is ND
+        and type(R) is ND
+        and z.dtype is F64
+        and R.dtype is F64
+        and z.shape == mm_._z_shape
+        and R.shape == mm_._R_shape
+        and z.flags.carray
+        and R.flags.carray
+    ):
+        z, R = mm_.prepare(z, R)
+    motion_model = buffers.motion_model
+    if not (type(u) is ND and u.dtype is F64 and u.shape == motion_model._u_shape):
+        u = motion_model.input_array(u)
+    return u, z, R

@@ -5,19 +5,25 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
+    _INF,
     Belief,
+    StepBuffers,
     UpdateResult,
     check_belief,
+    check_status,
+    gate_value,
     output_buffers,
     step_inputs,
+    step_into_inputs,
     step_options,
     update_arrays,
     update_result,
 )
-from vind.filters.kernels import ekf_predict, ekf_step, ekf_update_into
-from vind.models.measurement import MaskLike, MeasurementModel
+from vind.filters.kernels import ekf_predict, ekf_step, ekf_step_packed, ekf_update_into
+from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
 __all__ = ["ExtendedKalmanFilter"]
@@ -150,3 +156,43 @@ class ExtendedKalmanFilter:
             *out,
         )
         return update_result(st, m, nis, gated, out, "ExtendedKalmanFilter.step")
+
+    def step_buffers(
+        self, motion_model: MotionModel, measurement_model: MeasurementModel, belief: Belief
+    ) -> StepBuffers:
+        """Buffers for :meth:`step_into`: a copy of ``belief`` and room for the outputs,
+        the models and the belief checked once."""
+        return StepBuffers(self, motion_model, measurement_model, belief)
+
+    def step_into(
+        self,
+        buffers: StepBuffers,
+        u: ArrayLike | None,
+        dt_s: float,
+        z: ArrayLike,
+        R: ArrayLike,
+        *,
+        mask: MaskLike | None = None,
+        nis_gate: float | None = None,
+    ) -> tuple[int, float, bool]:
+        """:meth:`step` on the belief held in ``buffers``, overwritten with the result (bit
+        for bit :meth:`step`'s); the innovation goes to ``buffers.y``, ``.S``, ``.used``.
+
+        Returns (m, nis, gated): the number of components used, the NIS and whether the gate
+        rejected the update (the predicted belief is then kept). Raises
+        :class:`EstimationError` as :meth:`step` does; the buffers' belief is then the
+        predicted one (S not positive definite).
+        """
+        if buffers.filter is not self:
+            raise EstimationError(
+                "ExtendedKalmanFilter.step_into: the buffers were made by another filter"
+            )
+        u, z, R = step_into_inputs(buffers, u, z, R)
+        bits = -1 if mask is None else mask_bits(mask, buffers.measurement_model.dim)
+        gate = _INF if nis_gate is None else gate_value(nis_gate)
+        st, m, nis, gated = ekf_step_packed(
+            buffers.ints, buffers.floats, buffers.work, u, float(dt_s), z, R, bits, gate
+        )
+        if st:
+            check_status(st, "ExtendedKalmanFilter.step_into")
+        return m, nis, gated
