@@ -48,7 +48,7 @@ from numpy.typing import NDArray
 
 from vind.filters import ExtendedKalmanFilter, UnscentedKalmanFilter, belief_from
 from vind.filters.base import Belief
-from vind.filters.kernels import ekf_step_packed
+from vind.filters.step_kernels import ekf_step_packed
 from vind.models import Omni3D, PlanarImu, Pose2DMeasurement, Pose3DMeasurement
 
 FloatArray = NDArray[np.float64]

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
-from vind.filters.kernels import PK_HEAD
+from vind.filters.step_kernels import PK_HEAD
 from vind.models.kernels import OK, P_NOT_PD, S_NOT_PD
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel

@@ -22,7 +22,8 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
-from vind.filters.kernels import ekf_predict, ekf_step, ekf_step_packed, ekf_update_into
+from vind.filters.kernels import ekf_predict, ekf_update_into
+from vind.filters.step_kernels import ekf_step, ekf_step_packed
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 

@@ -22,7 +22,8 @@ from vind.filters.base import (
     update_arrays,
     update_result,
 )
-from vind.filters.kernels import ukf_predict, ukf_step, ukf_step_packed, ukf_update
+from vind.filters.kernels import ukf_predict, ukf_update
+from vind.filters.step_kernels import ukf_step, ukf_step_packed
 from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
 from vind.models.motion import MotionModel
 
