@@ -13,6 +13,7 @@ import pytest
 
 from tests.integration.test_run_supervised import CONFIG, _free_port
 from vind.config import load_config
+from vind.fusion.plan import build_fusion
 from vind.msg import Estimate
 from vind.node import Node, NodeOptions
 from vind.node.launcher import Launcher, port_holder
@@ -104,8 +105,11 @@ def test_secure_mode_through_vind_run_delivers_estimates_to_an_authenticated_nod
     for name in ["directory", "vind-tool", *config.nodes()]:
         generate_keys(keys, name)
     topic = next(f.topic for f in config.filters())
+    # compile (or load) the filter node's kernels here first: from a cold cache the node
+    # would otherwise spend minutes compiling before its first estimate
+    build_fusion(config, "ekf").core.warm_up()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vind", "run", str(cfg), "--quiet", "--duration-s", "40"],
+        [sys.executable, "-m", "vind", "run", str(cfg), "--quiet", "--duration-s", "100"],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -120,7 +124,7 @@ def test_secure_mode_through_vind_run_delivers_estimates_to_an_authenticated_nod
     try:
         with Node("vind-tool", opts) as node:
             node.subscribe(topic, got.append, Estimate)
-            node.spin_until(lambda: len(got) >= 20, timeout_s=35)
+            node.spin_until(lambda: len(got) >= 20, timeout_s=90)
             assert node.registered and node.secure
     finally:
         proc.terminate()
