@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -77,11 +78,12 @@ def test_reconnecting_reports_a_missing_device_once(
         try:
             assert link.read() == b"" and link.connected  # opened; nothing sent yet
             dev.write(b"$GPGGA\r\n")
+            # a serial line delivers bytes as they come: the sentence may take several reads
             data = b""
-            for _ in range(100):
+            deadline = time.monotonic() + 5.0
+            while not data.endswith(b"\r\n") and time.monotonic() < deadline:
                 data += link.read()
-                if data:
-                    break
+                time.sleep(0.001)
             assert data == b"$GPGGA\r\n"
         finally:
             link.close()
