@@ -402,10 +402,21 @@ class StepBuffers:
 
 
 def step_into_inputs(
-    buffers: StepBuffers, u: ArrayLike | None, z: ArrayLike, R: ArrayLike
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(u, z, R) as the step kernels take them: the arrays themselves when they already are
-    float64 C arrays of the right shapes, else checked copies."""
+    flt: object,
+    where: str,
+    buffers: StepBuffers,
+    u: ArrayLike | None,
+    z: ArrayLike,
+    R: ArrayLike,
+    mask: MaskLike | None,
+    nis_gate: float | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, int, float]:
+    """(u, z, R, mask bits, gate) as the packed step kernels take them, for ``flt``'s
+    ``step_into`` (``where`` names it in errors): the arrays themselves when they already are
+    float64 C arrays of the right shapes, else checked copies; buffers of another filter are
+    refused."""
+    if buffers.filter is not flt:
+        raise EstimationError(f"{where}: the buffers were made by another filter")
     mm_ = buffers.measurement_model
     if not (
         type(z) is ND
@@ -421,4 +432,5 @@ def step_into_inputs(
     motion_model = buffers.motion_model
     if not (type(u) is ND and u.dtype is F64 and u.shape == motion_model._u_shape):
         u = motion_model.input_array(u)
-    return u, z, R
+    bits = -1 if mask is None else mask_bits(mask, mm_.dim)
+    return u, z, R, bits, (_INF if nis_gate is None else gate_value(nis_gate))

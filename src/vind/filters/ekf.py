@@ -5,16 +5,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
-    _INF,
     Belief,
     StepBuffers,
     UpdateResult,
     check_belief,
     check_status,
-    gate_value,
     output_buffers,
     step_inputs,
     step_into_inputs,
@@ -24,7 +21,7 @@ from vind.filters.base import (
 )
 from vind.filters.kernels import ekf_predict, ekf_update_into
 from vind.filters.step_kernels import ekf_step, ekf_step_packed
-from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
+from vind.models.measurement import MaskLike, MeasurementModel
 from vind.models.motion import MotionModel
 
 __all__ = ["ExtendedKalmanFilter"]
@@ -184,13 +181,9 @@ class ExtendedKalmanFilter:
         :class:`EstimationError` as :meth:`step` does; the buffers' belief is then the
         predicted one (S not positive definite).
         """
-        if buffers.filter is not self:
-            raise EstimationError(
-                "ExtendedKalmanFilter.step_into: the buffers were made by another filter"
-            )
-        u, z, R = step_into_inputs(buffers, u, z, R)
-        bits = -1 if mask is None else mask_bits(mask, buffers.measurement_model.dim)
-        gate = _INF if nis_gate is None else gate_value(nis_gate)
+        u, z, R, bits, gate = step_into_inputs(
+            self, "ExtendedKalmanFilter.step_into", buffers, u, z, R, mask, nis_gate
+        )
         st, m, nis, gated = ekf_step_packed(
             buffers.ints, buffers.floats, buffers.work, u, float(dt_s), z, R, bits, gate
         )

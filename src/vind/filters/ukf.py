@@ -8,13 +8,11 @@ from numpy.typing import ArrayLike
 from vind.errors import EstimationError
 from vind.filters._common import F64, ND, state_array
 from vind.filters.base import (
-    _INF,
     Belief,
     StepBuffers,
     UpdateResult,
     check_belief,
     check_status,
-    gate_value,
     output_buffers,
     step_inputs,
     step_into_inputs,
@@ -24,7 +22,7 @@ from vind.filters.base import (
 )
 from vind.filters.kernels import ukf_predict, ukf_update
 from vind.filters.step_kernels import ukf_step, ukf_step_packed
-from vind.models.measurement import MaskLike, MeasurementModel, mask_bits
+from vind.models.measurement import MaskLike, MeasurementModel
 from vind.models.motion import MotionModel
 
 __all__ = ["UnscentedKalmanFilter"]
@@ -207,13 +205,9 @@ class UnscentedKalmanFilter:
         """:meth:`step` on the belief held in ``buffers``, overwritten with the result (see
         :meth:`ExtendedKalmanFilter.step_into`; a failed predict leaves the belief as it
         was)."""
-        if buffers.filter is not self:
-            raise EstimationError(
-                "UnscentedKalmanFilter.step_into: the buffers were made by another filter"
-            )
-        u, z, R = step_into_inputs(buffers, u, z, R)
-        bits = -1 if mask is None else mask_bits(mask, buffers.measurement_model.dim)
-        gate = _INF if nis_gate is None else gate_value(nis_gate)
+        u, z, R, bits, gate = step_into_inputs(
+            self, "UnscentedKalmanFilter.step_into", buffers, u, z, R, mask, nis_gate
+        )
         st, m, nis, gated = ukf_step_packed(
             buffers.ints, buffers.floats, buffers.work, u, float(dt_s), z, R, bits, gate
         )
