@@ -1,8 +1,10 @@
 # bag1_ekf.yaml plus the GPS (/fix, 2.5 Hz SBAS): fixes become east/north/up positions about
 # the first fix, fused as a Pose3D position measurement, so the filter's world frame is the
-# local ENU frame. The IMU's absolute yaw is not in ENU (its heading reference is about 110°
-# away from east), so this configuration fuses the IMU's yaw *rate* instead of its yaw and lets
-# the GPS track define the heading: the initial yaw is unknown (variance π²).
+# local ENU frame. The IMU's absolute yaw is not in ENU: its heading reference is turned by an
+# unknown angle from east (navsat_transform's yaw_offset + magnetic_declination, here about
+# 110°). The filter estimates that angle as a state (heading_offset, starting unknown: σ 180°)
+# and fuses the IMU's yaw through it, so the GPS track fixes the offset once and the IMU holds
+# the heading from then on. The robot's initial yaw is unknown too (variance π²).
 extends: bag1_ekf.yaml
 system: {name: husky-bag1-gps}
 topology:
@@ -23,7 +25,8 @@ parameters:
     imu:
       mask: [roll_rate, pitch_rate, yaw_rate, ax, ay, az]
     imu_orientation:
-      mask: [roll, pitch]
+      mask: [roll, pitch, yaw]
+      heading_offset: {estimate: true, yaw_deg: 0.0, sigma_deg: 180.0}
   filters:
     husky:
       frames: {world: enu, body: base_link}

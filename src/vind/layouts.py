@@ -32,6 +32,7 @@ from types import MappingProxyType
 from typing import Final
 
 __all__ = [
+    "COMPONENT_KINEMATICS",
     "MESSAGE_LAYOUTS",
     "MOTION_AUGMENTED_OFFSET",
     "MOTION_LAYOUTS",
@@ -309,6 +310,31 @@ MESSAGE_LAYOUTS: Final[Mapping[MessageKind, MessageLayout]] = MappingProxyType(
 )
 
 
+_POS = "position"
+_ORI = "orientation"
+_LIN = "linear_velocity"
+_ANG = "angular_velocity"
+_ACC = "linear_acceleration"
+
+#: The body quantity a motion model must expose (``MotionLayout.kinematics``) for each component
+#: of a message kind to be predicted, in component order; None: never predicted (an
+#: accelerometer's angular accelerations).
+COMPONENT_KINEMATICS: Final[Mapping[MessageKind, tuple[str | None, ...]]] = MappingProxyType(
+    {
+        MessageKind.POSE2D: (_POS, _POS, _ORI),
+        MessageKind.POSE3D: (_POS,) * 3 + (_ORI,) * 3,
+        MessageKind.TWIST2D: (_LIN, _LIN, _ANG),
+        MessageKind.TWIST3D: (_LIN,) * 3 + (_ANG,) * 3,
+        MessageKind.ACCEL2D: (_ACC, _ACC, None),
+        MessageKind.ACCEL3D: (_ACC,) * 3 + (None,) * 3,
+        MessageKind.RANGE: (_POS,),
+    }
+)
+assert all(
+    len(COMPONENT_KINEMATICS[k]) == len(MESSAGE_LAYOUTS[k].components) for k in MessageKind
+), "one kinematic quantity per component"
+
+
 def message_layout(kind: MessageKind | str) -> MessageLayout:
     """The layout of a kind, given as a :class:`MessageKind` or its name (``"Pose2D"``)."""
     return MESSAGE_LAYOUTS[kind if isinstance(kind, MessageKind) else kind_from_name(kind)]
@@ -451,6 +477,21 @@ _OMNI = (
 )
 _PLANAR_IMU = ("x", "y", "vx", "vy", "yaw", "b_accx", "b_accy", "b_r")
 
+
+def _point_states(dim: int, order: int) -> tuple[str, ...]:
+    """A point-mass model's states: the position, then each derivative, axis by axis."""
+    axes = ("x", "y", "z")[:dim]
+    return tuple(f"{prefix}{a}" for prefix in ("", "v", "a")[:order] for a in axes)
+
+
+#: what a point-mass model's sensors may read, by the number of derivatives it carries: it has
+#: no orientation (its body axes are the world's), so velocities and accelerations it is
+#: measured by are world-frame ones
+_POINT_KINEMATICS = {
+    2: frozenset({"position", "linear_velocity"}),
+    3: frozenset({"position", "linear_velocity", "linear_acceleration"}),
+}
+
 #: Every built-in motion model's layout (``linear`` has no fixed layout: its states come with F).
 MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
     {
@@ -515,7 +556,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             _PLANAR_KINEMATICS,
             2,
             False,
-            True,
+            False,
             doc="planar constant-velocity model with body-frame velocities",
         ),
         "unicycle2d": MotionLayout(
@@ -531,6 +572,28 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             False,
             doc="planar unicycle: forward speed along the heading and yaw rate",
         ),
+        **{
+            name: MotionLayout(
+                name,
+                kernel_id,
+                _point_states(dim, order),
+                _point_states(dim, order),
+                (_euclid(0, dim * order),),
+                (),
+                _POINT_KINEMATICS[order],
+                dim,
+                False,
+                True,
+                doc=f"point mass in {dim}D, constant {what} (world-frame derivatives of the "
+                "position; truly linear: a plain KF runs it)",
+            )
+            for name, kernel_id, dim, order, what in (
+                ("point_cv2d", 6, 2, 2, "velocity"),
+                ("point_ca2d", 7, 2, 3, "acceleration"),
+                ("point_cv3d", 8, 3, 2, "velocity"),
+                ("point_ca3d", 9, 3, 3, "acceleration"),
+            )
+        },
     }
 )
 

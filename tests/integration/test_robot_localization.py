@@ -71,7 +71,17 @@ def test_gps_configuration_tracks_the_fixes(shared_data: Path, tmp_path: Path) -
     ex = np.interp(fixes.stamps_ns, t, p[:, 0]) - enu[:, 0]
     ey = np.interp(fixes.stamps_ns, t, p[:, 1]) - enu[:, 1]
     rms = float(np.sqrt(np.mean(ex**2 + ey**2)))
-    assert rms < 5.0  # measured 3.7 m horizontal RMS against 0.9 m-sigma SBAS fixes
+    # measured 0.87 m horizontal RMS against 0.9 m-sigma SBAS fixes, no alignment (3.7 m before
+    # the IMU's yaw was fused through its estimated heading offset)
+    assert rms < 1.5
+    # the offset the filter learned: the IMU's heading reference is ~114° from east (the
+    # alignment of the GPS-free track gives 108.6°, drift included)
+    with (out / "husky_state.csv").open(encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    last = np.loadtxt(out / "husky_state.csv", delimiter=",", skiprows=1)[-1]
+    offset_deg = np.degrees(last[header.index("imu_orientation.yaw_offset")])
+    sigma_deg = np.degrees(last[header.index("sigma_imu_orientation.yaw_offset")])
+    assert 100.0 < offset_deg < 125.0 and sigma_deg < 2.0
 
 
 @pytest.mark.slow

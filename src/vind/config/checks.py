@@ -29,6 +29,7 @@ from vind.config.layouts import (
 )
 from vind.config.text import KeyPath, show, suggestion
 from vind.config.views import used_components
+from vind.layouts import COMPONENT_KINEMATICS, MOTION_LAYOUTS, MessageKind, kind_from_name
 
 if TYPE_CHECKING:
     from vind.config.schema import (
@@ -204,6 +205,11 @@ def _message_fits(message: str, model: str, two_d: bool) -> bool:
 
 def _check_sensor_topology(parts: Parts, out: list[Finding]) -> None:
     for name, topo in parts.sensor_topology.items():
+        if (
+            parts.ok("sensor_topology", name, "message", "consumers")
+            and topo.message in _KIND_NAMES
+        ):
+            _check_observable_mask(parts, name, topo.message, topo.consumers, out)
         base: KeyPath = ("topology", "sensors", name)
         if parts.ok("sensor_topology", name, "host"):
             _check_host(parts, (*base, "host"), topo.host, out)
@@ -284,6 +290,52 @@ def _check_sensor_topology(parts: Parts, out: list[Finding]) -> None:
                         at_key=True,
                     )
                 )
+
+
+_KIND_NAMES = frozenset(k.value for k in MessageKind)
+
+
+def _orientation_components(message: str) -> set[str]:
+    return set(MESSAGE_COMPONENTS[message]) - set(position_components(message))
+
+
+def _check_observable_mask(
+    parts: Parts, sensor: str, message: str, consumers: Mapping[str, str], out: list[Finding]
+) -> None:
+    """Each component a sensor's mask names must be one that at least one of the filters it is
+    a measurement for can predict (a point mass has no orientation: a pose's yaw cannot be
+    fused into it). The mask says what the filters *may* use: a filter sharing the sensor with
+    one that can use a component leaves out what its own model cannot predict."""
+    if not parts.ok("sensor_params", sensor, "mask") or sensor not in parts.sensor_params:
+        return
+    mask = parts.sensor_params[sensor].mask
+    models = {
+        filt: parts.filter_params[filt].motion_model
+        for filt, role in consumers.items()
+        if role == "measurement"
+        and filt in parts.filter_params
+        and parts.ok("filter_params", filt, "motion_model")
+    }
+    if not mask or not models:
+        return
+    comps = MESSAGE_COMPONENTS[message]
+    needs = COMPONENT_KINEMATICS[kind_from_name(message)]
+    has = frozenset().union(*(MOTION_LAYOUTS[m].kinematics for m in models.values()))
+    usable = [c for c, need in zip(comps, needs, strict=True) if need in has]
+    which = ", ".join(f"{f!r} ({m})" for f, m in models.items())
+    for i, comp in enumerate(mask):
+        if comp not in comps:
+            continue  # named by the mask check
+        need = needs[comps.index(comp)]
+        if need not in has:
+            out.append(
+                Finding(
+                    ("parameters", "sensors", sensor, "mask", i),
+                    f"expected a component its filter{'s' if len(models) > 1 else ''} {which} "
+                    f"can predict ({', '.join(usable) or 'none'}): no model there has "
+                    f"{(need or 'angular acceleration').replace('_', ' ')}, got {comp!r}",
+                )
+            )
 
 
 def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
@@ -368,6 +420,31 @@ def _check_sensor_params(parts: Parts, out: list[Finding]) -> None:
                     at_key=True,
                 )
             )
+        if ok("heading_offset") and params.heading_offset is not None:
+            if not is_pose(message) or topo.producer != "none":
+                out.append(
+                    Finding(
+                        (*base, "heading_offset"),
+                        "expected no heading_offset: it applies to the orientation of Pose2D and "
+                        f"Pose3D sensors, got message {message}"
+                        + (f" with producer {topo.producer}" if topo.producer != "none" else ""),
+                        at_key=True,
+                    )
+                )
+            elif (
+                ok("mask")
+                and params.mask is not None
+                and not (orientation := _orientation_components(message)) & set(params.mask)
+            ):
+                out.append(
+                    Finding(
+                        (*base, "heading_offset"),
+                        "expected a mask with an orientation component "
+                        f"({', '.join(sorted(orientation))}): the offset turns the orientation, "
+                        "and this sensor fuses none",
+                        at_key=True,
+                    )
+                )
         if ok("producer_options"):
             _check_producer(base, topo, params, out)
 

@@ -66,7 +66,17 @@ SensorMessageKind = Literal[
 RANGE_MESSAGE: Final = _Kind.RANGE.value
 
 #: The motion models a filter can use (the table's built-in models).
-MotionModelKind = Literal["planar_imu", "imu3d", "omni3d", "cv2d", "unicycle2d"]
+MotionModelKind = Literal[
+    "planar_imu",
+    "imu3d",
+    "omni3d",
+    "cv2d",
+    "unicycle2d",
+    "point_cv2d",
+    "point_ca2d",
+    "point_cv3d",
+    "point_ca3d",
+]
 
 
 @dataclass(frozen=True, slots=True)

@@ -88,6 +88,7 @@ __all__ = [
     "FilterParams",
     "FilterTopology",
     "Frames",
+    "HeadingOffset",
     "ImuNoise",
     "Parameters",
     "ProducerOptions",
@@ -364,6 +365,35 @@ class ProducerOptions(ConfigModel):
     )
 
 
+class HeadingOffset(ConfigModel):
+    """The heading reference of a pose sensor's orientation, as a turn about z from the
+    filter's world frame (navsat_transform's ``yaw_offset`` plus ``magnetic_declination``).
+
+    An AHRS referenced to magnetic north (or to wherever it was switched on) reads its yaw
+    against that reference; a filter whose world is ENU (a GNSS-fused one) needs the turn
+    between the two. Given (``yaw_deg``), it is applied; with ``estimate`` it becomes a filter
+    state (``<sensor>.yaw_offset``, starting at ``yaw_deg`` with ``sigma_deg``), learned from
+    the sensors that fix the heading in the world (a GNSS track).
+    """
+
+    yaw_deg: Number = Field(
+        default=0.0,
+        description="Turn (deg, about z, counter-clockwise) from the filter's world to the "
+        "sensor's heading reference; the initial value when estimate is true.",
+    )
+    estimate: Bool = Field(
+        default=False, description="Estimate the offset online as a filter state."
+    )
+    sigma_deg: PositiveNumber = Field(
+        default=180.0,
+        description="Initial sigma (deg) of the estimated offset (the default: unknown).",
+    )
+    random_walk_deg: NonNegativeNumber = Field(
+        default=0.0,
+        description="Random-walk density (deg/sqrt(s)) of the estimated offset (0: a constant).",
+    )
+
+
 class RangeModel(ConfigModel):
     """How a Range sensor's readings relate to the true distance: r = scale · d + bias_m.
 
@@ -483,6 +513,11 @@ class SensorParams(ConfigModel):
         default=None,
         description="Range sensors: scale and bias of the readings, beacon height; null = "
         "ranges taken as they are.",
+    )
+    heading_offset: HeadingOffset | None = Field(
+        default=None,
+        description="Pose sensors: the turn about z from the filter's world to the heading "
+        "reference of the orientation they read, fixed or estimated; null = the same frame.",
     )
 
     @model_validator(mode="after")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from vind.filters.base import BayesFilter, Belief, UpdateResult, belief_from
 from vind.filters.ekf import ExtendedKalmanFilter
-from vind.filters.kalman import KalmanFilter
+from vind.filters.kalman import KalmanFilter, kf_compatible
 from vind.filters.ukf import UnscentedKalmanFilter
 
 __all__ = [
@@ -27,4 +27,5 @@ __all__ = [
     "UnscentedKalmanFilter",
     "UpdateResult",
     "belief_from",
+    "kf_compatible",
 ]

@@ -1,4 +1,11 @@
-"""Linear Kalman filter: the textbook equations on a model's matrices."""
+"""Linear Kalman filter: the textbook equations on a model's matrices.
+
+Two kinds of linear model reach it: :class:`LinearMotionModel` (F, B and Q given per step, with
+:class:`LinearMeasurement`) and the point-mass models (:class:`PointMass`: F = Φ(dt) and Q exact
+for any step length, observed by the pose, twist and acceleration measurements, which are
+affine in their state). On the second kind the EKF's equations are the KF's — f(x) = Φ x, the
+Jacobians are the constant Φ and H, and nothing is linearised — so the filter checks that the
+models are linear and runs the EKF's kernels on them."""
 
 from __future__ import annotations
 
@@ -15,12 +22,42 @@ from vind.filters.base import (
     check_step_models,
     gate_value,
 )
+from vind.filters.ekf import ExtendedKalmanFilter
 from vind.filters.kernels import kf_predict, kf_update
 from vind.models.kernels import meas_noise, meas_select
-from vind.models.measurement import LinearMeasurement, MaskLike, MeasurementModel, mask_bits
-from vind.models.motion import LinearMotionModel, MotionModel
+from vind.models.measurement import (
+    LinearMeasurement,
+    MaskLike,
+    MeasurementModel,
+    RangeMeasurement,
+    mask_bits,
+)
+from vind.models.motion import LinearMotionModel, MotionModel, PointMass
 
-__all__ = ["KalmanFilter"]
+__all__ = ["KalmanFilter", "kf_compatible"]
+
+#: the equations the KF runs on a point-mass model (see the module's docstring)
+_AFFINE = ExtendedKalmanFilter()
+
+
+def kf_compatible(motion_model: MotionModel, measurement_model: MeasurementModel | None) -> str:
+    """Why a KF cannot run these models (``""``: it can)."""
+    if isinstance(motion_model, LinearMotionModel):
+        if measurement_model is None or isinstance(measurement_model, LinearMeasurement):
+            return ""
+        return (
+            f"a LinearMotionModel is observed through LinearMeasurement models, got "
+            f"{type(measurement_model).__name__}"
+        )
+    if isinstance(motion_model, PointMass):
+        if isinstance(measurement_model, RangeMeasurement):
+            return "a range is a nonlinear function of the position; use an EKF or a UKF"
+        return ""
+    return (
+        f"KalmanFilter needs a linear motion model (linear or a point-mass model: point_cv2d, "
+        f"point_ca2d, point_cv3d, point_ca3d), got {motion_model.name!r}; use "
+        "ExtendedKalmanFilter or UnscentedKalmanFilter for nonlinear models"
+    )
 
 
 class KalmanFilter:
@@ -37,12 +74,14 @@ class KalmanFilter:
     def predict(
         self, belief: Belief, motion_model: MotionModel, u: ArrayLike | None, dt_s: float
     ) -> Belief:
-        """Time update with the model's F, B, Q (``dt_s`` is not used: they are per step)."""
-        if not isinstance(motion_model, LinearMotionModel):
-            raise EstimationError(
-                f"KalmanFilter needs a LinearMotionModel, got {motion_model.name!r}; "
-                "use ExtendedKalmanFilter or UnscentedKalmanFilter for nonlinear models"
-            )
+        """Time update with the model's F, B, Q: per step for ``linear`` (``dt_s`` is not
+        used), Φ(dt_s) and Q(dt_s) for a point-mass model."""
+        why = kf_compatible(motion_model, None)
+        if why:
+            raise EstimationError(why)
+        if isinstance(motion_model, PointMass):
+            return _AFFINE.predict(belief, motion_model, u, dt_s)
+        assert isinstance(motion_model, LinearMotionModel)
         check_belief(belief, motion_model, "KalmanFilter.predict")
         xn, Pn = kf_predict(
             motion_model.F_matrix,
@@ -65,11 +104,12 @@ class KalmanFilter:
         nis_gate: float | None = None,
     ) -> UpdateResult:
         """Measurement update; components masked out or non-finite are dropped."""
-        if not isinstance(measurement_model, LinearMeasurement):
-            raise EstimationError(
-                f"KalmanFilter needs a LinearMeasurement, got {type(measurement_model).__name__}"
-            )
         mm = measurement_model.motion_model
+        why = kf_compatible(mm, measurement_model)
+        if why:
+            raise EstimationError(f"KalmanFilter.update: {why}")
+        if not isinstance(measurement_model, LinearMeasurement):
+            return _AFFINE.update(belief, measurement_model, z, R, mask=mask, nis_gate=nis_gate)
         check_belief(belief, mm, "KalmanFilter.update")
         za, Ra = measurement_model.prepare(z, R)
         bits = -1 if mask is None else mask_bits(mask, measurement_model.dim)

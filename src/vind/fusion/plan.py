@@ -18,6 +18,7 @@ configured initial values and sigmas.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -38,7 +39,7 @@ from vind.filters import (
 from vind.fusion.core import FusionCore
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
-from vind.layouts import OUT_OF_PLANE_COMPONENTS
+from vind.layouts import COMPONENT_KINEMATICS, OUT_OF_PLANE_COMPONENTS
 from vind.models import (
     Augmented,
     MeasurementModel,
@@ -241,17 +242,31 @@ def range_state_names(sensor: Sensor) -> tuple[str | None, str | None]:
     )
 
 
+def yaw_offset_state_name(sensor: Sensor) -> str | None:
+    """Name of a pose sensor's estimated heading-offset state (None: fixed or none)."""
+    ho = sensor.params.heading_offset
+    return f"{sensor.name}.yaw_offset" if ho is not None and ho.estimate else None
+
+
 def _calibration_states(
     f: Filter, config: VindConfig
 ) -> tuple[list[str], list[float], list[float], list[float]]:
-    """The estimated range scales and biases of a filter's Range sensors: names, random-walk
-    densities, initial values and initial sigmas."""
+    """The estimated range scales and biases of a filter's Range sensors and the estimated
+    heading offsets of its pose sensors: names, random-walk densities, initial values and
+    initial sigmas."""
     names: list[str] = []
     walk: list[float] = []
     init: list[float] = []
     sigma: list[float] = []
     for sensor_name in (*f.inputs, *f.measurements):
         sensor = config.sensor(sensor_name)
+        ho = sensor.params.heading_offset
+        yaw_state = yaw_offset_state_name(sensor)
+        if ho is not None and yaw_state is not None:
+            names.append(yaw_state)
+            walk.append(math.radians(ho.random_walk_deg))
+            init.append(math.radians(ho.yaw_deg))
+            sigma.append(math.radians(ho.sigma_deg))
         rm = sensor.params.range_model
         if sensor.message != RANGE_MESSAGE or rm is None:
             continue
@@ -350,13 +365,27 @@ def _measurement_model(
                 f"({', '.join(c for c in comps if c in used)}): nothing is left to fuse"
             )
         used = kept
-    mask = [c in used for c in comps]
+    # the mask says what the filters may use: a filter sharing the sensor leaves out the
+    # components its model cannot predict (the configuration's checks refuse a component that
+    # no consumer can predict)
+    needs = dict(zip(comps, COMPONENT_KINEMATICS[model_kind], strict=True))
+    predictable = {c for c in used if needs[c] in mm.kinematics}
+    if not predictable:
+        raise ConfigError(
+            f"sensors.{sensor.name}: motion model {mm.name!r} can predict none of the "
+            f"components it measures ({', '.join(c for c in comps if c in used)})"
+        )
+    mask = [c in predictable for c in comps]
     cls = measurement_class(model_kind)
     kwargs: dict[str, Any] = {
         "mask": mask,
         "R_body_sensor": sensor.rotation_matrix(),
         "t_body_sensor": sensor.translation(),
     }
+    ho = sensor.params.heading_offset
+    if ho is not None and model_kind in (MessageKind.POSE2D, MessageKind.POSE3D):
+        kwargs["yaw_offset_rad"] = math.radians(ho.yaw_deg)
+        kwargs["yaw_offset_state"] = yaw_offset_state_name(sensor)
     if model_kind in (MessageKind.ACCEL2D, MessageKind.ACCEL3D):
         # remove_gravity (as robot_localization's): the reading holds gravity and the filter
         # removes it, i.e. the model predicts the specific force.

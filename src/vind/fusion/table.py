@@ -15,11 +15,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vind.filters import BayesFilter, ExtendedKalmanFilter, KalmanFilter, UnscentedKalmanFilter
+from vind.filters import (
+    BayesFilter,
+    ExtendedKalmanFilter,
+    KalmanFilter,
+    UnscentedKalmanFilter,
+    kf_compatible,
+)
 from vind.filters.base import gate_value
 from vind.fusion.codes import FilterKind, Role
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
-from vind.models import LinearMeasurement, LinearMotionModel, MeasurementModel, MotionModel
+from vind.models import LinearMotionModel, MeasurementModel, MotionModel
 
 __all__ = ["INPUT_NAMES", "StreamTable", "build_table", "filter_kind"]
 
@@ -42,12 +48,11 @@ def filter_kind(flt: BayesFilter, motion_model: MotionModel) -> FilterKind:
     if isinstance(flt, UnscentedKalmanFilter):
         return FilterKind.UKF
     if isinstance(flt, KalmanFilter):
-        if not isinstance(motion_model, LinearMotionModel):
-            raise TypeError(
-                f"fusion: KalmanFilter needs a LinearMotionModel, got {motion_model.name!r}; "
-                "use an EKF or UKF for nonlinear models"
-            )
-        return FilterKind.KF
+        why = kf_compatible(motion_model, None)
+        if why:
+            raise TypeError(f"fusion: {why}")
+        # on a point-mass model the KF's equations are the EKF kernels' (see vind.filters.kalman)
+        return FilterKind.KF if isinstance(motion_model, LinearMotionModel) else FilterKind.EKF
     raise TypeError(f"fusion: expected a KF, EKF or UKF, got {type(flt).__name__}")
 
 
@@ -101,14 +106,13 @@ def build_table(
 ) -> StreamTable:
     """The stream table of a core (its streams already checked against the model)."""
     fkind = filter_kind(flt, motion_model)
-    for m in measurements:
-        if fkind is FilterKind.KF and not isinstance(m.model, LinearMeasurement):
-            raise TypeError(
-                f"fusion: KalmanFilter needs LinearMeasurement models; stream {m.name!r} has "
-                f"a {type(m.model).__name__}"
-            )
-    if fkind is FilterKind.KF and ranges:
-        raise TypeError("fusion: KalmanFilter cannot fuse ranges (a nonlinear measurement)")
+    if isinstance(flt, KalmanFilter):
+        for m in measurements:
+            why = kf_compatible(motion_model, m.model)
+            if why:
+                raise TypeError(f"fusion: KalmanFilter, stream {m.name!r}: {why}")
+        if ranges:
+            raise TypeError("fusion: KalmanFilter cannot fuse ranges (a nonlinear measurement)")
     mm = motion_model
     if isinstance(flt, UnscentedKalmanFilter):
         ukf_prm = np.array([flt.alpha, flt.beta, flt.kappa])

@@ -32,6 +32,11 @@ from vind.models.motion import (
     MotionModel,
     Omni3D,
     PlanarImu,
+    PointCa2D,
+    PointCa3D,
+    PointCv2D,
+    PointCv3D,
+    PointMass,
     Unicycle2D,
 )
 from vind.models.registry import (
@@ -64,6 +69,11 @@ __all__ = [
     "MotionModelSpec",
     "Omni3D",
     "PlanarImu",
+    "PointCa2D",
+    "PointCa3D",
+    "PointCv2D",
+    "PointCv3D",
+    "PointMass",
     "Pose2DMeasurement",
     "Pose3DMeasurement",
     "RangeMeasurement",

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vind.errors import EstimationError
-from vind.layouts import MESSAGE_LAYOUTS, MessageKind, kind_from_name
+from vind.layouts import COMPONENT_KINEMATICS, MESSAGE_LAYOUTS, MessageKind, kind_from_name
 from vind.models import kernels as _k
 from vind.models.motion import MotionModel
 
@@ -176,9 +176,34 @@ class MeasurementModel:
         iprm[_k.IP_GRAVITY_REMOVED] = 1 if gravity_removed else 0
         iprm[_k.IP_NX] = motion_model.dim_x
         iprm[_k.IP_RANGE_SCALE_X : _k.IP_RANGE_BIAS_DX + 1] = -1  # no range scale/bias states
+        iprm[_k.IP_YAW_OFFSET_X : _k.IP_YAW_OFFSET_DX + 1] = -1  # no heading-offset state
         self.iparams: NDArray[np.int64] = iprm
         self._R_shape = (dim, dim)
         self._z_shape = (self.value_size,)
+
+    def _bind_yaw_offset(self, yaw_offset_rad: float, state: str | None) -> None:
+        """A pose sensor whose heading reference is the world turned by ψ_off about z (an AHRS
+        referenced to magnetic north in a filter whose world is ENU): its orientation reads
+        R_z(−ψ_off) R_world_sensor. ψ_off is fixed (``yaw_offset_rad``) or the state named
+        ``state`` of an Augmented model (estimated; ``yaw_offset_rad`` is then unused)."""
+        if not math.isfinite(yaw_offset_rad):
+            raise EstimationError(
+                f"{type(self).__name__}.yaw_offset_rad: expected a finite value, got "
+                f"{yaw_offset_rad}"
+            )
+        self.yaw_offset_rad = float(yaw_offset_rad)
+        self.yaw_offset_state = state
+        self.fparams[_k.FP_YAW_OFFSET] = self.yaw_offset_rad
+        if state is None:
+            return
+        mm = self.motion_model
+        if state not in mm.state_names or state not in mm.error_names:
+            raise EstimationError(
+                f"{type(self).__name__}: motion model {mm.name!r} has no state {state!r} (an "
+                "Augmented model holds calibration states); states are " + ", ".join(mm.state_names)
+            )
+        self.iparams[_k.IP_YAW_OFFSET_X] = mm.state_names.index(state)
+        self.iparams[_k.IP_YAW_OFFSET_DX] = mm.error_names.index(state)
 
     def _available_bits(self, motion_model: MotionModel) -> int:
         bits = 0
@@ -248,7 +273,7 @@ class Pose3DMeasurement(MeasurementModel):
     message = MessageKind.POSE3D
     components = _components(message)
     value_size = _value_size(message)
-    needs = ("position",) * 3 + ("orientation",) * 3
+    needs = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,
@@ -256,8 +281,12 @@ class Pose3DMeasurement(MeasurementModel):
         mask: MaskLike | None = None,
         R_body_sensor: ArrayLike | None = None,
         t_body_sensor: ArrayLike | None = None,
+        *,
+        yaw_offset_rad: float = 0.0,
+        yaw_offset_state: str | None = None,
     ) -> None:
         super().__init__(motion_model, mask, R_body_sensor, t_body_sensor, is3d=True)
+        self._bind_yaw_offset(yaw_offset_rad, yaw_offset_state)
 
 
 class Pose2DMeasurement(MeasurementModel):
@@ -267,7 +296,7 @@ class Pose2DMeasurement(MeasurementModel):
     message = MessageKind.POSE2D
     components = _components(message)
     value_size = _value_size(message)
-    needs = ("position", "position", "orientation")
+    needs = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,
@@ -275,8 +304,12 @@ class Pose2DMeasurement(MeasurementModel):
         mask: MaskLike | None = None,
         R_body_sensor: ArrayLike | None = None,
         t_body_sensor: ArrayLike | None = None,
+        *,
+        yaw_offset_rad: float = 0.0,
+        yaw_offset_state: str | None = None,
     ) -> None:
         super().__init__(motion_model, mask, R_body_sensor, t_body_sensor, is3d=False)
+        self._bind_yaw_offset(yaw_offset_rad, yaw_offset_state)
 
 
 class Twist3DMeasurement(MeasurementModel):
@@ -286,7 +319,7 @@ class Twist3DMeasurement(MeasurementModel):
     message = MessageKind.TWIST3D
     components: tuple[str, ...] = _components(message)
     value_size = _value_size(message)
-    needs: tuple[str | None, ...] = ("linear_velocity",) * 3 + ("angular_velocity",) * 3
+    needs: tuple[str | None, ...] = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,
@@ -318,7 +351,7 @@ class Twist2DMeasurement(Twist3DMeasurement):
     message = MessageKind.TWIST2D
     components: tuple[str, ...] = _components(message)
     value_size = _value_size(message)
-    needs: tuple[str | None, ...] = ("linear_velocity", "linear_velocity", "angular_velocity")
+    needs: tuple[str | None, ...] = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,
@@ -345,7 +378,7 @@ class Accel3DMeasurement(MeasurementModel):
     message = MessageKind.ACCEL3D
     components: tuple[str, ...] = _components(message)
     value_size = _value_size(message)
-    needs: tuple[str | None, ...] = ("linear_acceleration",) * 3 + (None,) * 3
+    needs: tuple[str | None, ...] = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,
@@ -374,7 +407,7 @@ class Accel2DMeasurement(Accel3DMeasurement):
     message = MessageKind.ACCEL2D
     components: tuple[str, ...] = _components(message)
     value_size = _value_size(message)
-    needs: tuple[str | None, ...] = ("linear_acceleration", "linear_acceleration", None)
+    needs: tuple[str | None, ...] = COMPONENT_KINEMATICS[message]
 
 
 class RangeMeasurement(MeasurementModel):
@@ -399,7 +432,7 @@ class RangeMeasurement(MeasurementModel):
     # z is the range alone: the beacon's position is the model's (``beacon_world``), so the
     # message's optional beacon position is not part of the measured vector
     value_size = len(components)
-    needs = ("position",)
+    needs = COMPONENT_KINEMATICS[message]
 
     def __init__(
         self,

@@ -44,6 +44,11 @@ __all__ = [
     "MotionModel",
     "Omni3D",
     "PlanarImu",
+    "PointCa2D",
+    "PointCa3D",
+    "PointCv2D",
+    "PointCv3D",
+    "PointMass",
     "Unicycle2D",
 ]
 
@@ -357,6 +362,61 @@ class Unicycle2D(MotionModel, layout=MOTION_LAYOUTS["unicycle2d"]):
         super().__init__(
             np.zeros(1), _noise_matrix(Qc, (0.05, 0.05, 0.06, 0.05, 0.02), "unicycle2d.Qc")
         )
+
+
+class PointMass(MotionModel):
+    """Point mass with constant velocity or acceleration, world frame: truly linear.
+
+    x = [p, v] (constant velocity) or [p, v, a] (constant acceleration), one entry per axis.
+    The transition is exact for any dt, x' = Φ(dt) x with Φ = exp(A dt) (A shifts each
+    derivative onto the one below it), and so is the noise: Q = ∫₀^dt Φ(s) Q_c Φ(s)ᵀ ds with Q_c
+    the white-noise densities of the states, by default on the highest derivative alone (the
+    continuous white-noise acceleration or jerk model). It has no orientation: the velocities
+    and accelerations its sensors measure are world-frame ones.
+    """
+
+    dim = 0
+    order = 0
+
+    def __init__(self, Qc: ArrayLike | None = None) -> None:
+        n = self.dim * self.order
+        default = [0.0] * (n - self.dim) + [1.0] * self.dim
+        super().__init__(
+            np.array([float(self.dim), float(self.order)]),
+            _noise_matrix(Qc, default, f"{self.name}.Qc"),
+        )
+
+    def transition_matrix(self, dt_s: float) -> FloatArray:
+        """Φ(dt) (the state does not enter: the model is linear)."""
+        return self.F(np.zeros(self.dim_x), None, dt_s)
+
+
+class PointCv2D(PointMass, layout=MOTION_LAYOUTS["point_cv2d"]):
+    """Planar point mass, constant velocity: x = [x, y, vx, vy] (world frame)."""
+
+    dim = 2
+    order = 2
+
+
+class PointCa2D(PointMass, layout=MOTION_LAYOUTS["point_ca2d"]):
+    """Planar point mass, constant acceleration: x = [x, y, vx, vy, ax, ay] (world frame)."""
+
+    dim = 2
+    order = 3
+
+
+class PointCv3D(PointMass, layout=MOTION_LAYOUTS["point_cv3d"]):
+    """Point mass in 3D, constant velocity: x = [x, y, z, vx, vy, vz] (world frame)."""
+
+    dim = 3
+    order = 2
+
+
+class PointCa3D(PointMass, layout=MOTION_LAYOUTS["point_ca3d"]):
+    """Point mass in 3D, constant acceleration: x = [p, v, a] (world frame, 9 states)."""
+
+    dim = 3
+    order = 3
 
 
 class LinearMotionModel(MotionModel):

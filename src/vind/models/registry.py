@@ -33,6 +33,10 @@ from vind.models.motion import (
     MotionModel,
     Omni3D,
     PlanarImu,
+    PointCa2D,
+    PointCa3D,
+    PointCv2D,
+    PointCv3D,
     Unicycle2D,
 )
 
@@ -273,7 +277,18 @@ class MotionModelRegistry:
 #: The motion models: the built-in ones (the layout table's and ``linear``), then those of the
 #: ``vind.motion_models`` entry points.
 MOTION_MODEL_REGISTRY: Final = MotionModelRegistry()
-for _cls in (PlanarImu, Imu3D, Omni3D, Cv2D, Unicycle2D, LinearMotionModel):
+for _cls in (
+    PlanarImu,
+    Imu3D,
+    Omni3D,
+    Cv2D,
+    Unicycle2D,
+    PointCv2D,
+    PointCa2D,
+    PointCv3D,
+    PointCa3D,
+    LinearMotionModel,
+):
     MOTION_MODEL_REGISTRY.register(_cls)
 assert {s.name for s in MOTION_MODEL_REGISTRY._specs.values() if s.layout} == set(MOTION_LAYOUTS)
 

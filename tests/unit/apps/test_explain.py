@@ -103,23 +103,41 @@ def test_z_in_a_planar_set_up_is_named_unless_two_d_holds_it(tmp_path: Path) -> 
     assert held.warnings() == []
 
 
-def test_a_filter_that_cannot_be_built_is_a_warning_not_a_traceback() -> None:
-    exp = explain_config(EXAMPLES / "config" / "robot_base.yaml")
-    assert exp.warnings()[0].startswith(
-        "filter ekf_imu: cannot be built: sensors.wheels: Twist2DMeasurement: motion model "
-        "'planar_imu' cannot predict yaw_rate"
+def test_a_filter_that_cannot_be_built_is_a_warning_not_a_traceback(tmp_path: Path) -> None:
+    # a Range sensor's beacons may come from the recording it replays, so the file passes its
+    # checks; without one the filter cannot be built
+    path = _config(
+        tmp_path,
+        "    radio: {message: Range, consumers: {f: measurement}}",
+        "    radio: {rate_hz: 5, driver: {kind: sim}, noise: {std: [0.1]}}",
+        "motion_model: unicycle2d",
     )
+    exp = explain_config(path)
+    assert exp.warnings()[0].startswith(
+        "filter f: cannot be built: sensors.radio.producer_options.beacons: no beacon positions"
+    )
+
+
+def test_a_shared_sensor_gives_each_filter_what_its_model_can_predict() -> None:
+    # the wheels' yaw rate is an input of ekf_imu's model: that filter leaves it out, the
+    # unicycle filter beside it fuses it
+    exp = explain_config(EXAMPLES / "config" / "robot_base.yaml")
+    assert not [w for w in exp.warnings() if "cannot be built" in w]
 
 
 def test_text_shows_topology_observation_warnings_and_origins() -> None:
     path = EXAMPLES / "robot_localization" / "bag1_gps_ekf.yaml"
     exp = explain_config(path)
-    assert exp.warnings() == []
+    # the GPS fixes the heading (and the IMU's heading offset with it) only while the robot moves
+    assert exp.warnings() == [
+        "filter husky: yaw, imu_orientation.yaw_offset observable only while the robot moves: "
+        "at rest no sensor constrains them"
+    ]
     text = format_explanation(exp)
     assert text.startswith(f"# {path} (extends ")
-    assert "  imu_orientation: measures roll, pitch -> observes roll, pitch, yaw\n" in text
+    assert "  imu_orientation: measures roll, pitch, yaw -> observes roll, pitch, yaw" in text
     assert "  gps: measures x, y, z -> observes x, y, z\n" in text
-    assert "## Warnings\nnone\n" in text
+    assert "## Warnings\nwarning: filter husky: yaw, imu_orientation.yaw_offset observable" in text
     assert "parameters.sensors.gps.rate_hz = 2.5" in text
     assert "bag1_ekf.yaml:31 (extends)" in text
     assert "## Options" not in format_explanation(exp, options=False)

@@ -21,7 +21,7 @@ parameters:
   sensors:
     odom: {rate_hz: 50, driver: {kind: sim}, noise: {std: [0.1, 0.1, 0.05]}}
   filters:
-    ekf: {motion_model: cv2d, type: kf, process_noise: {scalar_identity: 0.01}}
+    ekf: {motion_model: cv2d, type: ekf, process_noise: {scalar_identity: 0.01}}
 """
 
 
@@ -60,7 +60,7 @@ def test_check_every_problem_of_every_file(
     bad = _write(
         tmp_path,
         "bad.yaml",
-        VALID.replace("rate_hz: 50", "rate_hx: 50").replace("type: kf", "type: kff"),
+        VALID.replace("rate_hz: 50", "rate_hx: 50").replace("type: ekf", "type: kff"),
     )
     good = _write(tmp_path, "good.yaml", VALID)
     syntax = _write(tmp_path, "syntax.yaml", "topology: [\n")

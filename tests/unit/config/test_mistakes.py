@@ -489,7 +489,7 @@ CASES: list[tuple[str, list[Change], str, str]] = [
         [(_MODEL, "      type: @@kf\n" + _MODEL)],
         "parameters.filters.ekf.type",
         r"expected ekf or ukf for the nonlinear motion model planar_imu \(kf needs a linear one: "
-        r"cv2d\), got 'kf'",
+        r"point_cv2d, point_ca2d, point_cv3d, point_ca3d\), got 'kf'",
     ),
     (
         "ukf block on an ekf",

@@ -82,9 +82,11 @@ def test_filters_satisfy_the_protocol() -> None:
 def test_kf_refuses_nonlinear_models() -> None:
     m = Cv2D()
     b = belief_from(m, np.zeros(6), np.eye(6))
-    with pytest.raises(EstimationError, match="KalmanFilter needs a LinearMotionModel, got 'cv2d'"):
+    with pytest.raises(
+        EstimationError, match="KalmanFilter needs a linear motion model .*, got 'cv2d'"
+    ):
         KalmanFilter().predict(b, m, None, 0.1)
-    with pytest.raises(EstimationError, match="KalmanFilter needs a LinearMeasurement"):
+    with pytest.raises(EstimationError, match="KalmanFilter needs a linear motion model"):
         KalmanFilter().update(b, Pose2DMeasurement(m), np.zeros(3), np.eye(3))
 
 

@@ -318,9 +318,9 @@ def test_range_sensor_topology_checks() -> None:
     with pytest.raises(ConfigError, match=r"a Range sensor's measurement is nonlinear"):
         load_config_text(
             base.replace("type: ekf", "type: kf")
-            .replace("unicycle2d", "cv2d")
-            .replace("[0.001, 0.001, 0.001, 0.1, 0.05]", "[0.001, 0.001, 0.001, 0.1, 0.1, 0.05]")
-            .replace("[0.01, 0.01, 0.01, 0.01, 0.01]", "[0.01, 0.01, 0.01, 0.01, 0.01, 0.01]")
+            .replace("unicycle2d", "point_cv2d")
+            .replace("[0.001, 0.001, 0.001, 0.1, 0.05]", "[0.001, 0.001, 0.1, 0.1]")
+            .replace("[0.01, 0.01, 0.01, 0.01, 0.01]", "[0.01, 0.01, 0.01, 0.01]")
         )
     with pytest.raises(ConfigError, match=r"expected a Pose2D or Pose3D message for producer"):
         load_config_text(base.replace("message: Range,", "message: Range, producer: gnss,"))

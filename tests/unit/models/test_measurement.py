@@ -19,6 +19,10 @@ from vind.models import (
     MotionModel,
     Omni3D,
     PlanarImu,
+    PointCa2D,
+    PointCa3D,
+    PointCv2D,
+    PointCv3D,
     Pose2DMeasurement,
     Pose3DMeasurement,
     RangeMeasurement,
@@ -104,6 +108,36 @@ CASES.append(
 CASES.append(
     ("range-fixed-affine", RangeMeasurement(Cv2D(), [3.0, -1.0, 2.0], scale=1.1, bias_m=-0.4))
 )
+# the point masses: every rigid-body kind they can take is affine in their state
+for _pm in (PointCv2D(), PointCa2D(), PointCv3D(), PointCa3D()):
+    CASES.append((f"pose3d-{_pm.name}", Pose3DMeasurement(_pm, None, R_BS, T_BS)))
+    CASES.append((f"pose2d-{_pm.name}", Pose2DMeasurement(_pm, None, R_BS, T_BS)))
+    CASES.append((f"twist3d-{_pm.name}", Twist3DMeasurement(_pm, None, R_BS)))
+CASES.append(("accel3d-point_ca3d", Accel3DMeasurement(PointCa3D(), None, R_BS, T_BS)))
+CASES.append(
+    ("accel3d-sf-point_ca3d", Accel3DMeasurement(PointCa3D(), None, R_BS, gravity_removed=False))
+)
+# a pose sensor with its own heading reference: the offset fixed, and estimated as a state
+for _base in (Imu3D(), Omni3D(), Cv2D(), PlanarImu()):
+    _yaw = Augmented(_base, ("imu.yaw_offset",), [1e-3], [0.7])
+    CASES.append(
+        (
+            f"pose3d-yaw-offset-state-{_base.name}",
+            Pose3DMeasurement(_yaw, None, R_BS, T_BS, yaw_offset_state="imu.yaw_offset"),
+        )
+    )
+    CASES.append(
+        (
+            f"pose2d-yaw-offset-state-{_base.name}",
+            Pose2DMeasurement(_yaw, None, R_BS, T_BS, yaw_offset_state="imu.yaw_offset"),
+        )
+    )
+    CASES.append(
+        (
+            f"pose3d-yaw-offset-fixed-{_base.name}",
+            Pose3DMeasurement(_base, None, R_BS, T_BS, yaw_offset_rad=1.9),
+        )
+    )
 
 
 @pytest.mark.parametrize(("name", "meas"), CASES, ids=[c[0] for c in CASES])
@@ -289,3 +323,21 @@ def test_range_state_errors() -> None:
         RangeMeasurement(aug, [0.0, 0.0, 0.0], scale=0.0)
     with pytest.raises(EstimationError, match="bias_m: expected a finite value"):
         RangeMeasurement(aug, [0.0, 0.0, 0.0], bias_m=float("nan"))
+
+
+def test_a_heading_offset_turns_the_predicted_orientation_about_the_world_z() -> None:
+    mm = Omni3D()
+    x = _state(mm, 5)
+    plain = Pose3DMeasurement(mm)
+    off = 1.9
+    turned = Pose3DMeasurement(mm, yaw_offset_rad=off)
+    z_plain, R = _z(plain, 3)
+    y0 = plain.linearize(x, z_plain, R)[0]
+    # the same reading taken against a reference turned by −off: the same residual
+    q_turn = geo.quat_from_matrix(
+        geo.matrix_from_euler_zyx(-off, 0.0, 0.0) @ geo.matrix_from_quat(z_plain[3:7])
+    )
+    y1 = turned.linearize(x, np.concatenate([z_plain[:3], q_turn]), R)[0]
+    np.testing.assert_allclose(y1, y0, atol=1e-12)
+    with pytest.raises(EstimationError, match="has no state 'imu.yaw_offset'"):
+        Pose3DMeasurement(mm, yaw_offset_state="imu.yaw_offset")

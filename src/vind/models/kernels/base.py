@@ -19,6 +19,10 @@ MOTION_IMU3D = MOTION_LAYOUTS["imu3d"].kernel_id
 MOTION_OMNI3D = MOTION_LAYOUTS["omni3d"].kernel_id
 MOTION_CV2D = MOTION_LAYOUTS["cv2d"].kernel_id
 MOTION_UNICYCLE2D = MOTION_LAYOUTS["unicycle2d"].kernel_id
+#: the point-mass models (constant velocity / acceleration, 2D / 3D) share one kernel, their
+#: ``prm`` being (dim, order); these bound their ids
+MOTION_POINT_FIRST = MOTION_LAYOUTS["point_cv2d"].kernel_id
+MOTION_POINT_LAST = MOTION_LAYOUTS["point_ca3d"].kernel_id
 #: offset of an augmented model's id: ``base id + MOTION_AUGMENTED`` is the base model with k
 #: random-walk states appended to x and δx (calibration states, e.g. a range scale and bias).
 #: Its ``prm`` is the base's followed by the k random-walk densities σ and (nb_x, nb_dx, k);
@@ -44,7 +48,9 @@ IP_RANGE_SCALE_X = 6  # range: index in x of an estimated scale state (-1: fixed
 IP_RANGE_SCALE_DX = 7  # range: its index in δx
 IP_RANGE_BIAS_X = 8  # range: index in x of an estimated bias state (-1: fixed bias)
 IP_RANGE_BIAS_DX = 9  # range: its index in δx
-IP_SIZE = 10
+IP_YAW_OFFSET_X = 10  # pose: index in x of an estimated heading-reference offset (-1: fixed)
+IP_YAW_OFFSET_DX = 11  # pose: its index in δx
+IP_SIZE = 12
 
 # layout of a measurement model's float parameters ``fprm`` (rigid-body kinds)
 FP_R_BS = 0  # 9 entries, R_body_sensor row-major
@@ -53,7 +59,8 @@ FP_GRAVITY = 12  # g [m/s²]
 FP_BEACON = 13  # range: beacon position in the world frame [m], 3 entries
 FP_RANGE_SCALE = 16  # range: the fixed scale when only the bias is estimated
 FP_RANGE_BIAS = 17  # range: the fixed bias [m] when only the scale is estimated
-FP_SIZE = 18
+FP_YAW_OFFSET = 18  # pose: the fixed heading-reference offset [rad] (when not estimated)
+FP_SIZE = 19
 
 # rows of the kinematic Jacobian J = ∂k/∂δx returned by ``kinematics``
 K_P = 0  # position of the body origin in the world frame (3)

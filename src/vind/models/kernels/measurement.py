@@ -15,6 +15,7 @@ from vind.models.kernels.base import (
     FP_RANGE_BIAS,
     FP_RANGE_SCALE,
     FP_T_BS,
+    FP_YAW_OFFSET,
     IP_DIM,
     IP_GRAVITY_REMOVED,
     IP_IS3D,
@@ -25,6 +26,8 @@ from vind.models.kernels.base import (
     IP_RANGE_BIAS_X,
     IP_RANGE_SCALE_DX,
     IP_RANGE_SCALE_X,
+    IP_YAW_OFFSET_DX,
+    IP_YAW_OFFSET_X,
     K_A,
     K_P,
     K_SIZE,
@@ -47,6 +50,7 @@ from vind.models.kernels.base import (
     mtv,
     mv,
     put,
+    rot_z,
     skew,
     so3_jl_inv,
     so3_log,
@@ -168,6 +172,8 @@ def meas_residual(
                 H[0, iprm[IP_RANGE_BIAS_DX]] += 1.0  # ∂h/∂bias = 1
         return y, H
     RbsT = np.ascontiguousarray(Rbs.T)
+    # ∂e/∂ψ_off of an estimated heading-reference offset (3D component layout); zero otherwise
+    e_off = np.zeros(6)
     if kind == MEAS_POSE:
         # without H (a UKF's sigma points) only e is computed: D and the Jacobians feed H alone
         ps = lin2(p, 1.0, mv(Rwb, t), 1.0)  # p_sensor = p + R_wb t_bs
@@ -184,6 +190,12 @@ def meas_residual(
             if used[r] >= (3 if is3d == 1 else 2):
                 need_rot = True
         Rws = mm(Rwb, Rbs)
+        # the sensor's heading reference is the world turned by ψ_off about z: it reads
+        # R_z(−ψ_off) R_ws (a magnetometer's north against the filter's east, say)
+        oi = iprm[IP_YAW_OFFSET_X]
+        off = x[oi] if oi >= 0 else fprm[FP_YAW_OFFSET]
+        if need_rot and off != 0.0:
+            Rws = mm(rot_z(-off), Rws)
         if not need_rot:
             pass  # position only: the orientation rows are never selected
         elif is3d == 1:
@@ -191,15 +203,21 @@ def meas_residual(
             phi = so3_log(mtm(Rws, Rz))  # y_rot = Log(R_hᵀ R_z), sensor frame
             put(e[3:6], phi)
             if want_H:
-                A = mm(so3_jl_inv(phi), RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
+                Jinv = so3_jl_inv(phi)
+                A = mm(Jinv, RbsT)  # H_rot = J_l⁻¹(y) R_bsᵀ
                 for i in range(3):
                     for j in range(3):
                         D[3 + i, K_TH + j] = A[i, j]
+                if oi >= 0:  # R_h(ψ + ε) = R_h Exp(−R_hᵀ e_z ε): ∂y/∂ε = J_l⁻¹(y) R_hᵀ e_z
+                    a = mv(Jinv, np.ascontiguousarray(Rws[2, :]))
+                    for i in range(3):
+                        e_off[3 + i] = a[i]
         else:
             r00 = Rws[0, 0]
             r10 = Rws[1, 0]
             den = r00 * r00 + r10 * r10
-            e[5] = wrap(z[2] - math.atan2(r10, r00))  # y_yaw = wrap(z − yaw(R_ws))
+            e[5] = wrap(z[2] - math.atan2(r10, r00))  # y_yaw = wrap(z − yaw(R_ws) + ψ_off)
+            e_off[5] = 1.0
             if want_H:
                 # ∂yaw/∂δθ_s from R_ws Exp(δθ_s), δθ_s = R_bsᵀ δθ
                 gvec = np.empty(3)
@@ -266,6 +284,10 @@ def meas_residual(
         for r in range(m):
             put(Dsel[r], D[_component_index3(is3d, used[r])])
         H = mm(Dsel, J)
+        od = iprm[IP_YAW_OFFSET_DX]
+        if kind == MEAS_POSE and iprm[IP_YAW_OFFSET_X] >= 0:
+            for r in range(m):
+                H[r, od] -= e_off[_component_index3(is3d, used[r])]  # H = −∂y/∂δx
     for r in range(m):
         y[r] = e[_component_index3(is3d, used[r])]
     return y, H

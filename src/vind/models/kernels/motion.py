@@ -21,6 +21,8 @@ from vind.models.kernels.base import (
     MOTION_LINEAR,
     MOTION_OMNI3D,
     MOTION_PLANAR_IMU,
+    MOTION_POINT_FIRST,
+    MOTION_POINT_LAST,
     MOTION_UNICYCLE2D,
     OMNI_TWO_D_STATES,
     TWO_D_VARIANCE,
@@ -244,6 +246,63 @@ def _cv2d(x: np.ndarray, dt: float, want_F: bool) -> tuple[np.ndarray, np.ndarra
 
 
 @njit(cache=True)
+def _point_transition(prm: np.ndarray, dt: float) -> np.ndarray:
+    """Φ(dt) = exp(A dt) of a point-mass model, A the shift from each derivative to the one
+    below it (nilpotent, so the series ends): x_l' = Σ_{m ≥ l} x_m dt^(m−l) / (m−l)!."""
+    dim = int(prm[0])
+    order = int(prm[1])
+    n = dim * order
+    F = np.eye(n)
+    for lo in range(order):
+        c = 1.0
+        for k in range(1, order - lo):
+            c = c * dt / k
+            for a in range(dim):
+                F[lo * dim + a, (lo + k) * dim + a] = c
+    return F
+
+
+@njit(cache=True)
+def _point_mass(
+    prm: np.ndarray, x: np.ndarray, dt: float, want_F: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    # x = [p, v(, a)], each block one entry per axis, world frame: x' = Φ(dt) x exactly
+    F = _point_transition(prm, dt)
+    return mv(F, x), (F if want_F else np.empty((0, 0)))
+
+
+@njit(cache=True)
+def _point_Q(prm: np.ndarray, Qc: np.ndarray, dt: float) -> np.ndarray:
+    """Q = ∫₀^dt Φ(s) Q_c Φ(s)ᵀ ds exactly, Q_c the white-noise densities driving each state
+    (on the highest derivative alone: the textbook continuous white-noise model)."""
+    dim = int(prm[0])
+    order = int(prm[1])
+    n = dim * order
+    Q = np.zeros((n, n))
+    for i1 in range(n):
+        l1 = i1 // dim
+        a1 = i1 % dim
+        for i2 in range(n):
+            l2 = i2 // dim
+            a2 = i2 % dim
+            acc = 0.0
+            for m1 in range(l1, order):
+                k1 = m1 - l1
+                for m2 in range(l2, order):
+                    k2 = m2 - l2
+                    q = Qc[m1 * dim + a1, m2 * dim + a2]
+                    if q != 0.0:
+                        # ∫ s^k1/k1! s^k2/k2! ds = dt^(k1+k2+1) / (k1! k2! (k1+k2+1))
+                        acc += (
+                            q
+                            * dt ** (k1 + k2 + 1)
+                            / (math.gamma(k1 + 1.0) * math.gamma(k2 + 1.0) * (k1 + k2 + 1))
+                        )
+            Q[i1, i2] = acc
+    return Q
+
+
+@njit(cache=True)
 def _unicycle2d(x: np.ndarray, dt: float, want_F: bool) -> tuple[np.ndarray, np.ndarray]:
     # x = [x, y, ψ, v, ψ̇]; heading at mid-interval
     pm = x[2] + 0.5 * x[4] * dt
@@ -315,6 +374,8 @@ def _motion_f_base(
         return _cv2d(x, dt, want_F)
     if mid == MOTION_UNICYCLE2D:
         return _unicycle2d(x, dt, want_F)
+    if MOTION_POINT_FIRST <= mid <= MOTION_POINT_LAST:
+        return _point_mass(prm, x, dt, want_F)
     # MOTION_LINEAR: x' = F x + B u
     F, B = linear_matrices(prm)
     xn = mv(F, x)
@@ -366,6 +427,8 @@ def _motion_Q_base(
             Q[9 + i, 9 + i] = sba2 * dt
             Q[12 + i, 12 + i] = sbg2 * dt
         return Q
+    if MOTION_POINT_FIRST <= mid <= MOTION_POINT_LAST:
+        return _point_Q(prm, Qc, dt)
     Q = mlin2(Qc, dt, Qc, 0.0)  # Q = Q_c dt (robot_localization's convention)
     if mid == MOTION_OMNI3D and prm[0] != 0.0:
         for i in OMNI_TWO_D_STATES:
@@ -548,4 +611,18 @@ def kinematics(
             J[K_V, 3] = 1.0
             J[K_W + 2, 4] = 1.0
         return p, R, vb, wb, ab, J
+    if MOTION_POINT_FIRST <= mid <= MOTION_POINT_LAST:
+        # no orientation: the body axes are the world's, so v_b and a_b are the world-frame
+        # derivatives the state holds; the ids run cv2d, ca2d, cv3d, ca3d
+        dim = 2 if mid - MOTION_POINT_FIRST < 2 else 3
+        order = 2 if (mid - MOTION_POINT_FIRST) % 2 == 0 else 3
+        for a in range(dim):
+            p[a] = x[a]
+            vb[a] = x[dim + a]
+            J[K_P + a, a] = 1.0
+            J[K_V + a, dim + a] = 1.0
+            if order == 3:
+                ab[a] = x[2 * dim + a]
+                J[K_A + a, 2 * dim + a] = 1.0
+        return p, np.eye(3), vb, wb, ab, J
     return p, np.eye(3), vb, wb, ab, J
