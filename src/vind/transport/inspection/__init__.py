@@ -45,6 +45,7 @@ from vind.transport.inspection.session import (
     ToolSession,
     TopicTap,
     default_directory,
+    poll_taps,
 )
 
 __all__ = [
@@ -68,6 +69,7 @@ __all__ = [
     "graph_dot",
     "graph_text",
     "message_to_dict",
+    "poll_taps",
     "schema_fields",
     "wire_size",
 ]

@@ -55,6 +55,7 @@ __all__ = [
     "ToolSession",
     "TopicTap",
     "default_directory",
+    "poll_taps",
 ]
 
 
@@ -377,3 +378,38 @@ class TopicTap:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def poll_taps(taps: Sequence[TopicTap], timeout_s: float) -> list[tuple[TopicTap, Received]]:
+    """Messages of several taps that arrive within ``timeout_s``, polled together.
+
+    One poll over every tap's sockets, so that a tool watching many topics stamps each
+    message when it arrives (polling the taps one after the other would batch arrivals and
+    show a jitter that is not there). Each tap looks its publishers up again every
+    ``refresh_s`` as :meth:`TopicTap.poll` does. Returns as soon as some messages arrived.
+    """
+    now = time.monotonic()
+    poller = zmq.Poller()
+    owners: dict[zmq.Socket[bytes], TopicTap] = {}
+    next_lookup = now + max(timeout_s, 0.0)
+    for tap in taps:
+        if now >= tap._next_lookup:
+            tap.refresh()
+        next_lookup = min(next_lookup, tap._next_lookup)
+        for s in tap.subscriber.sockets:
+            poller.register(s, zmq.POLLIN)
+            owners[s] = tap
+    wait = max(0.0, min(timeout_s, next_lookup - time.monotonic()))
+    out: list[tuple[TopicTap, Received]] = []
+    if not owners:
+        time.sleep(wait)
+        return out
+    for sock, _ in poller.poll(round(wait * 1000)):
+        tap = owners[sock]
+
+        def sink(value: object, tap: TopicTap = tap) -> None:
+            assert isinstance(value, RawMessage)
+            out.append((tap, Received(value, time.monotonic_ns())))
+
+        tap.subscriber.drain(sock, sink, limit=10_000)
+    return out
