@@ -28,11 +28,14 @@ def live_run(tmp_path: Path, *, wait_topics: tuple[str, ...] = ("ekf",)) -> Iter
     """
     port = _free_port()
     cfg = tmp_path / "live.yaml"
-    cfg.write_text(CONFIG % {"port": port}, encoding="utf-8")
+    # the simulated sensors run long enough for several tools' tests on one system
+    text = (CONFIG % {"port": port}).replace("duration_s: 60", "duration_s: 600")
+    assert text.count("duration_s: 600") == 2
+    cfg.write_text(text, encoding="utf-8")
     build_fusion(load_config(cfg), "ekf").core.warm_up()
     endpoint = f"tcp://127.0.0.1:{port}"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vind", "run", str(cfg), "--quiet", "--duration-s", "150"],
+        [sys.executable, "-m", "vind", "run", str(cfg), "--quiet", "--duration-s", "300"],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,

@@ -36,6 +36,15 @@ class SchemaDecoder:
     def add(self, message_type: str, schema: bytes) -> None:
         self._schemas[message_type] = schema
 
+    def schema(self, message_type: str) -> bytes | None:
+        """The serialized ``FileDescriptorSet`` of a type (fetched from the directory when
+        not known yet; None if no one knows it)."""
+        schema = self._schemas.get(message_type)
+        if schema is None and self._client is not None:
+            self._schemas.update(self._client.schemas())
+            schema = self._schemas.get(message_type)
+        return schema
+
     def message_class(self, message_type: str) -> type[Message]:
         """The class of a type (``MessageError`` if no schema is known for it)."""
         schema = self._schemas.get(message_type)
