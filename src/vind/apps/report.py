@@ -1,0 +1,444 @@
+"""``vind report``: a replay's output as one HTML page with its figures (PNG).
+
+From the folder ``vind replay`` wrote (``<filter>.tum``, ``<filter>_state.csv``,
+``summary.json``), per filter: the trajectory against a reference, the error per axis with its
+±3σ band (from the state's standard deviations), the covariance ellipses. With the
+configuration (``--config``) the filters are run once more over the recording (the
+``summary.json``'s source), message by message through the same core the live node uses, to
+get what the batch replay does not keep: the NIS of every measurement update per stream,
+against the two-sided 95 % bounds of χ² with the update's degrees of freedom (the check that
+tells a user whether the noise values are right), and the sensors' timing (rate, jitter,
+receive delay, sequence gaps).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vind.errors import ConfigError
+
+__all__ = ["NisSeries", "StreamTiming", "nis_series", "stream_timing", "write_report"]
+
+
+@dataclass
+class NisSeries:
+    """The NIS of every update of one stream (``stamps_ns``, ``nis``, ``dof`` per update)."""
+
+    stream: str
+    stamps_ns: list[int] = field(default_factory=list)
+    nis: list[float] = field(default_factory=list)
+    dof: list[int] = field(default_factory=list)
+
+    def inside(self) -> float:
+        """Fraction of the updates inside the two-sided 95 % χ² bounds of their dof."""
+        from scipy.stats import chi2
+
+        if not self.nis:
+            return math.nan
+        d = np.asarray(self.dof)
+        x = np.asarray(self.nis)
+        return float(np.mean((x >= chi2.ppf(0.025, d)) & (x <= chi2.ppf(0.975, d))))
+
+
+@dataclass(frozen=True)
+class StreamTiming:
+    """The timing of one recorded stream."""
+
+    stream: str
+    messages: int
+    rate_hz: float  # from the stamps' span
+    jitter_ms: float  # std of the stamp intervals
+    max_gap_ms: float
+    delay_ms: float  # mean receive time − stamp (NaN without receive times)
+    max_delay_ms: float
+    backwards: int  # stamps not after their predecessor
+    lost: int  # gaps in the sequence numbers
+
+
+def stream_timing(
+    name: str, stamps_ns: Any, receive_ns: Any = None, seq: Any = None
+) -> StreamTiming:
+    """Timing of a stream from its stamps (and receive times and sequence numbers if known)."""
+    t = np.asarray(stamps_ns, dtype=np.int64)
+    dt = np.diff(t) * 1e-9
+    span = (t[-1] - t[0]) * 1e-9 if len(t) > 1 else 0.0
+    delay = math.nan
+    max_delay = math.nan
+    if receive_ns is not None and len(receive_ns) == len(t) and len(t):
+        d = (np.asarray(receive_ns, dtype=np.int64) - t) * 1e-6
+        delay, max_delay = float(np.mean(d)), float(np.max(d))
+    lost = 0
+    if seq is not None and len(seq) > 1:
+        ds = np.diff(np.asarray(seq, dtype=np.int64))
+        lost = int(np.sum(ds[ds > 1] - 1))
+    return StreamTiming(
+        name,
+        len(t),
+        (len(t) - 1) / span if span > 0 else math.nan,
+        float(np.std(dt)) * 1e3 if len(dt) else math.nan,
+        float(np.max(dt)) * 1e3 if len(dt) else math.nan,
+        delay,
+        max_delay,
+        int(np.sum(dt <= 0)),
+        lost,
+    )
+
+
+def nis_series(config: Any, recording: Any, filter_name: str) -> dict[str, NisSeries]:
+    """Run one filter over a recording message by message; the NIS of every update by stream."""
+    from vind.apps.replay import _recorded_beacons, bind_streams
+    from vind.fusion.plan import build_fusion
+    from vind.msg import merge_order
+
+    plan = build_fusion(
+        config, filter_name, None, _recorded_beacons(config, filter_name, recording)
+    )
+    core = plan.core
+    streams = bind_streams(plan, config, recording)
+    which, rows = merge_order([b.stamps_ns for _, b in streams])
+    out: dict[str, NisSeries] = {}
+    for k, i in zip(which.tolist(), rows.tolist(), strict=True):
+        name, batch = streams[k]
+        st = core.stats[name]
+        before = st.nis_count
+        msg = batch.message(i)
+        core.push(name, msg)
+        if st.nis_count > before:  # this message was fused (or gated) with a NIS
+            s = out.setdefault(name, NisSeries(name))
+            s.stamps_ns.append(msg.stamp_ns)
+            s.nis.append(float(st.last_nis))
+            s.dof.append(int(np.count_nonzero(msg.used)))
+    return out
+
+
+def _figure_trajectory(est: Any, ref: Any, path: Path) -> None:
+    from vind.tools.plot import plot_trajectories, save_figure
+
+    fig = plot_trajectories([est], ref, title=f"{est.name}: trajectory")
+    save_figure(fig, path)
+
+
+def _figure_errors(est: Any, table: Any, ref: Any, path: Path) -> dict[str, float]:
+    """Error per axis against the reference interpolated to the estimate's stamps, with ±3σ."""
+    from vind.tools.plot import new_figure, plot_style, save_figure
+
+    t = est.stamps_ns
+    inside = (t >= ref.stamps_ns[0]) & (t <= ref.stamps_ns[-1])
+    ts = (t[inside] - t[0]) * 1e-9
+    axes = [a for a in ("x", "y", "z") if f"sigma_{a}" in {f"sigma_{n}" for n in table.sigma_names}]
+    share: dict[str, float] = {}
+    with plot_style():
+        fig = new_figure(8, 2.2 * max(len(axes), 1))
+        for j, a in enumerate(axes):
+            ax = fig.add_subplot(len(axes), 1, j + 1)
+            k = "xyz".index(a)
+            r = np.interp(t[inside], ref.stamps_ns, ref.position_m[:, k])
+            e = est.position_m[inside, k] - r
+            s = 3 * table.sigmas[inside, table.sigma_names.index(a)]
+            ax.fill_between(ts, -s, s, color="tab:blue", alpha=0.2, label="±3σ")
+            ax.plot(ts, e, color="tab:blue", lw=0.8, label=f"error {a}")
+            ax.axhline(0, color="black", lw=0.5)
+            ax.set_ylabel(f"{a} error [m]")
+            ax.legend(loc="upper right", fontsize=7)
+            share[a] = float(np.mean(np.abs(e) <= s)) if len(e) else math.nan
+        if axes:
+            fig.axes[-1].set_xlabel("time [s]")
+        fig.suptitle(f"{est.name}: error per axis against the reference, with ±3σ")
+    save_figure(fig, path)
+    return share
+
+
+def _figure_ellipses(est: Any, table: Any, ref: Any, path: Path) -> None:
+    from vind.tools.consistency import covariance_from_sigmas
+    from vind.tools.plot import plot_covariance_ellipses, save_figure
+
+    i = [table.sigma_names.index(a) for a in ("x", "y")]
+    cov = covariance_from_sigmas(table.sigmas[:, i])
+    every = max(1, len(est.stamps_ns) // 40)
+    fig = plot_covariance_ellipses(
+        est, cov, every=every, n_sigma=2.0, reference=ref, title=f"{est.name}: 2σ x–y ellipses"
+    )
+    save_figure(fig, path)
+
+
+def _figure_nis(name: str, series: dict[str, NisSeries], t0_ns: int, path: Path) -> None:
+    from scipy.stats import chi2
+
+    from vind.tools.plot import new_figure, plot_style, save_figure
+
+    with plot_style():
+        fig = new_figure(8, 2.0 * max(len(series), 1))
+        for j, s in enumerate(series.values()):
+            ax = fig.add_subplot(len(series), 1, j + 1)
+            ts = (np.asarray(s.stamps_ns) - t0_ns) * 1e-9
+            ax.plot(ts, s.nis, ".", ms=2, color="tab:blue", label="NIS")
+            d = np.asarray(s.dof)
+            order = np.argsort(ts)
+            ax.plot(
+                ts[order], chi2.ppf(0.975, d)[order], color="tab:red", lw=0.8, label="χ² 97.5 %"
+            )
+            ax.plot(
+                ts[order],
+                chi2.ppf(0.025, d)[order],
+                color="tab:red",
+                lw=0.8,
+                ls="--",
+                label="χ² 2.5 %",
+            )
+            ax.plot(ts[order], d[order], color="black", lw=0.6, label="expected (dof)")
+            ax.set_yscale("log")
+            ax.set_ylabel(s.stream)
+            ax.set_title(
+                f"{s.stream}: {len(s.nis)} updates, mean {np.mean(s.nis):.2f} (expected "
+                f"{np.mean(d):.1f}), {100 * s.inside():.0f} % inside the 95 % bounds",
+                fontsize=8,
+            )
+            ax.legend(loc="upper right", fontsize=6)
+        if series:
+            fig.axes[-1].set_xlabel("time [s]")
+        fig.suptitle(f"{name}: NIS per measurement stream")
+    save_figure(fig, path)
+
+
+def _figure_timing(timings: Sequence[StreamTiming], path: Path) -> None:
+    from vind.tools.plot import new_figure, plot_style, save_figure
+
+    with plot_style():
+        fig = new_figure(8, 3)
+        names = [t.stream for t in timings]
+        y = np.arange(len(names))
+        ax = fig.add_subplot(1, 2, 1)
+        ax.barh(y, [t.rate_hz for t in timings], color="tab:blue")
+        ax.set_yticks(y, names, fontsize=7)
+        ax.set_xlabel("rate [Hz]")
+        ax2 = fig.add_subplot(1, 2, 2)
+        ax2.barh(y - 0.2, [t.jitter_ms for t in timings], 0.4, label="jitter (std) [ms]")
+        delays = [0.0 if math.isnan(t.delay_ms) else t.delay_ms for t in timings]
+        ax2.barh(y + 0.2, delays, 0.4, label="receive delay [ms]")
+        ax2.set_yticks(y, [""] * len(names))
+        ax2.legend(fontsize=7)
+        fig.suptitle("sensor timing")
+    save_figure(fig, path)
+
+
+_PAGE = """<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<style>
+body{{font-family:sans-serif;max-width:1000px;margin:1em auto;color:#222}}
+table{{border-collapse:collapse;font-size:13px;margin:.5em 0}}
+td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}}
+td:first-child,th:first-child{{text-align:left}}
+figure{{margin:1em 0}} img{{max-width:100%}} figcaption{{font-size:13px;color:#555}}
+.note{{color:#a50}}
+</style></head>
+<body data-figures="{count}">
+<h1>{title}</h1>
+{body}
+<script>
+window.addEventListener("load", function () {{
+  var imgs = document.querySelectorAll("img");
+  var ok = 0;
+  imgs.forEach(function (im) {{
+    var good = im.complete && im.naturalWidth > 0;
+    im.setAttribute("data-rendered", good ? "yes" : "no");
+    if (good) {{ ok += 1; }}
+  }});
+  document.body.setAttribute("data-rendered", ok + "/" + imgs.length);
+}});
+</script>
+</body></html>
+"""
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    def cell(v: Any) -> str:
+        if isinstance(v, float):
+            return "-" if not math.isfinite(v) else f"{v:.3g}"
+        return html.escape(str(v))
+
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in r) + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def write_report(
+    out_dir: Path,
+    *,
+    reference: Path | None = None,
+    config: Path | None = None,
+    recording: Path | None = None,
+) -> Path:
+    """Write ``report.html`` and its PNGs into ``out_dir`` (a ``vind replay`` output folder);
+    returns the page's path."""
+    from vind.errors import VindError
+    from vind.tools import read_state_csv, read_trajectory
+
+    summary_path = out_dir / "summary.json"
+    if not summary_path.is_file():
+        raise ConfigError(
+            f"{out_dir}: no summary.json; expected the folder `vind replay ... --output` wrote"
+        )
+    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    filters = [k for k, v in summary.items() if isinstance(v, dict) and "streams" in v]
+    ref = read_trajectory(reference, name="reference") if reference is not None else None
+    source = Path(recording) if recording is not None else Path(str(summary.get("source", "")))
+    parts: list[str] = [
+        f"<p>recording <code>{html.escape(str(source))}</code>, "
+        f"{float(summary.get('duration_s', math.nan)):.1f} s"
+        + (f"; reference <code>{html.escape(str(reference))}</code>" if reference else "")
+        + "</p>"
+    ]
+    figures = 0
+    cfg = rec = None
+    if config is not None:
+        from vind.config import load_config
+        from vind.interop import open_recording
+
+        cfg = load_config(config)
+        rec = open_recording(source)
+        timings = [
+            stream_timing(
+                name,
+                b.stamps_ns,
+                rec.receive_stamps_ns.get(name),
+                b.seq,
+            )
+            for name, b in sorted(rec.streams.items())
+            if len(b) > 1
+        ]
+        parts.append("<h2>Sensor timing</h2>")
+        parts.append(
+            _table(
+                [
+                    "stream",
+                    "messages",
+                    "rate Hz",
+                    "jitter ms",
+                    "max gap ms",
+                    "delay ms",
+                    "max delay ms",
+                    "backwards",
+                    "lost",
+                ],
+                [
+                    [
+                        t.stream,
+                        t.messages,
+                        t.rate_hz,
+                        t.jitter_ms,
+                        t.max_gap_ms,
+                        t.delay_ms,
+                        t.max_delay_ms,
+                        t.backwards,
+                        t.lost,
+                    ]
+                    for t in timings
+                ],
+            )
+        )
+        if timings:
+            _figure_timing(timings, out_dir / "timing.png")
+            parts.append(
+                _img(
+                    "timing.png",
+                    "Rate per stream; jitter (std of the stamp "
+                    "intervals) and receive delay (receive time − stamp, where the "
+                    "recording keeps receive times).",
+                )
+            )
+            figures += 1
+    else:
+        parts.append(
+            '<p class="note">NIS per update and sensor timing need the configuration: '
+            "<code>vind report OUT --config CONFIG</code>.</p>"
+        )
+    for name in filters:
+        s = summary[name]
+        tum = out_dir / f"{name}.tum"
+        est = read_trajectory(tum, name=name)
+        table = read_state_csv(out_dir / f"{name}_state.csv")
+        parts.append(f"<h2>Filter {html.escape(name)} ({html.escape(str(s['motion_model']))})</h2>")
+        parts.append(
+            _table(
+                ["stream", "received", "used", "rejected", "late", "mean NIS"],
+                [
+                    [k, v["received"], v["applied"], v["gated"], v["late"], v["mean_nis"]]
+                    for k, v in s["streams"].items()
+                ],
+            )
+        )
+        _figure_trajectory(est, ref, out_dir / f"{name}_trajectory.png")
+        parts.append(
+            _img(
+                f"{name}_trajectory.png",
+                "Top view and per-axis positions"
+                + (" against the reference." if ref is not None else "."),
+            )
+        )
+        figures += 1
+        if ref is not None:
+            try:
+                share = _figure_errors(est, table, ref, out_dir / f"{name}_errors.png")
+            except VindError as err:
+                parts.append(f'<p class="note">errors: {html.escape(str(err))}</p>')
+            else:
+                text = ", ".join(f"{a}: {100 * v:.0f} %" for a, v in share.items())
+                parts.append(
+                    _img(
+                        f"{name}_errors.png",
+                        "Error per axis (estimate − reference "
+                        "interpolated to its stamps, no alignment) with the filter's "
+                        f"±3σ band; inside the band: {text}.",
+                    )
+                )
+                figures += 1
+        if {"x", "y"} <= set(table.sigma_names):
+            _figure_ellipses(est, table, ref, out_dir / f"{name}_ellipses.png")
+            parts.append(
+                _img(
+                    f"{name}_ellipses.png",
+                    "2σ x–y ellipses (from the standard "
+                    "deviations the replay writes: their axes are x and y).",
+                )
+            )
+            figures += 1
+        if cfg is not None and rec is not None:
+            series = nis_series(cfg, rec, name)
+            if series:
+                t0 = min(x.stamps_ns[0] for x in series.values() if x.stamps_ns)
+                _figure_nis(name, series, t0, out_dir / f"{name}_nis.png")
+                parts.append(
+                    _img(
+                        f"{name}_nis.png",
+                        "NIS of every update per stream with the "
+                        "two-sided 95 % bounds of χ² with its degrees of freedom: "
+                        "mostly above the upper bound, the noise is set too small; "
+                        "mostly below the lower one, too large.",
+                    )
+                )
+                figures += 1
+    page = out_dir / "report.html"
+    page.write_text(
+        _PAGE.format(
+            title=html.escape(f"Vind replay report: {source.name}"),
+            count=figures,
+            body="\n".join(parts),
+        ),
+        encoding="utf-8",
+    )
+    return page
+
+
+def _img(src: str, caption: str) -> str:
+    return (
+        f'<figure><img src="{html.escape(src)}" alt="{html.escape(caption)}">'
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
