@@ -305,14 +305,14 @@ def write_report(
         cfg = load_config(config)
         rec = open_recording(source)
         timings = [
-            stream_timing(
-                name,
-                b.stamps_ns,
-                rec.receive_stamps_ns.get(name),
-                b.seq,
-            )
+            stream_timing(name, b.stamps_ns, _receive(rec, name), b.seq)
             for name, b in sorted(rec.streams.items())
-            if len(b) > 1
+            if len(b) > 1 and not name.endswith("#truth")  # a reference, not a sensor
+        ]
+        timings += [
+            stream_timing(name, x.stamps_ns, _receive(rec, name))
+            for name, x in sorted([*rec.ranges.items(), *rec.gnss.items()])
+            if len(x.stamps_ns) > 1
         ]
         parts.append("<h2>Sensor timing</h2>")
         parts.append(
@@ -435,6 +435,13 @@ def write_report(
         encoding="utf-8",
     )
     return page
+
+
+def _receive(rec: Any, stream: str) -> Any:
+    """Receive times of a stream (a bag keeps them per topic: ``/imu/data`` for
+    ``/imu/data#gyro``)."""
+    got = rec.receive_stamps_ns.get(stream)
+    return got if got is not None else rec.receive_stamps_ns.get(stream.split("#")[0])
 
 
 def _img(src: str, caption: str) -> str:
