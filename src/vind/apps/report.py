@@ -309,9 +309,10 @@ def write_report(
             for name, b in sorted(rec.streams.items())
             if len(b) > 1 and not name.endswith("#truth")  # a reference, not a sensor
         ]
+        others: list[tuple[str, Any]] = [*rec.ranges.items(), *rec.gnss.items()]
         timings += [
             stream_timing(name, x.stamps_ns, _receive(rec, name))
-            for name, x in sorted([*rec.ranges.items(), *rec.gnss.items()])
+            for name, x in sorted(others, key=lambda kv: kv[0])
             if len(x.stamps_ns) > 1
         ]
         parts.append("<h2>Sensor timing</h2>")
@@ -441,7 +442,7 @@ def _receive(rec: Any, stream: str) -> Any:
     """Receive times of a stream (a bag keeps them per topic: ``/imu/data`` for
     ``/imu/data#gyro``)."""
     got = rec.receive_stamps_ns.get(stream)
-    return got if got is not None else rec.receive_stamps_ns.get(stream.split("#")[0])
+    return got if got is not None else rec.receive_stamps_ns.get(stream.partition("#")[0])
 
 
 def _img(src: str, caption: str) -> str:
