@@ -38,10 +38,10 @@ def _write(path: Path, plant: set[str]) -> None:
         g_z = 0.05 if "gravity" in plant else 9.81
         for i in range(400):
             t = T0 + i * 10 * MS
-            w_ = [0.0, 0.0, 0.0, *(rng.normal(0, 1e-3, 3) + [0.0, 0.0, bias])]
+            w_ = [0.0, 0.0, 0.0, *(rng.normal(0, 1e-3, 3) + np.array([0.0, 0.0, bias]))]
             gyro = sensor_message(MessageKind.TWIST3D, t, w_, np.eye(6) * 1e-6, source_id="imu")
             w.write(g, encode(gyro, i), seq=i, receive_ns=t + 2 * MS)
-            f = [*(rng.normal(0, 0.01, 3) + [0.0, 0.0, g_z]), 0.0, 0.0, 0.0]
+            f = [*(rng.normal(0, 0.01, 3) + np.array([0.0, 0.0, g_z])), 0.0, 0.0, 0.0]
             acc = sensor_message(MessageKind.ACCEL3D, t, f, np.eye(6) * 1e-4, source_id="imu")
             w.write(a, encode(acc, i), seq=i, receive_ns=t + 2 * MS)
         seq = 0

@@ -1,0 +1,60 @@
+"""vind doctor on robot_localization's own bags: the 1e6 placeholders of test2's odometry are
+named; test1 with its configuration is clean, and with a mistake planted in the configuration
+(the IMU's mounting left out, its rate wrong) both are named."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+RL = ROOT / "examples" / "robot_localization"
+
+pytestmark = pytest.mark.integration
+
+
+def _doctor(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "vind", "doctor", *argv],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
+def test_the_placeholder_covariances_of_test2_are_named(shared_data: Path) -> None:
+    r = _doctor(
+        "--recording", str(shared_data / "robot_localization" / "test2_jackal_imu_odom.bag")
+    )
+    assert r.returncode == 1, r.stderr
+    assert "[covariance] /jackal_velocity_controller/odom#twist:" in r.stdout
+    assert "of 1e6 or more on components in use" in r.stdout
+
+
+def test_test1_is_clean_and_a_planted_mounting_and_rate_are_named(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    bag = str(shared_data / "robot_localization" / "test1_husky_gps_imu_odom.bag")
+    good = _doctor(str(RL / "bag1_ekf.yaml"), "--recording", bag)
+    assert good.returncode == 0, good.stdout + good.stderr
+    assert good.stdout.strip() == "vind doctor: no problems found"
+    text = (RL / "bag1_ekf.yaml").read_text(encoding="utf-8")
+    planted = text.replace(
+        "rotation_euler_zyx_deg: [-90.0, 0.0, 90.0]", "rotation_euler_zyx_deg: [0, 0, 0]"
+    )
+    planted = planted.replace("    imu:\n      rate_hz: 30", "    imu:\n      rate_hz: 100")
+    assert planted.count("[0, 0, 0]") == 1 and "rate_hz: 100" in planted
+    cfg = tmp_path / "bag1_wrong.yaml"
+    cfg.write_text(planted, encoding="utf-8")
+    bad = _doctor(str(cfg), "--recording", bag)
+    assert bad.returncode == 1, bad.stderr
+    assert (
+        "[gravity] /imu/data#accel: gravity on the wrong axis for the configured mounting"
+        in bad.stdout
+    )
+    assert "[rate] /imu/data#gyro: 30.0 Hz, but sensors.imu.rate_hz is 100" in bad.stdout
