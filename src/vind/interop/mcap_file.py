@@ -202,9 +202,18 @@ class RecordingWriter:
         self._closed = False
 
     def channel(
-        self, topic: str, type_name: str, schema: bytes, publisher: str, instance: int
+        self,
+        topic: str,
+        type_name: str,
+        schema: bytes,
+        publisher: str,
+        instance: int,
+        stream: str = "",
     ) -> int:
-        """The channel id of one publisher instance's topic (registered on first use)."""
+        """The channel id of one publisher instance's topic (registered on first use);
+        ``stream`` (metadata ``stream``) names the :class:`Recording` stream the topic's
+        messages are read into, when :func:`stream_name` would not give it back (a converted
+        ROS bag's ``/odom#pose``)."""
         key = (topic, publisher, instance)
         cid = self._channels.get(key)
         if cid is None:
@@ -218,8 +227,29 @@ class RecordingWriter:
                 topic,
                 "protobuf",
                 sid,
-                {"publisher": publisher, "instance": str(instance), "type": type_name},
+                {"publisher": publisher, "instance": str(instance), "type": type_name}
+                | ({"stream": stream} if stream else {}),
             )
+            self._channels[key] = cid
+        return cid
+
+    def foreign_channel(
+        self,
+        topic: str,
+        type_name: str,
+        schema_encoding: str,
+        schema: bytes,
+        message_encoding: str,
+        metadata: Mapping[str, str],
+    ) -> int:
+        """The channel id of a topic whose messages are not Vind's protobuf (e.g. a ROS
+        ``sensor_msgs/msg/NavSatFix`` in CDR, which Vind has no message kind for), registered
+        once; Foxglove and the ``mcap`` tools read it by its schema."""
+        key = (topic, f"{message_encoding}:{type_name}", 0)
+        cid = self._channels.get(key)
+        if cid is None:
+            sid = self._writer.register_schema(type_name, schema_encoding, schema)
+            cid = self._writer.register_channel(topic, message_encoding, sid, dict(metadata))
             self._channels[key] = cid
         return cid
 
@@ -298,6 +328,7 @@ class RecordedMessage:
     stamp_ns: int
     receive_ns: int
     payload: bytes
+    encoding: str = "protobuf"
 
 
 class RecordingFile:
@@ -327,9 +358,15 @@ class RecordingFile:
         self.metadata: dict[str, Any] = {}
         self.schemas: dict[str, bytes] = {}
         self.skipped: dict[str, int] = defaultdict(int)
+        #: topic -> the stream its channel's metadata names (see RecordingWriter.channel)
+        self.streams: dict[str, str] = {}
 
-    def messages(self, topics: Sequence[str] | None = None) -> Iterator[RecordedMessage]:
-        """Every message (of ``topics`` only, if given) in file order."""
+    def messages(
+        self, topics: Sequence[str] | None = None, *, foreign: bool = False
+    ) -> Iterator[RecordedMessage]:
+        """Every message (of ``topics`` only, if given) in file order; with ``foreign``, also
+        those of channels that are not protobuf (``encoding`` says which, ``type_name`` is
+        their schema's name)."""
         _require_mcap()
         from mcap.exceptions import McapError
         from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
@@ -337,7 +374,7 @@ class RecordingFile:
 
         wanted = None if topics is None else set(topics)
         schemas: dict[int, Schema] = {}
-        channels: dict[int, tuple[str, str, str, int, bool]] = {}
+        channels: dict[int, tuple[str, str, str, int, bool, str]] = {}
         with self.path.open("rb") as f:
             reader = StreamReader(f, skip_magic=False)
             try:
@@ -347,11 +384,11 @@ class RecordingFile:
                         if ch is None:
                             self.skipped["message of an unknown channel"] += 1
                             continue
-                        topic, type_name, publisher, instance, ok = ch
-                        if not ok or (wanted is not None and topic not in wanted):
+                        topic, type_name, publisher, instance, ok, encoding = ch
+                        if not (ok or foreign) or (wanted is not None and topic not in wanted):
                             continue
                         data = bytes(record.data)
-                        head = header_fields(data)
+                        head = header_fields(data) if ok else None
                         seq = record.sequence
                         if head is not None and head[1] % _SEQ_MOD == seq:
                             seq = head[1]
@@ -364,6 +401,7 @@ class RecordingFile:
                             record.publish_time,
                             record.log_time,
                             data,
+                            encoding,
                         )
                     elif isinstance(record, Channel):
                         schema = schemas.get(record.schema_id)
@@ -372,8 +410,10 @@ class RecordingFile:
                             and schema.encoding == "protobuf"
                             and record.message_encoding == "protobuf"
                         )
-                        if not ok:
+                        if not ok and not foreign:
                             self.skipped[f"channel {record.topic} (not protobuf)"] += 1
+                        if record.metadata.get("stream"):
+                            self.streams[record.topic] = record.metadata["stream"]
                         try:
                             instance = int(record.metadata.get("instance", "0"))
                         except ValueError:
@@ -384,6 +424,7 @@ class RecordingFile:
                             record.metadata.get("publisher", ""),
                             instance,
                             ok,
+                            record.message_encoding,
                         )
                     elif isinstance(record, Schema):
                         schemas[record.id] = record
@@ -622,8 +663,17 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
     received: dict[str, list[int]] = defaultdict(list)
     kinds: dict[str, MessageKind] = {}
     seen: set[str] = set()
-    for m in f.messages(topics):
+    ros: dict[str, tuple[str, list[bytes], list[int]]] = {}
+    for m in f.messages(topics, foreign=True):
         seen.add(m.topic)
+        if m.encoding != "protobuf":
+            # ROS messages of a type Vind has no kind for (NavSatFix), as `vind convert`
+            # writes them; anything else foreign is not a sensor stream
+            if m.encoding == "cdr":
+                ros.setdefault(m.topic, (m.type_name, [], []))
+                ros[m.topic][1].append(m.payload)
+                ros[m.topic][2].append(m.receive_ns)
+            continue
         try:
             kind = kind_from_name(m.type_name)
         except ValueError:
@@ -661,10 +711,15 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
             )
         except MessageError as err:
             raise InteropError(f"{path}: topic {topic!r}: {err}") from err
-        name = stream_name(topic, kind)
+        name = f.streams.get(topic) or stream_name(topic, kind)
         rec.streams[name] = batch
         rec.receive_stamps_ns[name] = recv
-    if not rec.streams:
+    if ros:
+        from vind.interop.rosbag import convert_ros2_payloads
+
+        for topic, (type_name, raws, recvs) in sorted(ros.items()):
+            convert_ros2_payloads(str(path), topic, type_name, raws, recvs, rec)
+    if not rec.streams and not rec.gnss:
         what = f" ({f.truncated})" if f.truncated else ""
         raise InteropError(f"{path}: no Vind sensor messages in this MCAP file{what}")
     return rec

@@ -36,6 +36,7 @@ __all__ = [
     "SUPPORTED_TYPES",
     "RosConversion",
     "accepts",
+    "convert_ros2_payloads",
     "read_bag",
 ]
 
@@ -711,14 +712,42 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
             except struct.error as err:
                 raise InteropError(f"{path}: topic {topic}: malformed message: {err}") from err
             continue
-        conv = ROS_CONVERSIONS[msgtype]
-        rows = [_flatten(conv, m) for m in objs[topic]]
-        t = np.array([r[0] for r in rows], dtype=np.int64)
-        body = np.array([r[4] for r in rows], dtype=np.float64)
-        status = np.array([r[3] for r in rows], dtype=np.int64)
-        conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
-        rec.receive_stamps_ns[topic] = np.asarray(recv[topic], dtype=np.int64)
+        _convert_objects(topic, msgtype, objs[topic], recv[topic], rec)
     return rec
+
+
+def _convert_objects(
+    topic: str, msgtype: str, objs: list[Any], recv: list[int], rec: Recording
+) -> None:
+    """Streams of ``rec`` from one topic's deserialised messages (the generic path)."""
+    conv = ROS_CONVERSIONS[msgtype]
+    rows = [_flatten(conv, m) for m in objs]
+    t = np.array([r[0] for r in rows], dtype=np.int64)
+    body = np.array([r[4] for r in rows], dtype=np.float64)
+    status = np.array([r[3] for r in rows], dtype=np.int64)
+    conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
+    rec.receive_stamps_ns[topic] = np.asarray(recv, dtype=np.int64)
+
+
+def convert_ros2_payloads(
+    source: str, topic: str, msgtype: str, raws: list[bytes], recv: list[int], rec: Recording
+) -> None:
+    """Streams of ``rec`` from one topic's ROS 2 CDR payloads of a supported type (as a Vind
+    recording holds the types Vind has no message kind for); other types are left out.
+
+    Raises:
+        InteropError: a payload that does not deserialise, naming ``source`` and the topic.
+    """
+    if msgtype not in ROS_CONVERSIONS or not raws:
+        return
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    try:
+        objs = [store.deserialize_cdr(raw, msgtype) for raw in raws]
+    except Exception as err:  # rosbags' own errors, struct errors: translate at the boundary
+        raise InteropError(f"{source}: topic {topic} ({msgtype}): malformed CDR: {err}") from err
+    _convert_objects(topic, msgtype, objs, recv, rec)
 
 
 #: The readers of this module, for the registry (:mod:`vind.interop.readers`).
