@@ -32,6 +32,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "record",
     "play",
     "info",
+    "convert",
     "calibrate",
     "config",
     "directory",

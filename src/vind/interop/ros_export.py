@@ -13,7 +13,9 @@ Vind streams of one source ``S``            ROS message on topic ``S``
                                             masked out gets covariance[0] = −1 ("not given")
 ``S#pose`` and ``S#twist``                  ``nav_msgs/Odometry`` (frame = the pose's frame,
                                             child frame = the twist's)
-``S#pose`` / ``S#twist`` / ``S#accel``      ``geometry_msgs/{Pose,Twist,Accel}WithCovarianceStamped``
+``S#pose`` / ``S#twist`` / ``S#accel``      ``geometry_msgs/PoseWithCovarianceStamped`` /
+                                            ``TwistWithCovarianceStamped`` /
+                                            ``AccelWithCovarianceStamped``
 GNSS fixes ``S``                            ``sensor_msgs/NavSatFix``
 a filter's estimates on topic ``E``         ``nav_msgs/Odometry`` on ``E`` and a transform
                                             frame → child frame on ``/tf``
@@ -181,8 +183,15 @@ def _as_3d(b: MessageBatch) -> MessageBatch:
     if b.kind is MessageKind.POSE2D:
         yaw = b.values[:, 2]
         values = np.column_stack(
-            [b.values[:, 0], b.values[:, 1], np.zeros(n), np.cos(yaw / 2), 0 * yaw, 0 * yaw,
-             np.sin(yaw / 2)]
+            [
+                b.values[:, 0],
+                b.values[:, 1],
+                np.zeros(n),
+                np.cos(yaw / 2),
+                0 * yaw,
+                0 * yaw,
+                np.sin(yaw / 2),
+            ]
         )
         # a 2-D pose fixes z, roll and pitch at 0: they are known, not masked out
         mask = np.where(mask != 0, mask | 0b011100, 0)
@@ -219,7 +228,9 @@ class _Types:
     def quat(self, xyzw: Sequence[float]) -> Any:
         return self.t["geometry_msgs/msg/Quaternion"](x=xyzw[0], y=xyzw[1], z=xyzw[2], w=xyzw[3])
 
-    def pose(self, p: Sequence[float], xyzw: Sequence[float], cov: Sequence[float]) -> Any:
+    def pose(
+        self, p: Sequence[float], xyzw: Sequence[float], cov: Sequence[float] | NDArray[np.float64]
+    ) -> Any:
         t = self.t
         return t["geometry_msgs/msg/PoseWithCovariance"](
             pose=t["geometry_msgs/msg/Pose"](
@@ -229,12 +240,15 @@ class _Types:
             covariance=np.asarray(cov, dtype=np.float64),
         )
 
-    def vec6(self, name: str, v: Sequence[float], cov: Sequence[float]) -> Any:
-        inner = self.t[f"geometry_msgs/msg/{name}"](linear=self.vec(v[0:3]), angular=self.vec(v[3:6]))
-        field_name = name.lower()
-        return self.t[f"geometry_msgs/msg/{name}WithCovariance"](
-            **{field_name: inner, "covariance": np.asarray(cov, dtype=np.float64)}
+    def vec6(
+        self, name: str, v: Sequence[float], cov: Sequence[float] | NDArray[np.float64]
+    ) -> Any:
+        inner = self.t[f"geometry_msgs/msg/{name}"](
+            linear=self.vec(v[0:3]), angular=self.vec(v[3:6])
         )
+        fields: dict[str, Any] = {name.lower(): inner}
+        fields["covariance"] = np.asarray(cov, dtype=np.float64)
+        return self.t[f"geometry_msgs/msg/{name}WithCovariance"](**fields)
 
     def odometry(self, o: OdometryFields, seq: int) -> Any:
         return self.t["nav_msgs/msg/Odometry"](
@@ -256,7 +270,9 @@ class _Types:
         return t["tf2_msgs/msg/TFMessage"](transforms=[transform])
 
 
-def _part(b: MessageBatch, i: int, lo: int, values_at: slice) -> tuple[list[float], NDArray[np.float64]]:
+def _part(
+    b: MessageBatch, i: int, lo: int, values_at: slice
+) -> tuple[list[float], NDArray[np.float64]]:
     """(3 values, 9 covariance) of one 3-component part of row ``i`` (−1 first if masked)."""
     if i < 0 or not (int(b.mask[i]) >> lo) & 0b111:
         return [0.0, 0.0, 0.0], np.array([-1.0] + [0.0] * 8)
@@ -331,8 +347,20 @@ def ros_messages(
             continue
         groups[src][part or batch.kind.value.lower()[:-2]] = _as_3d(batch)
     for src, parts in sorted(groups.items()):
+        # bag readers keep receive times per topic, a Vind recording's reader per stream
         recv = rec.receive_stamps_ns.get(src)
-        if set(parts) & _IMU_PARTS:
+        if recv is None:
+            recv = next(
+                (
+                    rec.receive_stamps_ns[f"{src}#{p}"]
+                    for p in sorted(parts)
+                    if f"{src}#{p}" in rec.receive_stamps_ns
+                ),
+                None,
+            )
+        # gyro or orientation make an IMU; an accel stream alone is an
+        # AccelWithCovarianceStamped (an IMU whose gyro is never given is rare)
+        if set(parts) & {"gyro", "orientation"}:
             imu = {p: b for p, b in parts.items() if p in _IMU_PARTS}
             yield from _imu_messages(T, src, imu, recv)
             rest = {p: b for p, b in parts.items() if p not in _IMU_PARTS}
@@ -415,8 +443,15 @@ def _odometry_messages(
         p, q, pcov = _pose_row(pose, i) if i >= 0 else ([0.0] * 3, [0.0] * 4, _NOT_GIVEN)
         v, tcov = _vec6_row(twist, j) if j >= 0 else ([0.0] * 6, _NOT_GIVEN)
         o = OdometryFields(
-            t, pose.frame_id, twist.frame_id, tuple(p), tuple(q), tuple(pcov), tuple(v), tuple(tcov)
-        )  # type: ignore[arg-type]
+            t,
+            pose.frame_id,
+            twist.frame_id,
+            (p[0], p[1], p[2]),
+            (q[0], q[1], q[2], q[3]),
+            tuple(float(x) for x in pcov),
+            tuple(v),
+            tuple(float(x) for x in tcov),
+        )
         yield topic, "nav_msgs/msg/Odometry", logs[k], T.odometry(o, k)
 
 
@@ -554,7 +589,9 @@ def _write_vind(rec: Recording, path: Path, report: ConvertReport) -> None:
             topic = _mcap_topic(name, per_source[name.partition("#")[0]])
             schema = schema_of(proto_class(b.kind))
             cid = w.channel(topic, b.kind.full_name, schema, "vind convert", 0, stream=name)
-            recv = rec.receive_stamps_ns.get(name, rec.receive_stamps_ns.get(name.partition("#")[0]))
+            recv = rec.receive_stamps_ns.get(
+                name, rec.receive_stamps_ns.get(name.partition("#")[0])
+            )
             logs = _log_times(recv, b.stamps_ns)
             for i in range(len(b)):
                 m = b.message(i)
@@ -641,9 +678,7 @@ def _read_estimates(path: Path) -> dict[str, list[EstimateData]]:
     return dict(out)
 
 
-def convert(
-    source: str | Path, output: str | Path, *, to: str | None = None
-) -> ConvertReport:
+def convert(source: str | Path, output: str | Path, *, to: str | None = None) -> ConvertReport:
     """``vind convert``: read any recording Vind reads, write it as ``to`` (or the format
     :func:`format_of` gives for the output's name); a Vind recording's estimates become
     Odometry and ``/tf`` in a ROS output.
@@ -651,7 +686,7 @@ def convert(
     Raises:
         InteropError: unreadable input, an existing output, or an unknown format.
     """
-    from vind.interop.readers import open_recording
+    from vind.interop import open_recording  # the registry, through the package
 
     src, out = Path(source), Path(output)
     fmt = format_of(out, to)

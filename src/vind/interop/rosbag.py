@@ -57,7 +57,25 @@ def _is_ros1_bag(path: Path) -> bool:
 
 
 def _is_ros2_bag(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").exists()
+    return (path.is_dir() and (path / "metadata.yaml").exists()) or _is_ros2_mcap(path)
+
+
+def _is_ros2_mcap(path: Path) -> bool:
+    """A bare ROS 2 ``.mcap`` file (no bag folder): MCAP magic, then a Header record whose
+    profile is ``ros2``."""
+    if not path.is_file():
+        return False
+    try:
+        with path.open("rb") as f:
+            head = f.read(64)
+    except OSError:
+        return False
+    magic = b"\x89MCAP0\r\n"
+    at = len(magic)
+    if not head.startswith(magic) or len(head) < at + 13 or head[at] != 0x01:
+        return False
+    n = int.from_bytes(head[at + 9 : at + 13], "little")
+    return head[at + 13 : at + 13 + n] == b"ros2"
 
 
 # --- column extraction from flat float64 bodies -------------------------------------------------
@@ -696,7 +714,7 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
         InteropError: unreadable bag, unknown topic, or a malformed message.
     """
     rec = Recording(str(path))
-    is_ros1 = path.is_file()
+    is_ros1 = _is_ros1_bag(path)
     raws: dict[str, list[bytes]] = {}
     recv: dict[str, list[int]] = defaultdict(list)
     types: dict[str, str] = {}
@@ -753,5 +771,10 @@ def convert_ros2_payloads(
 #: The readers of this module, for the registry (:mod:`vind.interop.readers`).
 READERS = (
     ReaderSpec("rosbag1", "a ROS 1 .bag file, format 2.0", _is_ros1_bag, read_bag),
-    ReaderSpec("rosbag2", "a ROS 2 bag folder with metadata.yaml", _is_ros2_bag, read_bag),
+    ReaderSpec(
+        "rosbag2",
+        "a ROS 2 bag folder with metadata.yaml, or a bare ROS 2 .mcap file",
+        _is_ros2_bag,
+        read_bag,
+    ),
 )
