@@ -38,6 +38,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "directory",
     "topic",
     "node",
+    "bridge",
     "graph",
     "keys",
     "msg",

@@ -38,6 +38,8 @@ __all__ = [
     "accepts",
     "convert_ros2_payloads",
     "read_bag",
+    "recording_from_rows",
+    "ros_type_name",
 ]
 
 _ANGULAR = 0b111000
@@ -745,6 +747,48 @@ def _convert_objects(
     status = np.array([r[3] for r in rows], dtype=np.int64)
     conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
     rec.receive_stamps_ns[topic] = np.asarray(recv, dtype=np.int64)
+
+
+def ros_type_name(name: str) -> str:
+    """A ROS type name in rosbags' normalised form: ``sensor_msgs/Imu`` -> ``sensor_msgs/msg/Imu``
+    (ROS 2's form is kept as it is)."""
+    return _ros_type(name)
+
+
+def recording_from_rows(
+    topic: str,
+    msgtype: str,
+    stamps_ns: list[int],
+    bodies: list[list[float]],
+    frame: str,
+    child: str = "",
+    status: list[int] | None = None,
+) -> Recording:
+    """The streams one topic's messages make, from their header stamps and bodies flattened in
+    the layout of :attr:`RosConversion.body` (as a live bridge sends them): the same
+    conversions, conventions included, as a bag's.
+
+    Raises:
+        InteropError: an unsupported type, or bodies of the wrong size.
+    """
+    conv = ROS_CONVERSIONS.get(_ros_type(msgtype))
+    if conv is None:
+        raise InteropError(
+            f"topic {topic}: type {msgtype} is not converted; expected one of "
+            + ", ".join(SUPPORTED_TYPES)
+        )
+    body = np.array(bodies, dtype=np.float64).reshape(len(bodies), -1)
+    if body.shape[1] != conv.body_size:
+        raise InteropError(
+            f"topic {topic} ({msgtype}): expected bodies of {conv.body_size} values, got "
+            f"{body.shape[1]}"
+        )
+    rec = Recording(topic)
+    st = np.asarray(status if status is not None else [0] * len(bodies), dtype=np.int64)
+    conv.convert(
+        _Columns(topic, np.asarray(stamps_ns, dtype=np.int64), body, frame, child, st), rec
+    )
+    return rec
 
 
 def convert_ros2_payloads(

@@ -1,0 +1,73 @@
+"""``vind bridge ros1 CONFIG``: a live bridge between ROS 1 topics and a Vind system
+(:mod:`vind.node.ros_bridge`). Light at import."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+from vind.cli.cmd_record import node_options
+from vind.cli.cmd_topic import add_common_options, print_table
+
+__all__ = ["register"]
+
+
+def register(subparsers: Any) -> None:
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "bridge",
+        help="live bridges to other systems (ROS 1)",
+        description="Live bridges between a Vind system and another one. See docs/interop.md.",
+    )
+    kinds = p.add_subparsers(dest="bridge", metavar="KIND", required=True)
+    r1 = kinds.add_parser(
+        "ros1",
+        help="ROS 1 topics in, a filter's estimates out as nav_msgs/Odometry and /tf",
+        description="Subscribe to the configured ROS 1 topics (sensor_msgs/Imu, "
+        "nav_msgs/Odometry, geometry_msgs/*WithCovarianceStamped) and publish them as Vind "
+        "messages; publish the configured filters' estimates to ROS 1 as nav_msgs/Odometry "
+        "and /tf. The ROS 1 side runs under Debian's Python (rospy); a ROS master must be "
+        "running. Stops on Ctrl-C, SIGTERM or --duration-s.",
+    )
+    r1.add_argument("config", type=Path, metavar="CONFIG", help="the bridge's YAML file")
+    r1.add_argument("--duration-s", type=float, default=None, help="stop after this long")
+    r1.add_argument("--name", default="vind-bridge-ros1", help="the Vind node's name")
+    r1.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    add_common_options(r1)
+    r1.set_defaults(func=run_ros1)
+
+
+def run_ros1(args: argparse.Namespace) -> int:
+    from vind.node.ros_bridge import Ros1Bridge, load_bridge_config
+
+    config = load_bridge_config(args.config)
+    options = node_options(args)
+    with Ros1Bridge(config, options, name=args.name) as bridge:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, lambda *_: bridge.stop())
+        if not args.quiet:
+            print(
+                f"vind bridge ros1: {len(config.to_vind)} ROS topic(s) in, "
+                f"{len(config.to_ros)} estimate topic(s) out; Ctrl-C stops",
+                file=sys.stderr,
+                flush=True,
+            )
+        stats = bridge.run(args.duration_s)
+    if not args.quiet:
+        rows = [("ros -> vind", t, str(n)) for t, n in sorted(stats.received.items())]
+        rows += [("vind topic", t, str(n)) for t, n in sorted(stats.published.items())]
+        rows += [("vind -> ros", t, str(n)) for t, n in sorted(stats.estimates.items())]
+        print_table(("direction", "topic", "messages"), rows)
+        for what, d in (
+            ("ROS stamp -> ROS 1 side", stats.ros_delay),
+            ("ROS 1 side -> Vind", stats.bridge_delay),
+        ):
+            if d.count:
+                print(f"delay {what}: mean {d.mean_s * 1e3:.1f} ms, max {d.max_s * 1e3:.1f} ms")
+        for t, n in sorted(stats.not_given.items()):
+            print(f"not given (ROS -1 covariance): {t}: {n}")
+        for why, n in sorted(stats.rejected.items()):
+            print(f"rejected {n}: {why}")
+    return 0
