@@ -609,7 +609,7 @@ def recording_info(path: str | Path) -> RecordingInfo:
     f = RecordingFile(path)
     channels: dict[tuple[str, str, int], ChannelInfo] = {}
     start, end = math.inf, -math.inf
-    for m in f.messages():
+    for m in f.messages(foreign=True):  # ROS channels too (a converted bag's NavSatFix)
         key = (m.topic, m.publisher, m.instance)
         c = channels.get(key)
         if c is None:
