@@ -122,6 +122,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "scipy.io": ("vind.interop",),
     "h5py": ("vind.interop",),
     "mcap": ("vind.interop",),
+    "cyclonedds": ("vind.interop",),
 }
 
 #: Packages that import the library lazily (inside the functions that need it), so that starting

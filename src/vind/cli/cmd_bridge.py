@@ -1,5 +1,5 @@
-"""``vind bridge ros1 CONFIG``: a live bridge between ROS 1 topics and a Vind system
-(:mod:`vind.node.ros_bridge`). Light at import."""
+"""``vind bridge ros1 CONFIG`` / ``vind bridge ros2 CONFIG``: live bridges between ROS topics
+and a Vind system (:mod:`vind.node.ros_bridge`). Light at import."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ __all__ = ["register"]
 def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
         "bridge",
-        help="live bridges to other systems (ROS 1)",
+        help="live bridges to other systems (ROS 1, ROS 2)",
         description="Live bridges between a Vind system and another one. See docs/interop.md.",
     )
     kinds = p.add_subparsers(dest="bridge", metavar="KIND", required=True)
@@ -37,19 +37,45 @@ def register(subparsers: Any) -> None:
     r1.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     add_common_options(r1)
     r1.set_defaults(func=run_ros1)
+    r2 = kinds.add_parser(
+        "ros2",
+        help="ROS 2 topics in over DDS, a filter's estimates out as nav_msgs/Odometry and /tf",
+        description="The same over ROS 2's DDS wire conventions (topics rt/<name>, types "
+        "<pkg>::msg::dds_::<Type>_, CDR, ROS 2's sensor-data and default QoS) with Eclipse "
+        "Cyclone DDS, in this process: pip install 'vind[ros2]'. No rclpy is needed. Stops "
+        "on Ctrl-C, SIGTERM or --duration-s.",
+    )
+    r2.add_argument("config", type=Path, metavar="CONFIG", help="the bridge's YAML file")
+    r2.add_argument("--duration-s", type=float, default=None, help="stop after this long")
+    r2.add_argument("--name", default="vind-bridge-ros2", help="the Vind node's name")
+    r2.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    add_common_options(r2)
+    r2.set_defaults(func=run_ros2)
 
 
 def run_ros1(args: argparse.Namespace) -> int:
-    from vind.node.ros_bridge import Ros1Bridge, load_bridge_config
+    from vind.node.ros_bridge import Ros1Bridge
+
+    return _run(args, Ros1Bridge, "ros1")
+
+
+def run_ros2(args: argparse.Namespace) -> int:
+    from vind.node.ros_bridge import Ros2Bridge
+
+    return _run(args, Ros2Bridge, "ros2")
+
+
+def _run(args: argparse.Namespace, kind: Any, label: str) -> int:
+    from vind.node.ros_bridge import load_bridge_config
 
     config = load_bridge_config(args.config)
     options = node_options(args)
-    with Ros1Bridge(config, options, name=args.name) as bridge:
+    with kind(config, options, name=args.name) as bridge:
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, lambda *_: bridge.stop())
         if not args.quiet:
             print(
-                f"vind bridge ros1: {len(config.to_vind)} ROS topic(s) in, "
+                f"vind bridge {label}: {len(config.to_vind)} ROS topic(s) in, "
                 f"{len(config.to_ros)} estimate topic(s) out; Ctrl-C stops",
                 file=sys.stderr,
                 flush=True,
@@ -61,8 +87,8 @@ def run_ros1(args: argparse.Namespace) -> int:
         rows += [("vind -> ros", t, str(n)) for t, n in sorted(stats.estimates.items())]
         print_table(("direction", "topic", "messages"), rows)
         for what, d in (
-            ("ROS stamp -> ROS 1 side", stats.ros_delay),
-            ("ROS 1 side -> Vind", stats.bridge_delay),
+            ("ROS stamp -> ROS side", stats.ros_delay),
+            ("ROS side -> Vind", stats.bridge_delay),
         ):
             if d.count:
                 print(f"delay {what}: mean {d.mean_s * 1e3:.1f} ms, max {d.max_s * 1e3:.1f} ms")

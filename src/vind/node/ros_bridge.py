@@ -1,4 +1,9 @@
-"""``vind bridge ros1 CONFIG``: ROS 1 topics in, Vind estimates out, live.
+"""``vind bridge ros1 CONFIG`` / ``vind bridge ros2 CONFIG``: ROS topics in, Vind estimates out.
+
+ROS 2 (:class:`Ros2Bridge`) runs in this process over DDS (Eclipse Cyclone DDS, ROS 2's wire
+conventions: :mod:`vind.interop.ros2_dds`); its configuration has ``ros2: {domain_id: 0}``
+instead of ``ros1``, and each entry may name ROS 2's QoS profile (``qos: sensor_data`` or
+``default``). The rest of this text is about ROS 1.
 
 The bridge is a Vind node (registered at the directory) plus a ROS 1 process
 (:mod:`vind.node.ros1_process`, run by Debian's Python, where rospy lives), joined by two
@@ -47,7 +52,7 @@ import zmq
 from vind.config.source import Document, config_error, parse_text
 from vind.config.text import KeyPath, show
 from vind.errors import ConfigError, InteropError, MessageError, VindError
-from vind.interop.ros_export import odometry_from_estimate
+from vind.interop.ros_export import OdometryFields, odometry_from_estimate
 from vind.interop.rosbag import ROS_CONVERSIONS, recording_from_rows, ros_type_name
 from vind.msg import Estimate, EstimateData, MessageKind
 from vind.node.handles import NodeOptions
@@ -61,6 +66,8 @@ __all__ = [
     "DelayStats",
     "Ros1Bridge",
     "Ros1Options",
+    "Ros2Bridge",
+    "Ros2Options",
     "ToRos",
     "ToVind",
     "load_bridge_config",
@@ -92,6 +99,7 @@ class ToVind:
     ros_type: str
     streams: Mapping[str, str]
     queue_size: int = 100
+    qos: str = "sensor_data"
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +109,7 @@ class ToRos:
     estimate: str
     ros_topic: str
     tf: bool = False
+    qos: str = "default"
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,11 +121,19 @@ class Ros1Options:
 
 
 @dataclass(frozen=True, slots=True)
+class Ros2Options:
+    """ROS 2 over DDS: the domain (ROS 2's ``ROS_DOMAIN_ID``)."""
+
+    domain_id: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class BridgeConfig:
     source: str
     ros1: Ros1Options
     to_vind: tuple[ToVind, ...]
     to_ros: tuple[ToRos, ...]
+    ros2: Ros2Options = Ros2Options()
 
 
 def _str(doc: Document, path: KeyPath, problems: list[str], default: str | None = None) -> str:
@@ -156,6 +173,17 @@ def _keys(doc: Document, path: KeyPath, allowed: tuple[str, ...], problems: list
     return True
 
 
+def _qos(doc: Document, path: KeyPath, default: str, problems: list[str]) -> str:
+    """ROS 2's QoS profile of an entry (ROS 1 has none: ignored there)."""
+    value = doc.get(path, default)
+    if value not in ("sensor_data", "default"):
+        problems.append(
+            str(doc.problem(path, f"expected sensor_data or default, got {show(value)}"))
+        )
+        return default
+    return str(value)
+
+
 def load_bridge_config(path: str | Path) -> BridgeConfig:
     """Read and check a bridge configuration (see the module's docstring).
 
@@ -171,7 +199,7 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
     problems = [str(x) for x in parsed]
     if problems:
         raise config_error(problems, "bridge configuration")
-    if not _keys(doc, (), ("version", "ros1", "to_vind", "to_ros"), problems):
+    if not _keys(doc, (), ("version", "ros1", "ros2", "to_vind", "to_ros"), problems):
         raise config_error(problems, "bridge configuration")
     if doc.get(("version",)) != 1:
         problems.append(
@@ -199,6 +227,19 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
             _str(doc, ("ros1", "node_name"), problems, "vind_bridge"),
             float(timeout),
         )
+    ros2 = Ros2Options()
+    if doc.get(("ros2",)) is not None and _keys(doc, ("ros2",), ("domain_id",), problems):
+        domain = doc.get(("ros2", "domain_id"), 0)
+        if isinstance(domain, bool) or not isinstance(domain, int) or not 0 <= domain <= 232:
+            problems.append(
+                str(
+                    doc.problem(
+                        ("ros2", "domain_id"), f"expected an integer 0-232, got {show(domain)}"
+                    )
+                )
+            )
+        else:
+            ros2 = Ros2Options(domain)
     to_vind: list[ToVind] = []
     items = doc.get(("to_vind",), [])
     if not isinstance(items, list):
@@ -207,7 +248,7 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
     published: set[str] = set()
     for i, item in enumerate(items):
         at: KeyPath = ("to_vind", i)
-        if not _keys(doc, at, ("ros_topic", "type", "streams", "queue_size"), problems):
+        if not _keys(doc, at, ("ros_topic", "type", "streams", "queue_size", "qos"), problems):
             continue
         ros_topic = _str(doc, (*at, "ros_topic"), problems)
         type_name = _str(doc, (*at, "type"), problems)
@@ -260,8 +301,9 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
                 )
             )
             queue_size = 100
+        qos = _qos(doc, (*at, "qos"), "sensor_data", problems)
         if ros_topic and conv is not None:
-            to_vind.append(ToVind(ros_topic, conv.ros_type, streams, queue_size))
+            to_vind.append(ToVind(ros_topic, conv.ros_type, streams, queue_size, qos))
     to_ros: list[ToRos] = []
     outs = doc.get(("to_ros",), [])
     if not isinstance(outs, list):
@@ -269,7 +311,7 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
         outs = []
     for i, item in enumerate(outs):
         at = ("to_ros", i)
-        if not _keys(doc, at, ("estimate", "ros_topic", "tf"), problems):
+        if not _keys(doc, at, ("estimate", "ros_topic", "tf", "qos"), problems):
             continue
         tf = item.get("tf", False)
         if not isinstance(tf, bool):
@@ -282,13 +324,14 @@ def load_bridge_config(path: str | Path) -> BridgeConfig:
                 _topic(doc, (*at, "estimate"), problems),
                 _str(doc, (*at, "ros_topic"), problems),
                 tf,
+                _qos(doc, (*at, "qos"), "default", problems),
             )
         )
     if not to_vind and not to_ros and not problems:
         problems.append(str(doc.problem((), "expected at least one entry in to_vind or to_ros")))
     if problems:
         raise config_error(problems, "bridge configuration")
-    return BridgeConfig(str(p), ros1, tuple(to_vind), tuple(to_ros))
+    return BridgeConfig(str(p), ros1, tuple(to_vind), tuple(to_ros), ros2)
 
 
 @dataclass
@@ -332,7 +375,117 @@ class BridgeStats:
     bridge_delay: DelayStats = field(default_factory=DelayStats)
 
 
-class Ros1Bridge:
+class _Bridge:
+    """What both bridges share: the Vind node, the conversion of what comes from ROS, the
+    estimates handed to the ROS side (:meth:`_send`), the statistics."""
+
+    def __init__(self, config: BridgeConfig) -> None:
+        self.config = config
+        self.stats = BridgeStats()
+        self._node: Node | None = None
+        self._stop = threading.Event()
+        self._pubs: dict[str, Publisher] = {}
+
+    def _start_node(self, name: str, options: NodeOptions) -> None:
+        node = self._node = Node(name, options)
+        for t in self.config.to_vind:
+            for part, topic in t.streams.items():
+                self._pubs[topic] = node.publisher(topic, PART_KINDS[part])
+        for i, out in enumerate(self.config.to_ros):
+            node.subscribe(out.estimate, self._on_estimate(i, out), Estimate)
+        node.start()
+
+    def _send(self, i: int, out: ToRos, o: OdometryFields) -> bool:
+        """Hand one estimate's odometry to the ROS side; False if it could not take it."""
+        raise NotImplementedError
+
+    def _on_estimate(self, i: int, out: ToRos) -> Callable[[EstimateData], None]:
+        def send(est: EstimateData) -> None:
+            o = odometry_from_estimate(est)
+            if o is None:
+                self.stats.rejected["estimate without a pose view"] += 1
+                return
+            if not self._send(i, out, o):
+                self.stats.rejected["the ROS side is not keeping up (estimate dropped)"] += 1
+                return
+            self.stats.estimates[out.ros_topic] += 1
+
+        return send
+
+    def _on_ros(self, i: int, msgs: list[Mapping[str, Any]]) -> None:
+        """Convert and publish what arrived from one ROS subscription.
+
+        The messages waiting are converted as one batch (the conversion's cost is mostly per
+        call, so a bridge that falls behind catches up instead of falling further behind); a
+        batch that fails is converted message by message, so that only the bad ones are
+        rejected.
+        """
+        t = self.config.to_vind[i]
+        self.stats.received[t.ros_topic] += len(msgs)
+        groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
+        for m in msgs:  # a batch shares its frames
+            groups.setdefault((str(m.get("frame", "")), str(m.get("child", ""))), []).append(m)
+        for (frame, child), group in groups.items():
+            try:
+                self._publish_batch(t, group, frame, child)
+            except (InteropError, MessageError, ValueError, KeyError, TypeError) as err:
+                if len(group) == 1:
+                    reason = f"{t.ros_topic}: {err}"
+                    if self.stats.rejected[reason] == 0:
+                        log.warning("rejected a message: %s", reason)
+                    self.stats.rejected[reason] += 1
+                    continue
+                for m in group:
+                    self._on_ros(i, [m])
+                self.stats.received[t.ros_topic] -= len(group)  # counted again one by one
+
+    def _publish_batch(
+        self, t: ToVind, msgs: list[Mapping[str, Any]], frame: str, child: str
+    ) -> None:
+        stamps = [int(m["stamp_ns"]) for m in msgs]
+        rec = recording_from_rows(
+            t.ros_topic,
+            t.ros_type,
+            stamps,
+            [m["body"] for m in msgs],
+            frame,
+            child,
+            [int(m.get("status", 0)) for m in msgs],
+        )
+        for part, topic in t.streams.items():
+            batch = rec.streams.get(f"{t.ros_topic}#{part}")
+            if batch is None:
+                self.stats.not_given[topic] += len(msgs)
+                continue
+            for k in range(len(batch)):
+                if int(batch.mask[k]) == 0:
+                    self.stats.not_given[topic] += 1
+                    continue
+                self._pubs[topic].publish(batch.message(k))
+                self.stats.published[topic] += 1
+        now_ns = time.time_ns()
+        for m, stamp in zip(msgs, stamps, strict=True):
+            recv_ns = int(m.get("recv_ns", now_ns))
+            self.stats.ros_delay.add((recv_ns - stamp) * 1e-9)
+            self.stats.bridge_delay.add((now_ns - recv_ns) * 1e-9)
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to return (thread-safe and signal-safe)."""
+        self._stop.set()
+
+    def __enter__(self) -> Any:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._node is not None:
+            self._node.close()
+            self._node = None
+
+
+class Ros1Bridge(_Bridge):
     """A running ROS 1 bridge: the Vind node and the ROS 1 process.
 
     Args:
@@ -347,8 +500,7 @@ class Ros1Bridge:
     def __init__(
         self, config: BridgeConfig, options: NodeOptions, *, name: str = "vind-bridge-ros1"
     ) -> None:
-        self.config = config
-        self.stats = BridgeStats()
+        super().__init__(config)
         self._ctx: zmq.Context[zmq.Socket[bytes]] = zmq.Context()
         self._from_ros = self._ctx.socket(zmq.PULL)
         self._to_ros = self._ctx.socket(zmq.PUSH)
@@ -359,8 +511,6 @@ class Ros1Bridge:
         from_port = self._from_ros.bind_to_random_port("tcp://127.0.0.1")
         to_port = self._to_ros.bind_to_random_port("tcp://127.0.0.1")
         self._proc: subprocess.Popen[str] | None = None
-        self._node: Node | None = None
-        self._stop = threading.Event()
         try:
             self._start_ros(f"tcp://127.0.0.1:{from_port}", f"tcp://127.0.0.1:{to_port}")
             self._start_node(name, options)
@@ -447,93 +597,13 @@ class Ros1Bridge:
         lines = proc.stderr.read().strip().splitlines()
         return " | ".join(lines[-3:])
 
-    def _start_node(self, name: str, options: NodeOptions) -> None:
-        node = self._node = Node(name, options)
-        self._pubs: dict[str, Publisher] = {}
-        for t in self.config.to_vind:
-            for part, topic in t.streams.items():
-                self._pubs[topic] = node.publisher(topic, PART_KINDS[part])
-        for i, out in enumerate(self.config.to_ros):
-            node.subscribe(out.estimate, self._on_estimate(i, out), Estimate)
-        node.start()
-
-    def _on_estimate(self, i: int, out: ToRos) -> Callable[[EstimateData], None]:
-        def send(est: EstimateData) -> None:
-            o = odometry_from_estimate(est)
-            if o is None:
-                self.stats.rejected["estimate without a pose view"] += 1
-                return
-            try:
-                self._to_ros.send_string(
-                    json.dumps({"op": "odom", "i": i, **o.as_dict()}), zmq.NOBLOCK
-                )
-            except zmq.Again:
-                self.stats.rejected["ROS 1 side not keeping up (estimate dropped)"] += 1
-                return
-            self.stats.estimates[out.ros_topic] += 1
-
-        return send
-
-    def _on_ros(self, i: int, msgs: list[Mapping[str, Any]]) -> None:
-        """Convert and publish what arrived from one ROS subscription.
-
-        The messages waiting are converted as one batch (the conversion's cost is mostly per
-        call, so a bridge that falls behind catches up instead of falling further behind); a
-        batch that fails is converted message by message, so that only the bad ones are
-        rejected.
-        """
-        t = self.config.to_vind[i]
-        self.stats.received[t.ros_topic] += len(msgs)
-        groups: dict[tuple[str, str], list[Mapping[str, Any]]] = {}
-        for m in msgs:  # a batch shares its frames
-            groups.setdefault((str(m.get("frame", "")), str(m.get("child", ""))), []).append(m)
-        for (frame, child), group in groups.items():
-            try:
-                self._publish_batch(t, group, frame, child)
-            except (InteropError, MessageError, ValueError, KeyError, TypeError) as err:
-                if len(group) == 1:
-                    reason = f"{t.ros_topic}: {err}"
-                    if self.stats.rejected[reason] == 0:
-                        log.warning("rejected a message: %s", reason)
-                    self.stats.rejected[reason] += 1
-                    continue
-                for m in group:
-                    self._on_ros(i, [m])
-                self.stats.received[t.ros_topic] -= len(group)  # counted again one by one
-
-    def _publish_batch(
-        self, t: ToVind, msgs: list[Mapping[str, Any]], frame: str, child: str
-    ) -> None:
-        stamps = [int(m["stamp_ns"]) for m in msgs]
-        rec = recording_from_rows(
-            t.ros_topic,
-            t.ros_type,
-            stamps,
-            [m["body"] for m in msgs],
-            frame,
-            child,
-            [int(m.get("status", 0)) for m in msgs],
-        )
-        for part, topic in t.streams.items():
-            batch = rec.streams.get(f"{t.ros_topic}#{part}")
-            if batch is None:
-                self.stats.not_given[topic] += len(msgs)
-                continue
-            for k in range(len(batch)):
-                if int(batch.mask[k]) == 0:
-                    self.stats.not_given[topic] += 1
-                    continue
-                self._pubs[topic].publish(batch.message(k))
-                self.stats.published[topic] += 1
-        now_ns = time.time_ns()
-        for m, stamp in zip(msgs, stamps, strict=True):
-            recv_ns = int(m.get("recv_ns", now_ns))
-            self.stats.ros_delay.add((recv_ns - stamp) * 1e-9)
-            self.stats.bridge_delay.add((now_ns - recv_ns) * 1e-9)
-
-    def stop(self) -> None:
-        """Ask :meth:`run` to return (thread-safe and signal-safe)."""
-        self._stop.set()
+    def _send(self, i: int, out: ToRos, o: OdometryFields) -> bool:
+        # the PUSH socket is used by the node's thread only (estimate callbacks)
+        try:
+            self._to_ros.send_string(json.dumps({"op": "odom", "i": i, **o.as_dict()}), zmq.NOBLOCK)
+        except zmq.Again:
+            return False
+        return True
 
     def run(self, duration_s: float | None = None) -> BridgeStats:
         """Bridge until :meth:`stop`, ``duration_s`` or the ROS 1 side's exit.
@@ -567,9 +637,7 @@ class Ros1Bridge:
 
     def close(self) -> None:
         """Stop the ROS 1 process and the node; close the sockets."""
-        if self._node is not None:
-            self._node.close()
-            self._node = None
+        super().close()
         if self._proc is not None and self._proc.poll() is None:
             self._proc.terminate()
             try:
@@ -583,8 +651,95 @@ class Ros1Bridge:
         self._to_ros.close(0)
         self._ctx.term()
 
-    def __enter__(self) -> Ros1Bridge:
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+class Ros2Bridge(_Bridge):
+    """A running ROS 2 bridge: the Vind node and a DDS participant speaking ROS 2's
+    conventions (:mod:`vind.interop.ros2_dds`) on the configured domain, in this process.
+
+    Topics from ROS are read with the entry's QoS profile (default: sensor data, best effort,
+    which also matches reliable writers); odometry and ``/tf`` are written with ROS 2's default
+    profile (reliable, keep last 10).
+
+    Raises:
+        InteropError: Cyclone DDS is missing (``pip install 'vind[ros2]'``) or the
+            participant cannot be made.
+    """
+
+    def __init__(
+        self, config: BridgeConfig, options: NodeOptions, *, name: str = "vind-bridge-ros2"
+    ) -> None:
+        super().__init__(config)
+        try:
+            from vind.interop.ros2_dds import Ros2Participant
+        except ModuleNotFoundError as err:
+            raise InteropError(
+                f"vind bridge ros2 needs Eclipse Cyclone DDS ({err.name} is missing): "
+                "pip install 'vind[ros2]'"
+            ) from err
+        self._dds = Ros2Participant(config.ros2.domain_id)
+        self._readers = [
+            self._dds.reader(t.ros_topic, t.ros_type, t.qos, t.queue_size)  # type: ignore[arg-type]
+            for t in config.to_vind
+        ]
+        self._writers = [
+            self._dds.writer(t.ros_topic, "nav_msgs/msg/Odometry", t.qos)  # type: ignore[arg-type]
+            for t in config.to_ros
+        ]
+        self._tf = (
+            self._dds.writer("/tf", "tf2_msgs/msg/TFMessage", "default", 100)
+            if any(t.tf for t in config.to_ros)
+            else None
+        )
+        try:
+            self._start_node(name, options)
+        except BaseException:
+            self.close()
+            raise
+
+    def _send(self, i: int, out: ToRos, o: OdometryFields) -> bool:
+        from vind.interop.ros2_dds import odometry_sample, tf_sample
+
+        self._writers[i].write(odometry_sample(o))
+        if out.tf and self._tf is not None:
+            self._tf.write(tf_sample(o))
+        return True
+
+    def run(self, duration_s: float | None = None) -> BridgeStats:
+        """Bridge until :meth:`stop` or ``duration_s``."""
+        from cyclonedds.core import ReadCondition, SampleState, WaitSet
+        from cyclonedds.util import duration
+
+        from vind.interop.ros2_dds import rows_from_samples
+
+        waitset = WaitSet(self._dds.participant)
+        for r in self._readers:
+            waitset.attach(ReadCondition(r, SampleState.Any))
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while not self._stop.is_set() and (end is None or time.monotonic() < end):
+            waitset.wait(duration(milliseconds=50))
+            for i, (t, reader) in enumerate(zip(self.config.to_vind, self._readers, strict=True)):
+                samples = reader.take(N=1000)
+                if not samples:
+                    continue
+                recv_ns = time.time_ns()
+                msgs: list[Mapping[str, Any]] = [
+                    {
+                        "stamp_ns": stamp,
+                        "frame": frame,
+                        "child": child,
+                        "status": status,
+                        "body": body,
+                        "recv_ns": recv_ns,
+                    }
+                    for stamp, frame, child, status, body in rows_from_samples(t.ros_type, samples)
+                ]
+                self._on_ros(i, msgs)
+        return self.stats
+
+    def close(self) -> None:
+        """Close the node and the participant."""
+        super().close()
+        dds = getattr(self, "_dds", None)
+        if dds is not None:
+            dds.participant = None  # Cyclone DDS deletes its entities with the participant
+            self._dds = None  # type: ignore[assignment]
