@@ -9,7 +9,7 @@ that way, so a sample's bytes are exactly what rosbags' ROS 2 type store seriali
 (``serialize_cdr``), which the tests check both ways. Only the types Vind converts are here.
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -329,3 +329,17 @@ class Ros2Participant:
         return DataWriter(
             self.participant, self._topic(ros_topic, ros_type), qos=self.qos(profile, depth)
         )
+
+    def waiter(self, readers: Sequence[Any]) -> Callable[[float], None]:
+        """A function that waits up to ``timeout_s`` for data on any of ``readers``."""
+        from cyclonedds.core import ReadCondition, SampleState, WaitSet
+        from cyclonedds.util import duration
+
+        waitset = WaitSet(self.participant)
+        for r in readers:
+            waitset.attach(ReadCondition(r, SampleState.Any))
+
+        def wait(timeout_s: float) -> None:
+            waitset.wait(duration(seconds=timeout_s))
+
+        return wait

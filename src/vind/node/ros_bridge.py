@@ -706,17 +706,12 @@ class Ros2Bridge(_Bridge):
 
     def run(self, duration_s: float | None = None) -> BridgeStats:
         """Bridge until :meth:`stop` or ``duration_s``."""
-        from cyclonedds.core import ReadCondition, SampleState, WaitSet
-        from cyclonedds.util import duration
-
         from vind.interop.ros2_dds import rows_from_samples
 
-        waitset = WaitSet(self._dds.participant)
-        for r in self._readers:
-            waitset.attach(ReadCondition(r, SampleState.Any))
+        wait = self._dds.waiter(self._readers) if self._readers else time.sleep
         end = None if duration_s is None else time.monotonic() + duration_s
         while not self._stop.is_set() and (end is None or time.monotonic() < end):
-            waitset.wait(duration(milliseconds=50))
+            wait(0.05)
             for i, (t, reader) in enumerate(zip(self.config.to_vind, self._readers, strict=True)):
                 samples = reader.take(N=1000)
                 if not samples:
