@@ -123,6 +123,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "h5py": ("vind.interop",),
     "mcap": ("vind.interop",),
     "foxglove": ("vind.apps",),
+    "cyclonedds": ("vind.interop",),
 }
 
 #: Packages that import the library lazily (inside the functions that need it), so that starting

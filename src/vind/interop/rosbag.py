@@ -36,7 +36,10 @@ __all__ = [
     "SUPPORTED_TYPES",
     "RosConversion",
     "accepts",
+    "convert_ros2_payloads",
     "read_bag",
+    "recording_from_rows",
+    "ros_type_name",
 ]
 
 _ANGULAR = 0b111000
@@ -56,7 +59,25 @@ def _is_ros1_bag(path: Path) -> bool:
 
 
 def _is_ros2_bag(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").exists()
+    return (path.is_dir() and (path / "metadata.yaml").exists()) or _is_ros2_mcap(path)
+
+
+def _is_ros2_mcap(path: Path) -> bool:
+    """A bare ROS 2 ``.mcap`` file (no bag folder): MCAP magic, then a Header record whose
+    profile is ``ros2``."""
+    if not path.is_file():
+        return False
+    try:
+        with path.open("rb") as f:
+            head = f.read(64)
+    except OSError:
+        return False
+    magic = b"\x89MCAP0\r\n"
+    at = len(magic)
+    if not head.startswith(magic) or len(head) < at + 13 or head[at] != 0x01:
+        return False
+    n = int.from_bytes(head[at + 9 : at + 13], "little")
+    return head[at + 13 : at + 13 + n] == b"ros2"
 
 
 # --- column extraction from flat float64 bodies -------------------------------------------------
@@ -695,7 +716,7 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
         InteropError: unreadable bag, unknown topic, or a malformed message.
     """
     rec = Recording(str(path))
-    is_ros1 = path.is_file()
+    is_ros1 = _is_ros1_bag(path)
     raws: dict[str, list[bytes]] = {}
     recv: dict[str, list[int]] = defaultdict(list)
     types: dict[str, str] = {}
@@ -711,18 +732,93 @@ def read_bag(path: Path, topics: list[str] | None = None) -> Recording:
             except struct.error as err:
                 raise InteropError(f"{path}: topic {topic}: malformed message: {err}") from err
             continue
-        conv = ROS_CONVERSIONS[msgtype]
-        rows = [_flatten(conv, m) for m in objs[topic]]
-        t = np.array([r[0] for r in rows], dtype=np.int64)
-        body = np.array([r[4] for r in rows], dtype=np.float64)
-        status = np.array([r[3] for r in rows], dtype=np.int64)
-        conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
-        rec.receive_stamps_ns[topic] = np.asarray(recv[topic], dtype=np.int64)
+        _convert_objects(topic, msgtype, objs[topic], recv[topic], rec)
     return rec
+
+
+def _convert_objects(
+    topic: str, msgtype: str, objs: list[Any], recv: list[int], rec: Recording
+) -> None:
+    """Streams of ``rec`` from one topic's deserialised messages (the generic path)."""
+    conv = ROS_CONVERSIONS[msgtype]
+    rows = [_flatten(conv, m) for m in objs]
+    t = np.array([r[0] for r in rows], dtype=np.int64)
+    body = np.array([r[4] for r in rows], dtype=np.float64)
+    status = np.array([r[3] for r in rows], dtype=np.int64)
+    conv.convert(_Columns(topic, t, body, rows[0][1], rows[0][2], status), rec)
+    rec.receive_stamps_ns[topic] = np.asarray(recv, dtype=np.int64)
+
+
+def ros_type_name(name: str) -> str:
+    """A ROS type name in rosbags' normalised form: ``sensor_msgs/Imu`` -> ``sensor_msgs/msg/Imu``
+    (ROS 2's form is kept as it is)."""
+    return _ros_type(name)
+
+
+def recording_from_rows(
+    topic: str,
+    msgtype: str,
+    stamps_ns: list[int],
+    bodies: list[list[float]],
+    frame: str,
+    child: str = "",
+    status: list[int] | None = None,
+) -> Recording:
+    """The streams one topic's messages make, from their header stamps and bodies flattened in
+    the layout of :attr:`RosConversion.body` (as a live bridge sends them): the same
+    conversions, conventions included, as a bag's.
+
+    Raises:
+        InteropError: an unsupported type, or bodies of the wrong size.
+    """
+    conv = ROS_CONVERSIONS.get(_ros_type(msgtype))
+    if conv is None:
+        raise InteropError(
+            f"topic {topic}: type {msgtype} is not converted; expected one of "
+            + ", ".join(SUPPORTED_TYPES)
+        )
+    body = np.array(bodies, dtype=np.float64).reshape(len(bodies), -1)
+    if body.shape[1] != conv.body_size:
+        raise InteropError(
+            f"topic {topic} ({msgtype}): expected bodies of {conv.body_size} values, got "
+            f"{body.shape[1]}"
+        )
+    rec = Recording(topic)
+    st = np.asarray(status if status is not None else [0] * len(bodies), dtype=np.int64)
+    conv.convert(
+        _Columns(topic, np.asarray(stamps_ns, dtype=np.int64), body, frame, child, st), rec
+    )
+    return rec
+
+
+def convert_ros2_payloads(
+    source: str, topic: str, msgtype: str, raws: list[bytes], recv: list[int], rec: Recording
+) -> None:
+    """Streams of ``rec`` from one topic's ROS 2 CDR payloads of a supported type (as a Vind
+    recording holds the types Vind has no message kind for); other types are left out.
+
+    Raises:
+        InteropError: a payload that does not deserialise, naming ``source`` and the topic.
+    """
+    if msgtype not in ROS_CONVERSIONS or not raws:
+        return
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    try:
+        objs = [store.deserialize_cdr(raw, msgtype) for raw in raws]
+    except Exception as err:  # rosbags' own errors, struct errors: translate at the boundary
+        raise InteropError(f"{source}: topic {topic} ({msgtype}): malformed CDR: {err}") from err
+    _convert_objects(topic, msgtype, objs, recv, rec)
 
 
 #: The readers of this module, for the registry (:mod:`vind.interop.readers`).
 READERS = (
     ReaderSpec("rosbag1", "a ROS 1 .bag file, format 2.0", _is_ros1_bag, read_bag),
-    ReaderSpec("rosbag2", "a ROS 2 bag folder with metadata.yaml", _is_ros2_bag, read_bag),
+    ReaderSpec(
+        "rosbag2",
+        "a ROS 2 bag folder with metadata.yaml, or a bare ROS 2 .mcap file",
+        _is_ros2_bag,
+        read_bag,
+    ),
 )
