@@ -1,8 +1,10 @@
 """``vind evaluate EST... --reference REF``: ATE, RPE, MSE, heading error (and NEES) per estimate.
 
-EST and REF are TUM files, ASL/EuRoC pose CSVs (or their folders), or ``vind replay`` output
-folders (every ``<filter>.tum`` in it; with ``<filter>_state.csv`` beside it the position NEES is
-reported too). The metrics are defined in ``docs/tools.md``.
+EST are TUM files, ASL/EuRoC pose CSVs (or their folders), or ``vind replay`` output folders
+(every ``<filter>.tum`` in it; with ``<filter>_state.csv`` beside it the position NEES is
+reported too). REF is any of those or a data set's own reference (:mod:`vind.tools.references`:
+Plaza ``.mat``, Labyrinth ground truth, a bag's NavSatFix as ENU); ``--extrinsic`` places the
+reference sensor on the body. The metrics are defined in ``docs/tools.md``.
 """
 
 from __future__ import annotations
@@ -15,10 +17,85 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from vind.tools import Evaluation, NeesResult, PoseTrajectory
+    from vind.tools.references import ReferenceFrame
 
-__all__ = ["add_alignment_arguments", "load_estimates", "register"]
+__all__ = [
+    "add_alignment_arguments",
+    "add_reference_arguments",
+    "load_estimates",
+    "load_reference",
+    "register",
+]
 
 _TRAJ_HELP = "TUM file, ASL/EuRoC pose CSV (or its folder), or a vind replay output folder"
+_REF_HELP = (
+    "the reference: TUM, ASL/EuRoC pose CSV or folder (state_groundtruth_estimate0, vicon0), "
+    "CMU Plaza .mat, Labyrinth folder or *_GT.txt, a ROS bag's NavSatFix (as ENU)"
+)
+
+
+def add_reference_arguments(p: argparse.ArgumentParser) -> None:
+    """The reference's options shared by ``vind evaluate`` and ``vind plot``."""
+    p.add_argument(
+        "--extrinsic",
+        metavar="SPEC",
+        help="the reference sensor's pose on the body the estimate tracks: FILE[:SENSOR] (a "
+        "configuration or a vind calibrate result: parameters.sensors.SENSOR.extrinsic and "
+        "time_offset_s) or tx,ty,tz[,qw,qx,qy,qz] (m; p_body = R p_sensor + t); the estimate "
+        "is mapped onto the sensor before it is compared",
+    )
+    p.add_argument(
+        "--reference-time-offset-s",
+        type=float,
+        metavar="S",
+        help="added to the reference's stamps to put them on the estimate's clock, as a "
+        "sensor's time_offset_s (default: the --extrinsic file's, else 0)",
+    )
+    p.add_argument(
+        "--horizontal",
+        action="store_true",
+        help="score positions in the x-y plane only (z set to 0 on both sides; NEES on x, y)",
+    )
+    p.add_argument(
+        "--position-only",
+        action="store_true",
+        help="ignore the reference's orientation (when its heading is not the body's)",
+    )
+    p.add_argument("--topic", help="the bag's NavSatFix topic (default: its only one)")
+    p.add_argument(
+        "--datum",
+        metavar="LAT,LON[,ALT]",
+        help="ENU origin of a NavSatFix reference (default: the first valid fix)",
+    )
+
+
+def load_reference(args: argparse.Namespace) -> tuple[PoseTrajectory, ReferenceFrame | None]:
+    """The reference trajectory and, with ``--extrinsic`` or an offset, its sensor's frame."""
+    from vind.tools.references import (
+        ReferenceFrame,
+        parse_datum,
+        projected,
+        read_reference,
+        read_reference_frame,
+    )
+
+    datum = parse_datum(args.datum) if args.datum is not None else None
+    reference = read_reference(args.reference, topic=args.topic, datum=datum)
+    reference = projected(reference, horizontal=args.horizontal, orientation=not args.position_only)
+    frame: ReferenceFrame | None = None
+    spec: str | None = args.extrinsic
+    if spec is not None:
+        file, _, sensor = spec.partition(":")
+        if Path(file).is_file():
+            frame = read_reference_frame(file, sensor or None)
+        else:
+            frame = ReferenceFrame.parse(spec)
+    if args.reference_time_offset_s is not None:
+        frame = frame or ReferenceFrame(source="command line")
+        frame = ReferenceFrame(
+            frame.translation_m, frame.q_wxyz, args.reference_time_offset_s, frame.source
+        )
+    return reference, frame
 
 
 def add_alignment_arguments(p: argparse.ArgumentParser, *, align_default: str | None) -> None:
@@ -80,7 +157,8 @@ def register(sub: Any) -> None:
         "(and the position NEES when a vind replay state CSV is beside it).",
     )
     p.add_argument("estimates", nargs="+", type=Path, metavar="EST", help=_TRAJ_HELP)
-    p.add_argument("--reference", "-r", type=Path, required=True, metavar="REF", help=_TRAJ_HELP)
+    p.add_argument("--reference", "-r", type=Path, required=True, metavar="REF", help=_REF_HELP)
+    add_reference_arguments(p)
     add_alignment_arguments(p, align_default="se3")
     p.add_argument(
         "--rpe-delta", type=float, default=1.0, metavar="D", help="RPE pair separation (default 1)"
@@ -95,7 +173,9 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _position_nees(tum: Path, traj: PoseTrajectory, ev: Evaluation) -> NeesResult | str:
+def _position_nees(
+    tum: Path, traj: PoseTrajectory, ev: Evaluation, horizontal: bool = False
+) -> NeesResult | str:
     """NEES of the paired positions from ``<stem>_state.csv``, or why it is not available."""
     import numpy as np
 
@@ -111,12 +191,23 @@ def _position_nees(tum: Path, traj: PoseTrajectory, ev: Evaluation) -> NeesResul
     if not axes:
         return f"{csv.name} has no position standard deviations"
     P = table.position_covariance()[ev.association.estimate_index]
-    d = P.shape[-1]
+    d = min(P.shape[-1], 2) if horizontal else P.shape[-1]
+    P = P[:, :d, :d]
     P3 = np.zeros((P.shape[0], 3, 3))
     P3[:, :d, :d] = P
     P3 = ev.alignment.apply_covariance(P3)[:, :d, :d]
+    est_p, ref_p = ev.aligned.position_m, ev.reference.position_m
+    frame = ev.reference_frame
+    if frame is not None and not frame.is_identity and ev.aligned.q_wxyz is not None:
+        from vind.tools.references import body_positions
+
+        # the covariance is the body's: compare the body positions behind both sensor poses
+        # (the reference's own orientation where it has one), not the lever arm's end
+        q_ref = ev.reference.q_wxyz if ev.reference.q_wxyz is not None else ev.aligned.q_wxyz
+        est_p = body_positions(ev.aligned, frame, ev.aligned.q_wxyz)
+        ref_p = body_positions(ev.reference, frame, q_ref)
     try:
-        return nees_test(ev.aligned.position_m[:, :d], P3, ev.reference.position_m[:, :d])
+        return nees_test(est_p[:, :d], P3, ref_p[:, :d])
     except EvaluationError as err:
         return str(err)
 
@@ -141,6 +232,15 @@ def _report(ev: Evaluation, total: int, nees: NeesResult | str) -> list[str]:
     t = ev.ate.translation
     head = f"{ev.name}: {len(a)} of {total} poses paired ({a.method}, max dt {a.max_dt_s:g} s"
     head += f", time offset {a.time_offset_s:g} s)" if a.time_offset_s else ")"
+    fr = ev.reference_frame
+    if fr is not None:
+        tx, ty, tz = fr.translation_m
+        head += (
+            f"; reference sensor at t ({tx:.4f}, {ty:.4f}, {tz:.4f}) m, q_wxyz "
+            f"({', '.join(f'{c:.5f}' for c in fr.q_wxyz)}), clock {fr.time_offset_s:+g} s"
+        )
+        if fr.source:
+            head += f" ({fr.source})"
     if al.method != "none":
         tx, ty, tz = (float(v) for v in al.translation_m)
         head += (
@@ -182,9 +282,10 @@ def _report(ev: Evaluation, total: int, nees: NeesResult | str) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vind.tools import evaluate, read_trajectory
+    from vind.tools import evaluate
+    from vind.tools.references import ReferenceFrame, projected, sensor_trajectory
 
-    reference = read_trajectory(args.reference)
+    reference, frame = load_reference(args)
     estimates = load_estimates(list(args.estimates))
     print(
         f"reference: {reference.name} ({args.reference}, {len(reference)} poses, "
@@ -192,8 +293,15 @@ def run(args: argparse.Namespace) -> int:
     )
     results: list[dict[str, Any]] = []
     for path, traj in estimates:
+        shown, shown_frame = traj, frame
+        if args.horizontal:
+            # map onto the sensor first, then flatten: the lever arm has a vertical part
+            if frame is not None:
+                shown = sensor_trajectory(traj, frame)
+                shown_frame = ReferenceFrame(time_offset_s=frame.time_offset_s, source=frame.source)
+            shown = projected(shown, horizontal=True)
         ev = evaluate(
-            traj,
+            shown,
             reference,
             align=args.align,
             with_scale=args.scale,
@@ -202,8 +310,9 @@ def run(args: argparse.Namespace) -> int:
             time_offset_s=args.time_offset_s,
             rpe_delta=args.rpe_delta,
             rpe_unit=args.rpe_unit,
+            reference_frame=shown_frame,
         )
-        nees = _position_nees(path, traj, ev)
+        nees = _position_nees(path, traj, ev, args.horizontal)
         print("\n".join(_report(ev, len(traj), nees)))
         entry = ev.as_dict()
         entry["file"] = str(path)

@@ -28,6 +28,7 @@ from vind.tools.metrics import (
     mean_squared_error,
     relative_pose_error,
 )
+from vind.tools.references import ReferenceFrame, sensor_trajectory
 from vind.tools.trajectory import PoseTrajectory
 
 __all__ = ["Evaluation", "evaluate"]
@@ -48,6 +49,8 @@ class Evaluation:
         rpe: relative pose error.
         mse_m2: mean squared position error (m²).
         heading: heading error, or ``None`` if a side has no orientation.
+        reference_frame: the reference sensor's extrinsic and clock offset the estimate was
+            mapped through (``None``: the reference is the body itself).
     """
 
     name: str
@@ -58,6 +61,7 @@ class Evaluation:
     rpe: RpeResult
     mse_m2: float
     heading: HeadingResult | None
+    reference_frame: ReferenceFrame | None = None
 
     @property
     def reference(self) -> PoseTrajectory:
@@ -86,6 +90,14 @@ class Evaluation:
             },
             "mse_m2": self.mse_m2,
             "heading_rad": None if self.heading is None else self.heading.stats.as_dict(),
+            "reference_frame": None
+            if self.reference_frame is None
+            else {
+                "translation_m": list(self.reference_frame.translation_m),
+                "q_wxyz": list(self.reference_frame.q_wxyz),
+                "time_offset_s": self.reference_frame.time_offset_s,
+                "source": self.reference_frame.source,
+            },
         }
 
 
@@ -101,6 +113,7 @@ def evaluate(
     rpe_delta: float = 1.0,
     rpe_unit: RpeUnit = "m",
     n_align: int | None = None,
+    reference_frame: ReferenceFrame | None = None,
 ) -> Evaluation:
     """Pairs, aligns and compares an estimate with a reference.
 
@@ -115,10 +128,20 @@ def evaluate(
         rpe_delta: RPE pair separation, in ``rpe_unit``.
         rpe_unit: ``"m"`` or ``"s"``.
         n_align: fit the alignment on the first ``n_align`` pairs only.
+        reference_frame: where the reference sensor sits on the body and its clock offset:
+            the estimate is mapped onto the sensor (:func:`sensor_trajectory`) and the
+            reference's offset is taken off the estimate's stamps (``time_offset_s`` − the
+            frame's offset) before anything else.
 
     Raises:
         EvaluationError: see :func:`associate`, :func:`fit_alignment`.
     """
+    name = estimate.name
+    if reference_frame is not None:
+        estimate = sensor_trajectory(estimate, reference_frame)
+        # the frame's offset puts reference stamps on the estimate's clock; the association
+        # shifts the estimate onto the reference's clock, hence the minus
+        time_offset_s -= reference_frame.time_offset_s
     pairs = associate(
         estimate, reference, method=association, max_dt_s=max_dt_s, time_offset_s=time_offset_s
     )
@@ -131,7 +154,7 @@ def evaluate(
     if aligned.has_orientation and ref.has_orientation:
         heading = heading_error(aligned, ref)
     return Evaluation(
-        estimate.name,
+        name,
         pairs,
         al,
         aligned,
@@ -139,4 +162,5 @@ def evaluate(
         relative_pose_error(aligned, ref, rpe_delta, rpe_unit),
         mean_squared_error(aligned, ref),
         heading,
+        reference_frame,
     )
