@@ -43,6 +43,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "plot",
     "evaluate",
     "export",
+    "bridge_json",
 )
 
 Handler = Callable[[argparse.Namespace], int]
