@@ -51,7 +51,7 @@ bench: dev
 
 # Debian packages that some tests need; idempotent; run as root (CI does). Without them those
 # tests skip with a stated reason.
-SYSTEM_PACKAGES := iproute2 nftables graphviz socat
+SYSTEM_PACKAGES := iproute2 nftables graphviz socat octave octave-zeromq
 deps-system:
 	@missing=""; for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	if [ -z "$$missing" ]; then echo "deps-system: all present ($(SYSTEM_PACKAGES))"; \
