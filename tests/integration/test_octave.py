@@ -115,24 +115,29 @@ def test_an_exported_file_loads_in_octave_with_its_shapes_and_values(tmp_path: P
 d = load('x.mat'); e = jsondecode(fileread('expect.json'));
 assert(strcmp(d.vind_format, 'vind-mat-1'));
 s = d.sensors.vicon0_pose;
-assert(strcmp(s.name, 'vicon0#pose') && strcmp(s.kind, 'Pose3D') && strcmp(s.frame_id, 'vicon'));
+assert(strcmp(s.name, 'vicon0#pose') && strcmp(s.kind, 'Pose3D'));
+assert(strcmp(s.frame_id, 'vicon'));
 assert(isequal(size(s.values), [50 7]) && isequal(size(s.covariance), [50 6 6]));
 assert(isequal(size(s.stamps_ns), [50 1]) && isa(s.stamps_ns, 'int64'));
 assert(iscell(s.value_names) && isequal(s.value_names, {'x','y','z','qw','qx','qy','qz'}));
-assert(isequal(s.components, {'x','y','z','roll','pitch','yaw'}) || numel(s.components) == 6);
+assert(iscell(s.components) && numel(s.components) == 6);
 assert(s.mask(4) == 7 && s.mask(1) == 63 && isa(s.mask, 'uint32'));
 assert(s.values(3, 4) == e.value_23 && s.covariance(5, 6, 6) == e.cov_455);
 assert(abs(s.t_s(end) - e.t_last) < 1e-6);
-assert(s.stamps_ns(end) == int64(e.stamp_last) || abs(double(s.stamps_ns(end)) - e.stamp_last) < 1e3);
+% jsondecode reads the expected stamp as a double: compare within its precision
+assert(abs(double(s.stamps_ns(end)) - e.stamp_last) < 1e3);
 w = d.sensors.wheel_twist;
 assert(isequal(size(w.values), [20 3]) && all(w.mask == 5));
 r = d.ranges.uwb;
-assert(isequal(r.beacon_ids', [1 2]) && isnan(r.beacon_positions(1, 3)) && r.beacon_positions(2, 3) == 5);
+assert(isequal(r.beacon_ids', [1 2]) && isnan(r.beacon_positions(1, 3)));
+assert(r.beacon_positions(2, 3) == 5);
 assert(all(isnan(r.variance_m2)) && isequal(size(r.range_m), [10 1]));
 g = d.gnss.fix;
-assert(strcmp(g.name, '/fix') && isequal(g.status', [0 1 1 -1 2]) && isequal(size(g.covariance_enu), [5 3 3]));
+assert(strcmp(g.name, '/fix') && isequal(g.status', [0 1 1 -1 2]));
+assert(isequal(size(g.covariance_enu), [5 3 3]));
 f = d.filters.ekf;
-assert(isequal(f.state_names, {'px', 'py'}) && f.state(50, 2) == 99 && isequal(size(f.q_wxyz), [50 4]));
+assert(isequal(f.state_names, {'px', 'py'}) && f.state(50, 2) == 99);
+assert(isequal(size(f.q_wxyz), [50 4]));
 vind_mat_summary('x.mat');
 disp('octave checks passed');
 """,
@@ -184,7 +189,7 @@ def test_estimates_reach_octave_through_the_json_bridge(tmp_path: Path) -> None:
                 src.endpoint,
                 "--duration-s",
                 "60",
-            ],  # fmt: skip
+            ],
             cwd=ROOT,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
