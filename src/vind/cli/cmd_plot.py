@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from vind.cli.cmd_evaluate import add_alignment_arguments
+from vind.cli.cmd_evaluate import add_alignment_arguments, add_reference_arguments
 
 __all__ = ["register"]
 
@@ -28,7 +28,14 @@ def register(sub: Any) -> None:
         "state CSV that vind replay writes beside each trajectory.",
     )
     p.add_argument("trajectories", nargs="+", type=Path, metavar="TRAJ", help=_TRAJ_HELP)
-    p.add_argument("--reference", "-r", type=Path, metavar="REF", help=_TRAJ_HELP)
+    p.add_argument(
+        "--reference",
+        "-r",
+        type=Path,
+        metavar="REF",
+        help=_TRAJ_HELP + ", or a data set's own reference (as vind evaluate reads)",
+    )
+    add_reference_arguments(p)
     add_alignment_arguments(p, align_default=None)
     p.add_argument(
         "--output",
@@ -59,7 +66,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from vind.cli.cmd_evaluate import load_estimates
+    from vind.cli.cmd_evaluate import load_estimates, load_reference
     from vind.tools import (
         Alignment,
         AlignMethod,
@@ -69,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
         align_trajectory,
         evaluate,
         read_state_csv,
-        read_trajectory,
         state_csv_for,
     )
+    from vind.tools.references import projected, sensor_trajectory
     from vind.tools.plot import (
         plot_covariance_ellipses,
         plot_errors,
@@ -79,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         save_figure,
     )
 
-    reference = read_trajectory(args.reference) if args.reference is not None else None
+    reference, frame = load_reference(args) if args.reference is not None else (None, None)
     align: AlignMethod = args.align or ("se3" if reference is not None else "none")
     if reference is None and align != "none":
         raise EvaluationError(f"--align {align} needs a --reference to align onto")
@@ -88,6 +95,13 @@ def run(args: argparse.Namespace) -> int:
     if args.ellipses is not None and args.ellipses < 1:
         raise EvaluationError(f"--ellipses: expected a number of samples ≥ 1, got {args.ellipses}")
     inputs = load_estimates(list(args.trajectories))
+    time_offset_s = args.time_offset_s
+    if frame is not None:
+        # drawn as the reference sensor would have moved, on the reference's clock
+        inputs = [(p, sensor_trajectory(t, frame)) for p, t in inputs]
+        time_offset_s -= frame.time_offset_s
+    if args.horizontal:
+        inputs = [(p, projected(t, horizontal=True)) for p, t in inputs]
     if args.ellipses is not None and all(state_csv_for(p) is None for p, _ in inputs):
         raise EvaluationError(
             "--ellipses: no <name>_state.csv beside any trajectory (vind replay writes one "
@@ -107,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         "with_scale": args.scale,
         "association": args.association,
         "max_dt_s": args.max_dt_s,
-        "time_offset_s": args.time_offset_s,
+        "time_offset_s": time_offset_s,
     }
     shown: list[PoseTrajectory] = []
     alignments = []
