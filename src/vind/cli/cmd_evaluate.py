@@ -71,6 +71,7 @@ def add_reference_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_reference(args: argparse.Namespace) -> tuple[PoseTrajectory, ReferenceFrame | None]:
     """The reference trajectory and, with ``--extrinsic`` or an offset, its sensor's frame."""
+    from vind.errors import ConfigError
     from vind.tools.references import (
         ReferenceFrame,
         parse_datum,
@@ -88,6 +89,8 @@ def load_reference(args: argparse.Namespace) -> tuple[PoseTrajectory, ReferenceF
         file, _, sensor = spec.partition(":")
         if Path(file).is_file():
             frame = read_reference_frame(file, sensor or None)
+        elif sensor or Path(file).suffix in (".yaml", ".yml", ".json"):
+            raise ConfigError(f"--extrinsic {spec}: no such file {file}")
         else:
             frame = ReferenceFrame.parse(spec)
     if args.reference_time_offset_s is not None:

@@ -237,6 +237,8 @@ def write_mat(
                 f"{out}: {key} holds {size / 2**30:.1f} GiB; MAT v5 holds at most 2 GiB per "
                 "variable (export fewer streams, or a shorter window, per file)"
             )
+    if not out.parent.is_dir():
+        raise InteropError(f"{out}: cannot write: no folder {out.parent}")
     try:
         scipy.io.savemat(out, doc, do_compression=True, oned_as="column", long_field_names=True)
     except OSError as err:
