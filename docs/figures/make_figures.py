@@ -20,7 +20,7 @@ import numpy as np
 
 from vind.config import load_config
 from vind.interop import Recording, open_recording
-from vind.node.replay import FilterTrack, replay
+from vind.apps.replay import FilterTrack, replay
 from vind.observers import EnuDatum, enu_from_geodetic
 from vind.tools import PoseTrajectory, align_trajectory, evaluate
 from vind.tools.plot import plot_trajectories, save_figure
