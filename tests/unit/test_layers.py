@@ -121,6 +121,7 @@ OWNERS: dict[str, tuple[str, ...]] = {
     "rosbags": ("vind.interop",),
     "scipy.io": ("vind.interop",),
     "h5py": ("vind.interop",),
+    "hdf5storage": ("vind.interop",),
     "mcap": ("vind.interop",),
 }
 

@@ -28,8 +28,8 @@ missing means every component, names are optional. Everything else is checked, a
 names the file, the stream and the field.
 
 Files are MAT v5 (compressed), which MATLAB and GNU Octave both load. MAT v5 cannot hold a
-variable over 2 GB; such a file is refused with that reason (v7.3, HDF5-based, is what MATLAB
-writes then, and Octave cannot read it).
+variable over 2 GB: above that the file is written as MAT v7.3 (HDF5, through ``hdf5storage``,
+the ``matlab`` extra), which MATLAB loads and Octave cannot; both versions are read back.
 """
 
 from __future__ import annotations
@@ -200,6 +200,8 @@ def write_mat(
     path: str | Path,
     recording: Recording | None = None,
     filters: Sequence[FilterSeries] = (),
+    *,
+    v73_above_bytes: int = MAT5_LIMIT_BYTES,
 ) -> Path:
     """Write a recording's streams, ranges and fixes and filters' outputs in Vind's layout.
 
@@ -207,13 +209,15 @@ def write_mat(
         path: the ``.mat`` file to write.
         recording: the sensor data (``None``: filters only).
         filters: the filters' outputs.
+        v73_above_bytes: a variable larger than this makes the file MAT v7.3 (default: MAT
+            v5's limit, 2 GiB).
 
     Returns:
         The path written.
 
     Raises:
-        InteropError: nothing to write, a variable over MAT v5's 2 GB, or the file cannot be
-            written.
+        InteropError: nothing to write, MAT v7.3 needed but ``hdf5storage`` missing, or the
+            file cannot be written.
     """
     import scipy.io
 
@@ -230,20 +234,53 @@ def write_mat(
         doc["filters"] = _group({f.name: _filter_struct(f) for f in filters})
     if len(doc) == 1:
         raise InteropError(f"{out}: nothing to export (no streams, ranges, fixes or filters)")
-    for key, value in doc.items():
-        size = _nbytes(value)
-        if size > MAT5_LIMIT_BYTES:
-            raise InteropError(
-                f"{out}: {key} holds {size / 2**30:.1f} GiB; MAT v5 holds at most 2 GiB per "
-                "variable (export fewer streams, or a shorter window, per file)"
-            )
     if not out.parent.is_dir():
         raise InteropError(f"{out}: cannot write: no folder {out.parent}")
+    if any(_nbytes(v) > v73_above_bytes for v in doc.values()):
+        _write_v73(out, doc)
+        return out
     try:
         scipy.io.savemat(out, doc, do_compression=True, oned_as="column", long_field_names=True)
     except OSError as err:
         raise InteropError(f"{out}: cannot write: {err.strerror or err}") from err
     return out
+
+
+def _write_v73(out: Path, doc: dict[str, Any]) -> None:
+    try:
+        import hdf5storage
+    except ImportError as err:
+        raise InteropError(
+            f"{out}: over 2 GiB, so MAT v7.3, which needs hdf5storage (pip install "
+            "'vind[matlab]'); or export fewer streams per file"
+        ) from err
+    try:
+        # matlab_compatible: the MATLAB header, transposed arrays and MATLAB_class attributes
+        hdf5storage.savemat(
+            str(out), doc, format="7.3", matlab_compatible=True, store_python_metadata=False
+        )
+    except OSError as err:
+        raise InteropError(f"{out}: cannot write: {err}") from err
+
+
+def _is_v73(path: Path) -> bool:
+    with path.open("rb") as f:
+        return f.read(10) == b"MATLAB 7.3"
+
+
+def _load_v73(path: Path) -> dict[str, Any]:
+    try:
+        import hdf5storage
+    except ImportError as err:
+        raise InteropError(
+            f"{path}: a MAT v7.3 (HDF5) file; reading it needs hdf5storage "
+            "(pip install 'vind[matlab]')"
+        ) from err
+    try:
+        data: dict[str, Any] = hdf5storage.loadmat(str(path))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise InteropError(f"{path}: cannot read as a MAT v7.3 file: {err}") from err
+    return data
 
 
 # --- reading ----------------------------------------------------------------------------------
@@ -257,8 +294,13 @@ def accepts_mat(path: Path) -> bool:
     from scipy.io.matlab import MatReadError
 
     try:
+        if _is_v73(path):
+            import h5py
+
+            with h5py.File(path, "r") as f:
+                return "vind_format" in f
         names = {entry[0] for entry in scipy.io.whosmat(str(path))}
-    except (MatReadError, ValueError, OSError, TypeError):
+    except (MatReadError, ValueError, OSError, TypeError, ImportError):
         return False
     return "vind_format" in names
 
@@ -464,7 +506,12 @@ def read_mat(path: Path) -> Recording:
 
     p = Path(path)
     try:
-        data = scipy.io.loadmat(str(p), squeeze_me=False, struct_as_record=True, mat_dtype=False)
+        if _is_v73(p):
+            data = _load_v73(p)
+        else:
+            data = scipy.io.loadmat(
+                str(p), squeeze_me=False, struct_as_record=True, mat_dtype=False
+            )
     except (MatReadError, ValueError, OSError, TypeError, NotImplementedError) as err:
         raise InteropError(f"{p}: cannot read as a MAT file: {err}") from err
     fmt = data.get("vind_format")

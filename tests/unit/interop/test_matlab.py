@@ -129,3 +129,22 @@ def test_not_vind_layout_files(tmp_path: Path) -> None:
         read_mat(text)
     with pytest.raises(InteropError, match="nothing to export"):
         write_mat(tmp_path / "e.mat", Recording("empty"))
+
+
+def test_above_the_limit_the_file_is_v73_and_reads_back_the_same(tmp_path: Path) -> None:
+    pytest.importorskip("hdf5storage", reason="hdf5storage (the matlab extra) is not installed")
+    mat73 = pytest.importorskip("mat73", reason="mat73 (a dev dependency) is not installed")
+    rec = Recording("t")
+    rec.streams["imu0#gyro"] = _twist()
+    path = write_mat(tmp_path / "big.mat", rec, v73_above_bytes=0)
+    assert path.read_bytes()[:10] == b"MATLAB 7.3" and accepts_mat(path)
+    # an independent v7.3 reader sees MATLAB's shapes and classes
+    other = mat73.loadmat(str(path))
+    s = other["sensors"]["imu0_gyro"]
+    assert other["vind_format"] == FORMAT and s["name"] == "imu0#gyro"
+    assert s["covariance"].shape == (6, 6, 6) and s["values"].shape == (6, 6)
+    assert s["stamps_ns"].dtype == np.int64 and s["value_names"][3] == "roll_rate"
+    a, b = rec.streams["imu0#gyro"], read_mat(path).streams["imu0#gyro"]
+    for x, y in ((a.stamps_ns, b.stamps_ns), (a.values, b.values), (a.mask, b.mask)):
+        assert np.array_equal(x, y)
+    assert np.array_equal(a.covariance, b.covariance) and b.frame_id == "imu"
