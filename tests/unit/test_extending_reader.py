@@ -124,7 +124,16 @@ def test_entry_point_reader_reads_through_open_recording(
     monkeypatch.syspath_prepend(str(site))
     readers.refresh_entry_points()
     names = [s.name for s in reader_specs()]
-    assert names == ["rosbag1", "rosbag2", "asl", "plaza", "labyrinth", "vind-mcap", "poses-csv"]
+    assert names == [
+        "rosbag1",
+        "rosbag2",
+        "asl",
+        "plaza",
+        "labyrinth",
+        "vind-mcap",
+        "vind-mat",
+        "poses-csv",
+    ]
     assert "poses-csv: a *.poses.csv file of stamp_ns,x_m,y_m,yaw_rad rows" in formats_text()
     rec = open_recording(track)
     assert list(rec.streams) == ["track#pose"]
