@@ -1,5 +1,6 @@
 """``vind bridge ros1 CONFIG`` / ``vind bridge ros2 CONFIG``: live bridges between ROS topics
-and a Vind system (:mod:`vind.node.ros_bridge`). Light at import."""
+and a Vind system (:mod:`vind.node.ros_bridge`); ``vind bridge json`` for MATLAB and Octave
+(:mod:`vind.cli.cmd_bridge_json`). Light at import."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from vind.cli.cmd_bridge_json import add_json_kind
 from vind.cli.cmd_record import node_options
 from vind.cli.cmd_topic import add_common_options, print_table
 
@@ -18,7 +20,7 @@ __all__ = ["register"]
 def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
         "bridge",
-        help="live bridges to other systems (ROS 1, ROS 2)",
+        help="live bridges to other systems (ROS 1, ROS 2, JSON for MATLAB / Octave)",
         description="Live bridges between a Vind system and another one. See docs/interop.md.",
     )
     kinds = p.add_subparsers(dest="bridge", metavar="KIND", required=True)
@@ -51,6 +53,7 @@ def register(subparsers: Any) -> None:
     r2.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     add_common_options(r2)
     r2.set_defaults(func=run_ros2)
+    add_json_kind(kinds)
 
 
 def run_ros1(args: argparse.Namespace) -> int:
