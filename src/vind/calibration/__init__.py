@@ -15,6 +15,7 @@ This package is mathematics on arrays and does no I/O: series from messages, the
 calibrate`` configuration file and the report live in :mod:`vind.calibration.io`.
 """
 
+from vind.calibration.bias_spline import BiasSpline
 from vind.calibration.bspline import UniformGrid, basis_matrix, cumulative_basis_matrix
 from vind.calibration.pipeline import calibrate
 from vind.calibration.problem import (
@@ -24,6 +25,7 @@ from vind.calibration.problem import (
     SensorSpec,
 )
 from vind.calibration.result import (
+    BiasCurve,
     CalibrationResult,
     CrossValidationPoint,
     ResidualStats,
@@ -34,6 +36,8 @@ from vind.calibration.solver import StepInfo
 from vind.calibration.trajectory import SplineTrajectory, TrajectoryEval
 
 __all__ = [
+    "BiasCurve",
+    "BiasSpline",
     "CalibrationOptions",
     "CalibrationProblem",
     "CalibrationResult",

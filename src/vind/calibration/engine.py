@@ -7,7 +7,7 @@ sensor counts equally whatever its rate), or ``w_s = 1`` for the Fisher informat
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from typing import TypeVar
@@ -15,6 +15,7 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from vind.calibration.bias_spline import BiasSpline
 from vind.calibration.models import Linearization, ModelInput, evaluate_model
 from vind.calibration.normal import NormalEquations, SegmentProducts, segment_products
 from vind.calibration.series import Modality, SensorSeries
@@ -28,6 +29,7 @@ __all__ = [
     "Engine",
     "ParamLayout",
     "PreparedSeries",
+    "constant_bias",
     "prepare_series",
 ]
 
@@ -49,6 +51,13 @@ def _executor(threads: int) -> ThreadPoolExecutor:
     return ex
 
 
+def constant_bias(b: FloatArray) -> FloatArray:
+    """A bias as one constant (d,): itself, or the mean of a time-varying bias's control
+    points (n_control, d) — for initial guesses only."""
+    out: FloatArray = b if b.ndim == 1 else b.mean(axis=0)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class CalState:
     """Calibration values.
@@ -57,7 +66,8 @@ class CalState:
         rot: group → R_body_sensor (3, 3).
         trans: group → lever arm t_body_sensor (3,) m.
         offset: group → time offset τ (s).
-        bias: series → additive bias.
+        bias: series → additive bias: (d,) constant, or (n_control, d) control points of a
+            time-varying bias (the series' :class:`BiasSpline` in ``Engine.bias_splines``).
         R_g: gravity direction, ``g = R_g (0, 0, -|g|)``.
         world: series → ``T_world_reference = (R_a, t_a)`` of a sensor in its own frame.
     """
@@ -286,6 +296,11 @@ class Engine:
         unit_weights: w_s = 1 (Fisher information) instead of 1 / N_s.
         threads: evaluate the sensors on this many threads.
         priors: gauge priors on control points (weight 1, like one sample of a sensor).
+        bias_splines: series → the spline of its time-varying bias, whose random-walk prior
+            is part of the objective.
+        bias_prior_weight: the weight of those priors; None = 1 with 1/N weights (the
+            design's (1/T)∫‖ḃ‖² term) and T with unit weights (the plain ∫‖ḃ‖², the MAP
+            objective whose curvature is the Fisher information).
     """
 
     series: tuple[PreparedSeries, ...]
@@ -294,15 +309,35 @@ class Engine:
     unit_weights: bool = False
     threads: int = 1
     priors: tuple[ControlPrior, ...] = ()
+    bias_splines: Mapping[str, BiasSpline] = field(default_factory=dict)
+    bias_prior_weight: float | None = None
 
     def weight(self, s: PreparedSeries) -> float:
         return 1.0 if self.unit_weights else 1.0 / max(len(s), 1)
+
+    def _bias_priors(self, cal: CalState) -> list[tuple[IntArray, FloatArray, FloatArray]]:
+        """(parameter indices, L, r = L c) of every estimated time-varying bias."""
+        out = []
+        for name, spl in self.bias_splines.items():
+            ix = self.layout.index(BIAS, name)
+            if ix is None:
+                continue
+            if self.bias_prior_weight is not None:
+                weight = self.bias_prior_weight
+            else:
+                weight = spl.duration_s if self.unit_weights else 1.0
+            L = spl.prior_sqrt(weight)
+            out.append((ix, L, L @ cal.bias[name].ravel()))
+        return out
 
     def _model(
         self, s: PreparedSeries, traj: SplineTrajectory, cal: CalState, jac: bool
     ) -> Linearization:
         g = s.group
         bias = cal.bias.get(s.name)
+        spl = self.bias_splines.get(s.name)
+        if spl is not None and bias is not None:
+            bias = spl.values(bias, s.t_s)
         return evaluate_model(
             s.inp,
             traj,
@@ -339,6 +374,8 @@ class Engine:
         for prior in self.priors:
             r, _ = prior.residual(traj)
             total += float(r @ r)
+        for _, _, r in self._bias_priors(cal):
+            total += float(r @ r)
         return total
 
     def linearize(self, traj: SplineTrajectory, cal: CalState) -> NormalEquations:
@@ -362,7 +399,16 @@ class Engine:
             ):
                 ix = self.layout.index(kind, key)
                 if ix is not None and J is not None:
-                    blocks.append(J)
+                    spl = self.bias_splines.get(s.name) if kind == BIAS else None
+                    if spl is not None:
+                        # ∂r/∂c_j = ∂r/∂b · B_j(t): control point j, then component
+                        Bs = spl.basis(s.t_s)
+                        n_r, d_r = J.shape[0], J.shape[1]
+                        blocks.append(
+                            (J[:, :, None, :] * Bs[:, None, :, None]).reshape(n_r, d_r, spl.size)
+                        )
+                    else:
+                        blocks.append(J)
                     idx.append(ix)
             J_cal = s.whiten(np.concatenate(blocks, axis=2), sw) if blocks else None
             cal_index = np.concatenate(idx) if idx else np.zeros(0, dtype=np.intp)
@@ -378,6 +424,8 @@ class Engine:
         for prior in self.priors:
             r, J = prior.residual(traj)
             neq.add_control_prior(prior.index, 0 if prior.rotation else 3, J, r)
+        for ix, L, r in self._bias_priors(cal):
+            neq.add_cal_prior(ix, L, r)
         return neq
 
     def retract(self, cal: CalState, d_c: FloatArray) -> CalState:
@@ -391,7 +439,7 @@ class Engine:
             elif kind == OFFSET:
                 out.offset[key] = out.offset[key] + float(d[0])
             elif kind == BIAS:
-                out.bias[key] = out.bias[key] + d
+                out.bias[key] = out.bias[key] + d.reshape(out.bias[key].shape)
             elif kind == WORLD_ROT:
                 R_a, t_a = out.world[key]
                 out.world[key] = (R_a @ so3_exp(d), t_a)

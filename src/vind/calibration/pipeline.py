@@ -26,6 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from vind.calibration.bias_spline import BiasSpline
 from vind.calibration.bspline import UniformGrid
 from vind.calibration.engine import (
     BIAS,
@@ -73,6 +74,7 @@ from vind.calibration.summary import (
     residual_stats,
     sensor_result,
 )
+from vind.calibration.uncertainty import noise_inflation, sandwich_covariance
 from vind.errors import CalibrationError
 
 __all__ = ["calibrate"]
@@ -177,6 +179,7 @@ def calibrate(
         prepared[n].modality is Modality.TWIST and sees_translation(prepared[n]) for n in names
     )
     early_warnings: list[str] = []
+    bias_splines: dict[str, BiasSpline] = {}
     for n in names:
         spec = problem.sensors[n]
         if not spec.has_bias:
@@ -190,7 +193,19 @@ def calibrate(
                 "sensors' biases are relative to it"
             )
             continue
-        entries.append((BIAS, n, spec.bias_size))
+        if spec.bias_random_walk is not None:
+            # a time-varying bias over the sensor's own clock (see bias_spline)
+            t_n = prepared[n].t_s
+            bias_splines[n] = BiasSpline.covering(
+                float(t_n[0]),
+                float(t_n[-1]),
+                spec.bias_knot_spacing_s,
+                spec.bias_random_walk,
+                spec.bias_size,
+            )
+            entries.append((BIAS, n, bias_splines[n].size))
+        else:
+            entries.append((BIAS, n, spec.bias_size))
     # without any pose or position sensor the world frame is the gravity-aligned frame of the
     # initial IMU attitude: gravity is then -z by definition, and priors fix the gauge
     if has_accel and opts.estimate_gravity and has_absolute:
@@ -198,6 +213,8 @@ def calibrate(
     layout = ParamLayout.build(entries)
 
     cal = initial_state(problem, names, groups, leaders)
+    for n, spl in bias_splines.items():
+        cal.bias[n] = np.tile(cal.bias[n], (spl.n_control, 1))
     ctx = RunContext(
         problem,
         names,
@@ -209,6 +226,7 @@ def calibrate(
         unknown_offset,
         early_warnings,
         progress,
+        bias_splines=bias_splines,
     )
 
     # --- 1-2. clocks and rotations from rates ---------------------------------------------
@@ -250,7 +268,9 @@ def calibrate(
     init_world_frames(ctx, traj, cal, unknown_world)
     cal = init_gravity_and_rest(ctx, traj, cal)
     all_series = tuple(trimmed[n] for n in names)
-    engine_all = Engine(all_series, layout, opts.gravity_m_s2, threads=opts.threads)
+    engine_all = Engine(
+        all_series, layout, opts.gravity_m_s2, threads=opts.threads, bias_splines=bias_splines
+    )
     before = {n: residual_stats(engine_all, trimmed[n], traj, cal) for n in names}
     cost_before = engine_all.cost(traj, cal)
 
@@ -261,8 +281,8 @@ def calibrate(
     if len(cands) > 1:
         block = opts.cv_block_s if opts.cv_block_s is not None else 0.5 * cands[-1]
         ident, valid = _split(ctx, cal, t_lo, block)
-        engine_id = Engine(ident, layout, opts.gravity_m_s2, threads=opts.threads)
-        engine_val = Engine(valid, layout, opts.gravity_m_s2, threads=opts.threads)
+        engine_id = replace(engine_all, series=ident)
+        engine_val = replace(engine_all, series=valid)
         best_val = math.inf
         state: State = (traj, cal)
         for i, dt in enumerate(cands):
@@ -308,12 +328,25 @@ def calibrate(
             f"the final fit stopped at the iteration limit ({opts.max_iterations}) before "
             "converging; raise max_iterations or check the initial guesses"
         )
-    fisher = Engine(all_series, layout, opts.gravity_m_s2, True, opts.threads)
-    cov = calibration_covariance(replace(fisher, priors=gauge_priors(ctx, traj)), traj, cal)
-    observability_warnings(ctx, traj, cov)
+    priors = gauge_priors(ctx, traj)
+    fisher = replace(engine_all, unit_weights=True)
+    fisher_cov = calibration_covariance(replace(fisher, priors=priors), traj, cal)
+    # observability is a property of the motion and the configured noise: judged on Fisher's
+    observability_warnings(ctx, traj, fisher_cov)
     after = {n: residual_stats(engine_all, trimmed[n], traj, cal) for n in names}
-
-    sensors = {n: sensor_result(ctx, n, cal, cov, before[n], after[n]) for n in names}
+    inflation = {n: noise_inflation(engine_all, trimmed[n], traj, cal) for n in names}
+    if opts.uncertainty == "residuals":
+        cov = sandwich_covariance(replace(engine_all, priors=priors), traj, cal, inflation)
+        sensors = {
+            n: sensor_result(ctx, n, cal, cov, before[n], after[n], fisher_cov, inflation[n])
+            for n in names
+        }
+    else:
+        cov = fisher_cov
+        sensors = {
+            n: sensor_result(ctx, n, cal, cov, before[n], after[n], None, inflation[n])
+            for n in names
+        }
     gravity = None
     gravity_std = None
     if has_accel:

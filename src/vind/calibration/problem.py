@@ -57,6 +57,12 @@ class SensorSpec:
         estimate_world_frame: a pose3d/position sensor that reports in its own frame (VIO, a
             second motion-capture system): estimate that frame's pose ``T_world_reference`` in
             the world (the frame of the pose/position sensors that do not set this).
+        bias_random_walk: when set, the bias is time-varying: a cubic B-spline of the
+            sensor's clock with knots ``bias_knot_spacing_s`` apart, under the random-walk
+            prior ``(1/T) ∫ ‖ḃ‖²_{Q⁻¹} dt`` with ``Q = diag(bias_random_walk²)`` (one density,
+            or one per component; bias unit per √s, e.g. an ASL sensor.yaml's
+            ``gyroscope_random_walk``). See :mod:`vind.calibration.bias_spline`.
+        bias_knot_spacing_s: knot spacing of a time-varying bias (s).
     """
 
     modality: Modality
@@ -68,6 +74,8 @@ class SensorSpec:
     initial: InitialGuess = field(default_factory=InitialGuess)
     noise_std: tuple[float, ...] | None = None
     estimate_world_frame: bool = False
+    bias_random_walk: tuple[float, ...] | None = None
+    bias_knot_spacing_s: float = 5.0
 
     @property
     def bias_size(self) -> int:
@@ -119,6 +127,12 @@ class CalibrationOptions:
             exceeds these (twists: the accel limit for the linear, the gyro limit for the
             angular components).
         threads: evaluate the sensors' residuals and Jacobians on this many threads.
+        uncertainty: how the reported standard deviations are computed: ``"residuals"``
+            (default) the sandwich covariance of the estimator with each sensor's noise
+            scaled by its own whitened residuals and their autocorrelation time
+            (:mod:`vind.calibration.uncertainty`), which holds when the configured noise is
+            wrong or coloured; ``"fisher"`` the Cramér–Rao figure of the configured noise
+            (too optimistic whenever that noise is).
     """
 
     spline_order: int = 4
@@ -143,8 +157,13 @@ class CalibrationOptions:
     warn_gyro_bias_std_rad_s: float = 0.005
     warn_accel_bias_std_m_s2: float = 0.05
     threads: int = 2
+    uncertainty: str = "residuals"
 
     def __post_init__(self) -> None:
+        if self.uncertainty not in ("residuals", "fisher"):
+            raise CalibrationError(
+                f"uncertainty: expected 'residuals' or 'fisher', got {self.uncertainty!r}"
+            )
         if not 3 <= self.spline_order <= 6:
             raise CalibrationError(
                 f"spline_order: expected 3 … 6 (4 = cubic), got {self.spline_order}"
@@ -223,6 +242,28 @@ class CalibrationProblem:
                 raise CalibrationError(
                     f"sensor {name!r}: noise_std: expected {spec.modality.dim} positive values, "
                     f"got {spec.noise_std}"
+                )
+        for name, spec in self.sensors.items():
+            if spec.bias_random_walk is None:
+                continue
+            if not spec.has_bias:
+                raise CalibrationError(
+                    f"sensor {name!r}: bias_random_walk: the sensor has no estimated bias "
+                    f"({spec.modality.value}"
+                    + (", estimate_bias is off)" if spec.bias_size else ")")
+                )
+            if (
+                len(spec.bias_random_walk) not in (1, spec.bias_size)
+                or min(spec.bias_random_walk) <= 0
+            ):
+                raise CalibrationError(
+                    f"sensor {name!r}: bias_random_walk: expected 1 or {spec.bias_size} "
+                    f"positive densities, got {spec.bias_random_walk}"
+                )
+            if not spec.bias_knot_spacing_s > 0:
+                raise CalibrationError(
+                    f"sensor {name!r}: bias_knot_spacing_s: expected a positive time, got "
+                    f"{spec.bias_knot_spacing_s}"
                 )
         absolute = (Modality.POSE3D, Modality.POSITION)
         for name, spec in self.sensors.items():

@@ -10,10 +10,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vind.calibration.bias_spline import BiasSpline
 from vind.calibration.series import Modality
 from vind.calibration.trajectory import SplineTrajectory
 
 __all__ = [
+    "BiasCurve",
     "CalibrationResult",
     "CrossValidationPoint",
     "ResidualStats",
@@ -40,6 +42,23 @@ class ResidualStats:
     whitened_rms: float
 
 
+@dataclass(frozen=True, eq=False)
+class BiasCurve:
+    """A time-varying bias as estimated: its spline and control points.
+
+    Attributes:
+        spline: knots (s on the sensor's clock from the result's ``t0_ns``), prior.
+        control: (n_control, d) control points.
+    """
+
+    spline: BiasSpline
+    control: FloatArray
+
+    def at(self, t_s: FloatArray) -> FloatArray:
+        """(N, d) bias at the sensor's stamps ``t_s`` (s from the result's ``t0_ns``)."""
+        return self.spline.values(self.control, np.asarray(t_s, dtype=np.float64))
+
+
 @dataclass(frozen=True)
 class SensorCalibration:
     """Estimated calibration of one sensor.
@@ -55,12 +74,20 @@ class SensorCalibration:
         rotation_wxyz: R of T_body_sensor; rotation_std_rad: std of δ in R = R̂ exp(δ) (sensor
             frame, rad).
         time_offset_s, time_offset_std_s: added to the sensor's stamps (s).
-        bias, bias_std: additive bias (empty if none).
+        bias, bias_std: additive bias (empty if none); for a time-varying bias its mean over
+            the recording and that mean's std (``bias_curve`` holds the curve).
         estimated: which of "rotation", "translation", "time_offset", "bias" were estimated.
         residuals_before: after initialisation, before optimisation; residuals_after: final.
         world_translation, world_rotation_wxyz: ``T_world_reference`` of a sensor that reports
             in its own frame (None otherwise); world_translation_std (m),
             world_rotation_std_rad (rad, right perturbation).
+        noise_inflation: per whitened residual component, the variance factor κ = ŝ² τ the
+            residuals showed (mean squared whitened residual times its autocorrelation time;
+            1 when the configured noise is right and white); empty when not computed.
+        fisher_std: the Fisher (configured-noise) standard deviations, by "translation",
+            "rotation", "time_offset", "bias", when ``uncertainty="residuals"`` reported the
+            others; empty otherwise.
+        bias_curve: the time-varying bias (``SensorSpec.bias_random_walk``), else None.
     """
 
     name: str
@@ -81,6 +108,9 @@ class SensorCalibration:
     world_rotation_wxyz: tuple[float, float, float, float] | None = None
     world_translation_std: tuple[float, float, float] | None = None
     world_rotation_std_rad: tuple[float, float, float] | None = None
+    noise_inflation: tuple[float, ...] = ()
+    fisher_std: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    bias_curve: BiasCurve | None = None
 
     def bias_dict(self) -> dict[str, list[float]]:
         """Bias by name and unit, as the filter configuration takes it."""

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vind.calibration.bias_spline import BiasSpline
 from vind.calibration.bspline import UniformGrid
 from vind.calibration.engine import (
     BIAS,
@@ -27,6 +28,7 @@ from vind.calibration.engine import (
     Engine,
     ParamLayout,
     PreparedSeries,
+    constant_bias,
 )
 from vind.calibration.initialization import (
     angular_rate_from_poses,
@@ -87,6 +89,7 @@ class RunContext:
     iterations: int = 0
     gauge: bool = False
     has_velocity: bool = False
+    bias_splines: dict[str, BiasSpline] = field(default_factory=dict)
 
     def spec(self, name: str) -> SensorSpec:
         return self.problem.sensors[name]
@@ -352,7 +355,8 @@ def init_spline(ctx: RunContext, cal: CalState, grid: UniformGrid) -> SplineTraj
     Rc = matrix_from_quat(quat_slerp(q[i], q[i + 1], frac))
     pc = np.stack([np.interp(tc, t, pb[:, c]) for c in range(3)], axis=1)
     traj = SplineTrajectory(grid, Rc, pc)
-    engine = Engine((ps,), ParamLayout.build([]), ctx.problem.options.gravity_m_s2)
+    opts = ctx.problem.options
+    engine = Engine((ps,), ParamLayout.build([]), opts.gravity_m_s2, bias_splines=ctx.bias_splines)
     out = fit_state(ctx, engine, (traj, cal), 10, "init", 1e-6)
     return out.x[0]
 
@@ -367,9 +371,9 @@ def init_spline_from_imu(ctx: RunContext, cal: CalState, grid: UniformGrid) -> S
     pg, pa = ctx.prepared[gyro], ctx.prepared[acc]
     R_e = cal.rot[g_ref]
     t = pg.t_s + cal.offset[g_ref]
-    w = (pg.inp.z - cal.bias.get(gyro, np.zeros(3))) @ R_e.T
+    w = (pg.inp.z - constant_bias(cal.bias.get(gyro, np.zeros(3)))) @ R_e.T
     first = pa.t_s + cal.offset[g_ref] < pa.t_s[0] + cal.offset[g_ref] + 1.0
-    f_up = (pa.inp.z[first] - cal.bias.get(acc, np.zeros(3))) @ R_e.T
+    f_up = (pa.inp.z[first] - constant_bias(cal.bias.get(acc, np.zeros(3)))) @ R_e.T
     R = np.empty((t.shape[0], 3, 3))
     R[0] = _rotation_between(f_up.mean(axis=0), np.array([0.0, 0.0, 1.0]))
     steps = so3_exp(w[:-1] * np.diff(t)[:, None])
@@ -382,7 +386,12 @@ def init_spline_from_imu(ctx: RunContext, cal: CalState, grid: UniformGrid) -> S
     traj = SplineTrajectory(
         grid, matrix_from_quat(quat_slerp(q[i], q[i + 1], frac)), np.zeros((grid.n_control, 3))
     )
-    engine = Engine((pg, pa), ParamLayout.build([]), ctx.problem.options.gravity_m_s2)
+    engine = Engine(
+        (pg, pa),
+        ParamLayout.build([]),
+        ctx.problem.options.gravity_m_s2,
+        bias_splines=ctx.bias_splines,
+    )
     gauge, ctx.gauge = ctx.gauge, True
     out = fit_state(ctx, engine, (traj, cal), 15, "init", 1e-6)
     ctx.gauge = gauge
@@ -521,7 +530,8 @@ def init_gravity_and_rest(ctx: RunContext, traj: SplineTrajectory, cal: CalState
         g = ctx.groups[n]
         ev = traj.evaluate(ps.t_s + cal.offset[g], deriv=1)
         assert ev.w is not None
-        cal.bias[n] = np.mean(ps.inp.z - ev.w @ cal.rot[g], axis=0)
+        mean = np.mean(ps.inp.z - ev.w @ cal.rot[g], axis=0)
+        cal.bias[n] = np.broadcast_to(mean, cal.bias[n].shape).copy()
     return cal
 
 

@@ -23,6 +23,7 @@ from vind.calibration.engine import (
 )
 from vind.calibration.normal import SolveFailed
 from vind.calibration.result import (
+    BiasCurve,
     ResidualStats,
     SensorCalibration,
 )
@@ -71,6 +72,16 @@ def residual_stats(
     )
 
 
+def _mean_bias(ctx: RunContext, name: str, cal: CalState) -> FloatArray:
+    """The bias (d,): the constant, or a time-varying bias's mean over the recording."""
+    b = cal.bias.get(name, np.zeros(0))
+    spl = ctx.bias_splines.get(name)
+    if spl is None or b.ndim == 1:
+        return b
+    out: FloatArray = spl.mean_weights() @ b
+    return out
+
+
 def calibration_snapshot(ctx: RunContext, cal: CalState) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for n in ctx.names:
@@ -79,7 +90,7 @@ def calibration_snapshot(ctx: RunContext, cal: CalState) -> dict[str, dict[str, 
             "translation": [float(x) for x in cal.trans[g]],
             "rotation_wxyz": [float(x) for x in quat_from_matrix(cal.rot[g], atol=None)],
             "time_offset_s": float(cal.offset[g]),
-            "bias": [float(x) for x in cal.bias.get(n, np.zeros(0))],
+            "bias": [float(x) for x in _mean_bias(ctx, n, cal)],
         }
     return out
 
@@ -136,13 +147,21 @@ def observability_warnings(ctx: RunContext, traj: SplineTrajectory, cov: FloatAr
                     f"sensor {key!r}: time offset poorly observable: std {sd:.3g} s"
                 )
         elif kind == BIAS:
-            sds = np.sqrt(np.diag(block)) if np.all(np.isfinite(block)) else np.full(size, np.inf)
+            dim = size
+            spl = ctx.bias_splines.get(key)
+            if spl is not None:
+                # judged on the mean bias; the curve's wiggles are the prior's business
+                A = np.kron(spl.mean_weights()[None, :], np.eye(spl.dim))
+                finite = bool(np.all(np.isfinite(block)))
+                block = A @ block @ A.T if finite else np.full((spl.dim, spl.dim), np.inf)
+                dim = spl.dim
+            sds = np.sqrt(np.diag(block)) if np.all(np.isfinite(block)) else np.full(dim, np.inf)
             mod = ctx.spec(key).modality
             gyro_lim, acc_lim = opts.warn_gyro_bias_std_rad_s, opts.warn_accel_bias_std_m_s2
             limits = {Modality.GYRO: [gyro_lim] * 3, Modality.ACCEL: [acc_lim] * 3}.get(
                 mod, [acc_lim] * 3 + [gyro_lim] * 3
             )
-            bad = [i for i in range(size) if sds[i] > limits[i]]
+            bad = [i for i in range(dim) if sds[i] > limits[i]]
             if bad:
                 ctx.warnings.append(
                     f"sensor {key!r}: bias poorly observable: std "
@@ -173,15 +192,27 @@ def sensor_result(
     cov: FloatArray,
     before: ResidualStats,
     after: ResidualStats,
+    fisher_cov: FloatArray | None = None,
+    inflation: FloatArray | None = None,
 ) -> SensorCalibration:
+    """One sensor's estimates with the standard deviations of ``cov``; ``fisher_cov``, when
+    given, is reported beside them (``fisher_std``), ``inflation`` as ``noise_inflation``."""
     g = ctx.groups[name]
     lay = ctx.layout
 
-    def std(kind: str, key: str, size: int) -> tuple[float, ...]:
+    spl = ctx.bias_splines.get(name)
+
+    def std(kind: str, key: str, size: int, c: FloatArray = cov) -> tuple[float, ...]:
         ix = lay.index(kind, key)
         if ix is None:
             return tuple(0.0 for _ in range(size))
-        return tuple(float(math.sqrt(v)) if np.isfinite(v) else math.inf for v in np.diag(cov)[ix])
+        block = c[np.ix_(ix, ix)]
+        if kind == BIAS and spl is not None:
+            # the mean bias a ⊗ I · c: its variance from the control points' covariance
+            A = np.kron(spl.mean_weights()[None, :], np.eye(spl.dim))
+            finite = bool(np.all(np.isfinite(block)))
+            block = A @ block @ A.T if finite else np.full((size, size), np.inf)
+        return tuple(float(math.sqrt(v)) if np.isfinite(v) else math.inf for v in np.diag(block))
 
     estimated = tuple(
         label
@@ -198,7 +229,18 @@ def sensor_result(
     t = cal.trans[g]
     rs = std(ROT, g, 3)
     ts = std(TRANS, g, 3)
-    bias = cal.bias.get(name, np.zeros(0))
+    bias = _mean_bias(ctx, name, cal)
+    curve = None
+    if spl is not None and name in cal.bias and cal.bias[name].ndim == 2:
+        curve = BiasCurve(spl, cal.bias[name].copy())
+    fisher: dict[str, tuple[float, ...]] = {}
+    if fisher_cov is not None:
+        fisher = {
+            "translation": std(TRANS, g, 3, fisher_cov),
+            "rotation": std(ROT, g, 3, fisher_cov),
+            "time_offset": std(OFFSET, g, 1, fisher_cov),
+            "bias": std(BIAS, name, bias.shape[0], fisher_cov) if bias.shape[0] else (),
+        }
     wt = wq = wts = wrs = None
     if name in cal.world:
         R_a, t_a = cal.world[name]
@@ -226,4 +268,7 @@ def sensor_result(
         world_rotation_wxyz=wq,
         world_translation_std=wts,
         world_rotation_std_rad=wrs,
+        noise_inflation=() if inflation is None else tuple(float(x) for x in inflation),
+        fisher_std=fisher,
+        bias_curve=curve,
     )
