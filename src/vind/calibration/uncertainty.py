@@ -46,6 +46,7 @@ __all__ = [
     "integrated_autocorrelation",
     "noise_inflation",
     "sandwich_covariance",
+    "sandwich_from_normal_equations",
     "scaled_series",
 ]
 
@@ -158,6 +159,18 @@ def sandwich_covariance(
     neq_m = replace(
         engine, series=m_series, unit_weights=True, bias_prior_weight=prior_weight
     ).linearize(traj, cal)
+    return sandwich_from_normal_equations(neq_h, neq_m)
+
+
+def sandwich_from_normal_equations(neq_h: NormalEquations, neq_m: NormalEquations) -> FloatArray:
+    """The calibration block of ``H⁻¹ M H⁻¹`` for the normal equations of ``H`` (the
+    estimator's curvature) and ``M`` (the score's covariance), the spline marginalised out.
+
+    Returns:
+        (n_c, n_c) covariance; directions without information in ``H`` have infinite variance
+        on every parameter they touch.
+    """
+    n_c = neq_h.n_c
     lb = neq_h.banded().copy()
     lb[0] += 1e-12 * max(float(lb[0].max()), 1e-300)
     if banded_cholesky(lb):
@@ -166,10 +179,7 @@ def sandwich_covariance(
     banded_solve(lb, X)
     S = neq_h.C - neq_h.B.T @ X
     S = 0.5 * (S + S.T)
-    try:
-        w, V = np.linalg.eigh(S)
-    except np.linalg.LinAlgError:
-        return np.full((n_c, n_c), np.inf)
+    w, V = np.linalg.eigh(S)
     tiny = 1e-12 * max(float(w.max()), 1e-300)
     ok = w > tiny
     S_inv = (V[:, ok] / w[ok]) @ V[:, ok].T
