@@ -87,19 +87,34 @@ def test_euroc_calibration_end_to_end(
 
 def test_euroc_halves_agree(shared_data: Path) -> None:
     """The two halves (58 s each) calibrated separately: the differences are the repeatability
-    the README reports (a few mm, a few tenths of a degree, a fraction of a millisecond)."""
+    the README reports (a few mm, a few tenths of a degree, a fraction of a millisecond), and
+    the reported σ, scaled by the residuals, accounts for them (every component of the
+    difference within 3σ of the difference), where the Fisher σ of the datasheet noise is an
+    order of magnitude too small."""
     data = shared_data / "euroc_v2_03"
     rec = open_recording(data)
     out = {}
+    sig = {}
     for half in ("first", "second"):
         bound = bind_setup(load_setup(EXAMPLE / f"calibration_{half}_half.yaml"), rec, data)
         result = apply_offset_shifts(calibrate(bound.series, bound.problem), bound.shifts_s)
         s = result.sensors["vicon0"]
         out[half] = (np.array(s.translation), matrix_from_quat(s.rotation_wxyz), s.time_offset_s)
+        sig[half] = (
+            np.r_[s.translation_std, s.rotation_std_rad, s.time_offset_std_s],
+            np.r_[
+                s.fisher_std["translation"], s.fisher_std["rotation"], s.fisher_std["time_offset"]
+            ],
+        )
     (t1, R1, tau1), (t2, R2, tau2) = out["first"], out["second"]
     assert float(np.linalg.norm(t1 - t2)) < 5e-3
     assert math.degrees(float(np.linalg.norm(so3_log(R1.T @ R2)))) < 0.5
     assert abs(tau1 - tau2) < 0.5e-3
+    diff = np.abs(np.r_[t1 - t2, so3_log(R1.T @ R2), tau1 - tau2])
+    scaled = np.hypot(sig["first"][0], sig["second"][0])
+    fisher = np.hypot(sig["first"][1], sig["second"][1])
+    assert np.all(diff < 3.0 * scaled), diff / scaled
+    assert float(np.max(diff / fisher)) > 10.0, diff / fisher
 
 
 def test_the_example_ekf_extends_the_result_and_runs(shared_data: Path) -> None:
