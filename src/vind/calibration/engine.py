@@ -40,6 +40,8 @@ ROT, TRANS, OFFSET, BIAS, GRAVITY = "rot", "trans", "offset", "bias", "gravity"
 WORLD_ROT, WORLD_TRANS = "world_rot", "world_trans"
 
 T = TypeVar("T")
+#: The standard deviation of the prior that holds a known lever-arm component (m).
+KNOWN_AXIS_STD_M = 1e-6
 _EXECUTORS: dict[int, ThreadPoolExecutor] = {}
 
 
@@ -301,6 +303,8 @@ class Engine:
         bias_prior_weight: the weight of those priors; None = 1 with 1/N weights (the
             design's (1/T)∫‖ḃ‖² term) and T with unit weights (the plain ∫‖ḃ‖², the MAP
             objective whose curvature is the Fisher information).
+        known_axes: group → (lever-arm axes, their values) held at those values by a stiff
+            prior (σ = ``KNOWN_AXIS_STD_M``): the components the problem gives as known.
     """
 
     series: tuple[PreparedSeries, ...]
@@ -311,6 +315,19 @@ class Engine:
     priors: tuple[ControlPrior, ...] = ()
     bias_splines: Mapping[str, BiasSpline] = field(default_factory=dict)
     bias_prior_weight: float | None = None
+    known_axes: Mapping[str, tuple[IntArray, FloatArray]] = field(default_factory=dict)
+
+    def _axis_priors(self, cal: CalState) -> list[tuple[IntArray, FloatArray, FloatArray]]:
+        """(parameter indices, J, r) holding known lever-arm components: a prior stiff
+        enough to fix them (a micrometre), yet an ordinary residual for the solver."""
+        out = []
+        for g, (axes, values) in self.known_axes.items():
+            ix = self.layout.index(TRANS, g)
+            if ix is None:
+                continue
+            J = np.eye(3)[axes] / KNOWN_AXIS_STD_M
+            out.append((ix, J, (cal.trans[g][axes] - values) / KNOWN_AXIS_STD_M))
+        return out
 
     def weight(self, s: PreparedSeries) -> float:
         return 1.0 if self.unit_weights else 1.0 / max(len(s), 1)
@@ -374,7 +391,7 @@ class Engine:
         for prior in self.priors:
             r, _ = prior.residual(traj)
             total += float(r @ r)
-        for _, _, r in self._bias_priors(cal):
+        for _, _, r in self._bias_priors(cal) + self._axis_priors(cal):
             total += float(r @ r)
         return total
 
@@ -424,7 +441,7 @@ class Engine:
         for prior in self.priors:
             r, J = prior.residual(traj)
             neq.add_control_prior(prior.index, 0 if prior.rotation else 3, J, r)
-        for ix, L, r in self._bias_priors(cal):
+        for ix, L, r in self._bias_priors(cal) + self._axis_priors(cal):
             neq.add_cal_prior(ix, L, r)
         return neq
 

@@ -213,6 +213,14 @@ def calibrate(
     layout = ParamLayout.build(entries)
 
     cal = initial_state(problem, names, groups, leaders)
+    known_axes = {
+        g: (
+            np.array(sorted(set(problem.sensors[g].known_translation_axes)), dtype=np.intp),
+            cal.trans[g][sorted(set(problem.sensors[g].known_translation_axes))].copy(),
+        )
+        for g in leaders
+        if problem.sensors[g].known_translation_axes and layout.index(TRANS, g) is not None
+    }
     for n, spl in bias_splines.items():
         cal.bias[n] = np.tile(cal.bias[n], (spl.n_control, 1))
     ctx = RunContext(
@@ -269,7 +277,12 @@ def calibrate(
     cal = init_gravity_and_rest(ctx, traj, cal)
     all_series = tuple(trimmed[n] for n in names)
     engine_all = Engine(
-        all_series, layout, opts.gravity_m_s2, threads=opts.threads, bias_splines=bias_splines
+        all_series,
+        layout,
+        opts.gravity_m_s2,
+        threads=opts.threads,
+        bias_splines=bias_splines,
+        known_axes=known_axes,
     )
     before = {n: residual_stats(engine_all, trimmed[n], traj, cal) for n in names}
     cost_before = engine_all.cost(traj, cal)

@@ -63,6 +63,10 @@ class SensorSpec:
             or one per component; bias unit per √s, e.g. an ASL sensor.yaml's
             ``gyroscope_random_walk``). See :mod:`vind.calibration.bias_spline`.
         bias_knot_spacing_s: knot spacing of a time-varying bias (s).
+        known_translation_axes: lever-arm components (0 = x, 1 = y, 2 = z of the body frame)
+            held at the initial guess (0 without one) while the others are estimated: what a
+            tape measure gives and the motion cannot (the height of a sensor on a robot that
+            only drives on a floor and turns about the vertical).
     """
 
     modality: Modality
@@ -76,6 +80,7 @@ class SensorSpec:
     estimate_world_frame: bool = False
     bias_random_walk: tuple[float, ...] | None = None
     bias_knot_spacing_s: float = 5.0
+    known_translation_axes: tuple[int, ...] = ()
 
     @property
     def bias_size(self) -> int:
@@ -244,6 +249,12 @@ class CalibrationProblem:
                     f"got {spec.noise_std}"
                 )
         for name, spec in self.sensors.items():
+            bad_axes = [a for a in spec.known_translation_axes if a not in (0, 1, 2)]
+            if bad_axes:
+                raise CalibrationError(
+                    f"sensor {name!r}: known_translation_axes: expected axes 0, 1, 2 (x, y, z), "
+                    f"got {bad_axes}"
+                )
             if spec.bias_random_walk is None:
                 continue
             if not spec.has_bias:

@@ -10,6 +10,7 @@ from vind.sim.recording import Scenario, SimRecording, TrajectoryFactory, sensor
 from vind.sim.scenarios import (
     calibration_imu_odom_beacon,
     calibration_imu_two_pose,
+    calibration_pioneer_paper,
     calibration_two_imus,
     pioneer_paper_scenario,
 )
@@ -90,6 +91,7 @@ __all__ = [
     "arduimu_v3",
     "calibration_imu_odom_beacon",
     "calibration_imu_two_pose",
+    "calibration_pioneer_paper",
     "calibration_two_imus",
     "drone_path_3d",
     "hexamite_hx19r",

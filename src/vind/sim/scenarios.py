@@ -26,6 +26,7 @@ from vind.sim.trajectory import Trajectory, drone_path_3d, pioneer_lab_path
 __all__ = [
     "calibration_imu_odom_beacon",
     "calibration_imu_two_pose",
+    "calibration_pioneer_paper",
     "calibration_two_imus",
     "pioneer_paper_scenario",
 ]
@@ -154,4 +155,34 @@ def calibration_two_imus(duration_s: float = 30.0) -> Scenario:
         ),
         truth_rate_hz=200.0,
         description="two IMUs, one offset, rotated and delayed, on a 3D path",
+    )
+
+
+def calibration_pioneer_paper(duration_s: float = 30.0) -> Scenario:
+    """The design paper's calibration experiment (its Figure 4): the Pioneer with the XSens
+    (100 Hz, the body frame and reference clock), the Hexamite ultrasound positions and the
+    OptiTrack rigid body, both mounted with offsets and delays the calibration must find.
+
+    ``optitrack``: 120 Hz, 15 ms late, at (0.10, −0.06, 0.32) m, rotated (yaw 12°, pitch 2°,
+    roll −3°). ``hexamite``: 10 Hz (x, y of the emitter), 30 ms late, emitter at
+    (−0.15, 0.05, 0.45) m (its height is the trilateration's, so only x and y are seen).
+    """
+    return Scenario(
+        "calibration_pioneer_paper",
+        duration_s,
+        _pioneer,
+        (
+            xsens_mti30("xsens"),
+            replace(
+                optitrack("optitrack", delay_s=0.015),
+                mounting=Mounting.from_euler_zyx_deg((0.10, -0.06, 0.32), 12.0, 2.0, -3.0),
+            ),
+            hexamite_hx19r(
+                "hexamite",
+                delay_s=0.030,
+                mounting=Mounting((-0.15, 0.05, _EMITTER_Z_M)),
+                trilateration_height_m=_EMITTER_Z_M,
+            ),
+        ),
+        description="Pioneer: XSens + OptiTrack + Hexamite with unknown mountings and delays",
     )

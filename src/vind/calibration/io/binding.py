@@ -343,6 +343,14 @@ def bind_setup(
             has_time = "time_offset" in est
             if not has_time and guess.time_offset_s is None:
                 guess = replace(guess, time_offset_s=0.0)
+            walk: tuple[float, ...] | None = None
+            if s.modality == "imu":
+                density = (
+                    s.gyro_bias_random_walk if kind is Modality.GYRO else s.accel_bias_random_walk
+                )
+                walk = None if density is None else (density,)
+            elif s.bias_random_walk is not None:
+                walk = tuple(s.bias_random_walk)
             specs[core] = SensorSpec(
                 modality=kind,
                 rigid_with=leader_rigid if i == 0 else parts[name][0],
@@ -353,6 +361,9 @@ def bind_setup(
                 initial=guess,
                 noise_std=noise_std[core],
                 estimate_world_frame="world_frame" in est,
+                bias_random_walk=walk,
+                bias_knot_spacing_s=s.bias_knot_spacing_s,
+                known_translation_axes=tuple("xyz".index(a) for a in s.known_translation),
             )
     o = setup.options
     options = CalibrationOptions(
@@ -378,6 +389,7 @@ def bind_setup(
         warn_gyro_bias_std_rad_s=o.warn_gyro_bias_std_rad_s,
         warn_accel_bias_std_m_s2=o.warn_accel_bias_std_m_s2,
         threads=o.threads,
+        uncertainty=o.uncertainty,
     )
     calib = CalibrationProblem(ref_core, specs, options)
     try:

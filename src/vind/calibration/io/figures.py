@@ -273,7 +273,8 @@ def plot_raw_vs_calibrated(
                             label=f"{comp} measured")  # fmt: skip
                     ax.plot(tp, yp, color=color, linestyle="--", linewidth=1.5, zorder=3,
                             label=f"{comp} predicted")  # fmt: skip
-                rms = float(np.sqrt(np.mean((sig.measured - pred) ** 2)))
+                # nan-aware: a position sensor may leave a component out (z of a planar fix)
+                rms = float(np.sqrt(np.nanmean((sig.measured - pred) ** 2)))
                 if sig.angles:
                     d = (sig.measured - pred + 180.0) % 360.0 - 180.0
                     rms = float(np.sqrt(np.mean(d**2)))

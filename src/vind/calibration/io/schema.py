@@ -168,6 +168,27 @@ class SensorSetup(_Model):
         "world_frame); the reference's extrinsic and clock are always fixed.",
     )
     initial: InitialSetup = Field(default=InitialSetup(), description="Initial guesses.")
+    known_translation: tuple[Literal["x", "y", "z"], ...] = Field(
+        default=(),
+        description="Lever-arm components held at initial.translation (0 without it) while the "
+        "others are estimated: e.g. [z], a sensor's height on a robot that only drives on a "
+        "floor.",
+    )
+    bias_random_walk: PositiveVector | None = Field(
+        default=None,
+        description="A time-varying bias (gyro, accel, twist): its random-walk density, one or "
+        "one per component (bias unit per √s); for an imu the gyro's and the accelerometer's "
+        "are gyro_bias_random_walk / accel_bias_random_walk.",
+    )
+    gyro_bias_random_walk: PositiveNumber | None = Field(
+        default=None, description="imu: a time-varying gyro bias, its density (rad/s/√s)."
+    )
+    accel_bias_random_walk: PositiveNumber | None = Field(
+        default=None, description="imu: a time-varying accelerometer bias (m/s²/√s)."
+    )
+    bias_knot_spacing_s: PositiveNumber = Field(
+        default=5.0, description="Knot spacing of a time-varying bias (s)."
+    )
 
 
 class OptionsSetup(_Model):
@@ -192,6 +213,11 @@ class OptionsSetup(_Model):
     estimate_gravity: Bool = Field(default=True, description="Estimate gravity's direction.")
     xcorr_dt_s: PositiveNumber = Field(default=0.005, description="Cross-correlation grid (s).")
     threads: PositiveInt = Field(default=2, description="Threads evaluating the sensors.")
+    uncertainty: Literal["residuals", "fisher"] = Field(
+        default="residuals",
+        description="Standard deviations: scaled by the residuals (sandwich), or the Fisher "
+        "figure of the configured noise.",
+    )
     warn_rotation_std_deg: PositiveNumber = Field(default=0.5, description="Warning limit.")
     warn_translation_std_m: PositiveNumber = Field(default=0.01, description="Warning limit.")
     warn_time_offset_std_s: PositiveNumber = Field(default=0.002, description="Warning limit.")
