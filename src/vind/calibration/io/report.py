@@ -136,12 +136,19 @@ def _header(result: CalibrationResult, bound: BoundSetup, info: RunInfo) -> list
         g = ", ".join(f"{x:+.4f}" for x in result.gravity_m_s2)
         tilt = _std(result.gravity_std_rad or (math.nan, math.nan))
         lines.append(f"  gravity:       [{g}] m/s² in the world frame (tilt std {tilt} rad)")
+    if any(s.fisher_std for s in result.sensors.values()):
+        source = [
+            "the residuals: the sandwich covariance with each sensor's noise scaled by its",
+            "whitened residuals and their autocorrelation; the Fisher σ are in the .json file),",
+        ]
+    else:
+        source = ["the Fisher information under the configured noise: see the whitened RMS),"]
     lines += [
         "Extend this file from a filter configuration (extends: [...]) or merge it: the values",
         "are parameters.sensors.<name>.extrinsic and time_offset_s. Standard deviations (1σ, from",
-        "the Fisher information under the configured noise: see the whitened RMS), biases and",
-        "residuals are comments: the filter configuration has no fields for them. Everything is",
-        "also in the .json file beside this one.",
+        *source,
+        "biases and residuals are comments: the filter configuration has no fields for them.",
+        "Everything is also in the .json file beside this one.",
     ]
     if result.warnings:
         lines.append("WARNINGS:")
@@ -245,7 +252,17 @@ def _sensor_record(s: SensorCalibration) -> dict[str, Any]:
         "bias_std": list(s.bias_std),
         "residuals_before": _stats_record(s.residuals_before),
         "residuals_after": _stats_record(s.residuals_after),
+        "noise_inflation": list(s.noise_inflation),
+        "fisher_std": {k: list(v) for k, v in s.fisher_std.items()},
     }
+    if s.bias_curve is not None:
+        grid = s.bias_curve.spline.grid
+        rec["bias_curve"] = {
+            "t0_s": grid.t0_s,
+            "knot_spacing_s": grid.dt_s,
+            "order": grid.order,
+            "control": s.bias_curve.control.tolist(),
+        }
     if s.world_translation is not None:
         rec["world_translation_m"] = list(s.world_translation)
         rec["world_rotation_wxyz"] = list(s.world_rotation_wxyz or ())
