@@ -11,11 +11,19 @@ sensor changed: dead reckoning (the ranges given no consumer), the offline fit
 in the beacons' frame, the ground truth's), the estimate against the ground truth
 interpolated to it. Needs ``../shared/data/range_beacons``.
 
+The trilateration rows: the ranges turned into 2D position fixes before the filter (what the
+``trilateration`` producer of a sensor node does with simultaneous ranges), here by
+:func:`vind.observers.trilateration.trilaterate` at every range on the latest range to each
+beacon within a window of about four beacon periods (these data sets report one range at a
+time), raw or corrected by the offline fit (a producer has no filter state to estimate the
+scale in), then fused as ``Pose2D`` x, y with their covariance in the same EKF.
+
 Run: ``python benchmarks/results_ranges.py``.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 import time
@@ -25,7 +33,9 @@ import numpy as np
 
 from vind.apps.replay import replay
 from vind.config import load_config_text
-from vind.interop import open_recording
+from vind.interop import Recording, open_recording
+from vind.msg import MessageBatch, MessageKind
+from vind.observers.trilateration import RangeModel, trilaterate
 from vind.tools import PoseTrajectory, evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,6 +71,75 @@ def variant(text: str, sensor: str, kind: str) -> str:
     return out
 
 
+#: (scale, bias_m) of the examples' offline fits (calibrate_ranges.py; Plaza 2 uses Plaza 1's)
+OFFLINE_FIT = {"Plaza 1": (1.0693, 0.032), "Plaza 2": (1.0693, 0.032), "Labyrinth": (1.0322, 0.049)}
+#: the window gathering one range per beacon for a fix: four beacon periods
+WINDOW_S = {"Plaza 1": 2.5, "Plaza 2": 1.2, "Labyrinth": 0.6}
+
+
+def trilaterated(
+    rec: Recording, topic: str, sigma_m: float, window_s: float, fit: tuple[float, float]
+) -> MessageBatch:
+    """The trilateration producer's fixes: at every range, the latest range to each beacon
+    within ``window_s`` (at least 3 beacons), corrected by the fit and solved in 2D; the robot's
+    motion during the window is ignored, as a producer that sees only ranges must."""
+    rb = rec.ranges[topic]
+    ids = sorted(rb.beacons)
+    pos = np.array([rb.beacons[i][:2] for i in ids])
+    latest = np.full(len(ids), -1)
+    stamps: list[int] = []
+    values: list[list[float]] = []
+    covs: list[np.ndarray] = []
+    w_ns = int(window_s * 1e9)
+    model = RangeModel(bias_m=fit[1], scale=fit[0])
+    for n in range(len(rb.stamps_ns)):
+        latest[ids.index(int(rb.beacon_id[n]))] = n
+        t = int(rb.stamps_ns[n])
+        use = [k for k in range(len(ids)) if latest[k] >= 0 and t - rb.stamps_ns[latest[k]] <= w_ns]
+        if len(use) < 3:
+            continue
+        res = trilaterate(
+            pos[use], rb.range_m[latest[use]], sigma_m, range_model=model,
+            initial_guess_m=np.array(values[-1][:2]) if values else None,
+        )  # fmt: skip
+        if not res.ok:
+            continue
+        stamps.append(t)
+        values.append([float(res.position_m[0]), float(res.position_m[1]), math.nan])
+        c = np.eye(3)
+        c[:2, :2] = res.covariance_m2[:2, :2]
+        covs.append(c)
+    return MessageBatch(
+        MessageKind.POSE2D,
+        np.array(stamps, dtype=np.int64),
+        np.array(values),
+        np.array(covs),
+        np.full(len(stamps), 0b011, dtype=np.int64),
+        "map",
+        "trilateration",
+    )
+
+
+def trilateration_text(text: str, sensor: str, topic: str) -> str:
+    """The example with its range sensor replaced by the producer's Pose2D fixes."""
+    out, n = re.subn(
+        rf"\n    {sensor}:\n      message: Range\n",
+        "\n    fix:\n      message: Pose2D\n",
+        text,
+    )
+    if n != 1:
+        raise RuntimeError(f"expected the {sensor} topology entry")
+    start = out.index(f"\n    {sensor}:\n      rate_hz:")
+    end = out.index("\n  filters:\n    ekf:\n      type:")
+    params = (
+        "\n    fix:\n      rate_hz: 2\n"
+        f"      driver: {{kind: replay, options: {{topic: {topic}, part: pose}}}}\n"
+        "      use_message_covariance: true\n"
+        "      mahalanobis_threshold: 16.0\n"
+    )
+    return out[:start] + params + out[end:]
+
+
 def run_case(
     label: str, config: str, data: str, topic: str, sensor: str
 ) -> list[tuple[str, float, float, float, dict[str, float]]]:
@@ -86,6 +165,31 @@ def run_case(
                 "bias_m": float(track.states[-1, names.index(f"{sensor}.range_bias_m")]),
             }
         rows.append((kind, ev.ate.translation.rmse, ev.ate.translation.max, elapsed, extra))
+    # the range noise of the example (Plaza: noise.std; Labyrinth: each range's own variance)
+    given = re.search(
+        rf"\n    {sensor}:\n      rate_hz:[^\n]*\n(?:      [^\n]*\n)*?"
+        r"      noise: \{std: \[([0-9.]+)\]\}",
+        text,
+    )
+    sigma = (
+        float(given.group(1))
+        if given
+        else float(np.sqrt(np.nanmedian(rec.ranges[topic].variance_m2)))
+    )
+    fits = (("trilateration, raw", (1.0, 0.0)), ("trilateration, offline fit", OFFLINE_FIT[label]))
+    for kind, fit in fits:
+        sub = Recording(rec.source)
+        sub.streams.update(rec.streams)
+        sub.streams[f"{topic}#pose"] = trilaterated(rec, topic, sigma, WINDOW_S[label], fit)
+        cfg = load_config_text(trilateration_text(text, sensor, topic), config, base_dir=EXAMPLES)
+        t0 = time.perf_counter()
+        track = replay(cfg, sub).tracks["ekf"]
+        elapsed = time.perf_counter() - t0
+        est = PoseTrajectory(track.stamps_ns, track.position_m, name=kind)
+        ev = evaluate(est, ref, align="none", max_dt_s=0.2)
+        n_fix = float(len(sub.streams[f"{topic}#pose"]))
+        fixes = {"fixes": n_fix}
+        rows.append((kind, ev.ate.translation.rmse, ev.ate.translation.max, elapsed, fixes))
     return rows
 
 
@@ -100,7 +204,12 @@ def main() -> int:
     print("| --- | --- | --- | --- | --- | --- |")
     for label, config, data, topic, sensor in CASES:
         for kind, rmse, mx, elapsed, extra in run_case(label, config, data, topic, sensor):
-            cal = f"{extra['scale']:.4f}, {extra['bias_m']:+.3f} m" if extra else ""
+            if "scale" in extra:
+                cal = f"{extra['scale']:.4f}, {extra['bias_m']:+.3f} m"
+            elif "fixes" in extra:
+                cal = f"{extra['fixes']:.0f} fixes"
+            else:
+                cal = ""
             name = {"offline": "offline fit", "online": "**online**"}.get(kind, kind)
             value = f"**{rmse:.3f}**" if kind == "online" else f"{rmse:.3f}"
             print(f"| {label} | {name} | {value} | {mx:.2f} | {cal} | {elapsed:.1f} |")
