@@ -27,7 +27,15 @@ from vind.config import VindConfig
 from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.fusion import FusionCore
-from vind.fusion.plan import FusionPlan, StreamBinding, build_fusion, range_recording_topic
+from vind.fusion.attitude import ATTITUDE_PRODUCERS, attitude_messages
+from vind.fusion.plan import (
+    FusionPlan,
+    StreamBinding,
+    attitude_imu_topic,
+    attitude_producer,
+    build_fusion,
+    range_recording_topic,
+)
 from vind.fusion.step import track_poses
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
@@ -185,6 +193,26 @@ def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> Me
     if topic is None:
         raise ConfigError(
             f"sensors.{b.sensor}.driver.options.topic: expected the recorded topic to replay"
+        )
+    if sensor.producer in ATTITUDE_PRODUCERS:
+        topic = attitude_imu_topic(sensor)
+        parts = []
+        for part in ("gyro", "accel"):
+            name = f"{topic}#{part}"
+            if name not in recording.streams:
+                raise InteropError(
+                    f"{recording.source}: sensor {b.sensor} (producer {sensor.producer}) reads "
+                    f"the IMU {topic!r} (driver.options.topic), but the recording has no "
+                    f"{name!r}; it has {', '.join(sorted(recording.streams))}"
+                )
+            parts.append(recording.streams[name])
+        return attitude_messages(
+            attitude_producer(sensor),
+            parts[0],
+            parts[1],
+            b.kind,
+            frame_id=topic,
+            source_id=b.sensor,
         )
     if sensor.producer == "gnss":
         if topic not in recording.gnss:

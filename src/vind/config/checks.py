@@ -25,6 +25,7 @@ from vind.config.layouts import (
     MOTION_MODELS,
     is_pose,
     is_range,
+    orientation_components,
     position_components,
 )
 from vind.config.text import KeyPath, show, suggestion
@@ -35,6 +36,7 @@ if TYPE_CHECKING:
         CovarianceSpec,
         FilterParams,
         FilterTopology,
+        ProducerOptions,
         SensorParams,
         SensorTopology,
         VindConfig,
@@ -389,6 +391,9 @@ def _check_mask(
     if producer in {"trilateration", "gnss"} and is_pose(message):
         allowed = position_components(message)
         what = f"a position component of {message} (producer {producer})"
+    elif producer in ATTITUDE_OPTIONS_FOR and is_pose(message):
+        allowed = orientation_components(message)
+        what = f"an orientation component of {message} (producer {producer})"
     seen: set[str] = set()
     for i, comp in enumerate(mask):
         if comp in seen:
@@ -483,6 +488,8 @@ def _check_producer(
         return
     if not is_pose(topo.message):
         return  # reported on the topology side
+    if options is not None:
+        _check_option_owners(base, producer, options, out)
     dim = MESSAGE_DIM[topo.message]
     if producer == "trilateration":
         if options is None or options.beacons is None:
@@ -529,6 +536,39 @@ def _check_producer(
                 at_key=True,
             )
         )
+
+
+#: The attitude producers and the producer_options that belong to them only.
+ATTITUDE_OPTIONS_FOR = {"mahony", "attitude"}
+_OPTION_OWNERS: dict[str, frozenset[str]] = {
+    "kp": frozenset({"mahony"}),
+    "ki": frozenset({"mahony"}),
+    "tau_acc_s": frozenset({"attitude"}),
+    "gyro_noise_density": frozenset(ATTITUDE_OPTIONS_FOR),
+    "gyro_bias_sigma_rad_s": frozenset(ATTITUDE_OPTIONS_FOR),
+    "initial_yaw_rad": frozenset(ATTITUDE_OPTIONS_FOR),
+    "beacons": frozenset({"trilateration"}),
+    "datum": frozenset({"gnss"}),
+}
+
+
+def _check_option_owners(
+    base: KeyPath, producer: str, options: ProducerOptions, out: list[Finding]
+) -> None:
+    """An option of another producer is refused (trilateration's and gnss's own checks name
+    beacons and datum themselves)."""
+    for key, owners in _OPTION_OWNERS.items():
+        if key in {"beacons", "datum"} and producer in {"trilateration", "gnss"}:
+            continue
+        if getattr(options, key) is not None and producer not in owners:
+            out.append(
+                Finding(
+                    (*base, "producer_options", key),
+                    f"expected no {key}: it applies to producer {' or '.join(sorted(owners))}, "
+                    f"got producer {producer}",
+                    at_key=True,
+                )
+            )
 
 
 def _check_range_beacons(base: KeyPath, params: SensorParams, out: list[Finding]) -> None:

@@ -131,7 +131,7 @@ else:
     SensorMessageType = Annotated[ConfigMessageName, WrapValidator(_range_or_message)]
 
 Role = Literal["input", "measurement"]
-ProducerKind = Literal["none", "trilateration", "gnss"]
+ProducerKind = Literal["none", "trilateration", "gnss", "mahony", "attitude"]
 FilterKind = Literal["kf", "ekf", "ukf"]
 TransportKind = Literal["tcp", "ipc", "inproc"]
 

@@ -48,6 +48,7 @@ __all__ = [
     "is_twist",
     "mask_from_names",
     "names_from_mask",
+    "orientation_components",
     "position_components",
     "state_layout",
 ]
@@ -236,6 +237,17 @@ def is_range(message: str) -> bool:
 def is_accel(message: str) -> bool:
     """True for ``Accel2D`` and ``Accel3D``."""
     return _quantity(message) is Quantity.ACCEL
+
+
+def orientation_components(message: str) -> tuple[str, ...]:
+    """The rotational components of a pose message (``yaw`` or ``roll, pitch, yaw``).
+
+    Raises:
+        ValueError: ``message`` is not a pose type.
+    """
+    if not is_pose(message):
+        raise ValueError(f"expected a pose message type, got {message!r}")
+    return MESSAGE_COMPONENTS[message][MESSAGE_DIM[message] :]
 
 
 def position_components(message: str) -> tuple[str, ...]:

@@ -130,7 +130,9 @@ class SensorTopology(ConfigModel):
     producer: ProducerKind = Field(
         default="none",
         description="Producer in the sensor node turning raw data into a pose: none, "
-        "trilateration (ranges to beacons), gnss (lat/lon/alt to local).",
+        "trilateration (ranges to beacons), gnss (lat/lon/alt to local), mahony or attitude "
+        "(an IMU's gyro and accelerometer to orientation: Mahony's observer or Vind's "
+        "attitude filter).",
     )
 
 
@@ -361,6 +363,32 @@ class ProducerOptions(ConfigModel):
         default=None,
         description="gnss: origin of the local frame [latitude deg, longitude deg, altitude m]; "
         "absent: the first valid fix.",
+    )
+    kp: NonNegativeNumber | None = Field(
+        default=None, description="mahony: proportional gain k_P (1/s); absent: 1.0."
+    )
+    ki: NonNegativeNumber | None = Field(
+        default=None, description="mahony: integral gain k_I (1/s^2); absent: 0.3."
+    )
+    tau_acc_s: PositiveNumber | None = Field(
+        default=None,
+        description="attitude: accelerometer low-pass time constant (s); absent: the filter's "
+        "default (tuned on BROAD).",
+    )
+    gyro_noise_density: PositiveNumber | None = Field(
+        default=None,
+        description="mahony, attitude: gyro white noise (rad/s/sqrt(Hz)) for the published "
+        "covariance; absent: the sensor's imu.gyro_noise_density, else 1e-3.",
+    )
+    gyro_bias_sigma_rad_s: NonNegativeNumber | None = Field(
+        default=None,
+        description="mahony, attitude: uncertainty of the gyro bias about the vertical (rad/s), "
+        "which makes the heading's variance grow; absent: 1e-3.",
+    )
+    initial_yaw_rad: Number | None = Field(
+        default=None,
+        description="mahony, attitude: the heading at the first sample in the filter's world "
+        "frame (rad); absent: 0.",
     )
 
 

@@ -21,6 +21,7 @@ from vind.config.layouts import (
     MotionModelLayout,
     is_pose,
     mask_from_names,
+    orientation_components,
     position_components,
     state_layout,
 )
@@ -50,9 +51,14 @@ __all__ = [
 
 
 def default_components(message: str, producer: str) -> tuple[str, ...]:
-    """Components a sensor uses when its mask is not given: all, or the position for producers."""
+    """Components a sensor uses when its mask is not given: all, the position for position
+    producers, the orientation for attitude producers (roll and pitch only in 3D: an IMU
+    without a magnetometer cannot know the heading)."""
     if producer in {"trilateration", "gnss"} and is_pose(message):
         return position_components(message)
+    if producer in {"mahony", "attitude"} and is_pose(message):
+        rot = orientation_components(message)
+        return rot[:2] if len(rot) == 3 else rot
     return MESSAGE_COMPONENTS[message]
 
 
@@ -122,7 +128,7 @@ class Sensor:
         topic: topic (for imu: the prefix of ``<topic>/gyro`` and ``<topic>/accel``).
         host: host its driver runs on.
         node: node (process) running its driver.
-        producer: ``none``, ``trilateration`` or ``gnss``.
+        producer: ``none``, ``trilateration``, ``gnss``, ``mahony`` or ``attitude``.
         consumers: filter name -> role.
         components: used components, in covariance order.
         topology: the topology entry as written.

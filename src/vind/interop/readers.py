@@ -44,6 +44,7 @@ _BUILTIN_MODULES = (
     "vind.interop.asl",
     "vind.interop.ranges",
     "vind.interop.mcap_file",
+    "vind.interop.broad",
 )
 
 _REGISTERED: list[ReaderSpec] = []

@@ -389,6 +389,26 @@ def _stream_topic(sensor: Sensor, kind: MessageKind) -> str | None:
     return None
 
 
+#: vind.fusion.attitude.ATTITUDE_PRODUCERS, named here so that a node whose sensors have no
+#: attitude producer does not import the fusion package at start
+_ATTITUDE_PRODUCERS = ("mahony", "attitude")
+
+
+def _imu_batches(
+    sensor: Sensor, messages: Sequence[SensorMessage], source: str
+) -> tuple[MessageBatch, MessageBatch]:
+    """A simulated IMU's gyro (Twist3D) and accelerometer (Accel3D) messages as batches."""
+    gyro = [m for m in messages if m.kind is MessageKind.TWIST3D]
+    accel = [m for m in messages if m.kind is MessageKind.ACCEL3D]
+    if not gyro or not accel:
+        raise ConfigError(
+            f"sensors.{sensor.name}.producer: {sensor.producer} reads an IMU's gyro and "
+            f"accelerometer, but the simulated {source!r} publishes "
+            f"{', '.join(sorted({m.kind.value for m in messages})) or 'nothing'}"
+        )
+    return MessageBatch.from_messages(gyro), MessageBatch.from_messages(accel)
+
+
 class SimDriver(PacedDriver):
     """A simulated sensor of a :mod:`vind.sim` scenario, published in real time.
 
@@ -424,6 +444,23 @@ class SimDriver(PacedDriver):
             dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
         )
         messages = sim.streams[source]
+        if sensor.producer in _ATTITUDE_PRODUCERS:
+            # the producer runs here, in the sensor's node, on the simulated IMU's samples
+            from vind.fusion.attitude import attitude_messages
+            from vind.fusion.plan import attitude_producer
+
+            gyro, accel = _imu_batches(sensor, messages, source)
+            batch = attitude_messages(
+                attitude_producer(sensor),
+                gyro,
+                accel,
+                kind_from_name(sensor.message),
+                frame_id=source,
+                source_id=sensor.name,
+            )
+            items_a = [(sensor.topic, m.shifted(start_ns)) for m in batch]
+            super().__init__(node, sensor, items_a)
+            return
         if sensor.message == "Range":  # a beacon system's raw ranges instead of its positions
             (simulated,) = only
             range_messages = getattr(simulated, "range_messages", None)
@@ -466,6 +503,24 @@ class ReplayDriver(PacedDriver):
         topic = str(options.get("topic", sensor.topic))
         t0 = rec.start_ns
         items: list[tuple[str, SensorMessage]] = []
+        if sensor.producer in _ATTITUDE_PRODUCERS:
+            # the producer runs here, in the sensor's node, on the recorded IMU's samples
+            from vind.fusion.attitude import attitude_messages
+            from vind.fusion.plan import attitude_producer
+
+            produced = attitude_messages(
+                attitude_producer(sensor),
+                rec.stream(f"{topic}#gyro"),
+                rec.stream(f"{topic}#accel"),
+                kind_from_name(sensor.message),
+                frame_id=topic,
+                source_id=sensor.name,
+            )
+            for m in produced:
+                stamp = start_ns + round((m.stamp_ns - t0) / rate)
+                items.append((sensor.topic, m.shifted(stamp - m.stamp_ns)))
+            super().__init__(node, sensor, items)
+            return
         for stream in sensor.streams:
             kind = kind_from_name(stream.message)
             part = (

@@ -342,6 +342,21 @@ def attitude_step(
 
 
 @jit
+def attitude_update(
+    s: FloatArray,
+    p: FloatArray,
+    g: FloatArray,
+    a: FloatArray,
+    m: FloatArray,
+    dt: float,
+    q_out: FloatArray,
+) -> None:
+    """:func:`attitude_step` then :func:`attitude_output`: one dispatch per live sample."""
+    attitude_step(s, p, g, a, m, dt)
+    attitude_output(s, q_out)
+
+
+@jit
 def attitude_batch(
     s: FloatArray,
     p: FloatArray,

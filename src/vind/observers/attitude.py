@@ -203,7 +203,9 @@ class AttitudeFilter:
         self._p = config.parameters(use_mag)
         self._s = np.zeros(_k.STATE_SIZE)
         self._q = np.array([1.0, 0.0, 0.0, 0.0])
-        self._nan3 = np.full(3, np.nan)
+        self._g = np.zeros(3)
+        self._a = np.zeros(3)
+        self._m = np.full(3, np.nan)
 
     @property
     def initialised(self) -> bool:
@@ -247,21 +249,22 @@ class AttitudeFilter:
         Raises:
             GeometryError: Wrong shapes or a negative interval.
         """
-        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+        if not (dt_s >= 0.0 and math.isfinite(dt_s)):
             raise GeometryError(f"dt_s: expected a non-negative interval (s), got {dt_s!r}")
-        g = _sensor_rows(
-            np.reshape(np.asarray(gyro_rad_s, dtype=np.float64), (1, -1)), "gyro_rad_s", True
-        )
-        a = _sensor_rows(
-            np.reshape(np.asarray(accel_m_s2, dtype=np.float64), (1, -1)), "accel_m_s2", True
-        )
-        m = (
-            _sensor_rows(np.reshape(np.asarray(mag, dtype=np.float64), (1, -1)), "mag", True)[0]
-            if mag is not None
-            else self._nan3
-        )
-        _k.attitude_step(self._s, self._p, g[0], a[0], m, float(dt_s))
-        _k.attitude_output(self._s, self._q)
+        # copied into preallocated buffers: the per-call cost is the kernel's dispatch, not
+        # array creation and validation (a live producer calls this at the IMU's rate)
+        try:
+            self._g[:] = gyro_rad_s
+            self._a[:] = accel_m_s2
+            if mag is None:
+                self._m[:] = np.nan
+            else:
+                self._m[:] = mag
+        except (ValueError, TypeError) as err:
+            raise GeometryError(
+                f"gyro_rad_s, accel_m_s2, mag: expected 3 real numbers each: {err}"
+            ) from err
+        _k.attitude_update(self._s, self._p, self._g, self._a, self._m, float(dt_s), self._q)
         return self._q.copy()
 
 
