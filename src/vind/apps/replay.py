@@ -27,12 +27,9 @@ from vind.config import VindConfig
 from vind.config.layouts import RANGE_MESSAGE
 from vind.errors import ConfigError, InteropError
 from vind.fusion import FusionCore
-from vind.fusion.attitude import ATTITUDE_PRODUCERS, attitude_messages
 from vind.fusion.plan import (
     FusionPlan,
     StreamBinding,
-    attitude_imu_topic,
-    attitude_producer,
     build_fusion,
     range_recording_topic,
 )
@@ -41,6 +38,7 @@ from vind.geometry import euler_zyx_from_quat, quat_from_matrix
 from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
 from vind.msg import MessageBatch, MessageKind
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
+from vind.observers.attitude_producer import ATTITUDE_PRODUCERS, attitude_messages
 
 __all__ = [
     "FilterTrack",
@@ -195,6 +193,10 @@ def _batch_for(b: StreamBinding, config: VindConfig, recording: Recording) -> Me
             f"sensors.{b.sensor}.driver.options.topic: expected the recorded topic to replay"
         )
     if sensor.producer in ATTITUDE_PRODUCERS:
+        # the producer's settings are read from the sensor by the drivers' module, which the
+        # live sensor nodes use too (imported here only when a sensor has such a producer)
+        from vind.node.drivers import attitude_imu_topic, attitude_producer
+
         topic = attitude_imu_topic(sensor)
         parts = []
         for part in ("gyro", "accel"):

@@ -35,7 +35,6 @@ from vind.filters import (
     KalmanFilter,
     UnscentedKalmanFilter,
 )
-from vind.fusion.attitude import ATTITUDE_PRODUCERS, AttitudeProducer
 from vind.fusion.core import FusionCore
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
@@ -53,8 +52,6 @@ from vind.msg import MessageKind, kind_from_name
 __all__ = [
     "FusionPlan",
     "StreamBinding",
-    "attitude_imu_topic",
-    "attitude_producer",
     "build_filter",
     "build_fusion",
     "build_motion_model",
@@ -227,51 +224,6 @@ def _recording_binding(sensor: Sensor, stream: Stream) -> tuple[str | None, str]
     else:
         part = str(opts.get("part", _default_part(kind)))
     return (str(topic) if topic is not None else None), part
-
-
-def attitude_producer(sensor: Sensor) -> AttitudeProducer:
-    """The settings of a sensor's attitude producer (``producer: mahony`` / ``attitude``) from
-    its ``producer_options``, its IMU noise and its rate.
-
-    Raises:
-        ConfigError: The sensor has no attitude producer.
-    """
-    if sensor.producer not in ATTITUDE_PRODUCERS:
-        raise ConfigError(
-            f"sensors.{sensor.name}.producer: expected one of {', '.join(ATTITUDE_PRODUCERS)}, "
-            f"got {sensor.producer}"
-        )
-    o = sensor.params.producer_options
-    imu = sensor.params.imu
-    defaults = AttitudeProducer(sensor.producer)
-    gyro_noise = (
-        o.gyro_noise_density
-        if o is not None and o.gyro_noise_density is not None
-        else (imu.gyro_noise_density if imu is not None else defaults.gyro_noise_density)
-    )
-
-    def pick(name: str) -> Any:
-        value = getattr(o, name) if o is not None else None
-        return getattr(defaults, name) if value is None else value
-
-    return AttitudeProducer(
-        sensor.producer,
-        kp=float(pick("kp")),
-        ki=float(pick("ki")),
-        tau_acc_s=pick("tau_acc_s"),
-        gyro_noise_density=float(gyro_noise),
-        gyro_bias_sigma_rad_s=float(pick("gyro_bias_sigma_rad_s")),
-        initial_yaw_rad=float(pick("initial_yaw_rad")),
-        rate_hz=float(sensor.params.rate_hz),
-    )
-
-
-def attitude_imu_topic(sensor: Sensor) -> str:
-    """The recorded IMU an attitude producer reads in replay: ``driver.options.topic`` (a
-    replay driver), else ``driver.options.sensor`` (a sim driver's scenario IMU), else the
-    sensor's own topic."""
-    opts = sensor.params.driver.options
-    return str(opts.get("topic", opts.get("sensor", sensor.topic)))
 
 
 def range_recording_topic(sensor: Sensor) -> str:

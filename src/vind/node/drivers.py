@@ -38,11 +38,14 @@ from dataclasses import dataclass
 from importlib import metadata
 from importlib.machinery import PathFinder
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from vind.config import Sensor, VindConfig
 from vind.errors import ConfigError
 from vind.msg import MessageBatch, MessageKind, SensorMessage, kind_from_name
+
+if TYPE_CHECKING:
+    from vind.observers.attitude_producer import AttitudeProducer
 
 __all__ = [
     "DEVICE_KINDS",
@@ -61,6 +64,8 @@ __all__ = [
     "ReplayDriver",
     "SimDriver",
     "attach_drivers",
+    "attitude_imu_topic",
+    "attitude_producer",
     "check_driver_kind",
     "check_drivers",
     "check_known_options",
@@ -389,9 +394,56 @@ def _stream_topic(sensor: Sensor, kind: MessageKind) -> str | None:
     return None
 
 
-#: vind.fusion.attitude.ATTITUDE_PRODUCERS, named here so that a node whose sensors have no
-#: attitude producer does not import the fusion package at start
+#: vind.observers.attitude_producer.ATTITUDE_PRODUCERS, named here so that a node whose sensors
+#: have no attitude producer does not import the observers at start
 _ATTITUDE_PRODUCERS = ("mahony", "attitude")
+
+
+def attitude_producer(sensor: Sensor) -> AttitudeProducer:
+    """The settings of a sensor's attitude producer (``producer: mahony`` / ``attitude``) from
+    its ``producer_options``, its IMU noise and its rate.
+
+    Raises:
+        ConfigError: The sensor has no attitude producer.
+    """
+    from vind.observers.attitude_producer import AttitudeProducer
+
+    if sensor.producer not in _ATTITUDE_PRODUCERS:
+        raise ConfigError(
+            f"sensors.{sensor.name}.producer: expected one of {', '.join(_ATTITUDE_PRODUCERS)}, "
+            f"got {sensor.producer}"
+        )
+    o = sensor.params.producer_options
+    imu = sensor.params.imu
+    defaults = AttitudeProducer(sensor.producer)
+    gyro_noise = (
+        o.gyro_noise_density
+        if o is not None and o.gyro_noise_density is not None
+        else (imu.gyro_noise_density if imu is not None else defaults.gyro_noise_density)
+    )
+
+    def pick(name: str) -> Any:
+        value = getattr(o, name) if o is not None else None
+        return getattr(defaults, name) if value is None else value
+
+    return AttitudeProducer(
+        sensor.producer,
+        kp=float(pick("kp")),
+        ki=float(pick("ki")),
+        tau_acc_s=pick("tau_acc_s"),
+        gyro_noise_density=float(gyro_noise),
+        gyro_bias_sigma_rad_s=float(pick("gyro_bias_sigma_rad_s")),
+        initial_yaw_rad=float(pick("initial_yaw_rad")),
+        rate_hz=float(sensor.params.rate_hz),
+    )
+
+
+def attitude_imu_topic(sensor: Sensor) -> str:
+    """The recorded IMU an attitude producer reads in replay: ``driver.options.topic`` (a
+    replay driver), else ``driver.options.sensor`` (a sim driver's scenario IMU), else the
+    sensor's own topic."""
+    opts = sensor.params.driver.options
+    return str(opts.get("topic", opts.get("sensor", sensor.topic)))
 
 
 def _imu_batches(
@@ -446,8 +498,7 @@ class SimDriver(PacedDriver):
         messages = sim.streams[source]
         if sensor.producer in _ATTITUDE_PRODUCERS:
             # the producer runs here, in the sensor's node, on the simulated IMU's samples
-            from vind.fusion.attitude import attitude_messages
-            from vind.fusion.plan import attitude_producer
+            from vind.observers.attitude_producer import attitude_messages
 
             gyro, accel = _imu_batches(sensor, messages, source)
             batch = attitude_messages(
@@ -505,8 +556,7 @@ class ReplayDriver(PacedDriver):
         items: list[tuple[str, SensorMessage]] = []
         if sensor.producer in _ATTITUDE_PRODUCERS:
             # the producer runs here, in the sensor's node, on the recorded IMU's samples
-            from vind.fusion.attitude import attitude_messages
-            from vind.fusion.plan import attitude_producer
+            from vind.observers.attitude_producer import attitude_messages
 
             produced = attitude_messages(
                 attitude_producer(sensor),

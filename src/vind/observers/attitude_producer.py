@@ -34,13 +34,12 @@ from scipy.signal import lfilter
 from vind.errors import ConfigError
 from vind.geometry import FloatArray, euler_zyx_from_quat, quat_multiply
 from vind.msg import MessageBatch, MessageKind
-from vind.observers import (
+from vind.observers.attitude import (
     AttitudeFilterConfig,
-    MahonyConfig,
     attitude_filter_run,
     inclination_covariance,
-    mahony_run,
 )
+from vind.observers.mahony import MahonyConfig, mahony_run
 
 __all__ = ["ATTITUDE_PRODUCERS", "AttitudeProducer", "attitude_messages"]
 
