@@ -6,6 +6,13 @@
 #   vind run examples/pioneer/figure2.yaml                  # live, simulated sensors
 #   vind replay examples/pioneer/figure2.yaml REC -o out    # the same system over a recording
 #
+# Measured (vind replay's library path over the simulated 60 s run, seed 0, against the
+# un-noised OptiTrack): position RMSE 0.048 m, heading RMSE 10.3°; arduimu_hexamite.yaml, the
+# same system without the observer, 0.049 m and 8.4°. The Mahony heading is the gyro's
+# integral (6D), so here it does not help: its variance grows with the run. On real data, a
+# BROAD trial, the producer and the same idea in 3D give an inclination RMSE of 0.55° (trial
+# 10; docs/results.md, "The Figure 2 system on BROAD", examples/broad/figure2.yaml).
+#
 # The observer's covariance comes from its gains and the accelerometer's disturbance (roll,
 # pitch) and from the gyro's noise and unobserved bias about the vertical (the heading's
 # variance grows from the start: gyro + accelerometer cannot observe it), so the EKF weights
