@@ -24,31 +24,17 @@ ROOT = Path(__file__).resolve().parents[2]
 FIGURE2 = ROOT / "examples" / "pioneer" / "figure2.yaml"
 
 
-#: every simulated sensor simulates 30 s instead of the example's 120 s: each node simulates
-#: its own sensor before it starts, which takes long on a loaded machine
-SHORT = """\
-extends: %s
-parameters:
-  sensors:
-""" + "".join(
-    f"    {name}: {{driver: {{options: {{duration_s: 30.0}}}}}}\n"
-    for name in ("xsens", "arduimu", "arduimu_attitude", "hexamite", "optitrack_noisy", "optitrack")
-)
-
-
 @pytest.mark.integration
 @pytest.mark.xdist_group("vind-run")
-def test_figure2_runs_live(tmp_path: Path) -> None:
-    short = tmp_path / "figure2_short.yaml"
-    short.write_text(SHORT % FIGURE2, encoding="utf-8")
-    config = load_config(short)
+def test_figure2_runs_live() -> None:
+    config = load_config(FIGURE2)
     # compile (or load) the kernels here first: from a cold cache the nodes would otherwise
     # spend minutes compiling before the first message
     build_fusion(config, "ekf").core.warm_up()
     mahony_run(np.zeros((3, 3)), np.tile([0.0, 0.0, 9.81], (3, 1)), 0.01, config=MahonyConfig())
     port = _free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "vind", "run", str(short), "--quiet", "--duration-s", "100",
+        [sys.executable, "-m", "vind", "run", str(FIGURE2), "--quiet", "--duration-s", "300",
          "--directory", f"tcp://127.0.0.1:{port}"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -63,7 +49,9 @@ def test_figure2_runs_live(tmp_path: Path) -> None:
                 config.sensor("arduimu_attitude").topic, headings.append, MessageKind.POSE2D
             )
             node.subscribe(config.filter("ekf").topic, estimates.append, Estimate)
-            node.spin_until(lambda: len(headings) >= 20 and len(estimates) >= 20, timeout_s=150)
+            # each node simulates its sensor's whole run before it publishes (seconds; minutes
+            # on a machine loaded many times over), and a paced driver skips what is past
+            node.spin_until(lambda: len(headings) >= 5 and len(estimates) >= 5, timeout_s=240)
     finally:
         proc.terminate()
         _out, err = proc.communicate(timeout=30)

@@ -490,6 +490,16 @@ def _check_producer(
         return  # reported on the topology side
     if options is not None:
         _check_option_owners(base, producer, options, out)
+    if producer in ATTITUDE_OPTIONS_FOR and params.driver.kind not in {"sim", "replay"}:
+        # the producers run on the IMU samples a sim or replay driver has; a device driver of
+        # its own would publish its device's data unchanged and the producer would never run
+        out.append(
+            Finding(
+                (*base, "driver", "kind"),
+                f"expected driver kind sim or replay for producer {producer} (it reads their "
+                f"IMU samples), got {params.driver.kind!r}",
+            )
+        )
     dim = MESSAGE_DIM[topo.message]
     if producer == "trilateration":
         if options is None or options.beacons is None:

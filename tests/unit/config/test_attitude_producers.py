@@ -86,6 +86,17 @@ def test_attitude_producer_on_a_non_pose_is_refused() -> None:
         load_config_text(text, "robot.yaml")
 
 
+def test_a_device_driver_is_refused() -> None:
+    text = BASE.replace("driver: {kind: sim, options: {sensor: imu}}", "driver: {kind: external}")
+    with pytest.raises(ConfigError) as info:
+        load_config_text(text, "robot.yaml")
+    assert any(
+        "parameters.sensors.att.driver.kind" in p
+        and "expected driver kind sim or replay for producer mahony" in p
+        for p in info.value.problems
+    ), info.value.problems
+
+
 @pytest.mark.parametrize("path", ["examples/pioneer/figure2.yaml", "examples/broad/figure2.yaml"])
 def test_figure2_examples_are_valid(path: str) -> None:
     assert check_config(ROOT / path) == []

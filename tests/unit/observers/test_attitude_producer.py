@@ -1,4 +1,4 @@
-"""vind.observers.attitude_producer: an IMU's gyro and accelerometer messages into orientation messages."""
+"""vind.observers.attitude_producer: IMU gyro and accelerometer messages into orientations."""
 
 from __future__ import annotations
 
