@@ -45,6 +45,7 @@ _BUILTIN_MODULES = (
     "vind.interop.ranges",
     "vind.interop.mcap_file",
     "vind.interop.matlab",
+    "vind.interop.broad",
 )
 
 _REGISTERED: list[ReaderSpec] = []
