@@ -9,12 +9,18 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["MIN_VARIANCE", "FilterKind", "Outcome", "Pre", "Role"]
+__all__ = ["MAX_PREDICT_STEPS", "MIN_VARIANCE", "FilterKind", "Outcome", "Pre", "Role"]
 
 #: Variance put on a diagonal entry that a message reports as zero or negative when no noise is
 #: configured for the sensor (a zero variance would make the update singular). As in
 #: robot_localization, tiny but positive.
 MIN_VARIANCE = 1e-9
+
+#: Most steps one prediction takes. A gap longer than this many ``max_dt_s`` steps is crossed
+#: in this many longer steps: one stamp far ahead (a sensor's broken clock, 2⁶³−1 ns) must not
+#: keep a node's loop predicting for days. 10 000 steps of 0.1 s is 17 minutes, longer than any
+#: gap a live filter bridges with its model alone.
+MAX_PREDICT_STEPS = 10_000
 
 
 class Outcome(enum.IntEnum):

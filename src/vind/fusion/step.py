@@ -38,7 +38,7 @@ from vind.filters.kernels import (
     ukf_predict,
     ukf_update,
 )
-from vind.fusion.codes import MIN_VARIANCE, FilterKind, Outcome, Pre, Role
+from vind.fusion.codes import MAX_PREDICT_STEPS, MIN_VARIANCE, FilterKind, Outcome, Pre, Role
 from vind.models.kernels import OK, kinematics, mv
 
 __all__ = [
@@ -137,7 +137,7 @@ def predict_to(
     u = _input_vector(tab[T_USRC], sin)
     max_dt_s = tab[T_MAXDT]
     dt = (target - si[1]) * 1e-9
-    steps = max(1, math.ceil(dt / max_dt_s - 1e-9))
+    steps = min(max(1, math.ceil(dt / max_dt_s - 1e-9)), MAX_PREDICT_STEPS)
     h = dt / steps
     for _ in range(steps):
         xn = np.empty(x.size)
@@ -294,18 +294,20 @@ def fuse_event(
                 for b in range(d):
                     R[a, b] = s_noise[k, a, b]
         else:
-            # a used component reported with a variance ≤ 0 gets MIN_VARIANCE and loses its
-            # correlations: the update stays defined and the value is still used
+            # a used component reported with a variance below MIN_VARIANCE (zero, or a tiny
+            # positive one such as 1e-20, which would make S and P indefinite in floating
+            # point) gets MIN_VARIANCE and loses its correlations: the update stays defined
+            # and the value is still used
             for a in range(d):
                 for b in range(d):
                     R[a, b] = cov[a, b]
             for a in range(d):
-                if (bits >> a) & 1 and not cov[a, a] > 0.0:
+                if (bits >> a) & 1 and not cov[a, a] >= MIN_VARIANCE:
                     for b in range(d):
                         R[a, b] = 0.0
                         R[b, a] = 0.0
             for a in range(d):
-                if (bits >> a) & 1 and not cov[a, a] > 0.0:
+                if (bits >> a) & 1 and not cov[a, a] >= MIN_VARIANCE:
                     R[a, a] = MIN_VARIANCE
         usable = True
     else:  # a range r = scale · d + bias, fused as z = (r − bias) / scale, σ² / scale²

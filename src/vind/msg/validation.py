@@ -12,7 +12,9 @@ The rules, per kind from :data:`vind.layouts.MESSAGE_LAYOUTS`:
 
 * the stamp is an int64 ≥ 0 ns; the mask has bits for the kind's components only;
 * the covariance is finite (a Range's may be NaN: "not given"), symmetric within
-  :data:`SYMMETRY_TOLERANCE` relative to its largest entry, with variances ≥ 0;
+  :data:`SYMMETRY_TOLERANCE` relative to its largest entry, with variances ≥ 0, and positive
+  semi-definite: no eigenvalue below −:data:`PSD_TOLERANCE` times its largest entry (a
+  correlation beyond ±1 is no covariance, and fused it makes the filter's P indefinite);
 * a value is finite, or NaN where its component is masked out (never infinite); the kind's
   required values are finite whatever the mask, its optional group is all finite or all NaN,
   non-negative values are ≥ 0 and integer values are integers in 0..2³²−1;
@@ -35,6 +37,7 @@ from vind.errors import MessageError
 from vind.layouts import MESSAGE_LAYOUTS, MessageKind, MessageLayout
 
 __all__ = [
+    "PSD_TOLERANCE",
     "QUATERNION_NORM_TOLERANCE",
     "SYMMETRY_TOLERANCE",
     "RowVerdict",
@@ -49,6 +52,9 @@ __all__ = [
 QUATERNION_NORM_TOLERANCE = 1e-3
 #: Relative tolerance of the covariance symmetry check: |C - Cᵀ| ≤ tol · max(1, max |C|).
 SYMMETRY_TOLERANCE = 1e-9
+#: Relative tolerance of the positive semi-definiteness check: the smallest eigenvalue of a
+#: covariance may be as low as −tol · max |C| (rounding of a valid matrix), no lower.
+PSD_TOLERANCE = 1e-9
 #: Largest integer value (Range's beacon id is a uint32).
 _UINT32_MAX = 2**32 - 1
 
@@ -133,6 +139,17 @@ def _stamp_reason(stamp_ns: int) -> str | None:
     return None
 
 
+def _indefinite(mats: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Per (d, d) matrix of a (k, d, d) stack of finite symmetric matrices: is one of its
+    eigenvalues below −PSD_TOLERANCE · max |C|? One function for the per-row and the
+    vectorised paths, so both give the same verdict."""
+    if mats.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    lowest = np.linalg.eigvalsh(mats)[:, 0]
+    scale = np.abs(mats).reshape(mats.shape[0], -1).max(axis=1)
+    return np.asarray(lowest < -PSD_TOLERANCE * scale)
+
+
 def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> str | None:
     """Why a row-major covariance is rejected, None if it is valid (finite, or NaN if
     ``nan_ok``; variances ≥ 0; symmetric within tolerance)."""
@@ -160,6 +177,15 @@ def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> 
                 return (
                     f"covariance: expected a symmetric matrix, got [{row},{col}] = {a} but "
                     f"[{col},{row}] = {b}"
+                )
+    if dim > 1 and all(math.isfinite(c) for c in cov):
+        mat = np.array(cov, dtype=np.float64).reshape(1, dim, dim)
+        if any(cov[r * dim + c] != 0.0 for r in range(dim) for c in range(dim) if r != c):
+            if _indefinite(mat)[0]:
+                low = float(np.linalg.eigvalsh(mat)[0, 0])
+                return (
+                    f"covariance: expected a positive semi-definite matrix, got one with "
+                    f"eigenvalue {low:.6g} (a correlation beyond ±1)"
                 )
     return None
 
@@ -285,6 +311,7 @@ def _all_surely_valid(
         and np.isfinite(cf).all()
         and cf[:, r.diagonal].min() >= 0.0
         and (r.upper.size == 0 or bool((cf[:, r.upper] == cf[:, r.lower]).all()))
+        and (r.upper.size == 0 or not cf[:, r.upper].any())  # diagonal: surely semi-definite
     ):
         return False
     if r.optional:  # a group that may be absent: the rest finite, the group all or nothing
@@ -374,6 +401,10 @@ def validate_rows(
                 scale = np.maximum(1.0, np.where(finite_c[inexact], np.abs(c_in), 0.0).max(axis=1))
                 asym = np.abs(upper[inexact] - lower[inexact])
                 ok[inexact] &= ~(asym > (SYMMETRY_TOLERANCE * scale)[:, None]).any(axis=1)
+            # positive semi-definite (a diagonal one surely is; others by their eigenvalues)
+            dense = np.flatnonzero(ok & finite_c.all(axis=1) & (cf[:, r.upper] != 0.0).any(axis=1))
+            if dense.size:
+                ok[dense] &= ~_indefinite(cf[dense].reshape(-1, r.dim, r.dim))
         # values
         finite_v = np.isfinite(v)
         all_finite = bool(finite_v.all())
@@ -438,15 +469,16 @@ _PLAIN_KINDS = frozenset(
 
 
 def _covariance_surely_valid(cov: Sequence[float]) -> bool:
-    """Finite, exactly symmetric, variances ≥ 0: each a sufficient condition of the rules (the
+    """Finite, diagonal, variances ≥ 0: each a sufficient condition of the rules (the
     sum of finite entries may still overflow: the validator then finds nothing wrong)."""
     n = len(cov)
     if n == 1:
         return _isfinite(cov[0]) and cov[0] >= 0.0
     dim = 6 if n == 36 else 3
+    upper = _UPPER[dim](cov)
     return bool(
         _isfinite(sum(cov))
-        and _UPPER[dim](cov) == _LOWER[dim](cov)
+        and not any(upper)  # diagonal: surely semi-definite (others: the eigenvalue check)
         and min(_DIAGONAL[dim](cov)) >= 0.0
     )
 
