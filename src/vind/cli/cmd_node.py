@@ -144,6 +144,8 @@ def _info(args: argparse.Namespace) -> int:
     print(f"health:      {summary.health}" + ("" if summary.health != "?" else " (no status)"))
     print(f"uptime:      {uptime}")
     print(f"last error:  {summary.last_error or '-'}")
+    refused = ", ".join(f"{reason} {n}" for reason, n in summary.rejected_by_reason)
+    print(f"rejected:    {refused or '-'}")
     print("publishes:")
     if entry.publications:
         print_table(

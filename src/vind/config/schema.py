@@ -526,6 +526,28 @@ class UkfParams(ConfigModel):
     kappa: Number = Field(default=0.0, description="Secondary scaling parameter.")
 
 
+class ValueLimits(ConfigModel):
+    """Plausibility bounds on what a filter takes: a measured value beyond its bound (by unit)
+    is rejected as ``implausible`` before it reaches the filter, so one finite outlier (1e300)
+    cannot make the belief non-finite or wrong for good."""
+
+    position_m: PositiveNumber = Field(
+        default=1e7, description="Largest |position| or |range| (m) of a message."
+    )
+    angle_rad: PositiveNumber = Field(default=1e3, description="Largest |angle| (rad).")
+    velocity_m_s: PositiveNumber = Field(default=1e4, description="Largest |velocity| (m/s).")
+    angular_rate_rad_s: PositiveNumber = Field(
+        default=1e3, description="Largest |angular rate| (rad/s)."
+    )
+    accel_m_s2: PositiveNumber = Field(default=1e4, description="Largest |acceleration| (m/s²).")
+    angular_accel_rad_s2: PositiveNumber = Field(
+        default=1e5, description="Largest |angular acceleration| (rad/s²)."
+    )
+    variance: PositiveNumber = Field(
+        default=1e12, description="Largest variance of a used component (unit²)."
+    )
+
+
 class FilterParams(ConfigModel):
     """Part two, per filter: the estimator, its motion model and its tuning."""
 
@@ -564,6 +586,19 @@ class FilterParams(ConfigModel):
     lag_window_s: NonNegativeNumber = Field(
         default=1.0,
         description="How late a measurement may arrive and still be fused in order (s); 0 = none.",
+    )
+    stamp_ahead_s: NonNegativeNumber = Field(
+        default=1.0,
+        description="How far ahead of the receiving node's clock a stamp may be (s); later "
+        "ones are rejected as 'future' (a sensor clock off).",
+    )
+    stamp_max_age_s: PositiveNumber = Field(
+        default=60.0,
+        description="How old a stamp may be at arrival (s); older ones are rejected as "
+        "'stale' before they reach the filter.",
+    )
+    limits: ValueLimits = Field(
+        default=ValueLimits(), description="Plausibility bounds on measured values."
     )
     frames: Frames = Field(default=Frames(), description="Frame names of the estimate.")
     ukf: UkfParams = Field(

@@ -180,13 +180,13 @@ def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> 
                 )
     if dim > 1 and all(math.isfinite(c) for c in cov):
         mat = np.array(cov, dtype=np.float64).reshape(1, dim, dim)
-        if any(cov[r * dim + c] != 0.0 for r in range(dim) for c in range(dim) if r != c):
-            if _indefinite(mat)[0]:
-                low = float(np.linalg.eigvalsh(mat)[0, 0])
-                return (
-                    f"covariance: expected a positive semi-definite matrix, got one with "
-                    f"eigenvalue {low:.6g} (a correlation beyond ±1)"
-                )
+        dense = any(cov[r * dim + c] != 0.0 for r in range(dim) for c in range(dim) if r != c)
+        if dense and _indefinite(mat)[0]:
+            low = float(np.linalg.eigvalsh(mat)[0, 0])
+            return (
+                f"covariance: expected a positive semi-definite matrix, got one with "
+                f"eigenvalue {low:.6g} (a correlation beyond ±1)"
+            )
     return None
 
 

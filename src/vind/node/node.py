@@ -118,6 +118,9 @@ class Node:
         self._poller = zmq.Poller()
         self.last_error = ""
         self.last_error_stamp_ns = 0
+        #: messages refused above the transport (by a filter: future, stale, implausible, a
+        #: diverged belief), by reason; NodeStatus adds the subscribers' own rejections
+        self.rejections: dict[str, int] = {}
         self._last_error_s = -1e9
         self._error_log_s = -1e9
         self._fatal = False
@@ -609,6 +612,24 @@ class Node:
         self.last_error_stamp_ns = self.clock.now_ns()
         self._last_error_s = time.monotonic()
 
+    def note_rejection(self, reason: str) -> None:
+        """Count one message refused for ``reason`` (shown in ``NodeStatus``)."""
+        self.rejections[reason] = self.rejections.get(reason, 0) + 1
+
+    def rejected_by_reason(self) -> dict[str, int]:
+        """Every message this node refused, by reason: the subscribers' ``malformed`` and
+        ``unauthorised`` and what :meth:`note_rejection` counted."""
+        out = dict(self.rejections)
+        for s in self.subscriptions:
+            st = s.subscriber.stats
+            for reason, n in (
+                ("malformed", st.rejected_malformed),
+                ("unauthorised", st.rejected_unauthorised),
+            ):
+                if n:
+                    out[reason] = out.get(reason, 0) + n
+        return out
+
     def _callback_error(self, where: str, err: Exception) -> None:
         self.set_error(f"{where}: {type(err).__name__}: {err}")
         now = time.monotonic()
@@ -679,6 +700,7 @@ class Node:
             secure=self.secure,
             stamp_ns=self.clock.now_ns(),
             clock_base=self.clock.clock_base,
+            rejected_by_reason=self.rejected_by_reason(),
         )
 
     def _publish_status(self) -> None:

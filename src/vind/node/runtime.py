@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -26,12 +27,15 @@ from typing import Any
 import numpy as np
 
 from vind.config import VindConfig
+from vind.config.schema import ValueLimits
 from vind.errors import ConfigError, VindError
 from vind.fusion import FusionCore, Outcome
 from vind.fusion.plan import FusionPlan, build_fusion
 from vind.geometry import euler_zyx_from_quat
+from vind.layouts import MESSAGE_LAYOUTS
 from vind.msg import (
     Estimate,
+    EstimateFlag,
     FilterDiagnostics,
     Header,
     MessageKind,
@@ -114,6 +118,39 @@ class _StreamWatch:
         return float(np.mean(self.delays_s)) if self.delays_s else math.nan
 
 
+def value_bounds(limits: ValueLimits) -> dict[MessageKind, np.ndarray]:
+    """Per message kind, the largest plausible |value| of each of its values (by unit;
+    unitless values such as a quaternion or a beacon id: unbounded)."""
+    by_unit = {
+        "m": limits.position_m,
+        "rad": limits.angle_rad,
+        "m/s": limits.velocity_m_s,
+        "rad/s": limits.angular_rate_rad_s,
+        "m/s²": limits.accel_m_s2,
+        "rad/s²": limits.angular_accel_rad_s2,
+    }
+    return {
+        kind: np.array([by_unit.get(u, math.inf) for u in lay.value_units], dtype=np.float64)
+        for kind, lay in MESSAGE_LAYOUTS.items()
+    }
+
+
+def belief_healthy(x: np.ndarray, P: np.ndarray) -> bool:
+    """A belief a filter may go on from: finite, and P symmetric positive semi-definite (no
+    eigenvalue below −1e-9 of its largest variance: a state the filter holds fixed may have
+    none)."""
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        return False
+    scale = max(float(np.abs(np.diag(P)).max(initial=0.0)), 1e-300)
+    if not np.allclose(P, P.T, rtol=1e-6, atol=1e-9 * scale):
+        return False
+    return bool(np.linalg.eigvalsh(0.5 * (P + P.T))[0] >= -1e-9 * scale)
+
+
+#: How long after a self re-initialisation the filter's estimates carry the DIVERGED flag [s].
+DIVERGED_FLAG_S = 1.0
+
+
 class FilterNode:
     """One configured filter running live on a node.
 
@@ -138,6 +175,20 @@ class FilterNode:
         self.core.warm_up()  # compile the kernels before the node starts taking messages
         self._x0 = self.core.belief.x.copy()
         self._P0 = self.core.belief.P.copy()
+        params = config.filter(filter_name).params
+        self._ahead_ns = int(params.stamp_ahead_s * 1e9)
+        self._max_age_ns = int(params.stamp_max_age_s * 1e9)
+        self._bounds = value_bounds(params.limits)
+        self._max_variance = params.limits.variance
+        #: the last belief that passed :func:`belief_healthy` at a publication (x, P)
+        self.last_good: tuple[np.ndarray, np.ndarray] | None = None
+        #: self re-initialisations after a non-finite or indefinite belief
+        self.recoveries = 0
+        self._diverged_until = -math.inf
+        #: per stream, messages refused before the filter, by reason
+        self.refused: dict[str, dict[str, int]] = {}
+        #: per stream, how far ahead of the node's clock its last refused "future" stamp was [s]
+        self.clock_ahead_s: dict[str, float] = {}
         self._watch: dict[str, _StreamWatch] = {}
         self.outcomes: dict[str, dict[Outcome, int]] = {}
         self.estimates_published = 0
@@ -145,6 +196,7 @@ class FilterNode:
         for b in self.plan.bindings:
             self._watch[b.stream] = _StreamWatch()
             self.outcomes[b.stream] = {}
+            self.refused[b.stream] = {}
             node.subscribe(b.topic, self._make_callback(b.stream), b.kind)
         self._est_pub = node.publisher(self.plan.topic, Estimate)
         self._diag_pub = node.publisher(f"{self.plan.topic}/diagnostics", FilterDiagnostics)
@@ -156,14 +208,65 @@ class FilterNode:
         node.timer(1.0 / self.plan.output_rate_hz, self.publish_estimate)
         node.timer(1.0, self.publish_diagnostics)
 
+    def _refuse(self, stream: str, reason: str, detail: str) -> None:
+        """Count a message refused before the filter and say why in the node's status."""
+        counts = self.refused[stream]
+        counts[reason] = counts.get(reason, 0) + 1
+        note = getattr(self.node, "note_rejection", None)
+        if note is not None:
+            note(reason)
+        self.node.set_error(f"{self.name}: {stream}: {reason}: {detail}")
+
+    def _implausible(self, msg: SensorMessage) -> str | None:
+        """Why a message's values or variances are beyond the filter's plausibility bounds
+        (None if they are within)."""
+        v = np.abs(msg.values)
+        bound = self._bounds[msg.kind]
+        over = v > bound  # NaN (a masked-out value) compares False
+        if over.any():
+            i = int(np.flatnonzero(over)[0])
+            name = MESSAGE_LAYOUTS[msg.kind].value_names[i]
+            return f"{name} = {msg.values[i]:.6g}, beyond ±{bound[i]:.6g}"
+        var = np.diag(msg.covariance)
+        if (var > self._max_variance).any():
+            return f"a variance of {float(var.max()):.6g}, beyond {self._max_variance:.6g}"
+        return None
+
     def _make_callback(self, stream: str) -> Callable[[SensorMessage], None]:
         watch = self._watch[stream]
         counts = self.outcomes[stream]
         push = self.core.push
         clock = self.node.clock
+        offset_ns = self.core.time_offset_ns(stream)
+        ahead_ns = self._ahead_ns
+        # a replay clock runs ahead of a paced replay's backlog by design: age is judged on a
+        # live clock only (a stamp ahead of a replay clock is still refused)
+        max_age_ns = self._max_age_ns if clock.live else 2**63
 
         def on_message(msg: SensorMessage) -> None:
             now = clock.now_ns()
+            # stamps are checked against this node's clock (the replay clock in a replay)
+            # before the core sees them: one stamp far ahead would make every real message
+            # late, and a prediction across it would hold the loop
+            stamp = msg.stamp_ns + offset_ns
+            if stamp - now > ahead_ns:
+                ahead = (stamp - now) * 1e-9
+                self.clock_ahead_s[stream] = ahead
+                self._refuse(
+                    stream, "future", f"stamp {ahead:.3f} s ahead of this node's clock "
+                    f"(tolerance {ahead_ns * 1e-9:g} s): the sensor's clock is off",
+                )  # fmt: skip
+                return
+            if now - stamp > max_age_ns:
+                self._refuse(
+                    stream, "stale", f"stamp {(now - stamp) * 1e-9:.3f} s old at arrival "
+                    f"(limit {max_age_ns * 1e-9:g} s)",
+                )  # fmt: skip
+                return
+            why = self._implausible(msg)
+            if why is not None:
+                self._refuse(stream, "implausible", why)
+                return
             watch.arrivals.append(now)
             watch.delays_s.append((now - msg.stamp_ns) * 1e-9)
             outcome = push(stream, msg)
@@ -171,15 +274,51 @@ class FilterNode:
 
         return on_message
 
+    def check_belief(self) -> bool:
+        """Detect a belief that went non-finite or indefinite and re-initialise the filter from
+        its last good belief (or its initial state if it never had one): returns True if it
+        had to. The estimates of the next :data:`DIVERGED_FLAG_S` carry the DIVERGED flag."""
+        b = self.core.belief
+        if belief_healthy(b.x, b.P):
+            return False
+        self.recoveries += 1
+        self._diverged_until = time.monotonic() + DIVERGED_FLAG_S
+        note = getattr(self.node, "note_rejection", None)
+        if note is not None:
+            note("diverged")
+        if self.last_good is not None:
+            self.core.set_state(*self.last_good)
+            source = "its last good belief"
+        else:
+            self.core.reset(self._x0, self._P0)
+            source = "its initial state"
+        self.node.set_error(f"{self.name}: belief diverged; re-initialised from {source}")
+        log.warning("%s: belief diverged; re-initialised from %s", self.name, source)
+        return True
+
     def publish_estimate(self) -> None:
         """Publish the current estimate (predicted to now if configured)."""
         if self.core.stamp_ns is None:
             return
+        self.check_belief()
         now = self.node.clock.now_ns() if self.plan.predict_to_now else None
-        est = self.core.estimate(
-            now, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
-            filter=self.name,
-        )  # fmt: skip
+        try:
+            est = self.core.estimate(
+                now, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
+                filter=self.name,
+            )  # fmt: skip
+        except VindError as err:  # a prediction to now that failed numerically
+            self.node.set_error(f"{self.name}: estimate: {err}")
+            return
+        if not belief_healthy(est.state, est.covariance):  # the prediction to now went bad
+            est = self.core.estimate(
+                None, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
+                filter=self.name,
+            )  # fmt: skip
+        b = self.core.belief
+        self.last_good = (b.x.copy(), b.P.copy())
+        if time.monotonic() < self._diverged_until:
+            est = dataclasses.replace(est, status=est.status | EstimateFlag.DIVERGED)
         self._est_pub.publish(est)
         self.last_estimate = est
         self.estimates_published += 1
@@ -209,6 +348,9 @@ class FilterNode:
             d.last_nis = st.last_nis
             d.mean_nis = st.mean_nis
             d.missing = b.sensor in missing
+            for reason, n in self.refused[b.stream].items():
+                d.refused[reason] = n
+            d.clock_ahead_s = self.clock_ahead_s.get(b.stream, 0.0)
         return pb
 
     def publish_diagnostics(self) -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from vind.msg import Health, NodeStatus
 from vind.transport.stats import StreamStats
@@ -43,6 +43,7 @@ def build_status(
     stamp_ns: int,
     clock_base: int,
     source_id: str = "",
+    rejected_by_reason: Mapping[str, int] | None = None,
 ) -> NodeStatus:
     """A ``NodeStatus`` message (its ``header.seq`` is stamped by the publisher)."""
     st = NodeStatus(
@@ -60,4 +61,6 @@ def build_status(
     st.header.clock = clock_base  # type: ignore[assignment]
     for s in streams:
         s.to_proto(st.streams.add())
+    for reason, n in (rejected_by_reason or {}).items():
+        st.rejected_by_reason[reason] = n
     return st

@@ -225,6 +225,26 @@ class NodeStatus(_message.Message):
 
     DESCRIPTOR: _descriptor.Descriptor
 
+    @_typing.final
+    class RejectedByReasonEntry(_message.Message):
+        DESCRIPTOR: _descriptor.Descriptor
+
+        KEY_FIELD_NUMBER: _builtins.int
+        VALUE_FIELD_NUMBER: _builtins.int
+        key: _builtins.str
+        value: _builtins.int
+        def __init__(
+            self,
+            *,
+            key: _builtins.str = ...,
+            value: _builtins.int = ...,
+        ) -> None: ...
+        _HasFieldArgType: _TypeAlias = _Never  # noqa: Y015
+        def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
+        _ClearFieldArgType: _TypeAlias = _typing.Literal["key", b"key", "value", b"value"]  # noqa: Y015
+        def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
+        def WhichOneof(self, oneof_group: _Never) -> None: ...
+
     HEADER_FIELD_NUMBER: _builtins.int
     NODE_FIELD_NUMBER: _builtins.int
     HOST_FIELD_NUMBER: _builtins.int
@@ -235,6 +255,7 @@ class NodeStatus(_message.Message):
     LAST_ERROR_FIELD_NUMBER: _builtins.int
     LAST_ERROR_STAMP_NS_FIELD_NUMBER: _builtins.int
     SECURE_FIELD_NUMBER: _builtins.int
+    REJECTED_BY_REASON_FIELD_NUMBER: _builtins.int
     node: _builtins.str
     host: _builtins.str
     pid: _builtins.int
@@ -248,6 +269,12 @@ class NodeStatus(_message.Message):
     def header(self) -> _header_pb2.Header: ...
     @_builtins.property
     def streams(self) -> _containers.RepeatedCompositeFieldContainer[Global___StreamCounters]: ...
+    @_builtins.property
+    def rejected_by_reason(self) -> _containers.ScalarMap[_builtins.str, _builtins.int]:
+        """messages this node refused, by reason ("future", "stale", "implausible", "diverged",
+        a decoder's reason, ...), since it started
+        """
+
     def __init__(
         self,
         *,
@@ -261,10 +288,11 @@ class NodeStatus(_message.Message):
         last_error: _builtins.str = ...,
         last_error_stamp_ns: _builtins.int = ...,
         secure: _builtins.bool = ...,
+        rejected_by_reason: _abc.Mapping[_builtins.str, _builtins.int] | None = ...,
     ) -> None: ...
     _HasFieldArgType: _TypeAlias = _typing.Literal["header", b"header"]  # noqa: Y015
     def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
-    _ClearFieldArgType: _TypeAlias = _typing.Literal["header", b"header", "health", b"health", "host", b"host", "last_error", b"last_error", "last_error_stamp_ns", b"last_error_stamp_ns", "node", b"node", "pid", b"pid", "secure", b"secure", "streams", b"streams", "uptime_s", b"uptime_s"]  # noqa: Y015
+    _ClearFieldArgType: _TypeAlias = _typing.Literal["header", b"header", "health", b"health", "host", b"host", "last_error", b"last_error", "last_error_stamp_ns", b"last_error_stamp_ns", "node", b"node", "pid", b"pid", "rejected_by_reason", b"rejected_by_reason", "secure", b"secure", "streams", b"streams", "uptime_s", b"uptime_s"]  # noqa: Y015
     def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
     def WhichOneof(self, oneof_group: _Never) -> None: ...
 
@@ -275,6 +303,26 @@ class SensorDiagnostics(_message.Message):
     """One sensor stream as a filter sees it (published with FilterDiagnostics)."""
 
     DESCRIPTOR: _descriptor.Descriptor
+
+    @_typing.final
+    class RefusedEntry(_message.Message):
+        DESCRIPTOR: _descriptor.Descriptor
+
+        KEY_FIELD_NUMBER: _builtins.int
+        VALUE_FIELD_NUMBER: _builtins.int
+        key: _builtins.str
+        value: _builtins.int
+        def __init__(
+            self,
+            *,
+            key: _builtins.str = ...,
+            value: _builtins.int = ...,
+        ) -> None: ...
+        _HasFieldArgType: _TypeAlias = _Never  # noqa: Y015
+        def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
+        _ClearFieldArgType: _TypeAlias = _typing.Literal["key", b"key", "value", b"value"]  # noqa: Y015
+        def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
+        def WhichOneof(self, oneof_group: _Never) -> None: ...
 
     SENSOR_FIELD_NUMBER: _builtins.int
     STREAM_FIELD_NUMBER: _builtins.int
@@ -289,6 +337,8 @@ class SensorDiagnostics(_message.Message):
     LAST_NIS_FIELD_NUMBER: _builtins.int
     MEAN_NIS_FIELD_NUMBER: _builtins.int
     MISSING_FIELD_NUMBER: _builtins.int
+    REFUSED_FIELD_NUMBER: _builtins.int
+    CLOCK_AHEAD_S_FIELD_NUMBER: _builtins.int
     sensor: _builtins.str
     stream: _builtins.str
     """the topic"""
@@ -312,6 +362,15 @@ class SensorDiagnostics(_message.Message):
     mean_nis: _builtins.float
     missing: _builtins.bool
     """timed out"""
+    clock_ahead_s: _builtins.float
+    """how far ahead of the node's clock the last refused stamp was"""
+    @_builtins.property
+    def refused(self) -> _containers.ScalarMap[_builtins.str, _builtins.int]:
+        """refused before the filter, by reason: "future" (stamped ahead of the node's clock beyond
+        the tolerance: the sensor's clock is off), "stale" (absurdly old), "implausible" (a value
+        beyond its plausibility bound)
+        """
+
     def __init__(
         self,
         *,
@@ -328,10 +387,12 @@ class SensorDiagnostics(_message.Message):
         last_nis: _builtins.float = ...,
         mean_nis: _builtins.float = ...,
         missing: _builtins.bool = ...,
+        refused: _abc.Mapping[_builtins.str, _builtins.int] | None = ...,
+        clock_ahead_s: _builtins.float = ...,
     ) -> None: ...
     _HasFieldArgType: _TypeAlias = _Never  # noqa: Y015
     def HasField(self, field_name: _HasFieldArgType) -> _builtins.bool: ...
-    _ClearFieldArgType: _TypeAlias = _typing.Literal["dropped", b"dropped", "fused", b"fused", "last_nis", b"last_nis", "late", b"late", "mean_delay_s", b"mean_delay_s", "mean_nis", b"mean_nis", "missing", b"missing", "rate_hz", b"rate_hz", "received", b"received", "rejected", b"rejected", "role", b"role", "sensor", b"sensor", "stream", b"stream"]  # noqa: Y015
+    _ClearFieldArgType: _TypeAlias = _typing.Literal["clock_ahead_s", b"clock_ahead_s", "dropped", b"dropped", "fused", b"fused", "last_nis", b"last_nis", "late", b"late", "mean_delay_s", b"mean_delay_s", "mean_nis", b"mean_nis", "missing", b"missing", "rate_hz", b"rate_hz", "received", b"received", "refused", b"refused", "rejected", b"rejected", "role", b"role", "sensor", b"sensor", "stream", b"stream"]  # noqa: Y015
     def ClearField(self, field_name: _ClearFieldArgType) -> None: ...
     def WhichOneof(self, oneof_group: _Never) -> None: ...
 

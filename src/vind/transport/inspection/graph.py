@@ -77,6 +77,7 @@ class NodeSummary:
         last_error: from its status ("" if none or no status).
         uptime_s: from its status (NaN without one).
         streams: per stream (topic, direction "out"/"in", messages, lost, rejected, rate_hz).
+        rejected_by_reason: (reason, count) of every message the node refused, from its status.
     """
 
     name: str
@@ -90,6 +91,7 @@ class NodeSummary:
     last_error: str = ""
     uptime_s: float = math.nan
     streams: tuple[tuple[str, str, int, int, int, float], ...] = ()
+    rejected_by_reason: tuple[tuple[str, int], ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -114,6 +116,7 @@ class NodeSummary:
                 }
                 for t, d, m, lost, r, hz in self.streams
             ],
+            "rejected_by_reason": dict(self.rejected_by_reason),
         }
 
 

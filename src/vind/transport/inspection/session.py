@@ -265,6 +265,9 @@ class ToolSession:
                     str(d.get("last_error", "")),
                     float(d.get("uptime_s", math.nan)),
                     streams,
+                    tuple(
+                        sorted((str(k), int(v)) for k, v in d.get("rejected_by_reason", {}).items())
+                    ),
                 )
             )
         return out
