@@ -457,7 +457,11 @@ class Node:
         nxt = now + 1.0
         if agent is not None:
             if now >= self._agent_due or agent.wants_tick:
-                self._agent_due = agent.tick(now)
+                try:
+                    self._agent_due = agent.tick(now)
+                except (zmq.ZMQError, TransportError) as err:
+                    self._agent_due = now + 0.5
+                    self._callback_error("directory", err)
             nxt = self._agent_due
         if self._status_pub is not None:
             if now >= self._next_status:
@@ -480,11 +484,19 @@ class Node:
             for sock, _ in self._poller.poll(round(wait * 1000)):
                 handler = handlers.get(sock)
                 if handler is not None:
-                    handled += handler(sock)
+                    try:
+                        handled += handler(sock)
+                    except (zmq.ZMQError, TransportError) as err:
+                        # what the directory or a peer sends must not end the node: a transport
+                        # error becomes the node's last error (status), and the loop goes on
+                        self._callback_error("transport", err)
             handled += self._run_timers()
             agent = self._agent
             if agent is not None and agent.wants_tick:
-                self._agent_due = agent.tick(time.monotonic())
+                try:
+                    self._agent_due = agent.tick(time.monotonic())
+                except (zmq.ZMQError, TransportError) as err:
+                    self._callback_error("directory", err)
             return handled
         finally:
             self._loop_ident = None

@@ -28,6 +28,7 @@ import zmq
 from google.protobuf.message import DecodeError
 
 from vind.errors import TransportError, VindError
+from vind.msg import MESSAGE_TYPES, schema_of
 from vind.msg.directory import (
     DIRECTORY_EVENT_KIND_NODE_CHANGED,
     DIRECTORY_EVENT_KIND_NODE_DOWN,
@@ -46,13 +47,31 @@ from vind.transport.options import (
 from vind.transport.security import CurveContext
 from vind.transport.sockets import bind, configure, connectable, host_of
 
-__all__ = ["EVENT_TOPIC", "DirectoryServer"]
+__all__ = [
+    "EVENT_TOPIC",
+    "MAX_FIELD_BYTES",
+    "MAX_PUBLICATIONS",
+    "MAX_SCHEMA_BYTES",
+    "MAX_SUBSCRIPTIONS",
+    "DirectoryServer",
+]
 
 log = logging.getLogger(__name__)
 
 #: Frame 0 of every event on the directory's PUB socket.
 EVENT_TOPIC = b"vind.directory\0"
 _RETIRED_MAX = 16
+#: Most node names whose replaced instances are remembered (the oldest are forgotten first):
+#: the table must not grow with every name a client ever registered.
+_RETIRED_NAMES_MAX = 4096
+
+#: What one registration may hold. A registration beyond these is refused with the reason:
+#: one client must not make every subscriber of a topic open a thousand sockets (a subscriber
+#: also caps its connections per topic), nor fill the directory's memory.
+MAX_PUBLICATIONS = 256
+MAX_SUBSCRIPTIONS = 256
+MAX_FIELD_BYTES = 1024  # host, endpoint, message type, public key
+MAX_SCHEMA_BYTES = 1 << 20
 
 
 @dataclass(slots=True)
@@ -70,6 +89,31 @@ def _events_address(endpoint: str) -> str:
     if host is not None:
         return f"tcp://{host}:*"
     return endpoint + "-events"
+
+
+def _topics_of(rec: _Record | None, publishing: bool) -> set[str]:
+    if rec is None:
+        return set()
+    if publishing:
+        return {p.topic for p in rec.reg.publications}
+    return set(rec.reg.subscriptions)
+
+
+def _oversized(reg: NodeRegistration) -> str:
+    """What of a registration is beyond the directory's limits ("" if nothing)."""
+    if len(reg.publications) > MAX_PUBLICATIONS:
+        return f"{len(reg.publications)} publications, at most {MAX_PUBLICATIONS}"
+    if len(reg.subscriptions) > MAX_SUBSCRIPTIONS:
+        return f"{len(reg.subscriptions)} subscriptions, at most {MAX_SUBSCRIPTIONS}"
+    fields = [("host", reg.host), ("public_key", reg.public_key)]
+    for p in reg.publications:
+        fields += [("endpoint", p.endpoint), ("message_type", p.message_type)]
+        if len(p.schema) > MAX_SCHEMA_BYTES:
+            return f"a schema of {len(p.schema)} bytes, at most {MAX_SCHEMA_BYTES}"
+    for what, value in fields:
+        if len(value) > MAX_FIELD_BYTES:
+            return f"a {what} of {len(value)} characters, at most {MAX_FIELD_BYTES}"
+    return ""
 
 
 class DirectoryServer:
@@ -114,6 +158,10 @@ class DirectoryServer:
         self._nodes: dict[str, _Record] = {}
         self._schemas: dict[str, bytes] = {}
         self._retired: dict[str, list[int]] = {}
+        # topic → names of the nodes publishing / subscribing to it (insertion ordered), so a
+        # lookup costs what it returns, not the number of registrations
+        self._publishing: dict[str, dict[str, None]] = {}
+        self._subscribing: dict[str, dict[str, None]] = {}
         self._started_at = 0.0
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
@@ -249,8 +297,26 @@ class DirectoryServer:
         self._started_at = time.monotonic()
         self._nodes.clear()
         self._schemas.clear()
+        # Vind's own message types decode with Vind's own schemas, whoever registers another
+        self._schemas.update({name: schema_of(cls) for name, cls in MESSAGE_TYPES.items()})
         self._retired.clear()
+        self._publishing.clear()
+        self._subscribing.clear()
         return router, events, ctl
+
+    def _index(self, name: str, old: _Record | None, new: _Record | None) -> None:
+        """Update the topic index for node ``name`` going from ``old`` to ``new`` (None: none)."""
+        for index, publishing in ((self._publishing, True), (self._subscribing, False)):
+            before = _topics_of(old, publishing)
+            after = _topics_of(new, publishing)
+            for t in before - after:
+                names = index.get(t)
+                if names is not None:
+                    names.pop(name, None)
+                    if not names:
+                        del index[t]
+            for t in after - before:
+                index.setdefault(t, {})[name] = None
 
     # --- state --------------------------------------------------------------------------------
 
@@ -283,6 +349,7 @@ class DirectoryServer:
             left = rec.expires_at - now
             if left <= 0:
                 del self._nodes[name]
+                self._index(name, rec, None)
                 log.info(
                     "directory: %s (instance %016x, pid %d on %s) expired",
                     name,
@@ -366,6 +433,10 @@ class DirectoryServer:
             reply.superseded = True
             reply.error = f"node {reg.name!r}: instance {reg.instance:016x} was replaced"
             return
+        too_big = _oversized(reg)
+        if too_big:
+            reply.error = f"node {reg.name!r}: registration refused: {too_big}"
+            return
         published = set()
         for p in reg.publications:
             check_topic(p.topic)
@@ -374,13 +445,22 @@ class DirectoryServer:
                 return
             if p.schema:
                 known = self._schemas.get(p.message_type)
-                if known is not None and known != p.schema:
-                    log.warning(
-                        "directory: %s registers another schema of %s (schema replaced)",
-                        reg.name,
-                        p.message_type,
-                    )
-                self._schemas[p.message_type] = p.schema
+                if p.message_type in MESSAGE_TYPES:
+                    if known != p.schema:
+                        log.warning(
+                            "directory: %s registers another schema of Vind's own %s "
+                            "(ignored: Vind's own is kept)",
+                            reg.name,
+                            p.message_type,
+                        )
+                else:
+                    if known is not None and known != p.schema:
+                        log.warning(
+                            "directory: %s registers another schema of %s (schema replaced)",
+                            reg.name,
+                            p.message_type,
+                        )
+                    self._schemas[p.message_type] = p.schema
                 p.schema = b""
             published.add(p.topic)
         for t in reg.subscriptions:
@@ -389,6 +469,7 @@ class DirectoryServer:
         rec = _Record(reg, now, now + self.ttl_s, user, frozenset(published))
         old = self._nodes.get(reg.name)
         self._nodes[reg.name] = rec
+        self._index(reg.name, old, rec)
         reply.known = True
         if old is None:
             log.info(
@@ -401,9 +482,12 @@ class DirectoryServer:
             )
             self._emit(events, DIRECTORY_EVENT_KIND_NODE_UP, rec, rec.published)
         elif old.reg.instance != reg.instance:
-            retired = self._retired.setdefault(reg.name, [])
+            retired = self._retired.pop(reg.name, [])
             retired.append(old.reg.instance)
             del retired[:-_RETIRED_MAX]
+            self._retired[reg.name] = retired  # the most recently used name goes last
+            while len(self._retired) > _RETIRED_NAMES_MAX:
+                del self._retired[next(iter(self._retired))]
             log.info(
                 "directory: %s restarted (instance %016x replaces %016x)",
                 reg.name,
@@ -432,6 +516,7 @@ class DirectoryServer:
         if self.secure and user != name:
             raise TransportError(f"authenticated as {user!r}, cannot unregister {name!r}")
         del self._nodes[name]
+        self._index(name, rec, None)
         log.info("directory: %s unregistered", name)
         self._emit(events, DIRECTORY_EVENT_KIND_NODE_DOWN, rec, rec.published, "unregistered")
 
@@ -440,32 +525,27 @@ class DirectoryServer:
         return list(self._nodes)
 
     def _lookup(self, topics: list[str], with_schemas: bool, reply: DirectoryReply) -> None:
-        publishers: dict[str, list[tuple[_Record, int]]] = {}
-        subscribers: dict[str, list[str]] = {}
-        for rec in self._nodes.values():
-            for i, p in enumerate(rec.reg.publications):
-                publishers.setdefault(p.topic, []).append((rec, i))
-            for t in rec.reg.subscriptions:
-                subscribers.setdefault(t, []).append(rec.reg.name)
-        wanted = topics or sorted(set(publishers) | set(subscribers))
+        wanted = topics or sorted(set(self._publishing) | set(self._subscribing))
         types: set[str] = set()
         for topic in wanted:
             info = reply.topics.add(topic=topic)
-            for rec, i in publishers.get(topic, ()):
-                p = rec.reg.publications[i]
-                r = rec.reg
-                info.publishers.add(
-                    node=r.name,
-                    instance=r.instance,
-                    host=r.host,
-                    pid=r.pid,
-                    endpoint=p.endpoint,
-                    message_type=p.message_type,
-                    secure=r.secure,
-                    public_key=r.public_key,
-                )
-                types.add(p.message_type)
-            info.subscribers.extend(sorted(subscribers.get(topic, ())))
+            for name in self._publishing.get(topic, ()):
+                r = self._nodes[name].reg
+                for p in r.publications:
+                    if p.topic != topic:
+                        continue
+                    info.publishers.add(
+                        node=r.name,
+                        instance=r.instance,
+                        host=r.host,
+                        pid=r.pid,
+                        endpoint=p.endpoint,
+                        message_type=p.message_type,
+                        secure=r.secure,
+                        public_key=r.public_key,
+                    )
+                    types.add(p.message_type)
+            info.subscribers.extend(sorted(self._subscribing.get(topic, ())))
         if with_schemas:
             for t in sorted(types):
                 if t in self._schemas:

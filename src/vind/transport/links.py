@@ -19,7 +19,11 @@ from vind.transport.security import CurveContext
 from vind.transport.sockets import configure, connect
 from vind.transport.stats import StreamStats
 
-__all__ = ["Connection", "PublisherLinks"]
+__all__ = ["MAX_CONNECTIONS_PER_TOPIC", "Connection", "PublisherLinks"]
+
+#: Most publisher connections (one socket each) a subscriber keeps for one topic: a directory
+#: listing more (a hostile or broken registration) must not exhaust the process's files.
+MAX_CONNECTIONS_PER_TOPIC = 64
 
 # the subscriber's logger: connecting and disconnecting are part of what a subscriber logs
 log = logging.getLogger("vind.transport.subscriber")
@@ -104,9 +108,19 @@ class PublisherLinks:
             raise TransportError(f"subscriber of {self.topic!r} is closed")
         if endpoint in self._by_endpoint:
             return False
+        if len(self._by_endpoint) >= MAX_CONNECTIONS_PER_TOPIC:
+            raise TransportError(
+                f"topic {self.topic!r}: already {len(self._by_endpoint)} publisher connections, "
+                f"at most {MAX_CONNECTIONS_PER_TOPIC}; not connecting to {endpoint}"
+            )
         authenticated = False
         allowed = True
-        sock = self._context.socket(zmq.SUB)
+        try:
+            sock = self._context.socket(zmq.SUB)
+        except zmq.ZMQError as err:  # EMFILE: too many open files
+            raise TransportError(
+                f"topic {self.topic!r}: cannot open a socket for {endpoint}: {err}"
+            ) from err
         try:
             configure(sock, self.options, hwm=self.hwm)
             if self.security is not None:
@@ -187,6 +201,17 @@ class PublisherLinks:
         by_node: dict[str, set[str]] = {}
         for p in wanted.values():
             by_node.setdefault(p.node, set()).add(p.endpoint)
+        if len(wanted) > MAX_CONNECTIONS_PER_TOPIC:
+            # keep the connections there are, then the first listed, up to the cap
+            keep = [e for e in wanted if e in self._by_endpoint]
+            keep += [e for e in wanted if e not in self._by_endpoint]
+            dropped = len(wanted) - MAX_CONNECTIONS_PER_TOPIC
+            wanted = {e: wanted[e] for e in keep[:MAX_CONNECTIONS_PER_TOPIC]}
+            self.stats.last_error = (
+                f"topic {self.topic!r}: the directory lists {dropped + len(wanted)} publisher "
+                f"endpoints, at most {MAX_CONNECTIONS_PER_TOPIC} are connected"
+            )
+            log.warning("%s", self.stats.last_error)
         closed = made = 0
         for endpoint, conn in list(self._by_endpoint.items()):
             if endpoint in wanted:
