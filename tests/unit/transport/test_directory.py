@@ -8,6 +8,7 @@ from collections.abc import Iterator
 import pytest
 
 from vind.errors import DirectoryError, ReceiveTimeout
+from vind.msg import MESSAGE_TYPES, schema_of
 from vind.msg.directory import (
     DIRECTORY_EVENT_KIND_NODE_CHANGED,
     DIRECTORY_EVENT_KIND_NODE_DOWN,
@@ -77,9 +78,11 @@ def test_register_lookup_list(client: DirectoryClient, server: DirectoryServer) 
     assert (p.node, p.instance, p.endpoint, p.pid) == ("a", 1, "tcp://127.0.0.1:1", 10)
     topics = {t.topic: t for t in client.list_topics()}
     assert set(topics) == {"imu0", "cmd"}
-    assert topics["imu0"].schema == b"schema-bytes"
+    # a Vind type decodes with Vind's own schema, whatever a node registers (issue 15)
+    own = schema_of(MESSAGE_TYPES["vind.v1.Pose2D"])
+    assert topics["imu0"].schema == own
     assert topics["cmd"].subscribers == ("a", "b") and topics["cmd"].publishers == ()
-    assert client.schemas() == {"vind.v1.Pose2D": b"schema-bytes"}
+    assert client.schemas() == {"vind.v1.Pose2D": own}
     (unknown,) = client.lookup(["nobody"])
     assert unknown.publishers == () and unknown.message_type == ""
     nodes = {n.name: n for n in client.list_nodes()}
