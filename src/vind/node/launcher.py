@@ -29,10 +29,12 @@ from vind.config import VindConfig, load_config
 from vind.errors import ConfigError, TransportError
 
 __all__ = [
+    "SUPERVISOR_PID_ENV",
     "Launcher",
     "NodeProcess",
     "SupervisorEvent",
     "child_environment",
+    "die_with_supervisor",
     "last_error",
     "main",
     "port_holder",
@@ -258,10 +260,10 @@ class Launcher:
             log_dir = self._private_logs
         log_dir.mkdir(parents=True, exist_ok=True)
         np_.log_path = log_dir / f"{np_.name}.log"
+        env = child_environment()
+        env[SUPERVISOR_PID_ENV] = str(os.getpid())  # the node ends when this process dies
         with np_.log_path.open("ab") as out:
-            np_.proc = subprocess.Popen(
-                np_.argv, stdout=out, stderr=subprocess.STDOUT, env=child_environment()
-            )
+            np_.proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT, env=env)
         np_.started_s = time.monotonic()
         np_.restart_at_s = None
         self._event(np_.name, "started", f"pid {np_.proc.pid}")
@@ -454,10 +456,33 @@ def run_single_process(
     return filters
 
 
+#: Set by the supervisor in each node's environment: its pid, so that the node ends with it.
+SUPERVISOR_PID_ENV = "VIND_SUPERVISOR_PID"
+
+
+def die_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
+    """In a node process of ``vind run``: ask the kernel for SIGTERM when the supervisor dies
+    (``PR_SET_PDEATHSIG``; a SIGKILLed supervisor cannot stop its nodes itself), and end at
+    once if it died before this ran. Nothing outside Linux, or without the variable."""
+    env = os.environ if environ is None else environ
+    parent = env.get(SUPERVISOR_PID_ENV, "")
+    if not parent.isdigit() or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    pr_set_pdeathsig = 1
+    libc.prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(parent):  # the supervisor was gone before the request
+        sys.exit(0)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry of one node process (what the launcher spawns)."""
     from vind.errors import VindError
     from vind.node.runtime import run_node_process
+
+    die_with_supervisor()
 
     p = argparse.ArgumentParser(prog="python -m vind.node.launcher")
     p.add_argument("config", type=Path)

@@ -278,6 +278,11 @@ class DirectoryServer:
             for s in (router, events):
                 configure(s, self._transport, hwm=10_000)
             router.setsockopt(zmq.ROUTER_MANDATORY, 0)
+            # no ZMTP heartbeats on the ROUTER: libzmq 4.3 can abort (``!_io_error``,
+            # stream_engine_base.cpp, libzmq issue 4364) when a heartbeat timer fires on a
+            # connection a client flood has just broken; the directory's liveness is the
+            # registrations' TTL and the clients' own timeouts and retries
+            router.setsockopt(zmq.HEARTBEAT_IVL, 0)
             if self._curve is not None:
                 self._curve.make_server(router, "directory", None)
                 self._curve.make_server(events, "directory events", None)
