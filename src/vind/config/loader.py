@@ -35,6 +35,7 @@ from vind.config.source import (
     child,
     config_error,
     load_document,
+    read_config_text,
     sort_problems,
 )
 from vind.config.system import SecurityConfig, TransportConfig
@@ -128,11 +129,11 @@ def _read(path: str | Path) -> tuple[Document, list[Problem]]:
     name = str(path)
     file = Path(path)
     try:
-        text = file.read_text(encoding="utf-8")
+        text = read_config_text(file)
     except FileNotFoundError:
         doc = Document({}, root=Mark(name, 1, 1), files=[name], broken=True)
         return doc, [doc.problem((), f"expected an existing configuration file, got {name!r}")]
-    except (OSError, UnicodeDecodeError) as err:
+    except (OSError, ValueError) as err:
         doc = Document({}, root=Mark(name, 1, 1), files=[name], broken=True)
         return doc, [doc.problem((), f"expected a readable configuration file: {err}")]
     return load_document(text, name, file.parent, path=file.resolve())

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,7 @@ __all__ = [
     "load_document",
     "merge",
     "parse_text",
+    "read_config_text",
     "sort_problems",
 ]
 
@@ -152,12 +154,72 @@ def _mark(file: str, node: Node) -> Mark:
     return Mark(file, node.start_mark.line + 1, node.start_mark.column + 1)
 
 
+#: Largest configuration file read [bytes] (environment ``VIND_CONFIG_MAX_BYTES`` to change):
+#: a file of any content (``extends: /dev/zero``) gives one error line, not a MemoryError.
+DEFAULT_MAX_CONFIG_BYTES = 1 << 20
+#: Most values one file may expand to (aliases expanded): a YAML alias bomb is refused.
+MAX_CONFIG_VALUES = 200_000
+#: Deepest nesting of mappings and lists in a configuration.
+MAX_CONFIG_DEPTH = 64
+
+# a line holding only a comment: blanked before parsing (line numbers kept), because the
+# round-trip parser's handling of long comment runs is quadratic in their number; not in a
+# file with a block scalar (``|``, ``>``), where a "#" line may be part of a value
+_COMMENT_LINE = re.compile(r"^[ \t]*#[^\n]*$", re.MULTILINE)
+_BLOCK_SCALAR = re.compile(r"[|>][-+0-9]*[ \t]*(#[^\n]*)?$", re.MULTILINE)
+
+
+def _without_comment_lines(text: str) -> str:
+    return text if _BLOCK_SCALAR.search(text) else _COMMENT_LINE.sub("", text)
+
+
+class _TooMuch(Exception):
+    """A configuration beyond one of the limits (values or depth); the message says which."""
+
+
+def max_config_bytes() -> int:
+    """The size limit of a configuration file [bytes]."""
+    raw = os.environ.get("VIND_CONFIG_MAX_BYTES", "")
+    return int(raw) if raw.isdigit() and int(raw) > 0 else DEFAULT_MAX_CONFIG_BYTES
+
+
+def read_config_text(path: Path) -> str:
+    """A configuration file's text, read up to the size limit.
+
+    Raises:
+        OSError: unreadable; ValueError (UnicodeDecodeError included): beyond the limit or
+            not UTF-8.
+    """
+    limit = max_config_bytes()
+    with path.open("rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(
+            f"expected a file of at most {limit} bytes (VIND_CONFIG_MAX_BYTES), got more"
+        )
+    return data.decode("utf-8")
+
+
 def parse_text(text: str, name: str) -> tuple[Document, list[Problem]]:
     """Parse one YAML document into a :class:`Document`; syntax problems come as problems."""
     root = Mark(name, 1, 1)
+    limit = max_config_bytes()
+    if len(text) > limit:
+        return Document({}, root=root, files=[name], broken=True), [
+            Problem(
+                root,
+                (),
+                f"expected at most {limit} bytes of configuration (VIND_CONFIG_MAX_BYTES), "
+                f"got {len(text)} characters",
+            )
+        ]
     yaml = YAML(typ="rt")
     try:
-        node = yaml.compose(text)
+        node = yaml.compose(_without_comment_lines(text))
+    except RecursionError:
+        return Document({}, root=root, files=[name], broken=True), [
+            Problem(root, (), f"expected nesting at most {MAX_CONFIG_DEPTH} levels deep, got more")
+        ]
     except MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         where = Mark(name, mark.line + 1, mark.column + 1) if mark is not None else root
@@ -180,7 +242,15 @@ def parse_text(text: str, name: str) -> tuple[Document, list[Problem]]:
     if node is None:
         return doc, problems
     builder = _Builder(yaml, name, doc, problems)
-    data = builder.build(node, ())
+    try:
+        data = builder.build(node, ())
+    except (_TooMuch, RecursionError) as err:
+        why = (
+            str(err)
+            if isinstance(err, _TooMuch)
+            else (f"expected nesting at most {MAX_CONFIG_DEPTH} levels deep, got more")
+        )
+        return Document({}, root=root, files=[name], broken=True), [Problem(root, (), why)]
     if not isinstance(data, dict):
         doc.broken = True
         problems.append(
@@ -210,8 +280,20 @@ class _Builder:
         self.doc = doc
         self.problems = problems
         self.active: set[int] = set()
+        self.count = 0
 
     def build(self, node: Node, path: KeyPath) -> Any:
+        self.count += 1
+        if self.count > MAX_CONFIG_VALUES:
+            raise _TooMuch(
+                f"expected at most {MAX_CONFIG_VALUES} values (aliases expanded), got more: "
+                "a YAML alias bomb?"
+            )
+        if len(path) > MAX_CONFIG_DEPTH:
+            raise _TooMuch(
+                f"expected nesting at most {MAX_CONFIG_DEPTH} levels deep, got more at "
+                f"{_mark(self.file, node)}"
+            )
         self.doc.values[path] = _mark(self.file, node)
         if isinstance(node, ScalarNode):
             return self.scalar(node, path)
@@ -446,7 +528,7 @@ def load_document(
             )
             continue
         try:
-            base_text = target.read_text(encoding="utf-8")
+            base_text = read_config_text(target)
         except FileNotFoundError:
             problems.append(
                 Problem(
@@ -457,7 +539,7 @@ def load_document(
             )
             broken = True
             continue
-        except (OSError, UnicodeDecodeError) as err:
+        except (OSError, ValueError) as err:
             problems.append(
                 Problem(where, where_path, f"expected a readable file, got {entry!r}: {err}")
             )
