@@ -13,6 +13,7 @@ from vind.apps.replay import bind_streams
 from vind.config import load_config
 from vind.fusion.plan import build_fusion
 from vind.node.inproc import InprocSystem
+from vind.node.clock import ReplayClock
 from vind.node.runtime import FilterNode
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario
@@ -36,8 +37,11 @@ def test_live_filter_node_equals_replay() -> None:
 
     rng = np.random.default_rng(0)
     arrival = [t + int(rng.uniform(0, 0.2e9)) for t, _, _ in events]  # up to 0.2 s late
+    # the filter node's clock is the recording's (a replay clock at each message's arrival):
+    # its stamps are checked against it (issue 15), simulated from 0 they are far from the wall
+    clock = ReplayClock(events[0][0])
     with InprocSystem(status_period_s=0) as system:
-        fnode = system.node("ekf")
+        fnode = system.node("ekf", clock=clock)
         live = FilterNode(fnode, cfg, "ekf")
         src = system.node("recorder")
         pubs = {b.stream: src.publisher(b.topic, b.kind, hwm=100_000) for b in live.plan.bindings}
@@ -51,6 +55,7 @@ def test_live_filter_node_equals_replay() -> None:
         for start in range(0, len(order), 20):
             for i in order[start : start + 20]:
                 _, name, msg = events[i]
+                clock.set_ns(max(clock.now_ns(), arrival[i]))
                 pubs[name].publish(msg)
                 sent += 1
             system.spin_until(functools.partial(_caught_up, live, sent), timeout_s=30)
