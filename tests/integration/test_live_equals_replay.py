@@ -12,8 +12,8 @@ from vind.apps.demo import config_dir, to_recording
 from vind.apps.replay import bind_streams
 from vind.config import load_config
 from vind.fusion.plan import build_fusion
-from vind.node.inproc import InprocSystem
 from vind.node.clock import ReplayClock
+from vind.node.inproc import InprocSystem
 from vind.node.runtime import FilterNode
 from vind.sim.recording import simulate
 from vind.sim.scenarios import pioneer_paper_scenario

@@ -12,6 +12,7 @@ import shlex
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -60,7 +61,9 @@ def _hostile(name: str, n: int, first_port: int) -> NodeRegistration:
 
 
 @pytest.mark.integration
-def test_a_thousand_endpoints_from_the_directory_do_not_crash_a_filter(tmp_path: Path) -> None:
+def test_a_thousand_endpoints_from_the_directory_do_not_crash_a_filter(
+    tmp_path: Path, record_property: Callable[[str, object], None]
+) -> None:
     directory, endpoint = start_directory(ttl_s=2.0)
     cfg_path = tmp_path / "f.yaml"
     cfg_path.write_text(CONFIG % {"endpoint": endpoint}, encoding="utf-8")
@@ -103,3 +106,7 @@ def test_a_thousand_endpoints_from_the_directory_do_not_crash_a_filter(tmp_path:
     assert node.returncode == 0, err.decode()[-2000:]
     assert b"Too many open files" not in err
     assert f"at most {MAX_CONNECTIONS_PER_TOPIC} are connected".encode() in err
+    record_property(
+        "figures",
+        f"1100 endpoints listed, {MAX_CONNECTIONS_PER_TOPIC} connected, node alive (ulimit -n 512)",
+    )

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -37,7 +38,9 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.integration
 @pytest.mark.xdist_group("vind-run")
-def test_sigkill_of_vind_run_takes_its_nodes(tmp_path: Path) -> None:
+def test_sigkill_of_vind_run_takes_its_nodes(
+    tmp_path: Path, record_property: Callable[[str, object], None]
+) -> None:
     port = _free_port()
     cfg = tmp_path / "run.yaml"
     cfg.write_text(CONFIG % {"port": port}, encoding="utf-8")
@@ -62,12 +65,15 @@ def test_sigkill_of_vind_run_takes_its_nodes(tmp_path: Path) -> None:
                     pids = []
         run.send_signal(signal.SIGKILL)
         run.wait(timeout=10)
+        t_kill = time.monotonic()
         deadline = time.monotonic() + 15
         while any(_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.1)
         left = [p for p in pids if _alive(p)]
         # before the fix every node went on running, unsupervised
         assert not left, f"nodes still running after vind run was killed: {left}"
+        took = time.monotonic() - t_kill
+        record_property("figures", f"{len(pids)} nodes gone {took:.2f} s after SIGKILL")
     finally:
         if run.poll() is None:
             run.kill()
@@ -77,7 +83,9 @@ def test_sigkill_of_vind_run_takes_its_nodes(tmp_path: Path) -> None:
 
 
 @pytest.mark.integration
-def test_the_directory_survives_a_four_client_ping_flood() -> None:
+def test_the_directory_survives_a_four_client_ping_flood(
+    record_property: Callable[[str, object], None],
+) -> None:
     seconds = float(os.environ.get("VIND_FLOOD_S", "8"))
     directory, endpoint = start_directory(ttl_s=2.0)
     try:
@@ -95,5 +103,6 @@ def test_the_directory_survives_a_four_client_ping_flood() -> None:
         assert directory.popen.poll() is None, "the directory died under the flood"
         with DirectoryClient(endpoint) as client:  # and still answers
             client.ping()
+        record_property("figures", f"4 clients x {seconds:g} s: {sent} pings, directory alive")
     finally:
         directory.close()

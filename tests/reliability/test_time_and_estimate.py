@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -79,7 +80,9 @@ class _Rig:
         return self.fn.core.stats["pose"].received + sum(self.fn.refused["pose"].values())
 
 
-def test_a_stamp_an_hour_ahead_is_refused_and_later_messages_still_fuse() -> None:
+def test_a_stamp_an_hour_ahead_is_refused_and_later_messages_still_fuse(
+    record_property: Callable[[str, object], None],
+) -> None:
     with InprocSystem(status_period_s=0) as system:
         rig = _Rig(system)
         now = rig.node.clock.now_ns()
@@ -100,9 +103,12 @@ def test_a_stamp_an_hour_ahead_is_refused_and_later_messages_still_fuse() -> Non
         system.spin_until(lambda: len(rig.diags) > 0, timeout_s=3)
         d = rig.diags[-1].sensors[0]  # type: ignore[attr-defined]
         assert dict(d.refused) == {"future": 1} and d.clock_ahead_s > 3500
+        record_property("figures", f"refused future 1, fused {st.applied}/6 real, late {st.late}")
 
 
-def test_the_largest_stamp_neither_hangs_the_loop_nor_stops_the_estimates() -> None:
+def test_the_largest_stamp_neither_hangs_the_loop_nor_stops_the_estimates(
+    record_property: Callable[[str, object], None],
+) -> None:
     with InprocSystem(status_period_s=0) as system:
         rig = _Rig(system, "      predict_to_now: true")
         now = rig.node.clock.now_ns()
@@ -113,6 +119,7 @@ def test_the_largest_stamp_neither_hangs_the_loop_nor_stops_the_estimates() -> N
         system.spin_until(lambda: len(rig.estimates) >= n + 5, timeout_s=5)  # still publishing
         assert rig.fn.refused["pose"] == {"future": 1}
         assert rig.node.rejections == {"future": 1}
+        record_property("figures", f"refused future 1; {len(rig.estimates) - n} estimates after")
 
 
 def test_an_absurdly_old_stamp_is_refused_as_stale() -> None:
@@ -127,7 +134,9 @@ def test_an_absurdly_old_stamp_is_refused_as_stale() -> None:
         assert rig.fn.core.stats["pose"].applied == 1
 
 
-def test_one_prediction_takes_a_bounded_number_of_steps() -> None:
+def test_one_prediction_takes_a_bounded_number_of_steps(
+    record_property: Callable[[str, object], None],
+) -> None:
     # the core alone (no node clock): a stamp 2⁶³−1 after a normal one is one prediction of at
     # most MAX_PREDICT_STEPS steps, not 10¹¹ steps of 0.1 s
     plan = build_fusion(_config(), "f")
@@ -140,9 +149,12 @@ def test_one_prediction_takes_a_bounded_number_of_steps() -> None:
     assert MAX_PREDICT_STEPS == 10_000
     assert took < 30  # generous under load; unbounded it would take days
     assert belief_healthy(core.belief.x, core.belief.P)
+    record_property("figures", f"one 2^63-1 ns prediction: {took * 1e3:.0f} ms, finite")
 
 
-def test_a_finite_outlier_is_refused_as_implausible() -> None:
+def test_a_finite_outlier_is_refused_as_implausible(
+    record_property: Callable[[str, object], None],
+) -> None:
     with InprocSystem(status_period_s=0) as system:
         rig = _Rig(system)
         now = rig.node.clock.now_ns()
@@ -157,9 +169,12 @@ def test_a_finite_outlier_is_refused_as_implausible() -> None:
         assert "implausible: a variance of 1e+200, beyond 1e+12" in rig.node.last_error
         n = len(rig.estimates)
         system.spin_until(lambda: len(rig.estimates) >= n + 3, timeout_s=5)
+        record_property("figures", "1e300, 1e150, 1e50, -1e8 m and variance 1e200: 5 refused")
 
 
-def test_a_belief_gone_non_finite_is_flagged_and_reinitialised() -> None:
+def test_a_belief_gone_non_finite_is_flagged_and_reinitialised(
+    record_property: Callable[[str, object], None],
+) -> None:
     # without the plausibility bounds (raised out of the way), 1e300 makes the belief NaN, as the
     # issue found; the node detects it, flags DIVERGED and goes on from its last good belief
     huge = "      limits: {position_m: 1.0e308, variance: 1.0e308}"
@@ -171,7 +186,9 @@ def test_a_belief_gone_non_finite_is_flagged_and_reinitialised() -> None:
         system.spin_until(lambda: rig.fn.last_good is not None, timeout_s=10)
         rig.pub.publish(_pose(now + 10**7, (1e300, 2.0), seq=10))  # x ~ 1e299, P still finite
         rig.pub.publish(_pose(now + 2 * 10**7, (1e300, 2.0), seq=11))  # P non-finite
+        t_bad = time.monotonic()
         system.spin_until(lambda: rig.fn.recoveries >= 1, timeout_s=10)
+        recovered_ms = (time.monotonic() - t_bad) * 1e3
         system.spin_until(
             lambda: any(
                 e.status & EstimateFlag.DIVERGED  # type: ignore[attr-defined]
@@ -188,6 +205,10 @@ def test_a_belief_gone_non_finite_is_flagged_and_reinitialised() -> None:
             rig.pub.publish(_pose(now + i * 10**7, (3.0, 4.0), seq=i))
         system.spin_until(lambda: rig.fn.core.stats["pose"].applied == applied + 40, timeout_s=10)
         assert 2.0 < rig.fn.core.belief.x[0] < 4.5  # from the last good belief (x ≈ 1) towards 3
+        record_property(
+            "figures",
+            f"re-initialised {recovered_ms:.0f} ms after the bad message; 0 bad estimates",
+        )
         assert belief_healthy(rig.fn.core.belief.x, rig.fn.core.belief.P)
 
 

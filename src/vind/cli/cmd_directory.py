@@ -22,8 +22,10 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--endpoint",
-        default="tcp://0.0.0.0:5550",
-        help="ROUTER endpoint to bind (default: %(default)s)",
+        default="tcp://127.0.0.1:5550",
+        help="ROUTER endpoint to bind (default: %(default)s, this host only; in plain mode "
+        "any process that reaches it may register, unregister and look up nodes: bind "
+        "another address only on a trusted network, or use --secure)",
     )
     parser.add_argument(
         "--events-endpoint",
@@ -95,6 +97,16 @@ def _run(args: argparse.Namespace) -> int:
             f"ttl {server.ttl_s:g} s epoch {server.epoch:016x} {mode}",
             flush=True,
         )
+        if not server.secure:
+            # once, at start: what plain mode means (README, "Security")
+            where = "this host" if "127.0.0.1" in server.endpoint else "its network"
+            print(
+                f"vind directory: warning: plain mode: any process on {where} may register, "
+                "replace or unregister nodes; use --secure (CURVE) unless every process that "
+                "can reach it is trusted",
+                file=sys.stderr,
+                flush=True,
+            )
         while not stop.wait(0.5):
             pass
     finally:
