@@ -118,6 +118,9 @@ class Node:
         self._poller = zmq.Poller()
         self.last_error = ""
         self.last_error_stamp_ns = 0
+        #: messages refused above the transport (by a filter: future, stale, implausible, a
+        #: diverged belief), by reason; NodeStatus adds the subscribers' own rejections
+        self.rejections: dict[str, int] = {}
         self._last_error_s = -1e9
         self._error_log_s = -1e9
         self._fatal = False
@@ -454,7 +457,11 @@ class Node:
         nxt = now + 1.0
         if agent is not None:
             if now >= self._agent_due or agent.wants_tick:
-                self._agent_due = agent.tick(now)
+                try:
+                    self._agent_due = agent.tick(now)
+                except (zmq.ZMQError, TransportError) as err:
+                    self._agent_due = now + 0.5
+                    self._callback_error("directory", err)
             nxt = self._agent_due
         if self._status_pub is not None:
             if now >= self._next_status:
@@ -477,11 +484,19 @@ class Node:
             for sock, _ in self._poller.poll(round(wait * 1000)):
                 handler = handlers.get(sock)
                 if handler is not None:
-                    handled += handler(sock)
+                    try:
+                        handled += handler(sock)
+                    except (zmq.ZMQError, TransportError) as err:
+                        # what the directory or a peer sends must not end the node: a transport
+                        # error becomes the node's last error (status), and the loop goes on
+                        self._callback_error("transport", err)
             handled += self._run_timers()
             agent = self._agent
             if agent is not None and agent.wants_tick:
-                self._agent_due = agent.tick(time.monotonic())
+                try:
+                    self._agent_due = agent.tick(time.monotonic())
+                except (zmq.ZMQError, TransportError) as err:
+                    self._callback_error("directory", err)
             return handled
         finally:
             self._loop_ident = None
@@ -609,6 +624,24 @@ class Node:
         self.last_error_stamp_ns = self.clock.now_ns()
         self._last_error_s = time.monotonic()
 
+    def note_rejection(self, reason: str) -> None:
+        """Count one message refused for ``reason`` (shown in ``NodeStatus``)."""
+        self.rejections[reason] = self.rejections.get(reason, 0) + 1
+
+    def rejected_by_reason(self) -> dict[str, int]:
+        """Every message this node refused, by reason: the subscribers' ``malformed`` and
+        ``unauthorised`` and what :meth:`note_rejection` counted."""
+        out = dict(self.rejections)
+        for s in self.subscriptions:
+            st = s.subscriber.stats
+            for reason, n in (
+                ("malformed", st.rejected_malformed),
+                ("unauthorised", st.rejected_unauthorised),
+            ):
+                if n:
+                    out[reason] = out.get(reason, 0) + n
+        return out
+
     def _callback_error(self, where: str, err: Exception) -> None:
         self.set_error(f"{where}: {type(err).__name__}: {err}")
         now = time.monotonic()
@@ -679,6 +712,7 @@ class Node:
             secure=self.secure,
             stamp_ns=self.clock.now_ns(),
             clock_base=self.clock.clock_base,
+            rejected_by_reason=self.rejected_by_reason(),
         )
 
     def _publish_status(self) -> None:
