@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vind.apps.replay import FilterTrack
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = (ROOT / ".." / "shared" / "data" / "robot_localization").resolve()
 EXAMPLES = ROOT / "examples" / "robot_localization"
@@ -48,10 +50,11 @@ def _se2_rms(est: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     return float(np.sqrt(np.mean(np.sum((rot - b) ** 2, axis=1)))), float(np.degrees(ang))
 
 
-def _score(track: object, fixes_t: np.ndarray, enu: np.ndarray) -> np.ndarray:
-    t = track.stamps_ns  # type: ignore[attr-defined]
-    p = track.position_m  # type: ignore[attr-defined]
-    return np.c_[np.interp(fixes_t, t, p[:, 0]), np.interp(fixes_t, t, p[:, 1])]
+def _score(track: FilterTrack, fixes_t: np.ndarray) -> np.ndarray:
+    t = track.stamps_ns
+    p = track.position_m
+    out: np.ndarray = np.c_[np.interp(fixes_t, t, p[:, 0]), np.interp(fixes_t, t, p[:, 1])]
+    return out
 
 
 def run() -> list[dict[str, object]]:
@@ -78,7 +81,7 @@ def run() -> list[dict[str, object]]:
             "replay_s": wall,
         }
         if bag == BAG1:
-            xy = _score(track, fixes.stamps_ns, enu)
+            xy = _score(track, fixes.stamps_ns)
             if gps:
                 row["gps_rms_m"] = float(np.sqrt(np.mean(np.sum((xy - enu) ** 2, axis=1))))
                 row["alignment"] = "none"

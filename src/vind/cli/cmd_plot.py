@@ -78,13 +78,13 @@ def run(args: argparse.Namespace) -> int:
         read_state_csv,
         state_csv_for,
     )
-    from vind.tools.references import projected, sensor_trajectory
     from vind.tools.plot import (
         plot_covariance_ellipses,
         plot_errors,
         plot_trajectories,
         save_figure,
     )
+    from vind.tools.references import projected, sensor_trajectory
 
     reference, frame = load_reference(args) if args.reference is not None else (None, None)
     align: AlignMethod = args.align or ("se3" if reference is not None else "none")
