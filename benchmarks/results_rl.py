@@ -96,7 +96,7 @@ def run() -> list[dict[str, object]]:
                 held = open_recording(DATA / BAG1)
                 held.gnss["/fix"] = half
                 tr2 = replay(cfg, held).tracks["husky"]
-                xy2 = _score(tr2, fixes.stamps_ns[~keep], enu[~keep])
+                xy2 = _score(tr2, fixes.stamps_ns[~keep])
                 row["gps_heldout_rms_m"] = float(
                     np.sqrt(np.mean(np.sum((xy2 - enu[~keep]) ** 2, axis=1)))
                 )

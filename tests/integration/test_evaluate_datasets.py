@@ -89,8 +89,8 @@ def test_robot_localization_bag1_against_its_gps_fixes(shared_data: Path, tmp_pa
     common = ["-r", str(bag), "--max-dt-s", "0.5"]
     flat = _evaluate(tmp_path, str(gps), *common, "--align", "none", "--horizontal")
     full = _evaluate(tmp_path, str(gps), *common, "--align", "none")
-    assert flat["ate_m"]["rmse"] == pytest.approx(3.85, rel=0.1)
-    assert full["ate_m"]["rmse"] == pytest.approx(4.06, rel=0.1)
+    assert flat["ate_m"]["rmse"] == pytest.approx(0.89, rel=0.1)
+    assert full["ate_m"]["rmse"] == pytest.approx(1.57, rel=0.1)
     drift = _evaluate(tmp_path, str(plain), *common, "--align", "se2", "--horizontal")
     assert drift["ate_m"]["rmse"] == pytest.approx(21.3, rel=0.1)
     assert drift["alignment"]["yaw_deg"] == pytest.approx(108.6, abs=2.0)

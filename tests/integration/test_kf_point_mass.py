@@ -70,8 +70,8 @@ parameters:
     with pytest.raises(ConfigError) as err:
         load_config_text(text, "robot.yaml")
     assert (
-        "robot.yaml:11:20: parameters.sensors.gps.mask[2]: expected a component filter 'kf' can "
-        "predict (x, y): its motion model point_cv2d has no orientation, got 'yaw'"
+        "robot.yaml:11:20: parameters.sensors.gps.mask[2]: expected a component its filter 'kf' "
+        "(point_cv2d) can predict (x, y): no model there has orientation, got 'yaw'"
     ) in str(err.value)
     with pytest.raises(
         ConfigError, match=r"expected ekf or ukf for the nonlinear motion model cv2d"

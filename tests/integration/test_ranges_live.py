@@ -17,6 +17,7 @@ from vind.config import load_config
 from vind.fusion.plan import FusionPlan, build_fusion
 from vind.msg import Estimate, FilterDiagnostics, MessageBatch, MessageKind, SensorMessage
 from vind.node import InprocSystem, Node, NodeOptions
+from vind.node.clock import ReplayClock
 from vind.node.launcher import Launcher
 from vind.node.runtime import FilterNode
 from vind.sim.recording import simulate
@@ -68,8 +69,11 @@ def test_live_ranges_over_zeromq_equal_the_replay() -> None:
     # recording's do
     delay: dict[tuple[int, str], int] = {}
     arrival = [t + delay.setdefault((t, name), int(rng.uniform(0, 0.1e9))) for t, name, _ in events]
+    # the filter node checks stamps against its clock: simulated from 0, they need the
+    # recording's clock (a replay clock at each message's arrival, as vind replay --rate has)
+    clock = ReplayClock(events[0][0])
     with InprocSystem(status_period_s=0) as system:
-        live = FilterNode(system.node("ekf"), cfg, "ekf")
+        live = FilterNode(system.node("ekf", clock=clock), cfg, "ekf")
         src = system.node("radio")
         pubs = {b.stream: src.publisher(b.topic, b.kind, hwm=100_000) for b in live.plan.bindings}
         system.spin_until(
@@ -80,6 +84,7 @@ def test_live_ranges_over_zeromq_equal_the_replay() -> None:
         for start in range(0, len(order), 20):
             for i in order[start : start + 20]:
                 _, name, msg = events[i]
+                clock.set_ns(max(clock.now_ns(), arrival[i]))
                 pubs[name].publish(msg)
                 sent += 1
             system.spin_until(functools.partial(_caught_up, live, sent), timeout_s=30)

@@ -77,7 +77,9 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 def _start_top(tmux: Tmux, endpoint: str) -> None:
     cmd = (
-        f"cd {ROOT} && {sys.executable} -m vind top --directory {endpoint} --interval-s 0.5"
+        # rich takes its width from COLUMNS first: the pane's size, whatever the load
+        f"cd {ROOT} && COLUMNS=150 LINES=45 {sys.executable} -m vind top --directory {endpoint}"
+        " --interval-s 0.5"
         "; echo TOP-EXIT=$?; sleep 60"
     )
     tmux("new-session", "-d", "-s", "t", "-x", "150", "-y", "45", cmd)

@@ -43,6 +43,8 @@ LAYOUT = """        MessageKind.VELOCITY2D: _layout(
             "planar ground speed in the body frame",
         ),
 """
+# Step 1b: which body quantity predicts each component
+KINEMATICS = "        MessageKind.VELOCITY2D: (_LIN, _LIN, _ANG),\n"
 # Step 2: the schema
 PROTO = """
 // Planar ground speed in the body frame: components (vx, vy, yaw_rate) [m/s, m/s, rad/s].
@@ -115,7 +117,8 @@ def test_the_recipe_adds_a_kind(tmp_path: Path) -> None:
 
     # step 1: the table
     _edit(src / "layouts.py", '    RANGE = "Range"\n', KIND_MEMBER, before=False)
-    _edit(src / "layouts.py", "    }\n)\n\n\ndef message_layout(", LAYOUT)
+    _edit(src / "layouts.py", "    }\n)\n\n\n_POS = ", LAYOUT)
+    _edit(src / "layouts.py", "        MessageKind.RANGE: (_POS,),\n", KINEMATICS, before=False)
     # step 2: the schema, regenerated with the pinned generator
     with (tmp_path / "proto" / "vind" / "v1" / "sensor.proto").open("a") as f:
         f.write(PROTO)

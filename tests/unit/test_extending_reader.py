@@ -132,6 +132,7 @@ def test_entry_point_reader_reads_through_open_recording(
         "labyrinth",
         "vind-mcap",
         "vind-mat",
+        "broad",
         "poses-csv",
     ]
     assert "poses-csv: a *.poses.csv file of stamp_ns,x_m,y_m,yaw_rad rows" in formats_text()

@@ -62,7 +62,10 @@ def test_named_states() -> None:
         "x", "y", "vx", "vy", "yaw", "b_accx", "b_accy", "b_r",
     )  # fmt: skip
     assert MOTION_MODELS["unicycle2d"].states == ("x", "y", "yaw", "v", "yaw_rate")
-    assert MOTION_MODELS["cv2d"].linear
+    # cv2d's velocities are in the body frame, so its transition depends on yaw: not linear;
+    # the point-mass models are the linear ones (type: kf)
+    assert not MOTION_MODELS["cv2d"].linear
+    assert all(MOTION_MODELS[m].linear for m in ("point_cv2d", "point_ca2d", "point_cv3d"))
     assert MOTION_MODELS["omni3d"].states[6:9] == ("vx", "vy", "vz")
 
 

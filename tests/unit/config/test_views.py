@@ -21,8 +21,8 @@ def config_text() -> str:
          "      consumers: {ekf: measurement}\n      host: robot\n      node: base\n"),
         (
             "      noise: {std: [0.05, 0.05, 0.02]}\n",
-            "      noise: {covariance: [[4, 1, 0], [1, 9, 0], [0, 0, 1]]}\n"
-            "      mask: [vx, yaw_rate]\n"
+            "      noise: {covariance: [[4, 1, 1], [1, 9, 0], [1, 0, 1]]}\n"
+            "      mask: [vx, vy]\n"
             "      extrinsic: {translation: [0.1, 0.2, 0.3], rotation_euler_zyx_deg: [90, 0, 0]}\n",
         ),
         (
@@ -45,18 +45,18 @@ def test_sensor_view_resolves_defaults(config_text: str) -> None:
     assert imu.role_for("other") is None
     odom = config.sensor("odom")
     assert (odom.node, odom.host, odom.topic) == ("base", "robot", "odom")
-    assert odom.components == ("vx", "yaw_rate")
-    assert odom.mask == 0b101
+    assert odom.components == ("vx", "vy")
+    assert odom.mask == 0b011
 
 
 def test_full_noise_matrix_is_cut_to_the_mask(config_text: str) -> None:
     odom = load_config_text(config_text).sensor("odom")
-    np.testing.assert_array_equal(odom.covariance(), [[4.0, 0.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(odom.covariance(), [[4.0, 1.0], [1.0, 9.0]])
     np.testing.assert_array_equal(
-        odom.full_covariance(), [[4.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+        odom.full_covariance(), [[4.0, 1.0, 0.0], [1.0, 9.0, 0.0], [0.0, 0.0, 0.0]]
     )
     (stream,) = odom.streams
-    assert (stream.topic, stream.message, stream.mask) == ("odom", "Twist2D", 0b101)
+    assert (stream.topic, stream.message, stream.mask) == ("odom", "Twist2D", 0b011)
     np.testing.assert_array_equal(stream.covariance(), odom.covariance())
 
 
