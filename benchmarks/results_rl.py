@@ -77,7 +77,11 @@ def run() -> list[dict[str, object]]:
         row: dict[str, object] = {
             "config": name,
             "final_m": [round(float(v), 3) for v in track.position_m[-1]],
-            "final_vs_rl_m": float(np.linalg.norm(track.position_m[-1] - EXPECTED[bag])),
+            # with the GPS the world frame is ENU, not the odometry frame robot_localization's
+            # test expects its final pose in: no comparison
+            "final_vs_rl_m": None
+            if gps
+            else float(np.linalg.norm(track.position_m[-1] - EXPECTED[bag])),
             "replay_s": wall,
         }
         if bag == BAG1:
@@ -107,6 +111,10 @@ def run() -> list[dict[str, object]]:
     return rows
 
 
+def _fmt(value: object) -> str:
+    return "- (ENU)" if value is None else f"{value:.2f}"
+
+
 def table(rows: list[dict[str, object]]) -> str:
     out = [
         "| configuration | final position [m] | from robot_localization's [m] | horizontal RMS "
@@ -118,7 +126,7 @@ def table(rows: list[dict[str, object]]) -> str:
         rms_text = "-" if rms is None else f"{rms:.2f} ({r['alignment']})"
         held = r.get("gps_heldout_rms_m")
         out.append(
-            f"| `{r['config']}` | {r['final_m']} | {r['final_vs_rl_m']:.2f} | {rms_text} | "
+            f"| `{r['config']}` | {r['final_m']} | {_fmt(r['final_vs_rl_m'])} | {rms_text} | "
             f"{'-' if held is None else f'{held:.2f}'} | {r['replay_s']:.2f} |"
         )
     return "\n".join(out)
