@@ -52,6 +52,7 @@ bench: dev
 	$(PY) benchmarks/results_euroc.py --plot docs/figures/results_euroc.png
 	$(PY) benchmarks/results_calibration.py --figures docs/figures
 	$(PY) benchmarks/results_ranges.py
+	$(PY) benchmarks/results_rl.py
 
 # Debian packages that some tests need; idempotent; run as root (CI does). Without them those
 # tests skip with a stated reason.

@@ -13,8 +13,12 @@ own ``NUMBA_CACHE_DIR`` and the directory is polled every 20 ms through the tool
   estimate topic have a publisher (empty cache / the same cache again);
 * ``estimate_first_cold_s`` / ``estimate_first_warm_s``: until the first estimate arrives at
   a subscriber (the filter node compiles, or loads, its kernels before it estimates);
-* ``floor_six_interpreters_s``: six fresh interpreters importing ``vind.node`` in parallel
-  (the anchor: what any six-process Python system pays before its own work).
+* ``floor_six_interpreters_s``: six fresh interpreters importing what a node process imports
+  (``vind.node.runtime``, ``vind.config``) in parallel: what six Python processes pay before
+  any work of their own;
+* ``roslaunch_six_nodes_s`` (the anchor, when Debian's ROS 1 is installed): ``roslaunch`` of six
+  Python nodes (``rostopic pub``) against a rosmaster already running, until the master lists
+  all six topics; ``ratio_warm_to_roslaunch`` is Vind's warm figure over it.
 """
 
 from __future__ import annotations
@@ -104,21 +108,91 @@ def _one_start(cache: str | None, timeout_s: float) -> tuple[float, float]:
 
 def _floor() -> float:
     t0 = time.perf_counter()
-    procs = [
-        subprocess.Popen([sys.executable, "-c", "import vind.node"], cwd=ROOT) for _ in range(6)
-    ]
+    code = "import vind.node.runtime, vind.config"
+    procs = [subprocess.Popen([sys.executable, "-c", code], cwd=ROOT) for _ in range(6)]
     for p in procs:
         p.wait()
     return time.perf_counter() - t0
 
 
+LAUNCH = """<launch>
+%s
+</launch>
+"""
+NODE = (
+    '  <node name="pub%d" pkg="rostopic" type="rostopic" '
+    'args="pub -r 10 /bench%d std_msgs/Empty" output="log"/>'
+)
+
+
+def _roslaunch_six() -> float:
+    """Seconds from ``roslaunch`` to the master listing six nodes' topics (NaN: no ROS 1)."""
+    import shutil
+    import xmlrpc.client
+
+    if shutil.which("roslaunch") is None or shutil.which("rosmaster") is None:
+        return float("nan")
+    with tempfile.TemporaryDirectory(prefix="vind-bench-ros-") as tmp:
+        port = _free_port()
+        uri = f"http://localhost:{port}"
+        env = {
+            **os.environ,
+            "ROS_HOME": tmp,
+            "ROS_LOG_DIR": tmp,
+            "ROS_HOSTNAME": "localhost",
+            "ROS_MASTER_URI": uri,
+        }
+        # Debian's ROS runs under the system Python, not this venv's
+        env.pop("PYTHONPATH", None)
+        env["PATH"] = "/usr/bin:/bin"
+        master = subprocess.Popen(
+            ["rosmaster", "--core", "-p", str(port)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        launch = Path(tmp) / "six.launch"
+        launch.write_text(LAUNCH % "\n".join(NODE % (i, i) for i in range(6)))
+        proxy = xmlrpc.client.ServerProxy(uri)
+        try:
+            while True:
+                try:
+                    proxy.getSystemState("/bench")
+                    break
+                except OSError:
+                    time.sleep(0.05)
+            t0 = time.perf_counter()
+            rl = subprocess.Popen(
+                ["roslaunch", str(launch)],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+            want = {f"/bench{i}" for i in range(6)}
+            elapsed = float("nan")
+            while time.perf_counter() - t0 < 60:
+                state: Any = proxy.getPublishedTopics("/bench", "")
+                if want <= {topic for topic, _type in state[2]}:
+                    elapsed = time.perf_counter() - t0
+                    break
+                time.sleep(0.02)
+            rl.terminate()
+            rl.wait(timeout=30)
+            return elapsed
+        finally:
+            master.terminate()
+            master.wait(timeout=30)
+
+
 def run() -> dict[str, float]:
     out: dict[str, float] = {"floor_six_interpreters_s": _floor()}
+    out["roslaunch_six_nodes_s"] = _roslaunch_six()
     with tempfile.TemporaryDirectory(prefix="vind-bench-run-") as cache:
         out["topics_all_cold_s"], out["estimate_first_cold_s"] = _one_start(cache, 600.0)
         warm = [_one_start(cache, 120.0) for _ in range(3)]
     out["topics_all_warm_s"] = sorted(w[0] for w in warm)[1]
     out["estimate_first_warm_s"] = sorted(w[1] for w in warm)[1]
+    out["ratio_warm_to_roslaunch"] = out["topics_all_warm_s"] / out["roslaunch_six_nodes_s"]
     return out
 
 

@@ -520,14 +520,17 @@ class SimDriver(PacedDriver):
                     f"sensors.{sensor.name}: the simulated {source!r} measures no ranges"
                 )
             messages = range_messages(sim.samples[source], beacon_position=False)
+        # the topic of each kind once: a sensor's streams are rebuilt on every access, and an
+        # IMU simulated for minutes has tens of thousands of messages
+        topics = {kind: _stream_topic(sensor, kind) for kind in {m.kind for m in messages}}
+        if sensor.message != "imu":
+            only_kind = kind_from_name(sensor.message)
+            topics = {k: t for k, t in topics.items() if k is only_kind}
         items: list[tuple[str, SensorMessage]] = []
         for m in messages:
-            topic = _stream_topic(sensor, m.kind)
-            if topic is None:
-                continue
-            if sensor.message != "imu" and kind_from_name(sensor.message) is not m.kind:
-                continue
-            items.append((topic, m.shifted(start_ns)))
+            topic = topics.get(m.kind)
+            if topic is not None:
+                items.append((topic, m.shifted(start_ns)))
         if not items:
             raise ConfigError(
                 f"sensors.{sensor.name}: the simulated {source!r} publishes none of "

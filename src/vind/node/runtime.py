@@ -22,15 +22,13 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from vind.config import VindConfig
 from vind.config.schema import ValueLimits
 from vind.errors import ConfigError, VindError
-from vind.fusion import FusionCore, Outcome
-from vind.fusion.plan import FusionPlan, build_fusion
 from vind.geometry import euler_zyx_from_quat
 from vind.layouts import MESSAGE_LAYOUTS
 from vind.msg import (
@@ -42,6 +40,11 @@ from vind.msg import (
     SensorMessage,
 )
 from vind.node.drivers import attach_drivers, make_driver
+
+if TYPE_CHECKING:
+    # imported when a filter node is built: a sensor node never loads the fusion core (numba)
+    from vind.fusion import FusionCore, Outcome
+    from vind.fusion.plan import FusionPlan
 
 __all__ = ["FilterNode", "node_options", "run_node_process"]
 
@@ -169,6 +172,8 @@ class FilterNode:
         plan: FusionPlan | None = None,
     ) -> None:
         self.node = node
+        from vind.fusion.plan import build_fusion
+
         self.plan = plan or build_fusion(config, filter_name)
         self.core: FusionCore = self.plan.core
         self.name = filter_name

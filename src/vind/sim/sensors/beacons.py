@@ -25,7 +25,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import chi2 as chi2_dist
 
 from vind.errors import ConfigError
 from vind.msg import MessageKind, SensorMessage
@@ -169,9 +168,13 @@ def trilaterate_batch(
     used = valid.copy()
     dof = n_valid - d
 
+    # the χ² quantile through scipy.special (chi2.ppf(p, k) = chdtri(k, 1 - p)): importing
+    # scipy.stats would cost a simulated sensor node most of its start-up
+    from scipy.special import chdtri
+
     def gate(dof: NDArray[np.int64]) -> FloatArray:
         return np.asarray(
-            np.where(dof > 0, chi2_dist.ppf(gate_probability, np.maximum(dof, 1)), np.inf)
+            np.where(dof > 0, chdtri(np.maximum(dof, 1), 1.0 - gate_probability), np.inf)
         )
 
     ok = (dof >= 1) & (chi2 <= gate(dof))
