@@ -404,10 +404,23 @@ class HeadingOffset(ConfigModel):
     the sensors that fix the heading in the world (a GNSS track).
     """
 
+    @property
+    def total_deg(self) -> float:
+        """The whole turn: ``yaw_deg`` plus ``magnetic_declination_deg``."""
+        return float(self.yaw_deg) + float(self.magnetic_declination_deg)
+
     yaw_deg: Number = Field(
         default=0.0,
         description="Turn (deg, about z, counter-clockwise) from the filter's world to the "
-        "sensor's heading reference; the initial value when estimate is true.",
+        "sensor's heading reference (world yaw = sensor yaw + yaw_deg + "
+        "magnetic_declination_deg, navsat_transform's yaw_offset); the initial value when "
+        "estimate is true.",
+    )
+    magnetic_declination_deg: Number = Field(
+        default=0.0,
+        description="Magnetic declination (deg, east positive) of a sensor referenced to "
+        "magnetic north, added to yaw_deg as navsat_transform adds its "
+        "magnetic_declination_radians.",
     )
     estimate: Bool = Field(
         default=False, description="Estimate the offset online as a filter state."

@@ -265,7 +265,7 @@ def _calibration_states(
         if ho is not None and yaw_state is not None:
             names.append(yaw_state)
             walk.append(math.radians(ho.random_walk_deg))
-            init.append(math.radians(ho.yaw_deg))
+            init.append(math.radians(ho.total_deg))
             sigma.append(math.radians(ho.sigma_deg))
         rm = sensor.params.range_model
         if sensor.message != RANGE_MESSAGE or rm is None:
@@ -384,7 +384,7 @@ def _measurement_model(
     }
     ho = sensor.params.heading_offset
     if ho is not None and model_kind in (MessageKind.POSE2D, MessageKind.POSE3D):
-        kwargs["yaw_offset_rad"] = math.radians(ho.yaw_deg)
+        kwargs["yaw_offset_rad"] = math.radians(ho.total_deg)
         kwargs["yaw_offset_state"] = yaw_offset_state_name(sensor)
     if model_kind in (MessageKind.ACCEL2D, MessageKind.ACCEL3D):
         # remove_gravity (as robot_localization's): the reading holds gravity and the filter

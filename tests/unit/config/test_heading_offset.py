@@ -58,3 +58,27 @@ def test_heading_offset_applies_to_orientations_only() -> None:
     text = BASE.replace("mask: [roll, pitch, yaw]", "mask: [x, y, z]")
     with pytest.raises(ConfigError, match=r"ahrs.heading_offset: expected a mask with an orient"):
         load_config_text(text, "robot.yaml")
+
+
+def test_magnetic_declination_adds_to_the_offset_as_navsat_transform_adds_it() -> None:
+    """world yaw = sensor yaw + yaw_offset + declination: yaw_deg 80 with a declination of 10
+    is the filter of yaw_deg 90, fixed or as the estimate's prior."""
+    split = BASE.replace("yaw_deg: 90.0,", "yaw_deg: 80.0, magnetic_declination_deg: 10.0,")
+    for estimate in (True, False):
+        whole, parts = (
+            (BASE, split)
+            if estimate
+            else (BASE.replace("estimate: true, ", ""), split.replace("estimate: true, ", ""))
+        )
+        a = build_fusion(load_config_text(whole, "robot.yaml"), "f").core
+        b = build_fusion(load_config_text(parts, "robot.yaml"), "f").core
+        assert a.belief.x.tobytes() == b.belief.x.tobytes()
+        assert a.belief.P.tobytes() == b.belief.P.tobytes()
+        (ma,) = [m.model for m in a.measurements if m.sensor == "ahrs"]
+        (mb,) = [m.model for m in b.measurements if m.sensor == "ahrs"]
+        assert ma.yaw_offset_rad == mb.yaw_offset_rad == math.radians(90.0)
+    with pytest.raises(ConfigError, match=r"magnetic_declination_deg"):
+        load_config_text(
+            split.replace("magnetic_declination_deg: 10.0", "magnetic_declination_deg: east"),
+            "robot.yaml",
+        )
