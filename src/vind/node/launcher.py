@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import logging
+import math
 import os
 import shutil
 import signal
@@ -114,8 +115,8 @@ class Launcher:
             at :meth:`stop`; the supervisor reads a failing node's last error from it).
         give_up_after: restarts of a node that keeps failing at start before the supervisor
             gives up on it and the run ends (see :attr:`failures`).
-        register_timeout_s: with the run's own directory, the run ends as failed when no node
-            has registered by then.
+        register_timeout_s: the run ends as failed when no node has registered by then (with
+            the run's own directory: none at all; joining one: none of this run's nodes).
     """
 
     config_path: Path
@@ -170,6 +171,7 @@ class Launcher:
         #: why the run failed: one line per node given up on, or the registration timeout
         self.failures: list[str] = []
         self._registered_once = False
+        self._last_join_check_s = -math.inf
 
     def _check_keys(self) -> None:
         """Secure mode: the directory's key pair and every node's must be in the keys folder
@@ -304,16 +306,54 @@ class Launcher:
         self._check_registered(now)
 
     def _check_registered(self, now: float) -> None:
-        if self._server is None or self._registered_once or self.failures:
+        if self._registered_once or self.failures:
             return
-        if self._server.registered_nodes():
+        if self._server is not None:
+            registered = bool(self._server.registered_nodes())
+        else:
+            registered = self._joined_directory_lists_ours(now)
+        if registered:
             self._registered_once = True
         elif now - self._t0 > self.register_timeout_s:
+            where = f"the directory at {self.directory_endpoint}"
+            hint = (
+                ""
+                if self._server is not None
+                else " (this run joins it: is the directory's host running, "
+                "e.g. `vind run CONFIG --host HOST` on the host its address names, and "
+                "reachable from here?)"
+            )
             self.failures.append(
-                f"no node registered with the directory at {self._server.endpoint} within "
-                f"{self.register_timeout_s:g} s"
+                f"no node registered with {where} within {self.register_timeout_s:g} s{hint}"
             )
             self._event("directory", "failed", self.failures[-1])
+
+    def _joined_directory_lists_ours(self, now: float) -> bool:
+        """A joining run asks the directory, every 2 s, whether one of its nodes is there."""
+        if now - self._last_join_check_s < 2.0:
+            return False
+        self._last_join_check_s = now
+        from vind.errors import VindError
+        from vind.transport.client import DirectoryClient
+        from vind.transport.options import DirectoryOptions, SecurityOptions
+
+        security = None
+        sec = self.config.security
+        if sec.enabled:
+            # the tools' key pair, as vind run's live view uses; without it nothing can be asked
+            keys = Path(sec.keys_dir)
+            if not (keys / "vind-tool.key_secret").is_file():
+                return True
+            security = SecurityOptions(enabled=True, keys_dir=keys, key_name="vind-tool")
+        options = DirectoryOptions(
+            endpoint=self.directory_endpoint, request_timeout_s=0.5, retries=0
+        )
+        try:
+            with DirectoryClient(options, security=security, name="vind-tool") as client:
+                names = {n.name for n in client.list_nodes()}
+        except VindError:
+            return False
+        return any(n in names for n in self.node_names)
 
     def stop(self, timeout_s: float = 3.0) -> None:
         """Stop every process (SIGTERM, then SIGKILL after ``timeout_s``) and the directory."""
