@@ -30,7 +30,7 @@ import numpy as np
 
 from vind.msg import MessageKind
 
-__all__ = ["Finding", "check_recording", "format_findings"]
+__all__ = ["Finding", "check_recording", "check_stream", "format_findings"]
 
 #: Stamps more than this after their receive time mean the sender's clock is ahead [s].
 FUTURE_TOLERANCE_S = 0.05
@@ -58,7 +58,9 @@ def _receive(rec: Any, stream: str) -> Any:
     return got if got is not None else rec.receive_stamps_ns.get(stream.partition("#")[0])
 
 
-def _timing(name: str, t: np.ndarray, recv: Any, seq: Any) -> list[Finding]:
+def _timing(
+    name: str, t: np.ndarray, recv: Any, seq: Any, *, compare_clocks: bool = True
+) -> list[Finding]:
     out: list[Finding] = []
     dt = np.diff(t)
     back = int(np.sum(dt < 0))
@@ -78,7 +80,7 @@ def _timing(name: str, t: np.ndarray, recv: Any, seq: Any) -> list[Finding]:
                 "a driver that buffers or re-sends readings must not reorder or re-stamp them",
             )
         )
-    if has_recv:
+    if has_recv and compare_clocks:
         d_s = (np.asarray(recv, dtype=np.int64) - t) * 1e-9
         ahead = float(-np.min(d_s))
         if ahead > FUTURE_TOLERANCE_S:
@@ -212,6 +214,29 @@ def _inertial(name: str, b: Any, sensor: Any) -> list[Finding]:
     return out
 
 
+def check_stream(
+    name: str, batch: Any, receive_ns: Any, sensor: Any = None, *, compare_clocks: bool = True
+) -> list[Finding]:
+    """The checks of one message stream: stamps, clocks, losses, covariances, the inertial
+    checks and, with the configured ``sensor`` bound to it, its rate.
+
+    Args:
+        name: the stream's name in the findings.
+        batch: its messages (a :class:`vind.msg.MessageBatch`, sorted by stamp).
+        receive_ns: when each was received, wall clock [ns], in the batch's order (None: not
+            known).
+        sensor: the configured sensor bound to the stream (None: none).
+        compare_clocks: whether the stamps are on the receiver's clock, so that receive times
+            minus stamps are delays; False uses the receive times only for the arrival order.
+    """
+    out = _timing(name, batch.stamps_ns, receive_ns, batch.seq, compare_clocks=compare_clocks)
+    out += _covariance(name, batch)
+    out += _inertial(name, batch, sensor)
+    if sensor is not None:
+        out += _rate(name, batch.stamps_ns, sensor)
+    return out
+
+
 def check_recording(recording: Any, config: Any = None) -> list[Finding]:
     """Every finding in a recording; with a configuration also the configured sensors' checks.
 
@@ -235,12 +260,7 @@ def check_recording(recording: Any, config: Any = None) -> list[Finding]:
         b = recording.streams[name]
         if len(b) < 2 or name.endswith("#truth"):
             continue
-        sensor = bound.get(name)
-        out += _timing(name, b.stamps_ns, _receive(recording, name), b.seq)
-        out += _covariance(name, b)
-        out += _inertial(name, b, sensor)
-        if sensor is not None:
-            out += _rate(name, b.stamps_ns, sensor)
+        out += check_stream(name, b, _receive(recording, name), bound.get(name))
     for name in sorted(recording.gnss):
         t = recording.gnss[name].stamps_ns
         if len(t) > 1:

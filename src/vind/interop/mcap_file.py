@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vind import __version__
 from vind.errors import InteropError, MessageError
@@ -53,6 +54,7 @@ __all__ = [
     "RecordingFile",
     "RecordingInfo",
     "RecordingWriter",
+    "batch_of_payloads",
     "header_fields",
     "is_vind_mcap",
     "read_mcap",
@@ -647,6 +649,41 @@ def stream_name(topic: str, kind: MessageKind) -> str:
     return f"{topic}#{_PART[kind.value[:-2] if kind.value[-2:] in ('2D', '3D') else kind.value]}"
 
 
+def batch_of_payloads(
+    kind: MessageKind, payloads: Sequence[bytes], receive_ns: Sequence[int]
+) -> tuple[MessageBatch, NDArray[np.int64]]:
+    """The messages of one topic as a batch sorted by stamp, and their receive times in the
+    batch's order (what :func:`read_mcap` does per topic; ``vind doctor`` does it on messages
+    tapped live).
+
+    Raises:
+        MessageError: a message that fails validation; its text starts with ", message I: "
+            (or ": " for the batch), to follow the topic's name.
+    """
+    rows = decode_rows(kind, payloads)
+    for i, error in enumerate(rows.errors):
+        if error is not None:
+            raise MessageError(f", message {i}: {error}")
+    stamps = np.array(rows.stamps_ns, dtype=np.int64)
+    order = np.argsort(stamps, kind="stable")
+    recv = np.asarray(receive_ns, dtype=np.int64)[order]
+    try:
+        batch = MessageBatch(
+            kind,
+            stamps[order],
+            np.ascontiguousarray(rows.values[order]),
+            np.ascontiguousarray(rows.covariance[order]),
+            np.array(rows.masks, dtype=np.int64)[order],
+            rows.frame_ids[0],
+            rows.source_ids[0],
+            np.array(rows.seqs, dtype=np.uint64)[order],
+            rows.clocks[0],
+        )
+    except MessageError as err:
+        raise MessageError(f": {err}") from err
+    return batch, recv
+
+
 def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
     """The sensor streams of a Vind recording as a :class:`Recording` (see :func:`stream_name`).
 
@@ -690,27 +727,10 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
             raise InteropError(f"{path}: no messages on topic(s) {', '.join(missing)}")
     rec = Recording(str(path))
     for topic, kind in sorted(kinds.items()):
-        rows = decode_rows(kind, payloads[topic])
-        for i, error in enumerate(rows.errors):
-            if error is not None:
-                raise InteropError(f"{path}: topic {topic!r}, message {i}: {error}")
-        stamps = np.array(rows.stamps_ns, dtype=np.int64)
-        order = np.argsort(stamps, kind="stable")
-        recv = np.array(received[topic], dtype=np.int64)[order]
         try:
-            batch = MessageBatch(
-                kind,
-                stamps[order],
-                np.ascontiguousarray(rows.values[order]),
-                np.ascontiguousarray(rows.covariance[order]),
-                np.array(rows.masks, dtype=np.int64)[order],
-                rows.frame_ids[0],
-                rows.source_ids[0],
-                np.array(rows.seqs, dtype=np.uint64)[order],
-                rows.clocks[0],
-            )
+            batch, recv = batch_of_payloads(kind, payloads[topic], received[topic])
         except MessageError as err:
-            raise InteropError(f"{path}: topic {topic!r}: {err}") from err
+            raise InteropError(f"{path}: topic {topic!r}{err}") from err
         name = f.streams.get(topic) or stream_name(topic, kind)
         rec.streams[name] = batch
         rec.receive_stamps_ns[name] = recv

@@ -630,8 +630,13 @@ class Node:
 
     def rejected_by_reason(self) -> dict[str, int]:
         """Every message this node refused, by reason: the subscribers' ``malformed`` and
-        ``unauthorised`` and what :meth:`note_rejection` counted."""
+        ``unauthorised``, what :meth:`note_rejection` counted and the peers CURVE refused
+        (``"curve: unknown key"``, ``"curve: not in allow list"``: connections, not messages)."""
         out = dict(self.rejections)
+        curve = self._curve
+        if curve is not None:
+            for reason, n in curve.refused_by_reason().items():
+                out[reason] = out.get(reason, 0) + n
         for s in self.subscriptions:
             st = s.subscriber.stats
             for reason, n in (

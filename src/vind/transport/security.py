@@ -25,7 +25,7 @@ import logging
 import os
 import stat
 import threading
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -224,6 +224,9 @@ class ZapHandler:
         self._lock = threading.Lock()
         self.denied = 0
         self.admitted = 0
+        # refusals by (ZAP domain, reason), kept after a domain is removed so that its owner's
+        # status still counts what its closed sockets refused
+        self._refused: dict[tuple[str, str], int] = {}
         self._ctl_addr = f"inproc://vind-zap-ctl-{id(self):x}"
         self._ready = threading.Event()
         self._error: BaseException | None = None
@@ -265,6 +268,16 @@ class ZapHandler:
             domains = dict(self._domains)
             domains.pop(domain, None)
             self._domains = domains
+
+    def refused(self, domains: Iterable[str]) -> dict[str, int]:
+        """Peers refused on ``domains``, by reason (``"curve: unknown key"``, ...)."""
+        wanted = set(domains)
+        out: dict[str, int] = {}
+        with self._lock:
+            for (domain, reason), n in self._refused.items():
+                if domain in wanted:
+                    out[reason] = out.get(reason, 0) + n
+        return out
 
     def _start(self) -> None:
         self._thread.start()
@@ -316,8 +329,11 @@ class ZapHandler:
             return [b"1.0", b"", b"500", b"malformed ZAP request", b"", b""]
         version, request_id, domain, address, _routing_id, mechanism = frames[:6]
 
-        def deny(reason: str) -> list[bytes]:
+        def deny(reason: str, short: str) -> list[bytes]:
             self.denied += 1
+            key = (domain.decode(errors="replace"), f"curve: {short}")
+            with self._lock:
+                self._refused[key] = self._refused.get(key, 0) + 1
             who = address.decode(errors="replace") or "in-process peer"
             log.warning("CURVE: refused %s on %s: %s", who, label, reason)
             return [version, request_id, b"400", reason.encode(), b"", b""]
@@ -325,14 +341,16 @@ class ZapHandler:
         policy = self._domains.get(domain.decode(errors="replace"))
         label = policy.label if policy else domain.decode(errors="replace")
         if mechanism != b"CURVE" or len(frames) < 7:
-            return deny(f"mechanism {mechanism.decode(errors='replace')}, expected CURVE")
+            return deny(
+                f"mechanism {mechanism.decode(errors='replace')}, expected CURVE", "not CURVE"
+            )
         if policy is None:
-            return deny("no policy for this socket")
+            return deny("no policy for this socket", "no policy")
         name = policy.keyring.name_of(frames[6])
         if name is None:
-            return deny(f"unknown key {z85.encode(frames[6]).decode()}")
+            return deny(f"unknown key {z85.encode(frames[6]).decode()}", "unknown key")
         if policy.allowed is not None and name not in policy.allowed:
-            return deny(f"node {name!r} not in the allow list")
+            return deny(f"node {name!r} not in the allow list", "not in allow list")
         self.admitted += 1
         return [version, request_id, b"200", b"OK", name.encode(), b""]
 
@@ -380,6 +398,10 @@ class CurveContext:
         sock.setsockopt(zmq.CURVE_PUBLICKEY, self.public_key)
         sock.setsockopt(zmq.CURVE_SECRETKEY, self._secret_key)
         sock.setsockopt(zmq.ZAP_DOMAIN, domain.encode())
+
+    def refused_by_reason(self) -> dict[str, int]:
+        """Peers the ZAP handler refused on this context's server sockets, by reason."""
+        return {} if self._zap is None else self._zap.refused(self._domains)
 
     def make_client(self, sock: zmq.Socket[bytes], server_public_key: bytes) -> None:
         """Make ``sock`` a CURVE client pinning the server's public key (Z85)."""
