@@ -355,3 +355,32 @@ def test_a_healthy_secure_system_has_no_finding(keys: Path) -> None:
             )
     finally:
         directory.close()
+
+
+# --- a whole system under vind run -------------------------------------------------------------
+
+
+@pytest.mark.xdist_group("vind-run")
+@pytest.mark.timeout(300)
+def test_vind_run_is_healthy_and_a_wrong_rate_in_its_configuration_is_named(
+    tmp_path: Path,
+) -> None:
+    from tests.integration._live import live_run
+
+    with live_run(tmp_path, wait_topics=("ekf", "hexamite", "xsens/gyro")) as endpoint:
+        cfg = tmp_path / "live.yaml"
+        good = _vind("doctor", str(cfg), "--directory", endpoint)
+        assert (good.returncode, good.stdout.strip()) == (0, "vind doctor: no problems found"), (
+            good.stdout + good.stderr
+        )
+        wrong = tmp_path / "wrong_rate.yaml"
+        text = cfg.read_text(encoding="utf-8")
+        assert text.count("rate_hz: 10\n") == 1
+        wrong.write_text(text.replace("rate_hz: 10\n", "rate_hz: 25\n"), encoding="utf-8")
+        bad = _vind("doctor", str(wrong), "--directory", endpoint)
+        assert bad.returncode == 1, bad.stdout + bad.stderr
+        lines = bad.stdout.splitlines()
+        assert lines[0] == "vind doctor: 1 problem", bad.stdout
+        assert re.fullmatch(
+            r"\[rate\] hexamite: \d+\.\d Hz, but sensors.hexamite.rate_hz is 25", lines[1]
+        ), bad.stdout

@@ -162,7 +162,7 @@ def _stillest(values: np.ndarray, t: np.ndarray, window_s: float = 1.0) -> np.nd
     return None if best is None else best[1]
 
 
-def _inertial(name: str, b: Any, sensor: Any) -> list[Finding]:
+def _inertial(name: str, b: Any, sensor: Any, *, gyro_bias: bool = True) -> list[Finding]:
     out: list[Finding] = []
     t = b.stamps_ns
     if b.kind is MessageKind.ACCEL3D:
@@ -198,7 +198,7 @@ def _inertial(name: str, b: Any, sensor: Any) -> list[Finding]:
                         "the specific force at rest must map to +z of the body",
                     )
                 )
-    elif b.kind is MessageKind.TWIST3D and name.endswith("gyro"):
+    elif gyro_bias and b.kind is MessageKind.TWIST3D and name.endswith("gyro"):
         mean = _stillest(b.values[:, 3:6], t)
         if mean is not None and float(np.max(np.abs(mean))) > GYRO_BIAS_LIMIT:
             out.append(
@@ -215,7 +215,13 @@ def _inertial(name: str, b: Any, sensor: Any) -> list[Finding]:
 
 
 def check_stream(
-    name: str, batch: Any, receive_ns: Any, sensor: Any = None, *, compare_clocks: bool = True
+    name: str,
+    batch: Any,
+    receive_ns: Any,
+    sensor: Any = None,
+    *,
+    compare_clocks: bool = True,
+    gyro_bias: bool = True,
 ) -> list[Finding]:
     """The checks of one message stream: stamps, clocks, losses, covariances, the inertial
     checks and, with the configured ``sensor`` bound to it, its rate.
@@ -228,10 +234,12 @@ def check_stream(
         sensor: the configured sensor bound to the stream (None: none).
         compare_clocks: whether the stamps are on the receiver's clock, so that receive times
             minus stamps are delays; False uses the receive times only for the arrival order.
+        gyro_bias: whether to judge a gyro's bias from its stillest second, which needs a
+            stretch at rest (a robot turning at a constant rate reads like a bias).
     """
     out = _timing(name, batch.stamps_ns, receive_ns, batch.seq, compare_clocks=compare_clocks)
     out += _covariance(name, batch)
-    out += _inertial(name, batch, sensor)
+    out += _inertial(name, batch, sensor, gyro_bias=gyro_bias)
     if sensor is not None:
         out += _rate(name, batch.stamps_ns, sensor)
     return out

@@ -17,9 +17,11 @@ then names:
 ``health``    a node whose health is not OK (with its last error), that restarted while watched,
               or whose status never arrived
 ``rate``      with the configuration, a sensor whose rate differs from its ``rate_hz``
-``stamps``, ``covariance``, ``gravity``, ``gyro-bias``  the recording checks
-              (:func:`vind.apps.doctor.check_stream`) on the messages tapped live
 ============  ===================================================================================
+
+and, on the sensor messages tapped live, the recording checks
+(:func:`vind.apps.doctor.check_stream`): ``stamps``, ``covariance``, ``gravity`` (not the gyro
+bias: that needs the robot at rest, which a running system seldom is while watched).
 """
 
 from __future__ import annotations
@@ -339,8 +341,14 @@ def _streams(doc: LiveDoctor, bound: dict[str, Any]) -> list[Finding]:
             batch, recv = batch_of_payloads(s.kind, s.payloads, s.received_ns)
         except MessageError:
             continue  # malformed messages: the subscribing nodes refuse and count them
+        # a running robot is seldom at rest for the seconds watched: no gyro bias judged
         out += check_stream(
-            topic, batch, recv, bound.get(topic), compare_clocks=batch.clock == ClockBase.EPOCH
+            topic,
+            batch,
+            recv,
+            bound.get(topic),
+            compare_clocks=batch.clock == ClockBase.EPOCH,
+            gyro_bias=False,
         )
     return out
 

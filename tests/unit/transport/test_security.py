@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import stat
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -161,6 +162,37 @@ def test_plain_and_unlisted_subscribers_read_nothing(ctx: Ctx, keys: Path) -> No
             x.close()
         for c in (cam, viewer, ekf):
             c.close()
+
+
+def test_refusals_are_counted_by_reason_on_the_refusing_context(ctx: Ctx, keys: Path) -> None:
+    """What the ZAP handler refuses is counted per reason for the context whose socket refused
+    (so that a node's status can name it), not for another context sharing the handler."""
+    cam = CurveContext(_sec(keys, "cam"), "cam", ctx)
+    viewer = CurveContext(_sec(keys, "viewer"), "viewer", ctx)
+    pub = _secure_pub(ctx, keys, "cam", cam, allowed=frozenset({"ekf"}))
+    unlisted = Subscriber(ctx, "pose", MessageKind.POSE2D, options=FAST, security=viewer)
+    stranger = ctx.socket(zmq.SUB)
+    public, secret = zmq.curve_keypair()  # a key the keys folder does not hold
+    stranger.setsockopt(zmq.CURVE_SERVERKEY, cam.public_key)
+    stranger.setsockopt(zmq.CURVE_PUBLICKEY, public)
+    stranger.setsockopt(zmq.CURVE_SECRETKEY, secret)
+    stranger.setsockopt(zmq.LINGER, 0)
+    try:
+        assert cam.refused_by_reason() == {}
+        unlisted.connect(pub.endpoint, publisher="cam")
+        stranger.connect(pub.endpoint)
+        deadline = time.monotonic() + 10
+        while set(cam.refused_by_reason()) != {"curve: unknown key", "curve: not in allow list"}:
+            assert time.monotonic() < deadline, cam.refused_by_reason()
+            time.sleep(0.02)
+        assert viewer.refused_by_reason() == {}
+    finally:
+        stranger.close(0)
+        for x in (pub, unlisted):
+            x.close()
+        for c in (cam, viewer):
+            c.close()
+    assert cam.refused_by_reason() == {}  # closed: nothing to report
 
 
 def test_directory_registers_only_authenticated_names(ctx: Ctx, keys: Path) -> None:
