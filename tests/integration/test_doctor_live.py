@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zmq
+import zmq.auth
 
 from tests.support.procs import Proc, start_directory
 from vind.apps.doctor import format_findings
@@ -289,16 +290,19 @@ def test_a_port_held_by_another_program_names_it() -> None:
 @pytest.fixture(scope="module")
 def keys(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("keys")
-    for name in ("directory", "cam", "tool"):
+    for name in ("directory", "cam", "tool", "ekf"):
         generate_keys(d, name)
     return d
 
 
-def _rogue(endpoint: str, server_key: bytes, stop: threading.Event) -> None:
-    """A peer with a key the keys folder does not hold, knocking at ``endpoint``."""
+def _rogue(
+    endpoint: str, server_key: bytes, stop: threading.Event, pair: tuple[bytes, bytes] | None
+) -> None:
+    """A peer knocking at ``endpoint`` with the key ``pair`` (None: one the keys folder does not
+    hold)."""
     ctx = zmq.Context()
     try:
-        public, secret = zmq.curve_keypair()
+        public, secret = pair or zmq.curve_keypair()
         sock = ctx.socket(zmq.SUB)
         sock.setsockopt(zmq.CURVE_SERVERKEY, server_key)
         sock.setsockopt(zmq.CURVE_PUBLICKEY, public)
@@ -313,31 +317,47 @@ def _rogue(endpoint: str, server_key: bytes, stop: threading.Event) -> None:
         ctx.destroy(linger=0)
 
 
-def test_curve_refusals_of_unknown_keys_are_named(keys: Path) -> None:
+@pytest.mark.parametrize(
+    ("rogue", "named"),
+    [
+        ("unknown", r"\[curve\] cam: node cam refused \d+ connections? from unknown keys"),
+        (
+            "unlisted",
+            r"\[curve\] cam: node cam refused \d+ connections? from nodes its allow list "
+            "leaves out",
+        ),
+    ],
+)
+def test_curve_refusals_are_named(keys: Path, rogue: str, named: str) -> None:
     directory, endpoint = start_directory(extra=["--secure", "--keys-dir", str(keys)])
     stop = threading.Event()
     args = ["--directory", endpoint, "--keys-dir", str(keys)]
+    # "unlisted": cam admits only the doctor (as "ekf"); the rogue holds the known key "tool"
+    allow = ["--allow-subscribers", "ekf"] if rogue == "unlisted" else []
+    tool = "ekf" if rogue == "unlisted" else "tool"
+    pair = None
+    if rogue == "unlisted":
+        pair = zmq.auth.load_certificate(keys / "tool.key_secret")
+        assert pair[1] is not None
     try:
-        with Proc(["pub", "--name", "cam", "--rate", "50", "--stamp-now", *args]) as cam:
+        with Proc(["pub", "--name", "cam", "--rate", "50", "--stamp-now", *args, *allow]) as cam:
             ready = cam.wait_for(lambda ln: ln["event"] == "ready")
-            server_key = (keys / "cam.key").read_text(encoding="ascii")
-            key = re.search(r'public-key = "(.+)"', server_key)
-            assert key is not None, server_key
-            rogue = threading.Thread(
-                target=_rogue, args=(ready["endpoint"], key.group(1).encode(), stop), daemon=True
+            server_key = zmq.auth.load_certificate(keys / "cam.key")[0]
+            knock = threading.Thread(
+                target=_rogue,
+                args=(ready["endpoint"], server_key, stop, pair),
+                daemon=True,
             )
-            rogue.start()
-            r = _vind("doctor", *args, "--key-name", "tool", "--duration-s", str(WATCH_S))
+            knock.start()
+            r = _vind("doctor", *args, "--key-name", tool, "--duration-s", str(WATCH_S))
             assert r.returncode == 1, r.stdout + r.stderr
             lines = r.stdout.splitlines()
-            assert lines[0] == "vind doctor: 1 problem", r.stdout
-            assert re.fullmatch(
-                r"\[curve\] cam: node cam refused \d+ connections from unknown keys", lines[1]
-            ), r.stdout
-            assert "fix: copy the peer's public key" in lines[2]
-            info = _vind("node", "info", "cam", *args, "--key-name", "tool", "--json")
+            assert lines[:1] == ["vind doctor: 1 problem"], r.stdout + r.stderr
+            assert re.fullmatch(named, lines[1]), r.stdout
+            info = _vind("node", "info", "cam", *args, "--key-name", tool, "--json")
             assert info.returncode == 0, info.stderr
-            assert json.loads(info.stdout)["rejected_by_reason"]["curve: unknown key"] > 0
+            reason = "curve: unknown key" if rogue == "unknown" else "curve: not in allow list"
+            assert json.loads(info.stdout)["rejected_by_reason"][reason] > 0
     finally:
         stop.set()
         directory.close()

@@ -189,7 +189,7 @@ def _nodes(doc: LiveDoctor) -> list[Finding]:
                 Finding(
                     "health",
                     name,
-                    f"restarted {len(seen.instances) - 1} times in {doc.watched_s:.1f} s",
+                    f"restarted {_n(len(seen.instances) - 1, 'time')} in {doc.watched_s:.1f} s",
                     "a node that keeps restarting crashes: read its log (vind run names it)",
                 )
             )
@@ -220,7 +220,7 @@ def _refusals(node: str, by_reason: dict[str, Any]) -> list[Finding]:
             Finding(
                 "curve",
                 node,
-                f"node {node} refused {unknown} connections from unknown keys",
+                f"node {node} refused {_n(unknown, 'connection')} from unknown keys",
                 "copy the peer's public key (NAME.key, from vind keys generate NAME on its "
                 "host) into this node's keys folder; a tool needs its key there too",
             )
@@ -231,9 +231,10 @@ def _refusals(node: str, by_reason: dict[str, Any]) -> list[Finding]:
             Finding(
                 "curve",
                 node,
-                f"node {node} refused {left_out} connections from nodes its allow list leaves out",
-                "add the peer's name to the node's allowed subscribers (security.subscribers), "
-                "or connect as a name it allows (--key-name)",
+                f"node {node} refused {_n(left_out, 'connection')} from nodes its allow list "
+                "leaves out",
+                "add the peer's name to the node's allowed subscribers (SecurityOptions "
+                "subscribers / topic_subscribers), or connect with a key it allows (--key-name)",
             )
         )
     other = sum(
@@ -246,7 +247,7 @@ def _refusals(node: str, by_reason: dict[str, Any]) -> list[Finding]:
             Finding(
                 "curve",
                 node,
-                f"node {node} refused {other} connections that did not speak CURVE",
+                f"node {node} refused {_n(other, 'connection')} that did not speak CURVE",
                 "every peer of a secure system needs CURVE: give it the keys folder "
                 "(--keys-dir or $VIND_KEYS_DIR)",
             )
@@ -264,6 +265,10 @@ def _refusals(node: str, by_reason: dict[str, Any]) -> list[Finding]:
             )
         )
     return out
+
+
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 def _status_clock(node: str, delays_s: list[float]) -> list[Finding]:
