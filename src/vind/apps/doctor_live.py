@@ -205,8 +205,8 @@ def _nodes(doc: LiveDoctor) -> list[Finding]:
                         f"{name} <- {s.get('topic', '')}",
                         f"{lost} messages lost since it started "
                         f"({100 * lost / (lost + n):.1f} %: gaps in the sequence numbers)",
-                        "raise the subscriber's high-water mark (transport.hwm), lower the rate, "
-                        "or look for a slow consumer or a lossy link",
+                        "raise the subscriber's high-water mark (transport.recv_hwm), lower "
+                        "the rate, or look for a slow consumer or a lossy link",
                     )
                 )
     return out
