@@ -363,6 +363,25 @@ def test_curve_refusals_are_named(keys: Path, rogue: str, named: str) -> None:
         directory.close()
 
 
+def test_a_node_that_refuses_the_doctor_itself_is_named(keys: Path) -> None:
+    directory, endpoint = start_directory(extra=["--secure", "--keys-dir", str(keys)])
+    args = ["--directory", endpoint, "--keys-dir", str(keys)]
+    try:
+        only_ekf = ["--allow-subscribers", "ekf"]
+        with Proc(["pub", "--name", "cam", "--rate", "50", "--stamp-now", *args, *only_ekf]) as cam:
+            cam.wait_for(lambda ln: ln["event"] == "ready")
+            r = _vind("doctor", *args, "--key-name", "tool", "--duration-s", str(WATCH_S))
+            assert r.returncode == 1, r.stdout + r.stderr
+            lines = r.stdout.splitlines()
+            assert lines[:1] == ["vind doctor: 1 problem"], r.stdout + r.stderr
+            assert re.fullmatch(
+                r"\[health\] cam: registered, but no NodeStatus arrived in \d+\.\d s", lines[1]
+            ), r.stdout
+            assert "refuses this tool's key (--key-name)" in lines[2]
+    finally:
+        directory.close()
+
+
 def test_a_healthy_secure_system_has_no_finding(keys: Path) -> None:
     directory, endpoint = start_directory(extra=["--secure", "--keys-dir", str(keys)])
     args = ["--directory", endpoint, "--keys-dir", str(keys), "--key-name", "tool"]

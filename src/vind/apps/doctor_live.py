@@ -164,7 +164,13 @@ def _nodes(doc: LiveDoctor) -> list[Finding]:
                 name,
                 f"registered, but no NodeStatus arrived in {doc.watched_s:.1f} s",
                 "the node is hung, or its status period is longer than what was watched "
-                "(--duration-s); look at its log",
+                "(--duration-s); look at its log"
+                + (
+                    "; or it refuses this tool's key (--key-name): copy that key's NAME.key "
+                    "into its keys folder"
+                    if doc.session.secure
+                    else ""
+                ),
             )
         )
     for name in sorted(doc.nodes_seen):
