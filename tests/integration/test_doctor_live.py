@@ -162,7 +162,7 @@ class System:
         for _ in range(4):
             node = self.system.node("odom")
             node.start()
-            if self._stop.wait(1.2):
+            if self._stop.wait(1.5):
                 return
             node.close()
 
@@ -188,10 +188,12 @@ def running() -> Iterator[Callable[[str], System]]:
             s.close()
 
 
-def _doctor(endpoint: str, config: object = None) -> tuple[list[tuple[str, str]], str]:
+def _doctor(
+    endpoint: str, config: object = None, watch_s: float = WATCH_S
+) -> tuple[list[tuple[str, str]], str]:
     """(check, stream) of the findings, sorted, and the report."""
     with ToolSession(endpoint) as session:
-        found = watch(session, WATCH_S, config)
+        found = watch(session, watch_s, config)
     text = format_findings(found)
     assert all(f"[{f.check}] {f.stream}: " in text and f.fix in text for f in found)
     return sorted({(f.check, f.stream) for f in found}), text
@@ -226,7 +228,8 @@ def test_a_planted_mistake_is_named(
     running: Callable[[str], System], plant: str, found: list[tuple[str, str]]
 ) -> None:
     s = running(plant)
-    got, text = _doctor(s.endpoint)
+    # a restart is seen when the tap reads a status of two instances: watch both lives
+    got, text = _doctor(s.endpoint, watch_s=4.0 if plant == "restart" else WATCH_S)
     assert got == found, text
 
 
