@@ -385,6 +385,23 @@ def test_a_node_that_refuses_the_doctor_itself_is_named(keys: Path) -> None:
         directory.close()
 
 
+def test_a_secure_directory_asked_in_plain_mode_is_named(keys: Path) -> None:
+    directory, endpoint = start_directory(extra=["--secure", "--keys-dir", str(keys)])
+    try:
+        r = _vind("doctor", "--directory", endpoint, "--timeout-s", "1")
+    finally:
+        directory.close()
+    assert r.returncode == 1, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0] == "vind doctor: 1 problem", r.stdout
+    assert re.fullmatch(
+        rf"\[directory\] {re.escape(endpoint)}: pid \d+ \(.* -m vind directory .*\) holds port "
+        r"\d+ but does not answer a plain request: a secure directory\?",
+        lines[1],
+    ), r.stdout
+    assert "fix: give the keys folder (--keys-dir" in lines[2]
+
+
 def test_a_healthy_secure_system_has_no_finding(keys: Path) -> None:
     directory, endpoint = start_directory(extra=["--secure", "--keys-dir", str(keys)])
     args = ["--directory", endpoint, "--keys-dir", str(keys), "--key-name", "tool"]
