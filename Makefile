@@ -47,7 +47,8 @@ proto-check: dev
 	$(PY) scripts/gen_proto.py --check
 
 bench: dev
-	$(PY) -m benchmarks
+	$(PY) -m benchmarks --json $(VENV)/bench.json
+	$(PY) benchmarks/results_speed.py --from $(VENV)/bench.json
 	mkdir -p docs/figures
 	$(PY) benchmarks/results_euroc.py --plot docs/figures/results_euroc.png
 	$(PY) benchmarks/results_calibration.py --figures docs/figures
