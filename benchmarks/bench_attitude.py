@@ -303,11 +303,48 @@ def markdown(res: dict[str, dict[str, dict[str, float]]], live_us: float) -> str
     return "\n".join(lines)
 
 
+def plot(path: Path, trial: str = "15_undisturbed_fast_translation_A") -> None:
+    """One held-out trial's 9D total error over time for each estimator (BROAD's definition),
+    with the movement phases shaded, saved as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from vind.observers.attitude_errors import attitude_error_angles
+
+    t = load_trial(trial)
+    time_s = np.arange(len(t.gyr)) / t.rate_hz
+    fig, ax = plt.subplots(figsize=(10, 4.2), constrained_layout=True)
+    for name, (fn, _) in ESTIMATORS.items():
+        total, _heading, _incl = attitude_error_angles(fn(t, True), t.q_ref)
+        moving = t.movement & np.isfinite(total)
+        rmse = float(np.degrees(np.sqrt(np.mean(total[moving] ** 2))))
+        ax.plot(time_s, np.degrees(total), lw=0.9, label=f"{name} (RMSE {rmse:.2f}°)")
+    _lo, hi = ax.get_ylim()
+    ax.fill_between(time_s, 0, hi, where=t.movement, color="0.9", step="mid", zorder=0)
+    ax.set_ylim(0, min(hi, 20.0))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("total attitude error, 9D [°]")
+    ax.set_title(f"BROAD trial {trial} (held out; grey: the movement phases scored)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> int:
-    """Prints the accuracy and time tables (markdown) and the machine."""
+    """Prints the accuracy and time tables (markdown) and the machine; ``--plot FILE`` also
+    draws one held-out trial's error over time."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Attitude on BROAD against VQF and ahrs.")
+    parser.add_argument("--plot", type=Path, help="write the error-over-time figure here")
+    ns = parser.parse_args()
     if not DATA.is_dir():
         print(f"BROAD data not found at {DATA}")
         return 1
+    if ns.plot is not None:
+        plot(ns.plot)
     res = evaluate()
     live = live_step_us(load_trial(TRIALS[0]))
     print(markdown(res, live))
