@@ -54,6 +54,7 @@ bench: dev
 	$(PY) benchmarks/results_calibration.py --figures docs/figures
 	$(PY) benchmarks/results_ranges.py
 	$(PY) benchmarks/results_rl.py
+	$(PY) benchmarks/bench_attitude.py --plot docs/figures/results_broad.png
 
 # Debian packages that some tests need; idempotent; run as root (CI does). Without them those
 # tests skip with a stated reason.
