@@ -5,6 +5,7 @@ command line) and names exactly that one; a healthy system gives no finding."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import socket
 import subprocess
@@ -285,7 +286,9 @@ def test_a_port_held_by_another_program_names_it() -> None:
     lines = r.stdout.splitlines()
     assert lines[0] == "vind doctor: 1 problem"
     assert re.match(
-        rf"\[directory\] {re.escape(endpoint)}: port {port} is held by pid \d+ \(.*pytest", lines[1]
+        # the holder is this test's process (a pytest-xdist worker runs as ``python -c ...``)
+        rf"\[directory\] {re.escape(endpoint)}: port {port} is held by pid {os.getpid()} \(",
+        lines[1],
     ), r.stdout
     assert "does not answer as a Vind directory" in lines[1]
 
