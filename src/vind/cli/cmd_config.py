@@ -155,10 +155,15 @@ def _check(args: argparse.Namespace) -> int:
 
     problems: list[str] = []
     for file in args.files:
+        if _is_calibration_file(file):
+            problems.extend(_check_calibration(file))
+            continue
         config, lines = try_load_config(file)
         if config is not None:
-            # can it run here: drivers that exist, their options, their devices
+            # can it run here: drivers that exist, their options, their devices, the keys
             found = check_drivers(config, offline=args.offline)
+            if not args.offline:
+                found.extend(_missing_keys(config))
             if found:
                 doc = config_document(file)
                 at = [doc.problem(path, message) for path, message in found]
@@ -171,6 +176,61 @@ def _check(args: argparse.Namespace) -> int:
     if problems:
         raise config_error(problems)
     return 0
+
+
+def _is_calibration_file(file: str) -> bool:
+    """A calibration configuration (``vind calibrate``'s) names its ``reference`` sensor and
+    lists ``sensors`` at the top level, where a system configuration has ``topology``."""
+    import re
+    from pathlib import Path
+
+    try:
+        text = Path(file).read_text(encoding="utf-8", errors="replace")[:1_000_000]
+    except OSError:
+        return False  # the system loader names the file's problem
+    top = set(re.findall(r"^([A-Za-z_][\w-]*)\s*:", text, re.MULTILINE))
+    return "topology" not in top and "reference" in top
+
+
+def _check_calibration(file: str) -> list[str]:
+    """``FILE: ok (calibration: ...)``, or the calibration loader's file:line:col lines."""
+    from vind.calibration.io.loading import load_setup
+    from vind.errors import ConfigError
+
+    try:
+        loaded = load_setup(file)
+    except ConfigError as err:
+        return str(err).splitlines()
+    setup = loaded.setup
+    n = _plural(len(setup.sensors), "sensor")
+    print(f"{file}: ok (calibration: {n}, reference {setup.reference})", flush=True)
+    return []
+
+
+def _missing_keys(config: Any) -> list[tuple[tuple[str, ...], str]]:
+    """Secure mode: the key pairs ``vind run`` needs (the directory's and every node's) that the
+    keys folder lacks, with the commands that make them."""
+    from pathlib import Path
+
+    sec = config.security
+    if not sec.enabled:
+        return []
+    keys = Path(sec.keys_dir)
+    where: tuple[str, ...] = ("security", "keys_dir")
+    if not keys.is_dir():
+        return [
+            (
+                where,
+                f"expected a keys folder (make one: vind keys generate directory --dir {keys}, "
+                f"then one pair per node), got {str(keys)!r}, which does not exist",
+            )
+        ]
+    names = ["directory", *sorted(config.nodes())]
+    missing = [n for n in names if not (keys / f"{n}.key_secret").is_file()]
+    if not missing:
+        return []
+    cmds = "; ".join(f"vind keys generate {n} --dir {keys}" for n in missing)
+    return [(where, f"expected a key pair for {', '.join(missing)} in {keys} (create: {cmds})")]
 
 
 def _show(args: argparse.Namespace) -> int:

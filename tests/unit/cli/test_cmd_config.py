@@ -279,3 +279,48 @@ def test_check_rejects_a_missing_recording_of_a_replay_driver_unless_offline(
     capsys.readouterr()
     gone.write_bytes(b"")
     assert main(["config", "check", str(path)]) == 0
+
+
+SECURE = VALID.replace(
+    "topology:\n", "security: {enabled: true, keys_dir: %(keys)s}\ntopology:\n", 1
+)
+
+
+def test_check_names_missing_keys_unless_offline(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    keys = tmp_path / "keys"
+    path = _write(tmp_path, "robot.yaml", SECURE % {"keys": keys})
+    assert main(["config", "check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}:1:" in err and "security.keys_dir: expected a keys folder" in err, err
+    assert main(["config", "check", "--offline", str(path)]) == 0
+    capsys.readouterr()
+    # the folder with the directory's pair only: the filter node's pair is named, with the
+    # command that makes it
+    assert main(["keys", "generate", "directory", "--dir", str(keys)]) == 0
+    capsys.readouterr()
+    assert main(["config", "check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "expected a key pair for ekf, odom in" in err, err
+    assert f"vind keys generate ekf --dir {keys}" in err, err
+    for name in ("ekf", "odom"):
+        assert main(["keys", "generate", name, "--dir", str(keys)]) == 0
+    capsys.readouterr()
+    assert main(["config", "check", str(path)]) == 0
+
+
+def test_check_recognises_a_calibration_configuration(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    euroc = EXAMPLES.parent / "euroc" / "calibration.yaml"
+    assert main(["config", "check", str(euroc)]) == 0
+    assert capsys.readouterr().out == f"{euroc}: ok (calibration: 2 sensors, reference imu0)\n"
+    bad = _write(
+        tmp_path,
+        "calib.yaml",
+        "version: 1\nreference: imu0\nsensors:\n  imu0: {modality: imux}\n",
+    )
+    assert main(["config", "check", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert f"{bad}:4:20: sensors.imu0.modality: expected one of 'imu'" in err, err
