@@ -24,10 +24,13 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vind.config import VindConfig, load_config
 from vind.errors import ConfigError, TransportError
+
+if TYPE_CHECKING:
+    from vind.node.zygote import ForkedProcess, ForkServer
 
 __all__ = [
     "SUPERVISOR_PID_ENV",
@@ -86,7 +89,7 @@ class NodeProcess:
 
     name: str
     argv: list[str]
-    proc: subprocess.Popen[bytes] | None = None
+    proc: subprocess.Popen[bytes] | ForkedProcess | None = None
     started_s: float = 0.0
     restarts: int = 0
     backoff_s: float = BACKOFF_FIRST_S
@@ -172,6 +175,8 @@ class Launcher:
         self.failures: list[str] = []
         self._registered_once = False
         self._last_join_check_s = -math.inf
+        self._forks: ForkServer | None = None
+        self._forks_failed = False
 
     def _check_keys(self) -> None:
         """Secure mode: the directory's key pair and every node's must be in the keys folder
@@ -263,12 +268,50 @@ class Launcher:
         log_dir.mkdir(parents=True, exist_ok=True)
         np_.log_path = log_dir / f"{np_.name}.log"
         env = child_environment()
-        env[SUPERVISOR_PID_ENV] = str(os.getpid())  # the node ends when this process dies
-        with np_.log_path.open("ab") as out:
-            np_.proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT, env=env)
+        proc: subprocess.Popen[bytes] | ForkedProcess | None = None
+        server = self._fork_server()
+        if server is not None:
+            # the node ends when the fork server dies, which ends when this process dies
+            env[SUPERVISOR_PID_ENV] = str(server.pid)
+            try:
+                proc = server.spawn(np_.argv[3:], np_.log_path, env)
+            except OSError as err:
+                log.warning("node fork server: %s; new interpreters from now on", err)
+                self._forks_failed = True
+        if proc is None:
+            env[SUPERVISOR_PID_ENV] = str(os.getpid())  # the node ends when this process dies
+            with np_.log_path.open("ab") as out:
+                proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT, env=env)
+        np_.proc = proc
         np_.started_s = time.monotonic()
         np_.restart_at_s = None
-        self._event(np_.name, "started", f"pid {np_.proc.pid}")
+        self._event(np_.name, "started", f"pid {proc.pid}")
+
+    def _fork_server(self) -> ForkServer | None:
+        """The fork server of this run's nodes, started on first use (Linux; not when
+        ``VIND_NO_FORK_SERVER`` is set, or once it has failed)."""
+        if self._forks_failed or not sys.platform.startswith("linux"):
+            return None
+        if self._forks is not None:
+            return self._forks if self._forks.alive() else None
+        if os.environ.get(NO_FORK_SERVER_ENV):
+            return None
+        from vind.node.zygote import ForkServer
+
+        nodes = self.config.nodes()
+        env = child_environment()
+        env[SUPERVISOR_PID_ENV] = str(os.getpid())
+        try:
+            self._forks = ForkServer(
+                self.config_path,
+                filters=any(nodes[n].filters for n in self.node_names),
+                env=env,
+            )
+        except OSError as err:
+            log.warning("node fork server not started (%s): new interpreters instead", err)
+            self._forks_failed = True
+            return None
+        return self._forks
 
     def poll(self) -> None:
         """Check the processes: report exits, restart after their back-off."""
@@ -372,6 +415,9 @@ class Launcher:
                 p.proc.kill()
                 p.proc.wait()
             self._event(p.name, "stopped", f"exit code {p.proc.returncode}")
+        if self._forks is not None:
+            self._forks.close()
+            self._forks = None
         if self._server is not None:
             self._server.stop()
             self._event("directory", "stopped")
@@ -498,6 +544,8 @@ def run_single_process(
 
 #: Set by the supervisor in each node's environment: its pid, so that the node ends with it.
 SUPERVISOR_PID_ENV = "VIND_SUPERVISOR_PID"
+#: set (to anything) for node processes started as new interpreters, not forked
+NO_FORK_SERVER_ENV = "VIND_NO_FORK_SERVER"
 
 
 def die_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
@@ -517,8 +565,9 @@ def die_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
         sys.exit(0)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry of one node process (what the launcher spawns)."""
+def main(argv: Sequence[str] | None = None, *, config: VindConfig | None = None) -> int:
+    """Entry of one node process (what the launcher spawns); ``config``: the configuration
+    already read (by the fork server, :mod:`vind.node.zygote`) instead of reading the file."""
     from vind.errors import VindError
     from vind.node.runtime import run_node_process
 
@@ -536,7 +585,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         format=f"%(asctime)s {ns.node} %(levelname)s %(name)s: %(message)s",
     )
     try:
-        config = load_config(ns.config)
+        if config is None:
+            config = load_config(ns.config)
         return run_node_process(
             config,
             ns.node,
