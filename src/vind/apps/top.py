@@ -33,6 +33,7 @@ from vind.transport.inspection import (
     TopicTap,
     message_to_dict,
     poll_taps,
+    status_owner,
 )
 
 __all__ = [
@@ -225,7 +226,13 @@ class TopMonitor:
         if isinstance(header, dict) and "stamp_ns" in header:
             self._delay(st, int(header["stamp_ns"]), str(header.get("clock", "")), wall_ns)
         if raw.type_name == _STATUS_TYPE:
-            self._status[str(msg.get("node", raw.publisher))] = msg
+            owner = status_owner(raw, msg)
+            if owner is None:
+                self._problem(
+                    f"{raw.topic}: {raw.publisher} sent a status naming {msg.get('node')}"
+                )
+            else:
+                self._status[owner] = msg
         elif raw.type_name == _DIAGNOSTICS_TYPE:
             self._diagnostics[str(msg.get("filter", raw.publisher))] = msg
 

@@ -51,6 +51,13 @@ def register(subparsers: Any) -> None:
         default="directory",
         help="name of the directory's key pair (default: %(default)s)",
     )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="with --secure: enforce this configuration's publishing rights (security.allow, "
+        "and security.control for the filters' set_pose and reset topics)",
+    )
     parser.set_defaults(func=_run)
 
 
@@ -65,12 +72,19 @@ def _run(args: argparse.Namespace) -> int:
         from vind.errors import ConfigError
 
         raise ConfigError(f"--ttl-s: expected a positive number of seconds, got {args.ttl_s}")
+    policy: dict[str, tuple[str, ...]] = {}
+    if args.config is not None:
+        from vind.config import load_config
+        from vind.node.runtime import publish_policy
+
+        policy = publish_policy(load_config(args.config))
     security = (
         SecurityOptions(
             enabled=True,
             keys_dir=args.keys_dir,
             key_name=args.key_name,
             directory_key_name=args.key_name,
+            topic_publishers=policy,
         )
         if args.secure
         else None

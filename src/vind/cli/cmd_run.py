@@ -234,6 +234,7 @@ def _monitor_security(config: Any) -> Any:
     """The live view's node in secure mode: the tools' key pair, ``vind-tool``, of the keys
     folder (its status and estimates are then read authenticated, like any node's)."""
     from vind.errors import SecurityError
+    from vind.node.runtime import publish_policy
     from vind.transport.options import SecurityOptions
 
     sec = config.security
@@ -246,7 +247,7 @@ def _monitor_security(config: Any) -> Any:
             f"(create: vind keys generate vind-tool --dir {keys}), or run with --quiet"
         )
     return SecurityOptions(
-        enabled=True, keys_dir=keys, key_name="vind-tool", topic_publishers=dict(sec.allow)
+        enabled=True, keys_dir=keys, key_name="vind-tool", topic_publishers=publish_policy(config)
     )
 
 

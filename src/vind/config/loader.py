@@ -87,7 +87,7 @@ def load_config_text(
     problems = sort_problems(doc, [*problems, *more])
     if config is None or problems:
         raise config_error([str(p) for p in problems])
-    return config
+    return _anchored(config, Path(base_dir) if base_dir is not None else Path())
 
 
 def check_config(path: str | Path) -> list[str]:
@@ -119,10 +119,20 @@ def resolve_config(path: str | Path) -> tuple[VindConfig, tuple[str, ...]]:
     lines = [str(p) for p in sort_problems(doc, [*problems, *more])]
     if config is None or lines:
         raise config_error(lines)
-    return config, tuple(doc.files)
+    return _anchored(config, Path(path).parent), tuple(doc.files)
 
 
 # ---------------------------------------------------------------------------------------------
+
+
+def _anchored(config: VindConfig, base_dir: Path) -> VindConfig:
+    """``security.keys_dir`` resolved against the configuration file's folder, as documented:
+    a node started from another working directory must find the same keys."""
+    keys = Path(config.security.keys_dir)
+    if keys.is_absolute():
+        return config
+    security = config.security.model_copy(update={"keys_dir": str((base_dir / keys).absolute())})
+    return config.model_copy(update={"security": security})
 
 
 def _read(path: str | Path) -> tuple[Document, list[Problem]]:
@@ -143,7 +153,9 @@ def _load_path(path: str | Path) -> tuple[VindConfig | None, list[str]]:
     doc, problems = _read(path)
     config, more = validate_document(doc)
     lines = [str(p) for p in sort_problems(doc, [*problems, *more])]
-    return (config if not lines else None), lines
+    if config is None or lines:
+        return None, lines
+    return _anchored(config, Path(path).parent), lines
 
 
 def validate_document(doc: Document) -> tuple[VindConfig | None, list[Problem]]:

@@ -159,6 +159,18 @@ class SecurityConfig(ConfigModel):
         description="Topic -> nodes allowed to publish on it; topics not listed are open to all.",
         json_schema_extra={"key": "topic", "example": {"imu0/gyro": ["imu0"]}},
     )
+    control: tuple[Name, ...] = Field(
+        default=(),
+        description="Key names allowed to send every filter's <filter>/set_pose and "
+        "<filter>/reset; with security enabled nobody else may (empty: closed).",
+        json_schema_extra={"example": ["operator"]},
+    )
+    subscribers: FrozenDict[TopicName, tuple[Name, ...]] = Field(
+        default=FrozenDict(),
+        description="Topic -> key names allowed to subscribe to it (enforced by the "
+        "publisher); topics not listed are open to every known key.",
+        json_schema_extra={"key": "topic", "example": {"ekf0": ["ekf0-viewer"]}},
+    )
 
 
 class HostConfig(ConfigModel):

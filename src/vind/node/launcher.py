@@ -210,6 +210,7 @@ class Launcher:
             d = self.config.directory
             security = None
             if self.config.security.enabled:
+                from vind.node.runtime import publish_policy
                 from vind.transport.options import SecurityOptions
 
                 sec = self.config.security
@@ -217,7 +218,7 @@ class Launcher:
                     enabled=True,
                     keys_dir=Path(sec.keys_dir),
                     key_name="directory",
-                    topic_publishers=dict(sec.allow),
+                    topic_publishers=publish_policy(self.config),
                 )
             endpoint = self.directory_endpoint_override or d.endpoint
             try:

@@ -43,9 +43,26 @@ from vind.msg import (
 )
 from vind.node.drivers import attach_drivers, make_driver
 
-__all__ = ["FilterNode", "node_options", "run_node_process"]
+__all__ = ["FilterNode", "control_topics", "node_options", "publish_policy", "run_node_process"]
 
 log = logging.getLogger(__name__)
+
+
+def control_topics(config: VindConfig) -> tuple[str, ...]:
+    """Every filter's ``<topic>/set_pose`` and ``<topic>/reset``: the topics that move a
+    filter."""
+    return tuple(f"{f.topic}/{what}" for f in config.filters() for what in ("set_pose", "reset"))
+
+
+def publish_policy(config: VindConfig) -> dict[str, tuple[str, ...]]:
+    """Topic -> key names allowed to publish it: ``security.allow``, and the control topics
+    closed to all but ``security.control`` (unless ``allow`` names them itself). Nodes, the
+    directory and the tools of a run use this same map."""
+    s = config.security
+    policy = {t: tuple(n) for t, n in s.allow.items()}
+    for topic in control_topics(config):
+        policy.setdefault(topic, tuple(s.control))
+    return policy
 
 
 def node_options(
@@ -87,7 +104,8 @@ def node_options(
     security = SecurityOptions(
         enabled=s.enabled,
         keys_dir=Path(s.keys_dir),
-        topic_publishers=dict(s.allow),
+        topic_publishers=publish_policy(config),
+        topic_subscribers=dict(s.subscribers),
     )
     return NodeOptions(
         transport=transport,

@@ -399,7 +399,7 @@ class DirectoryServer:
                 if which == "register":
                     self._register(req.register, user, reply, events)
                 elif which == "refresh":
-                    self._refresh(req.refresh.name, req.refresh.instance, reply)
+                    self._refresh(req.refresh.name, req.refresh.instance, user, reply)
                 elif which == "unregister":
                     self._unregister(req.unregister.name, req.unregister.instance, user, events)
                 elif which == "lookup":
@@ -445,6 +445,14 @@ class DirectoryServer:
         published = set()
         for p in reg.publications:
             check_topic(p.topic)
+            if self._security is not None and not self._security.may_publish(p.topic, user):
+                # the subscribers refuse such messages anyway; refusing the registration keeps
+                # the key from being listed as a publisher of the topic at all
+                allowed = ", ".join(self._security.topic_publishers[p.topic]) or "nobody"
+                reply.error = (
+                    f"node {reg.name!r}: may not publish {p.topic!r} (security.allow: {allowed})"
+                )
+                return
             if not p.endpoint or not p.message_type:
                 reply.error = f"node {reg.name!r}: publication {p.topic!r} lacks endpoint or type"
                 return
@@ -506,7 +514,11 @@ class DirectoryServer:
                 events, DIRECTORY_EVENT_KIND_NODE_CHANGED, rec, old.published | rec.published
             )
 
-    def _refresh(self, name: str, instance: int, reply: DirectoryReply) -> None:
+    def _refresh(self, name: str, instance: int, user: str, reply: DirectoryReply) -> None:
+        if self.secure and user != name:
+            # a key keeping another node's registration alive would hide that node's death
+            reply.error = f"authenticated as {user!r}, cannot refresh node {name!r}"
+            return
         rec = self._nodes.get(name)
         if rec is not None and rec.reg.instance == instance:
             rec.expires_at = time.monotonic() + self.ttl_s

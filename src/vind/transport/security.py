@@ -97,6 +97,19 @@ def _mode_ok(path: Path) -> bool:
     return stat.S_IMODE(path.stat().st_mode) & 0o077 == 0
 
 
+def _check_not_writable(path: Path, what: str) -> None:
+    """Refuse a keys folder or key file that group or others may write: whoever may write
+    it may add an identity, or replace one, that every node then trusts."""
+    try:
+        mode = stat.S_IMODE(path.stat().st_mode)
+    except OSError as err:
+        raise SecurityError(f"{path}: cannot read the {what}: {err}") from err
+    if mode & 0o022:
+        raise SecurityError(
+            f"{path}: {what} writable by group or others (mode {mode:o}); run chmod go-w {path}"
+        )
+
+
 def list_keys(keys_dir: Path) -> list[KeyInfo]:
     """Key pairs and public keys in a folder, sorted by name (``SecurityError`` if missing)."""
     keys_dir = Path(keys_dir)
@@ -141,8 +154,10 @@ class Keyring:
             raise SecurityError(
                 f"keys folder {keys_dir} does not exist (create keys with `vind keys generate`)"
             )
+        _check_not_writable(keys_dir, "keys folder")
         keys: dict[str, bytes] = {}
         for path in sorted(keys_dir.glob(f"*{PUBLIC_SUFFIX}")):
+            _check_not_writable(path, "public key")
             try:
                 public, _ = zmq.auth.load_certificate(path)
             except (OSError, ValueError) as err:

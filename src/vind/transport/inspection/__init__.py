@@ -46,6 +46,7 @@ from vind.transport.inspection.session import (
     TopicTap,
     default_directory,
     poll_taps,
+    status_owner,
 )
 
 __all__ = [
@@ -71,5 +72,6 @@ __all__ = [
     "message_to_dict",
     "poll_taps",
     "schema_fields",
+    "status_owner",
     "wire_size",
 ]

@@ -10,11 +10,13 @@ look up, so they never appear in ``vind node list`` and cannot disturb a running
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import zmq
 from google.protobuf.message import Message
@@ -56,7 +58,27 @@ __all__ = [
     "TopicTap",
     "default_directory",
     "poll_taps",
+    "status_owner",
 ]
+
+log = logging.getLogger(__name__)
+
+
+def status_owner(raw: RawMessage, status: Message | Mapping[str, Any]) -> str | None:
+    """Whose health a ``NodeStatus`` is: the node that published it, or None (refused) if its
+    payload names another node.
+
+    The publisher is the name the message arrived under: in CURVE mode the subscriber has
+    checked it against the key its connection authenticated (and the directory registers a
+    node only under its key's name), so a node cannot report health for another one.
+    """
+    named = str(status.get("node", "") if isinstance(status, Mapping) else status.node)  # type: ignore[attr-defined]
+    if named and raw.publisher and named != raw.publisher:
+        log.warning(
+            "%s: a NodeStatus from %r names node %r: refused", raw.topic, raw.publisher, named
+        )
+        return None
+    return raw.publisher or named or None
 
 
 #: Environment variable naming the directory (``tcp://host:port``) when no option does.
@@ -227,7 +249,9 @@ class ToolSession:
                             msg = self.decode(r.message)
                         except MessageError:
                             continue
-                        statuses[str(getattr(msg, "node", "")) or r.message.publisher] = msg
+                        owner = status_owner(r.message, msg)
+                        if owner is not None:
+                            statuses[owner] = msg
         out = []
         for n in sorted(entries, key=lambda e: e.name):
             pubs = tuple(
