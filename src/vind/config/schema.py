@@ -650,6 +650,11 @@ class FilterParams(ConfigModel):
         default=1.0,
         description="How late a measurement may arrive and still be fused in order (s); 0 = none.",
     )
+    resume_max_age_s: NonNegativeNumber = Field(
+        default=10.0,
+        description="Under vind run, a restarted filter resumes from its last published "
+        "estimate if that is at most this old (s); 0 = always start from initial_state.",
+    )
     stamp_ahead_s: NonNegativeNumber = Field(
         default=1.0,
         description="How far ahead of the receiving node's clock a stamp may be (s); later "

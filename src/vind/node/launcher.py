@@ -237,6 +237,10 @@ class Launcher:
                 ) from err
             self._event("directory", "started", self._server.endpoint)
         self.start_ns = time.time_ns() + round(start_delay_s * 1e9)
+        if self.log_dir is not None:
+            # a new run starts from the configured initial states, not from an earlier run's
+            for old in self.log_dir.glob("*.estimate.npz"):
+                old.unlink(missing_ok=True)
         for name in self.node_names:
             argv = [
                 sys.executable,
@@ -263,6 +267,7 @@ class Launcher:
         np_.log_path = log_dir / f"{np_.name}.log"
         env = child_environment()
         env[SUPERVISOR_PID_ENV] = str(os.getpid())  # the node ends when this process dies
+        env[STATE_DIR_ENV] = str(log_dir)  # where its filters leave their last estimate
         with np_.log_path.open("ab") as out:
             np_.proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT, env=env)
         np_.started_s = time.monotonic()
@@ -459,6 +464,9 @@ def run_single_process(
 
 #: Set by the supervisor in each node's environment: its pid, so that the node ends with it.
 SUPERVISOR_PID_ENV = "VIND_SUPERVISOR_PID"
+#: Set by the supervisor too: the run's log folder, where each filter keeps its last estimate
+#: (``<filter>.estimate.npz``) for a restarted process to resume from.
+STATE_DIR_ENV = "VIND_STATE_DIR"
 
 
 def die_with_supervisor(environ: Mapping[str, str] | None = None) -> None:

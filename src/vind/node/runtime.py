@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -167,6 +168,9 @@ def belief_healthy(x: np.ndarray, P: np.ndarray) -> bool:
 
 #: How long after a self re-initialisation the filter's estimates carry the DIVERGED flag [s].
 DIVERGED_FLAG_S = 1.0
+#: How often a filter under ``vind run`` leaves its belief for a restarted process [s]: a
+#: SIGKILL loses at most this much of it.
+STATE_SAVE_PERIOD_S = 0.1
 
 
 class FilterNode:
@@ -185,6 +189,8 @@ class FilterNode:
         config: VindConfig,
         filter_name: str,
         plan: FusionPlan | None = None,
+        *,
+        state_path: Path | None = None,
     ) -> None:
         self.node = node
         self.plan = plan or build_fusion(config, filter_name)
@@ -194,6 +200,12 @@ class FilterNode:
         self._x0 = self.core.belief.x.copy()
         self._P0 = self.core.belief.P.copy()
         params = config.filter(filter_name).params
+        self.state_path = state_path
+        self._next_save_s = 0.0
+        #: the estimate this filter resumed from at start (x, stamp_ns), None if it did not
+        self.resumed_from: tuple[np.ndarray, int] | None = None
+        if state_path is not None and params.resume_max_age_s > 0 and node.clock.live:
+            self._resume(state_path, int(params.resume_max_age_s * 1e9))
         self._ahead_ns = int(params.stamp_ahead_s * 1e9)
         self._max_age_ns = int(params.stamp_max_age_s * 1e9)
         self._bounds = value_bounds(params.limits)
@@ -225,6 +237,62 @@ class FilterNode:
         node.subscribe(f"{self.plan.topic}/reset", self._on_reset, Header)
         node.timer(1.0 / self.plan.output_rate_hz, self.publish_estimate)
         node.timer(1.0, self.publish_diagnostics)
+
+    def _resume(self, path: Path, max_age_ns: int) -> None:
+        """Start from the last estimate a previous process of this filter left (if recent and
+        of this model). Its covariance gets the initial covariance added: the robot moved while
+        the filter was down, and a belief as tight as the last one would gate the measurements
+        that tell where it went."""
+        if not path.is_file():
+            return
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                x, P = f["x"].astype(np.float64), f["P"].astype(np.float64)
+                stamp_ns = int(f["stamp_ns"])
+                names = tuple(str(n) for n in f["names"])
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            log.warning("%s: last estimate %s unreadable (%s): initial state", self.name, path, err)
+            return
+        age_ns = self.node.clock.now_ns() - stamp_ns
+        if names != tuple(self.core.motion_model.state_names):
+            log.warning("%s: last estimate %s is of another model: initial state", self.name, path)
+            return
+        if x.shape != self._x0.shape or P.shape != self._P0.shape or not belief_healthy(x, P):
+            log.warning(
+                "%s: last estimate %s is not a valid belief: initial state", self.name, path
+            )
+            return
+        if not 0 <= age_ns <= max_age_ns:
+            log.info("%s: last estimate %.1f s old: initial state", self.name, age_ns * 1e-9)
+            return
+        self.core.reset(x, P + self._P0)
+        self.resumed_from = (x.copy(), stamp_ns)
+        log.warning(
+            "%s: resumed from its last estimate (%.2f s old) at %s",
+            self.name,
+            age_ns * 1e-9,
+            np.array2string(x[: min(3, len(x))], precision=3),
+        )
+
+    def _save(self, stamp_ns: int) -> None:
+        """Leave the belief for a restarted process (atomically: a kill mid-write leaves the
+        previous file)."""
+        path = self.state_path
+        assert path is not None
+        b = self.core.belief
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            with tmp.open("wb") as out:
+                np.savez(
+                    out,
+                    x=b.x,
+                    P=b.P,
+                    stamp_ns=np.int64(stamp_ns),
+                    names=np.array(self.core.motion_model.state_names),
+                )
+            tmp.replace(path)
+        except OSError as err:
+            self.node.set_error(f"{self.name}: cannot save its last estimate to {path}: {err}")
 
     def _refuse(self, stream: str, reason: str, detail: str) -> None:
         """Count a message refused before the filter and say why in the node's status."""
@@ -340,6 +408,11 @@ class FilterNode:
         self._est_pub.publish(est)
         self.last_estimate = est
         self.estimates_published += 1
+        if self.state_path is not None:
+            mono = time.monotonic()
+            if mono >= self._next_save_s:
+                self._next_save_s = mono + STATE_SAVE_PERIOD_S
+                self._save(self.core.stamp_ns or est.stamp_ns)
 
     def diagnostics(self) -> Any:
         """The filter's ``FilterDiagnostics`` message now."""
@@ -431,6 +504,7 @@ def run_node_process(
 ) -> int:
     """Run the drivers and filters the configuration places in ``node_name`` until SIGINT or
     SIGTERM (or ``duration_s``); returns the exit code."""
+    from vind.node.launcher import STATE_DIR_ENV
     from vind.node.node import Node
 
     nodes = config.nodes()
@@ -446,7 +520,16 @@ def run_node_process(
     try:
         for s in spec.sensors:
             drivers.append(make_driver(node, config, config.sensor(s), start))
-        filters = [FilterNode(node, config, f) for f in spec.filters]
+        state_dir = os.environ.get(STATE_DIR_ENV)
+        filters = [
+            FilterNode(
+                node,
+                config,
+                f,
+                state_path=Path(state_dir) / f"{f}.estimate.npz" if state_dir else None,
+            )
+            for f in spec.filters
+        ]
         attach_drivers(node, drivers)
         log.info("node %s: %d driver(s), %d filter(s)", node_name, len(drivers), len(filters))
         if duration_s is not None:
