@@ -5,7 +5,8 @@ records them with pytest's ``record_property("figures", ...)``).
     python scripts/reliability_report.py          # run and rewrite docs/reliability.md
     python scripts/reliability_report.py --check  # exit 1 if a scenario fails (no rewrite)
 
-Environment: ``VIND_FLOOD_S`` (the flood's length, 8 s by default) and the usual pytest ones.
+Environment: ``VIND_FLOOD_S`` (the flood's length, 8 s by default), ``VIND_SOAK_S`` (the soak's,
+30 s by default) and the usual pytest ones.
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ ITEMS = {
     "test_directory_state": "3, 5 directory",
     "test_supervisor": "4 flood, supervisor",
     "test_config_bombs": "6 configuration",
+    "test_fuzz": "1, 3 fuzzing",
+    "test_access": "5 who may do what",
+    "test_restart_resume": "7 restart",
+    "test_soak": "8 load held",
 }
 
 HEAD = """# Reliability: scenarios and measured figures
