@@ -181,7 +181,10 @@ def test_set_pose_and_reset_obey_only_granted_keys(
 
 
 def test_directory_refuses_what_a_key_may_not_hold(
-    tmp_path: Path, keys: Path, config: VindConfig, nodes: list[Node]
+    tmp_path: Path,
+    keys: Path,
+    nodes: list[Node],
+    record_property: Callable[[str, object], None],
 ) -> None:
     cfg = tmp_path / "access.yaml"
     cfg.write_text(CONFIG % {"keys": keys} + "  \n", encoding="utf-8")
@@ -215,11 +218,18 @@ def test_directory_refuses_what_a_key_may_not_hold(
                 tool.refresh("ops", ops.instance)
         assert rogue.directory is not None
         assert "may not publish 'f/reset'" in rogue.directory.last_error
+        record_property(
+            "figures",
+            f"rogue's registration with f/reset refused, {rogue.directory.registrations} "
+            "accepted; f/set_pose lists only ops; a refresh under another key's name refused",
+        )
     finally:
         proc.close()
 
 
-def test_tools_key_health_by_the_authenticated_publisher(keys: Path, nodes: list[Node]) -> None:
+def test_tools_key_health_by_the_authenticated_publisher(
+    keys: Path, nodes: list[Node], record_property: Callable[[str, object], None]
+) -> None:
     proc, endpoint = _directory(keys)
     try:
         f = Node("f", _opts(keys, endpoint))
@@ -240,15 +250,24 @@ def test_tools_key_health_by_the_authenticated_publisher(keys: Path, nodes: list
                 if summaries.get("f") and summaries["f"].health != "?":
                     break
                 assert time.monotonic() < stop, "no status of f"
-            assert summaries["f"].health == "OK"
+            # f's own status (OK, or DEGRADED while it starts), never the ERROR the lie claims
+            assert summaries["f"].health in ("OK", "DEGRADED"), summaries["f"]
             assert "lie" not in summaries["f"].last_error
             assert summaries["viewer"].health == "?"  # its lie is not its own health either
+            record_property(
+                "figures",
+                f"{fake.seq} statuses naming f sent by another "
+                "key: f shown as its own status says, the lie refused",
+            )
     finally:
         proc.close()
 
 
 def test_topic_subscribers_enforced_by_the_publisher(
-    keys: Path, config: VindConfig, nodes: list[Node]
+    keys: Path,
+    config: VindConfig,
+    nodes: list[Node],
+    record_property: Callable[[str, object], None],
 ) -> None:
     proc, endpoint = _directory(keys)
     try:
@@ -277,6 +296,11 @@ def test_topic_subscribers_enforced_by_the_publisher(
         assert pub.subscriber_count() == 1
         assert cam._curve is not None and cam._curve._zap is not None
         assert cam._curve._zap.denied > 0  # rogue's handshakes, refused by cam's ZAP handler
+        record_property(
+            "figures",
+            f"viewer (listed) received {len(got['viewer'])}, rogue (not listed) 0; "
+            f"{cam._curve._zap.denied} handshakes refused by the publisher's ZAP handler",
+        )
     finally:
         proc.close()
 

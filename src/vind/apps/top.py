@@ -226,7 +226,7 @@ class TopMonitor:
         if isinstance(header, dict) and "stamp_ns" in header:
             self._delay(st, int(header["stamp_ns"]), str(header.get("clock", "")), wall_ns)
         if raw.type_name == _STATUS_TYPE:
-            owner = status_owner(raw, msg)
+            owner = status_owner(raw, str(msg.get("node", "")))
             if owner is None:
                 self._problem(
                     f"{raw.topic}: {raw.publisher} sent a status naming {msg.get('node')}"

@@ -14,9 +14,8 @@ import logging
 import math
 import os
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import zmq
 from google.protobuf.message import Message
@@ -64,15 +63,14 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-def status_owner(raw: RawMessage, status: Message | Mapping[str, Any]) -> str | None:
+def status_owner(raw: RawMessage, named: str) -> str | None:
     """Whose health a ``NodeStatus`` is: the node that published it, or None (refused) if its
-    payload names another node.
+    payload names (``named``) another node.
 
     The publisher is the name the message arrived under: in CURVE mode the subscriber has
     checked it against the key its connection authenticated (and the directory registers a
     node only under its key's name), so a node cannot report health for another one.
     """
-    named = str(status.get("node", "") if isinstance(status, Mapping) else status.node)  # type: ignore[attr-defined]
     if named and raw.publisher and named != raw.publisher:
         log.warning(
             "%s: a NodeStatus from %r names node %r: refused", raw.topic, raw.publisher, named
@@ -249,7 +247,7 @@ class ToolSession:
                             msg = self.decode(r.message)
                         except MessageError:
                             continue
-                        owner = status_owner(r.message, msg)
+                        owner = status_owner(r.message, str(getattr(msg, "node", "")))
                         if owner is not None:
                             statuses[owner] = msg
         out = []
