@@ -396,7 +396,9 @@ class FilterNode:
         except VindError as err:  # a prediction to now that failed numerically
             self.node.set_error(f"{self.name}: estimate: {err}")
             return
-        if not belief_healthy(est.state, est.covariance):  # the prediction to now went bad
+        # without a prediction the estimate is the belief check_belief has just passed: a
+        # second eigen-decomposition per publication would cost a fifth of it
+        if now is not None and not belief_healthy(est.state, est.covariance):
             est = self.core.estimate(
                 None, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
                 filter=self.name,
