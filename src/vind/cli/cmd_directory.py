@@ -75,7 +75,7 @@ def _run(args: argparse.Namespace) -> int:
     policy: dict[str, tuple[str, ...]] = {}
     if args.config is not None:
         from vind.config import load_config
-        from vind.node.runtime import publish_policy
+        from vind.node.policy import publish_policy
 
         policy = publish_policy(load_config(args.config))
     security = (

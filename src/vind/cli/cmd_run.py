@@ -234,7 +234,7 @@ def _monitor_security(config: Any) -> Any:
     """The live view's node in secure mode: the tools' key pair, ``vind-tool``, of the keys
     folder (its status and estimates are then read authenticated, like any node's)."""
     from vind.errors import SecurityError
-    from vind.node.runtime import publish_policy
+    from vind.node.policy import publish_policy
     from vind.transport.options import SecurityOptions
 
     sec = config.security

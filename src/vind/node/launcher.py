@@ -210,7 +210,7 @@ class Launcher:
             d = self.config.directory
             security = None
             if self.config.security.enabled:
-                from vind.node.runtime import publish_policy
+                from vind.node.policy import publish_policy
                 from vind.transport.options import SecurityOptions
 
                 sec = self.config.security
@@ -237,10 +237,10 @@ class Launcher:
                 ) from err
             self._event("directory", "started", self._server.endpoint)
         self.start_ns = time.time_ns() + round(start_delay_s * 1e9)
-        if self.log_dir is not None:
-            # a new run starts from the configured initial states, not from an earlier run's
-            for old in self.log_dir.glob("*.estimate.npz"):
-                old.unlink(missing_ok=True)
+        log_dir = self._log_folder()
+        # a new run starts from the configured initial states, not from an earlier run's
+        for old in log_dir.glob("*.estimate.npz"):
+            old.unlink(missing_ok=True)
         for name in self.node_names:
             argv = [
                 sys.executable,
@@ -252,22 +252,28 @@ class Launcher:
                 self.directory_endpoint,
                 "--start-ns",
                 str(self.start_ns),
+                # where its filters leave their last estimate for a restarted process
+                "--state-dir",
+                str(log_dir),
             ]
             np_ = NodeProcess(name, argv)
             self.processes[name] = np_
             self._spawn(np_)
 
-    def _spawn(self, np_: NodeProcess) -> None:
+    def _log_folder(self) -> Path:
         log_dir = self.log_dir
         if log_dir is None:
             if self._private_logs is None:
                 self._private_logs = Path(tempfile.mkdtemp(prefix="vind-run-logs-"))
             log_dir = self._private_logs
         log_dir.mkdir(parents=True, exist_ok=True)
+        return log_dir
+
+    def _spawn(self, np_: NodeProcess) -> None:
+        log_dir = self._log_folder()
         np_.log_path = log_dir / f"{np_.name}.log"
         env = child_environment()
         env[SUPERVISOR_PID_ENV] = str(os.getpid())  # the node ends when this process dies
-        env[STATE_DIR_ENV] = str(log_dir)  # where its filters leave their last estimate
         with np_.log_path.open("ab") as out:
             np_.proc = subprocess.Popen(np_.argv, stdout=out, stderr=subprocess.STDOUT, env=env)
         np_.started_s = time.monotonic()
@@ -464,9 +470,6 @@ def run_single_process(
 
 #: Set by the supervisor in each node's environment: its pid, so that the node ends with it.
 SUPERVISOR_PID_ENV = "VIND_SUPERVISOR_PID"
-#: Set by the supervisor too: the run's log folder, where each filter keeps its last estimate
-#: (``<filter>.estimate.npz``) for a restarted process to resume from.
-STATE_DIR_ENV = "VIND_STATE_DIR"
 
 
 def die_with_supervisor(environ: Mapping[str, str] | None = None) -> None:
@@ -499,6 +502,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--directory", default=None)
     p.add_argument("--start-ns", type=int, default=None)
     p.add_argument("--duration-s", type=float, default=None)
+    p.add_argument("--state-dir", type=Path, default=None)
     ns = p.parse_args(argv)
     logging.basicConfig(
         level=os.environ.get("VIND_LOG_LEVEL", "WARNING"),
@@ -512,6 +516,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             directory_endpoint=ns.directory,
             start_ns=ns.start_ns,
             duration_s=ns.duration_s,
+            state_dir=ns.state_dir,
         )
     except VindError as err:
         print(f"vind: error: {ns.node}: {err}", file=sys.stderr)

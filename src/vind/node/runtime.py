@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -43,27 +42,11 @@ from vind.msg import (
     SensorMessage,
 )
 from vind.node.drivers import attach_drivers, make_driver
+from vind.node.policy import control_topics, publish_policy
 
 __all__ = ["FilterNode", "control_topics", "node_options", "publish_policy", "run_node_process"]
 
 log = logging.getLogger(__name__)
-
-
-def control_topics(config: VindConfig) -> tuple[str, ...]:
-    """Every filter's ``<topic>/set_pose`` and ``<topic>/reset``: the topics that move a
-    filter."""
-    return tuple(f"{f.topic}/{what}" for f in config.filters() for what in ("set_pose", "reset"))
-
-
-def publish_policy(config: VindConfig) -> dict[str, tuple[str, ...]]:
-    """Topic -> key names allowed to publish it: ``security.allow``, and the control topics
-    closed to all but ``security.control`` (unless ``allow`` names them itself). Nodes, the
-    directory and the tools of a run use this same map."""
-    s = config.security
-    policy = {t: tuple(n) for t, n in s.allow.items()}
-    for topic in control_topics(config):
-        policy.setdefault(topic, tuple(s.control))
-    return policy
 
 
 def node_options(
@@ -503,10 +486,12 @@ def run_node_process(
     directory_endpoint: str | None = None,
     start_ns: int | None = None,
     duration_s: float | None = None,
+    state_dir: Path | None = None,
 ) -> int:
     """Run the drivers and filters the configuration places in ``node_name`` until SIGINT or
-    SIGTERM (or ``duration_s``); returns the exit code."""
-    from vind.node.launcher import STATE_DIR_ENV
+    SIGTERM (or ``duration_s``); returns the exit code. ``state_dir`` (``vind run``: the run's
+    log folder) is where each filter keeps its last estimate, ``<filter>.estimate.npz``, for a
+    restarted process to resume from."""
     from vind.node.node import Node
 
     nodes = config.nodes()
@@ -522,13 +507,12 @@ def run_node_process(
     try:
         for s in spec.sensors:
             drivers.append(make_driver(node, config, config.sensor(s), start))
-        state_dir = os.environ.get(STATE_DIR_ENV)
         filters = [
             FilterNode(
                 node,
                 config,
                 f,
-                state_path=Path(state_dir) / f"{f}.estimate.npz" if state_dir else None,
+                state_path=state_dir / f"{f}.estimate.npz" if state_dir is not None else None,
             )
             for f in spec.filters
         ]
