@@ -334,3 +334,17 @@ def test_keys_dir_is_relative_to_the_configuration_file(
     config = load_config(Path("..") / "site" / "sys.yaml")
     assert Path(config.security.keys_dir).resolve() == (site / "keys").resolve()
     assert node_options(config).security.keys_dir.is_absolute()
+
+
+def test_a_node_of_the_configuration_may_not_publish_control_topics_ungranted(
+    config: VindConfig,
+) -> None:
+    opts = node_options(config)
+    opts = dataclasses.replace(opts, directory=DirectoryOptions(endpoint=None), status_period_s=0)
+    assert opts.security.topic_publishers["f/set_pose"] == ("ops",)
+    assert opts.security.topic_publishers["f/reset"] == ("ops",)
+    with Node("cam", opts) as cam, pytest.raises(SecurityError, match="'f/set_pose'"):
+        cam.publisher("f/set_pose", MessageKind.POSE2D)
+    with Node("ops", opts) as ops:
+        ops.publisher("f/set_pose", MessageKind.POSE2D)
+        ops.publisher("f/reset", Header)
