@@ -100,7 +100,12 @@ def test_a_stamp_an_hour_ahead_is_refused_and_later_messages_still_fuse(
         assert health_name(rig.node.health()) == "DEGRADED"
         assert "future" in rig.node.last_error and "clock is off" in rig.node.last_error
         assert dict(rig.node.status().rejected_by_reason) == {"future": 1}
-        system.spin_until(lambda: len(rig.diags) > 0, timeout_s=3)
+        # diagnostics go out every second: one published before the messages came (a slow
+        # set-up on a loaded machine) does not count them yet, the next one does
+        system.spin_until(
+            lambda: bool(rig.diags) and bool(rig.diags[-1].sensors[0].refused),  # type: ignore[attr-defined]
+            timeout_s=5,
+        )
         d = rig.diags[-1].sensors[0]  # type: ignore[attr-defined]
         assert dict(d.refused) == {"future": 1} and d.clock_ahead_s > 3500
         record_property("figures", f"refused future 1, fused {st.applied}/6 real, late {st.late}")
