@@ -44,9 +44,9 @@ run by `make test`); do not edit by hand. Each row is one scenario of issue 15 a
 reproduces the failure the issue found and checks it no longer happens. Figures are what that
 run measured; durations include starting the real processes on a shared, loaded machine.
 The soak (item 8) runs 30 s here (`VIND_SOAK_S` runs it longer); its latency target, p99 under
-1 ms on loopback, is reported, not asserted: with a 1 kHz output timer and other work on the
-same two cores, the figures below are far from it (a publication of the estimate costs about
-0.3 ms of Python in the filter process).
+1 ms on loopback, is reported, not asserted, and not met: the 1 kHz output timer alone adds up
+to 1 ms, a publication of the estimate costs about 0.3 ms of Python in the filter process, and
+the p99 this machine gave ranged from 2 ms (quiet) to 16 ms (other benchmarks running).
 
 """
 
