@@ -142,3 +142,75 @@ def test_killed_filter_resumes_from_its_last_estimate(
                 run.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 run.kill()
+
+
+RESUME_CONFIG = """\
+version: 1
+topology:
+  sensors:
+    pose: {message: Pose2D, consumers: {f: measurement}}
+  filters:
+    f: {}
+parameters:
+  sensors:
+    pose: {rate_hz: 10, driver: {kind: replay}, use_message_covariance: true}
+  filters:
+    f:
+      motion_model: cv2d
+      process_noise: {diagonal: [1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3, 1.0e-3]}
+      initial_covariance: {diagonal: [10, 10, 1, 1, 1, 1]}
+      output_rate_hz: 50
+"""
+
+
+def test_a_bad_last_estimate_file_means_the_initial_state(tmp_path: Path) -> None:
+    """Whatever the file holds, the filter starts (from it only if it is sound and recent)."""
+    import numpy as np
+
+    from vind.config import load_config_text
+    from vind.node.inproc import InprocSystem
+    from vind.node.runtime import FilterNode
+
+    config = load_config_text(RESUME_CONFIG, "resume.yaml")
+    names = ("x", "y", "yaw", "vx", "vy", "yaw_rate")
+    x = np.array([3.0, -1.0, 0.5, 0.0, 0.0, 0.0])
+    P = np.eye(6) * 0.01
+    path = tmp_path / "f.estimate.npz"
+
+    def save(**fields: Any) -> None:
+        with path.open("wb") as out:
+            np.savez(out, **fields)
+
+    def save_npy() -> None:
+        with path.open("wb") as out:
+            np.save(out, x)
+
+    def garbage() -> None:
+        path.write_bytes(b"\x00not a zip" * 100)
+
+    def truncated() -> None:
+        save(**good)
+        path.write_bytes(path.read_bytes()[:50])
+
+    with InprocSystem(status_period_s=0) as system:
+        now = system.node("clock").clock.now_ns()
+        good = {"x": x, "P": P, "stamp_ns": np.int64(now), "names": np.array(names)}
+        old = np.int64(now - 3600 * 10**9)
+        cases: list[tuple[str, Callable[[], None], bool]] = [
+            ("garbage", garbage, False),
+            ("truncated", truncated, False),
+            ("another model", lambda: save(**{**good, "names": np.array(names[::-1])}), False),
+            ("wrong shape", lambda: save(**{**good, "x": x[:3]}), False),
+            ("NaN", lambda: save(**{**good, "P": P * np.nan}), False),
+            ("an hour old", lambda: save(**{**good, "stamp_ns": old}), False),
+            ("an .npy", save_npy, False),
+            ("missing field", lambda: save(x=x, P=P), False),
+            ("sound", lambda: save(**good), True),
+        ]  # fmt: skip
+        for i, (what, write, resumes) in enumerate(cases):
+            write()
+            fn = FilterNode(system.node(f"f{i}"), config, "f", state_path=path)
+            assert (fn.resumed_from is not None) == resumes, what
+            if resumes:
+                assert fn.resumed_from is not None
+                assert np.array_equal(fn.resumed_from[0], x)

@@ -18,6 +18,7 @@ import dataclasses
 import logging
 import math
 import time
+import zipfile
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -229,11 +230,14 @@ class FilterNode:
         if not path.is_file():
             return
         try:
-            with np.load(path, allow_pickle=False) as f:
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise ValueError("not an .npz archive")
+            with loaded as f:
                 x, P = f["x"].astype(np.float64), f["P"].astype(np.float64)
                 stamp_ns = int(f["stamp_ns"])
                 names = tuple(str(n) for n in f["names"])
-        except (OSError, ValueError, KeyError, TypeError) as err:
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:
             log.warning("%s: last estimate %s unreadable (%s): initial state", self.name, path, err)
             return
         age_ns = self.node.clock.now_ns() - stamp_ns
