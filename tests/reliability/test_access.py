@@ -247,7 +247,8 @@ def test_tools_key_health_by_the_authenticated_publisher(
                     NodeStatus(node="f", health=HEALTH_ERROR, last_error="f is broken (lie)")
                 )
                 summaries = {s.name: s for s in tools.nodes(status_wait_s=1.0)}
-                if summaries.get("f") and summaries["f"].health != "?":
+                # both registered (the liar too), and f's own status heard
+                if "viewer" in summaries and summaries.get("f") and summaries["f"].health != "?":
                     break
                 assert time.monotonic() < stop, "no status of f"
             # f's own status (OK, or DEGRADED while it starts), never the ERROR the lie claims
