@@ -217,6 +217,7 @@ class Launcher:
             d = self.config.directory
             security = None
             if self.config.security.enabled:
+                from vind.node.policy import publish_policy
                 from vind.transport.options import SecurityOptions
 
                 sec = self.config.security
@@ -224,7 +225,7 @@ class Launcher:
                     enabled=True,
                     keys_dir=Path(sec.keys_dir),
                     key_name="directory",
-                    topic_publishers=dict(sec.allow),
+                    topic_publishers=publish_policy(self.config),
                 )
             endpoint = self.directory_endpoint_override or d.endpoint
             try:
@@ -243,6 +244,10 @@ class Launcher:
                 ) from err
             self._event("directory", "started", self._server.endpoint)
         self.start_ns = time.time_ns() + round(start_delay_s * 1e9)
+        log_dir = self._log_folder()
+        # a new run starts from the configured initial states, not from an earlier run's
+        for old in log_dir.glob("*.estimate.npz"):
+            old.unlink(missing_ok=True)
         for name in self.node_names:
             argv = [
                 sys.executable,
@@ -254,18 +259,25 @@ class Launcher:
                 self.directory_endpoint,
                 "--start-ns",
                 str(self.start_ns),
+                # where its filters leave their last estimate for a restarted process
+                "--state-dir",
+                str(log_dir),
             ]
             np_ = NodeProcess(name, argv)
             self.processes[name] = np_
             self._spawn(np_)
 
-    def _spawn(self, np_: NodeProcess) -> None:
+    def _log_folder(self) -> Path:
         log_dir = self.log_dir
         if log_dir is None:
             if self._private_logs is None:
                 self._private_logs = Path(tempfile.mkdtemp(prefix="vind-run-logs-"))
             log_dir = self._private_logs
         log_dir.mkdir(parents=True, exist_ok=True)
+        return log_dir
+
+    def _spawn(self, np_: NodeProcess) -> None:
+        log_dir = self._log_folder()
         np_.log_path = log_dir / f"{np_.name}.log"
         env = child_environment()
         proc: subprocess.Popen[bytes] | ForkedProcess | None = None
@@ -579,6 +591,7 @@ def main(argv: Sequence[str] | None = None, *, config: VindConfig | None = None)
     p.add_argument("--directory", default=None)
     p.add_argument("--start-ns", type=int, default=None)
     p.add_argument("--duration-s", type=float, default=None)
+    p.add_argument("--state-dir", type=Path, default=None)
     ns = p.parse_args(argv)
     logging.basicConfig(
         level=os.environ.get("VIND_LOG_LEVEL", "WARNING"),
@@ -593,6 +606,7 @@ def main(argv: Sequence[str] | None = None, *, config: VindConfig | None = None)
             directory_endpoint=ns.directory,
             start_ns=ns.start_ns,
             duration_s=ns.duration_s,
+            state_dir=ns.state_dir,
         )
     except VindError as err:
         print(f"vind: error: {ns.node}: {err}", file=sys.stderr)

@@ -18,6 +18,7 @@ import dataclasses
 import logging
 import math
 import time
+import zipfile
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -40,13 +41,14 @@ from vind.msg import (
     SensorMessage,
 )
 from vind.node.drivers import attach_drivers, make_driver
+from vind.node.policy import control_topics, publish_policy
 
 if TYPE_CHECKING:
     # imported when a filter node is built: a sensor node never loads the fusion core (numba)
     from vind.fusion import FusionCore, Outcome
     from vind.fusion.plan import FusionPlan
 
-__all__ = ["FilterNode", "node_options", "run_node_process"]
+__all__ = ["FilterNode", "control_topics", "node_options", "publish_policy", "run_node_process"]
 
 log = logging.getLogger(__name__)
 
@@ -90,7 +92,8 @@ def node_options(
     security = SecurityOptions(
         enabled=s.enabled,
         keys_dir=Path(s.keys_dir),
-        topic_publishers=dict(s.allow),
+        topic_publishers=publish_policy(config),
+        topic_subscribers=dict(s.subscribers),
     )
     return NodeOptions(
         transport=transport,
@@ -152,6 +155,9 @@ def belief_healthy(x: np.ndarray, P: np.ndarray) -> bool:
 
 #: How long after a self re-initialisation the filter's estimates carry the DIVERGED flag [s].
 DIVERGED_FLAG_S = 1.0
+#: How often a filter under ``vind run`` leaves its belief for a restarted process [s]: a
+#: SIGKILL loses at most this much of it.
+STATE_SAVE_PERIOD_S = 0.1
 
 
 class FilterNode:
@@ -170,6 +176,8 @@ class FilterNode:
         config: VindConfig,
         filter_name: str,
         plan: FusionPlan | None = None,
+        *,
+        state_path: Path | None = None,
     ) -> None:
         self.node = node
         from vind.fusion.plan import build_fusion
@@ -181,6 +189,12 @@ class FilterNode:
         self._x0 = self.core.belief.x.copy()
         self._P0 = self.core.belief.P.copy()
         params = config.filter(filter_name).params
+        self.state_path = state_path
+        self._next_save_s = 0.0
+        #: the estimate this filter resumed from at start (x, stamp_ns), None if it did not
+        self.resumed_from: tuple[np.ndarray, int] | None = None
+        if state_path is not None and params.resume_max_age_s > 0 and node.clock.live:
+            self._resume(state_path, int(params.resume_max_age_s * 1e9))
         self._ahead_ns = int(params.stamp_ahead_s * 1e9)
         self._max_age_ns = int(params.stamp_max_age_s * 1e9)
         self._bounds = value_bounds(params.limits)
@@ -212,6 +226,65 @@ class FilterNode:
         node.subscribe(f"{self.plan.topic}/reset", self._on_reset, Header)
         node.timer(1.0 / self.plan.output_rate_hz, self.publish_estimate)
         node.timer(1.0, self.publish_diagnostics)
+
+    def _resume(self, path: Path, max_age_ns: int) -> None:
+        """Start from the last estimate a previous process of this filter left (if recent and
+        of this model). Its covariance gets the initial covariance added: the robot moved while
+        the filter was down, and a belief as tight as the last one would gate the measurements
+        that tell where it went."""
+        if not path.is_file():
+            return
+        try:
+            loaded = np.load(path, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise ValueError("not an .npz archive")
+            with loaded as f:
+                x, P = f["x"].astype(np.float64), f["P"].astype(np.float64)
+                stamp_ns = int(f["stamp_ns"])
+                names = tuple(str(n) for n in f["names"])
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:
+            log.warning("%s: last estimate %s unreadable (%s): initial state", self.name, path, err)
+            return
+        age_ns = self.node.clock.now_ns() - stamp_ns
+        if names != tuple(self.core.motion_model.state_names):
+            log.warning("%s: last estimate %s is of another model: initial state", self.name, path)
+            return
+        if x.shape != self._x0.shape or P.shape != self._P0.shape or not belief_healthy(x, P):
+            log.warning(
+                "%s: last estimate %s is not a valid belief: initial state", self.name, path
+            )
+            return
+        if not 0 <= age_ns <= max_age_ns:
+            log.info("%s: last estimate %.1f s old: initial state", self.name, age_ns * 1e-9)
+            return
+        self.core.reset(x, P + self._P0)
+        self.resumed_from = (x.copy(), stamp_ns)
+        log.warning(
+            "%s: resumed from its last estimate (%.2f s old) at %s",
+            self.name,
+            age_ns * 1e-9,
+            np.array2string(x[: min(3, len(x))], precision=3),
+        )
+
+    def _save(self, stamp_ns: int) -> None:
+        """Leave the belief for a restarted process (atomically: a kill mid-write leaves the
+        previous file)."""
+        path = self.state_path
+        assert path is not None
+        b = self.core.belief
+        tmp = path.with_name(path.name + ".tmp")
+        try:
+            with tmp.open("wb") as out:
+                np.savez(
+                    out,
+                    x=b.x,
+                    P=b.P,
+                    stamp_ns=np.int64(stamp_ns),
+                    names=np.array(self.core.motion_model.state_names),
+                )
+            tmp.replace(path)
+        except OSError as err:
+            self.node.set_error(f"{self.name}: cannot save its last estimate to {path}: {err}")
 
     def _refuse(self, stream: str, reason: str, detail: str) -> None:
         """Count a message refused before the filter and say why in the node's status."""
@@ -315,7 +388,9 @@ class FilterNode:
         except VindError as err:  # a prediction to now that failed numerically
             self.node.set_error(f"{self.name}: estimate: {err}")
             return
-        if not belief_healthy(est.state, est.covariance):  # the prediction to now went bad
+        # without a prediction the estimate is the belief check_belief has just passed: a
+        # second eigen-decomposition per publication would cost a fifth of it
+        if now is not None and not belief_healthy(est.state, est.covariance):
             est = self.core.estimate(
                 None, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
                 filter=self.name,
@@ -327,6 +402,11 @@ class FilterNode:
         self._est_pub.publish(est)
         self.last_estimate = est
         self.estimates_published += 1
+        if self.state_path is not None:
+            mono = time.monotonic()
+            if mono >= self._next_save_s:
+                self._next_save_s = mono + STATE_SAVE_PERIOD_S
+                self._save(self.core.stamp_ns or est.stamp_ns)
 
     def diagnostics(self) -> Any:
         """The filter's ``FilterDiagnostics`` message now."""
@@ -415,9 +495,12 @@ def run_node_process(
     directory_endpoint: str | None = None,
     start_ns: int | None = None,
     duration_s: float | None = None,
+    state_dir: Path | None = None,
 ) -> int:
     """Run the drivers and filters the configuration places in ``node_name`` until SIGINT or
-    SIGTERM (or ``duration_s``); returns the exit code."""
+    SIGTERM (or ``duration_s``); returns the exit code. ``state_dir`` (``vind run``: the run's
+    log folder) is where each filter keeps its last estimate, ``<filter>.estimate.npz``, for a
+    restarted process to resume from."""
     from vind.node.node import Node
 
     nodes = config.nodes()
@@ -433,7 +516,15 @@ def run_node_process(
     try:
         for s in spec.sensors:
             drivers.append(make_driver(node, config, config.sensor(s), start))
-        filters = [FilterNode(node, config, f) for f in spec.filters]
+        filters = [
+            FilterNode(
+                node,
+                config,
+                f,
+                state_path=state_dir / f"{f}.estimate.npz" if state_dir is not None else None,
+            )
+            for f in spec.filters
+        ]
         attach_drivers(node, drivers)
         log.info("node %s: %d driver(s), %d filter(s)", node_name, len(drivers), len(filters))
         if duration_s is not None:
