@@ -49,8 +49,8 @@ def _config(net: _netns.Lan) -> str:
     text = CONFIG % {"port": PORT}
     text = text.replace(
         f'directory: {{endpoint: "tcp://127.0.0.1:{PORT}"',
-        f'hosts:\n  robot: {{address: {net.addrs["robot"]}}}\n'
-        f'  ws: {{address: {net.addrs["ws"]}}}\n'
+        f"hosts:\n  robot: {{address: {net.addrs['robot']}}}\n"
+        f"  ws: {{address: {net.addrs['ws']}}}\n"
         f'directory: {{endpoint: "tcp://{net.addrs["robot"]}:{PORT}"',
     )
     text = text.replace(
@@ -105,7 +105,7 @@ def test_the_readme_commands_run_a_system_over_two_hosts(net: _netns.Lan, tmp_pa
             assert time.monotonic() < deadline, "no estimate reached the viewer within 120 s"
             for p, who in ((robot, "robot"), (ws, "ws")):
                 if p.poll() is not None:
-                    out, err = p.communicate()
+                    _out, err = p.communicate()
                     raise AssertionError(f"vind run --host {who} ended ({p.returncode}): {err}")
             echo = subprocess.run(
                 [*net.exec_prefix("viewer"), sys.executable, "-m", "vind", "topic", "echo",
@@ -115,6 +115,7 @@ def test_the_readme_commands_run_a_system_over_two_hosts(net: _netns.Lan, tmp_pa
                 capture_output=True,
                 text=True,
                 timeout=60,
+                check=False,
             )  # fmt: skip
             lines = [ln for ln in echo.stdout.splitlines() if ln.startswith("{")]
             if echo.returncode == 0 and len(lines) >= 3:
@@ -132,14 +133,15 @@ def test_the_readme_commands_run_a_system_over_two_hosts(net: _netns.Lan, tmp_pa
             capture_output=True,
             text=True,
             timeout=60,
+            check=False,
         )  # fmt: skip
         assert diag.returncode == 0, diag.stderr
         streams = json.loads(diag.stdout.splitlines()[0])["message"]["sensors"]
         by_topic = {s["stream"]: int(s.get("received", 0)) for s in streams}
         assert by_topic.get("xsens/gyro", 0) > 0 and by_topic.get("hexamite", 0) > 0, by_topic
     finally:
-        ws_out, ws_err = _stop(ws)
-        robot_out, robot_err = _stop(robot)
+        _ws_out, ws_err = _stop(ws)
+        _robot_out, robot_err = _stop(robot)
     assert "Traceback" not in ws_err + robot_err, ws_err + robot_err
 
 
