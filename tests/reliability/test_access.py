@@ -349,3 +349,52 @@ def test_a_node_of_the_configuration_may_not_publish_control_topics_ungranted(
     with Node("ops", opts) as ops:
         ops.publisher("f/set_pose", MessageKind.POSE2D)
         ops.publisher("f/reset", Header)
+
+
+def test_unlisted_topics_closed_when_allow_unlisted_is_false(
+    tmp_path: Path,
+    keys: Path,
+    nodes: list[Node],
+    record_property: Callable[[str, object], None],
+) -> None:
+    """``security.allow_unlisted: false``: every topic of the configuration belongs to the node
+    that runs it (the sensor ``pose`` to node ``pose``, the filter's to ``f``), and a topic the
+    configuration does not know to nobody; every node's status topic stays open."""
+    text = CONFIG.replace("  control: [ops]\n", "  control: [ops]\n  allow_unlisted: false\n")
+    config = load_config_text(text % {"keys": keys}, "closed.yaml")
+    policy = node_options(config).security
+    assert not policy.open_unlisted
+    assert policy.topic_publishers["pose"] == ("pose",)
+    assert policy.topic_publishers["f"] == ("f",) and policy.topic_publishers["f/diagnostics"] == (
+        "f",
+    )
+    assert policy.may_publish(STATUS_TOPIC, "rogue") and not policy.may_publish("extra", "f")
+    cfg = tmp_path / "closed.yaml"
+    cfg.write_text(text % {"keys": keys}, encoding="utf-8")
+    proc, endpoint = _directory(keys, "--config", str(cfg))
+    try:
+        rogue = Node("rogue", _opts(keys, endpoint))  # a known key, a topic of the sensor's
+        cam = Node("cam", _opts(keys, endpoint))  # a known key, a topic nobody declared
+        viewer = Node("viewer", _opts(keys, endpoint))  # only the status every node sends
+        nodes += [rogue, cam, viewer]
+        rogue.publisher("pose", MessageKind.POSE2D)
+        cam.publisher("extra", MessageKind.POSE2D)
+        for n in (rogue, cam, viewer):
+            n.start()
+        dopts = DirectoryOptions(endpoint=endpoint, request_timeout_s=0.5, retries=2)
+        sec = SecurityOptions(enabled=True, keys_dir=keys, key_name="vind-tool")
+        with DirectoryClient(dopts, security=sec, name="vind-tool", transport=FAST) as tool:
+            _wait(lambda: "viewer" in {n.name for n in tool.list_nodes()}, what="viewer")
+            time.sleep(1.0)  # several refreshes and re-registrations of the refused two
+            registered = {n.name for n in tool.list_nodes()}
+        assert "rogue" not in registered and "cam" not in registered, registered
+        assert rogue.directory is not None and cam.directory is not None
+        assert "may not publish 'pose' (security.allow: pose)" in rogue.directory.last_error
+        assert "may not publish 'extra' (not in security.allow" in cam.directory.last_error
+        record_property(
+            "figures",
+            "allow_unlisted false: a known key refused the sensor's topic and an undeclared "
+            "topic; a node publishing only its status registered",
+        )
+    finally:
+        proc.close()

@@ -73,11 +73,14 @@ def _run(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"--ttl-s: expected a positive number of seconds, got {args.ttl_s}")
     policy: dict[str, tuple[str, ...]] = {}
+    open_unlisted = True
     if args.config is not None:
         from vind.config import load_config
         from vind.node.policy import publish_policy
 
-        policy = publish_policy(load_config(args.config))
+        config = load_config(args.config)
+        policy = publish_policy(config)
+        open_unlisted = config.security.allow_unlisted
     security = (
         SecurityOptions(
             enabled=True,
@@ -85,6 +88,7 @@ def _run(args: argparse.Namespace) -> int:
             key_name=args.key_name,
             directory_key_name=args.key_name,
             topic_publishers=policy,
+            open_unlisted=open_unlisted,
         )
         if args.secure
         else None

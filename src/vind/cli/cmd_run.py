@@ -247,7 +247,11 @@ def _monitor_security(config: Any) -> Any:
             f"(create: vind keys generate vind-tool --dir {keys}), or run with --quiet"
         )
     return SecurityOptions(
-        enabled=True, keys_dir=keys, key_name="vind-tool", topic_publishers=publish_policy(config)
+        enabled=True,
+        keys_dir=keys,
+        key_name="vind-tool",
+        topic_publishers=publish_policy(config),
+        open_unlisted=config.security.allow_unlisted,
     )
 
 

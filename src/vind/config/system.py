@@ -159,6 +159,12 @@ class SecurityConfig(ConfigModel):
         description="Topic -> nodes allowed to publish on it; topics not listed are open to all.",
         json_schema_extra={"key": "topic", "example": {"imu0/gyro": ["imu0"]}},
     )
+    allow_unlisted: Bool = Field(
+        default=True,
+        description="false: a topic of the configuration that allow does not list may be "
+        "published only by the node the configuration runs it in, and any other topic by "
+        "nobody (every node's /vind/status excepted).",
+    )
     control: tuple[Name, ...] = Field(
         default=(),
         description="Key names allowed to send every filter's <filter>/set_pose and "

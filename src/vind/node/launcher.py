@@ -226,6 +226,7 @@ class Launcher:
                     keys_dir=Path(sec.keys_dir),
                     key_name="directory",
                     topic_publishers=publish_policy(self.config),
+                    open_unlisted=self.config.security.allow_unlisted,
                 )
             endpoint = self.directory_endpoint_override or d.endpoint
             try:

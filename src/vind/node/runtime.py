@@ -93,6 +93,7 @@ def node_options(
         enabled=s.enabled,
         keys_dir=Path(s.keys_dir),
         topic_publishers=publish_policy(config),
+        open_unlisted=config.security.allow_unlisted,
         topic_subscribers=dict(s.subscribers),
     )
     return NodeOptions(

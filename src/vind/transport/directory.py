@@ -448,10 +448,13 @@ class DirectoryServer:
             if self._security is not None and not self._security.may_publish(p.topic, user):
                 # the subscribers refuse such messages anyway; refusing the registration keeps
                 # the key from being listed as a publisher of the topic at all
-                allowed = ", ".join(self._security.topic_publishers[p.topic]) or "nobody"
-                reply.error = (
-                    f"node {reg.name!r}: may not publish {p.topic!r} (security.allow: {allowed})"
+                names = self._security.topic_publishers.get(p.topic)
+                why = (
+                    "not in security.allow, which allow_unlisted: false closes"
+                    if names is None
+                    else f"security.allow: {', '.join(names) or 'nobody'}"
                 )
+                reply.error = f"node {reg.name!r}: may not publish {p.topic!r} ({why})"
                 return
             if not p.endpoint or not p.message_type:
                 reply.error = f"node {reg.name!r}: publication {p.topic!r} lacks endpoint or type"

@@ -155,7 +155,9 @@ class SecurityOptions:
         key_name: name of this node's (or the directory's) key pair; None → the node name.
         directory_key_name: name of the directory's key pair (its public key is pinned).
         topic_publishers: topic → node names allowed to publish it. A topic not listed may be
-            published by any known node.
+            published by any known node, unless ``open_unlisted`` is false (then by none; every
+            node's status topic excepted).
+        open_unlisted: whether topics ``topic_publishers`` does not list are open.
         subscribers: node names allowed to subscribe to this node's topics; None → any known
             node.
         topic_subscribers: per-topic override of ``subscribers``.
@@ -168,6 +170,7 @@ class SecurityOptions:
     topic_publishers: Mapping[str, tuple[str, ...]] = field(
         default_factory=lambda: MappingProxyType({})
     )
+    open_unlisted: bool = True
     subscribers: tuple[str, ...] | None = None
     topic_subscribers: Mapping[str, tuple[str, ...]] = field(
         default_factory=lambda: MappingProxyType({})
@@ -201,7 +204,9 @@ class SecurityOptions:
     def may_publish(self, topic: str, node: str) -> bool:
         """Whether the policy lets ``node`` publish ``topic``."""
         allowed = self.topic_publishers.get(topic)
-        return allowed is None or node in allowed
+        if allowed is None:
+            return self.open_unlisted or topic == STATUS_TOPIC
+        return node in allowed
 
     def subscribers_of(self, topic: str) -> frozenset[str] | None:
         """Node names allowed to subscribe to ``topic`` (None: any known node)."""
