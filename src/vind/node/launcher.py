@@ -30,7 +30,7 @@ from vind.config import VindConfig, load_config
 from vind.errors import ConfigError, TransportError
 
 if TYPE_CHECKING:
-    from vind.node.zygote import ForkedProcess, ForkServer
+    from vind.node.forks import ForkedProcess, ForkServer
 
 __all__ = [
     "SUPERVISOR_PID_ENV",
@@ -309,7 +309,7 @@ class Launcher:
             return self._forks if self._forks.alive() else None
         if os.environ.get(NO_FORK_SERVER_ENV):
             return None
-        from vind.node.zygote import ForkServer
+        from vind.node.forks import ForkServer
 
         nodes = self.config.nodes()
         env = child_environment()

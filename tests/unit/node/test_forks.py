@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from tests.integration.test_run_supervised import CONFIG, _free_port
+from vind.node.forks import ForkServer
 from vind.node.launcher import SUPERVISOR_PID_ENV, child_environment
-from vind.node.zygote import ForkServer
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork server: Linux")
 
