@@ -172,7 +172,9 @@ def read_plaza(path: Path) -> Recording:
 _LAB_KINDS = ("range2", "odom2diff", "point2")
 
 
-def _first_word(path: Path) -> str:
+def first_word(path: Path) -> str:
+    """The first word of a text file ('' when empty or unreadable): the Labyrinth's files say
+    what they hold there (``range2``, ``odom2diff``, ``point2``)."""
     try:
         with path.open(encoding="utf-8") as f:
             for line in f:
@@ -193,7 +195,7 @@ def _inputs(path: Path) -> list[Path]:
 
 def accepts_labyrinth(path: Path) -> bool:
     """A folder with a ``*_Input.txt`` of range2/odom2diff lines, or such a file."""
-    return any(_first_word(p) in _LAB_KINDS[:2] for p in _inputs(path))
+    return any(first_word(p) in _LAB_KINDS[:2] for p in _inputs(path))
 
 
 def _parse(path: Path) -> dict[str, list[tuple[int, list[float]]]]:

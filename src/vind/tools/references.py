@@ -285,17 +285,6 @@ def _labyrinth_gt(path: Path, name: str | None) -> PoseTrajectory:
     return PoseTrajectory.from_unsorted(t_ns, xyz, None, name or path.stem)
 
 
-def _first_word(path: Path) -> str:
-    try:
-        with path.open(encoding="utf-8") as f:
-            for line in f:
-                if line.strip():
-                    return line.split()[0]
-    except (OSError, UnicodeDecodeError):
-        return ""
-    return ""
-
-
 def _navsatfix(
     path: Path, topic: str | None, datum: tuple[float, float, float] | None, name: str | None
 ) -> PoseTrajectory:
@@ -350,7 +339,9 @@ def read_reference(
         p.is_dir() and (p / "metadata.yaml").is_file()
     ):
         return _navsatfix(p, topic, datum, name)
-    if p.is_file() and _first_word(p) == "point2":
+    from vind.interop.ranges import first_word
+
+    if p.is_file() and first_word(p) == "point2":
         return _labyrinth_gt(p, name)
     if p.is_file() and p.suffix.lower() in (".tum", ".txt", ".csv"):
         return read_trajectory(p, name)
