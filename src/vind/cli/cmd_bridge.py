@@ -21,39 +21,42 @@ def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
         "bridge",
         help="live bridges to other systems (ROS 1, ROS 2, JSON for MATLAB / Octave)",
-        description="Live bridges between a Vind system and another one. See docs/interop.md.",
+        description="Live bridges between a Vind system and another one: ROS 1, ROS 2 (docs/interop.md), MATLAB and Octave through JSON (docs/interop-matlab.md).",
     )
     kinds = p.add_subparsers(dest="bridge", metavar="KIND", required=True)
-    r1 = kinds.add_parser(
+    _ros_kind(
+        kinds,
         "ros1",
-        help="ROS 1 topics in, a filter's estimates out as nav_msgs/Odometry and /tf",
-        description="Subscribe to the configured ROS 1 topics (sensor_msgs/Imu, "
+        "ROS 1 topics in, a filter's estimates out as nav_msgs/Odometry and /tf",
+        "Subscribe to the configured ROS 1 topics (sensor_msgs/Imu, "
         "nav_msgs/Odometry, geometry_msgs/*WithCovarianceStamped) and publish them as Vind "
         "messages; publish the configured filters' estimates to ROS 1 as nav_msgs/Odometry "
         "and /tf. The ROS 1 side runs under Debian's Python (rospy); a ROS master must be "
         "running. Stops on Ctrl-C, SIGTERM or --duration-s.",
+        run_ros1,
     )
-    r1.add_argument("config", type=Path, metavar="CONFIG", help="the bridge's YAML file")
-    r1.add_argument("--duration-s", type=float, default=None, help="stop after this long")
-    r1.add_argument("--name", default="vind-bridge-ros1", help="the Vind node's name")
-    r1.add_argument("--quiet", "-q", action="store_true", help="print only errors")
-    add_common_options(r1)
-    r1.set_defaults(func=run_ros1)
-    r2 = kinds.add_parser(
+    _ros_kind(
+        kinds,
         "ros2",
-        help="ROS 2 topics in over DDS, a filter's estimates out as nav_msgs/Odometry and /tf",
-        description="The same over ROS 2's DDS wire conventions (topics rt/<name>, types "
+        "ROS 2 topics in over DDS, a filter's estimates out as nav_msgs/Odometry and /tf",
+        "The same over ROS 2's DDS wire conventions (topics rt/<name>, types "
         "<pkg>::msg::dds_::<Type>_, CDR, ROS 2's sensor-data and default QoS) with Eclipse "
         "Cyclone DDS, in this process: pip install 'vind[ros2]'. No rclpy is needed. Stops "
         "on Ctrl-C, SIGTERM or --duration-s.",
+        run_ros2,
     )
-    r2.add_argument("config", type=Path, metavar="CONFIG", help="the bridge's YAML file")
-    r2.add_argument("--duration-s", type=float, default=None, help="stop after this long")
-    r2.add_argument("--name", default="vind-bridge-ros2", help="the Vind node's name")
-    r2.add_argument("--quiet", "-q", action="store_true", help="print only errors")
-    add_common_options(r2)
-    r2.set_defaults(func=run_ros2)
     add_json_kind(kinds)
+
+
+def _ros_kind(kinds: Any, name: str, help_: str, description: str, func: Any) -> None:
+    """One ROS bridge kind: its configuration file and the options both kinds take."""
+    p = kinds.add_parser(name, help=help_, description=description)
+    p.add_argument("config", type=Path, metavar="CONFIG", help="the bridge's YAML file")
+    p.add_argument("--duration-s", type=float, default=None, help="stop after this long")
+    p.add_argument("--name", default=f"vind-bridge-{name}", help="the Vind node's name")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
+    add_common_options(p)
+    p.set_defaults(func=func)
 
 
 def run_ros1(args: argparse.Namespace) -> int:
