@@ -21,7 +21,8 @@ def register(subparsers: Any) -> None:
     p: argparse.ArgumentParser = subparsers.add_parser(
         "bridge",
         help="live bridges to other systems (ROS 1, ROS 2, JSON for MATLAB / Octave)",
-        description="Live bridges between a Vind system and another one: ROS 1, ROS 2 (docs/interop.md), MATLAB and Octave through JSON (docs/interop-matlab.md).",
+        description="Live bridges between a Vind system and another one: ROS 1, ROS 2 "
+        "(docs/interop.md), MATLAB and Octave through JSON (docs/interop-matlab.md).",
     )
     kinds = p.add_subparsers(dest="bridge", metavar="KIND", required=True)
     _ros_kind(
