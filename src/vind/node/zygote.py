@@ -103,15 +103,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception:  # each node reads it again and reports its own error
         config = None
     out = sys.stdout
-    stdin = sys.stdin
+    fd = sys.stdin.fileno()
+    # requests read from the file descriptor itself: a buffered reader could hold a second
+    # request that select() then no longer sees
+    pending = b""
+    lines: list[bytes] = []
     while True:
-        ready, _, _ = select.select([stdin], [], [], 0.2)
-        _reap(out)
-        if not ready:
+        if not lines:
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            _reap(out)
+            if not ready:
+                continue
+            chunk = os.read(fd, 65536)
+            if not chunk:
+                break
+            pending += chunk
+            *lines, pending = pending.split(b"\n")
             continue
-        line = stdin.readline()
-        if not line:
-            break
+        line = lines.pop(0)
+        if not line.strip():
+            continue
         try:
             request = json.loads(line)
         except json.JSONDecodeError as err:

@@ -63,3 +63,27 @@ def test_a_changed_configuration_is_read_again(tmp_path: Path) -> None:
         assert "rate_hz" in log.read_text(encoding="utf-8")
     finally:
         server.close()
+
+
+def test_requests_in_flight_together_are_all_forked(tmp_path: Path) -> None:
+    """Requests written back to back (several in one read of the server) are each answered."""
+    import threading
+
+    cfg = tmp_path / "robot.yaml"
+    cfg.write_text(CONFIG % {"port": _free_port()}, encoding="utf-8")
+    server = _server(cfg)
+    codes: dict[int, int] = {}
+    try:
+
+        def one(i: int) -> None:
+            proc = server.spawn([str(cfg), f"nobody{i}"], tmp_path / f"n{i}.log", _env(server))
+            codes[i] = proc.wait(30)
+
+        threads = [threading.Thread(target=one, args=(i,)) for i in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(60)
+    finally:
+        server.close()
+    assert codes == dict.fromkeys(range(6), 1)
