@@ -48,6 +48,7 @@ async def _client(url: str, want: dict[str, int]) -> tuple[dict[str, Any], dict[
         first = json.loads(await asyncio.wait_for(ws.recv(), 10))
         assert first["op"] == "serverInfo"
         subscribed: dict[int, str] = {}
+        channel_ids: set[int] = set()
         decoders: dict[str, Any] = {}
         deadline = time.monotonic() + 60
         while any(len(got[t]) < n for t, n in want.items()):
@@ -67,7 +68,10 @@ async def _client(url: str, want: dict[str, int]) -> tuple[dict[str, Any], dict[
                 subs = []
                 for ch in msg["channels"]:
                     channels[ch["topic"]] = ch
-                    if ch["topic"] in want and ch["topic"] not in decoders:
+                    # by channel id: the protocol lets a server advertise a topic again under
+                    # a new channel id, which a client must subscribe to as well
+                    if ch["topic"] in want and ch["id"] not in channel_ids:
+                        channel_ids.add(ch["id"])
                         if ch["encoding"] == "protobuf":
                             assert ch["schemaEncoding"] == "protobuf"
                             decoders[ch["topic"]] = _message_class(ch["schema"], ch["schemaName"])
