@@ -10,7 +10,7 @@ with the same layout (``docs/foxglove-layout.json``):
                            schema (a ``FileDescriptorSet``) the directory or the recording keeps
 ``/tf``                    ``foxglove.FrameTransforms``: each filter's world → body transform
 ``/viz/<filter>/pose``     ``foxglove.PoseInFrame``: the estimate's pose
-``/viz/<filter>/path``     ``foxglove.PosesInFrame``: the last poses of the estimate
+``/viz/<filter>/path``     ``foxglove.PosesInFrame``: the last poses of the estimate (2 Hz)
 ``/viz/estimates``         ``foxglove.SceneUpdate``: per filter, its 1σ position ellipsoid (from
                            the pose covariance's eigenvectors) and a label
 ``/viz/sensors``           ``foxglove.SceneUpdate``: the raw positions of every position sensor
@@ -78,6 +78,9 @@ __all__ = [
 
 #: Poses kept per path (estimates) and positions per sensor.
 PATH_LENGTH = 2000
+#: The whole path goes out at most this often: at an estimate's rate a 2000-pose path is
+#: megabytes per second, which a client on a slow link or a loaded machine cannot take
+PATH_PERIOD_NS = 500_000_000
 _SENSOR_POINTS = 200
 _ESTIMATE = "vind.v1.Estimate"
 _DIAGNOSTICS = "vind.v1.FilterDiagnostics"
@@ -128,6 +131,9 @@ class _FilterView:
     pose: PoseInFrameChannel | None = None
     poses: PosesInFrameChannel | None = None
     nis: foxglove.Channel | None = None
+    path_logged_ns: int | None = None
+    #: (stamp, frame, log time) of the newest estimate whose path has not gone out yet
+    path_pending: tuple[Any, str, int] | None = None
 
 
 class FoxgloveBridge:
@@ -200,6 +206,19 @@ class FoxgloveBridge:
             self.rejected += 1
             self.last_error = f"{topic}: {err}"
 
+    def _log_path(self, v: _FilterView, ts: Any, world: str, log_ns: int) -> None:
+        assert v.poses is not None
+        v.path_logged_ns = log_ns
+        v.path_pending = None
+        v.poses.log(PosesInFrame(timestamp=ts, frame_id=world, poses=list(v.path)), log_time=log_ns)
+
+    def flush_paths(self) -> None:
+        """Send every path whose newest poses are still held back by :data:`PATH_PERIOD_NS`
+        (the end of an exported recording)."""
+        for v in self._filters.values():
+            if v.path_pending is not None:
+                self._log_path(v, *v.path_pending)
+
     def _view(self, name: str) -> _FilterView:
         v = self._filters.get(name)
         if v is None:
@@ -223,7 +242,10 @@ class FoxgloveBridge:
         v.path.append(pose)
         assert v.pose is not None and v.poses is not None
         v.pose.log(PoseInFrame(timestamp=ts, frame_id=world, pose=pose), log_time=log_ns)
-        v.poses.log(PosesInFrame(timestamp=ts, frame_id=world, poses=list(v.path)), log_time=log_ns)
+        if v.path_logged_ns is None or abs(log_ns - v.path_logged_ns) >= PATH_PERIOD_NS:
+            self._log_path(v, ts, world, log_ns)
+        else:
+            v.path_pending = (ts, world, log_ns)
         px, py, pz, qw, qx, qy, qz = (float(x) for x in est.pose.values[:7])
         p = Vector3(x=px, y=py, z=pz)
         self.tf.log(
@@ -428,6 +450,7 @@ def export_recording(
                     bridge.last_error = f"{m.topic}: {err}"
                     continue
                 bridge.on_diagnostics(d, m.receive_ns)
+        bridge.flush_paths()
     finally:
         bridge.close()
         writer.close()

@@ -142,6 +142,8 @@ def test_a_recording_exports_with_the_live_views(tmp_path: Path) -> None:
     last_pose = seen["/viz/ekf/pose"][-1]
     assert last_pose.pose.position.x == pytest.approx(3.9)  # type: ignore[attr-defined]
     assert last_pose.frame_id == "map"  # type: ignore[attr-defined]
+    # the whole path at most every 0.5 s (40 estimates over 2 s), the newest at the end
+    assert len(seen["/viz/ekf/path"]) == 5
     assert len(seen["/viz/ekf/path"][-1].poses) == 40  # type: ignore[attr-defined]
     tf = seen["/tf"][-1].transforms[0]  # type: ignore[attr-defined]
     assert (tf.parent_frame_id, tf.child_frame_id) == ("map", "base_link")
