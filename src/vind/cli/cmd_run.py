@@ -98,6 +98,7 @@ def _render(launcher: Any, monitor: _Monitor) -> Any:
     from rich.console import Group
     from rich.table import Table
 
+    from vind.apps.top import filter_status_name
     from vind.node.status import health_name
 
     nodes = Table(title="nodes", expand=True)
@@ -125,11 +126,15 @@ def _render(launcher: Any, monitor: _Monitor) -> Any:
         filt.add_column(col)
     for name, est in monitor.estimates.items():
         pos = est.pose.values[:3] if est.pose is not None else []
+        # the status in words (as vind top shows it), with the health of the filter's node
+        node = launcher.config.filter(name).node if name in launcher.config.filter_names else name
+        node_status = monitor.status.get(node)
+        health = health_name(node_status.health) if node_status is not None else ""
         filt.add_row(
             name,
             f"{est.stamp_ns * 1e-9:.2f}",
             " ".join(f"{v:8.3f}" for v in pos),
-            str(est.status),
+            filter_status_name(int(est.status), health),
             ", ".join(est.missing_sensors) or "-",
             f"{est.measurements_fused} / {est.measurements_rejected}",
         )
