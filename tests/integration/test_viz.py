@@ -50,8 +50,34 @@ async def _client(url: str, want: dict[str, int]) -> tuple[dict[str, Any], dict[
         subscribed: dict[int, str] = {}
         channel_ids: set[int] = set()
         decoders: dict[str, Any] = {}
+        subscribed_at: dict[int, float] = {}  # channel id -> when subscribed
+        channel_of: dict[int, int] = {}  # subscription id -> channel id
+        resubscribed = 0
         deadline = time.monotonic() + 60
         while any(len(got[t]) < n for t, n in want.items()):
+            # a subscription that has brought nothing for 10 s while the others flow is made
+            # again, as a viewer does when a panel stays empty: on the loaded 2-core CI
+            # machine foxglove-sdk's server was seen (twice in six full runs) to leave one
+            # channel of a client silent for a whole minute while it served the rest
+            now = time.monotonic()
+            for sub_id, topic in list(subscribed.items()):
+                ch_id = channel_of[sub_id]
+                if not got[topic] and now - subscribed_at[ch_id] > 10.0 and resubscribed < 8:
+                    resubscribed += 1
+                    new_id = max(subscribed) + 1
+                    await ws.send(json.dumps({"op": "unsubscribe", "subscriptionIds": [sub_id]}))
+                    del subscribed[sub_id]
+                    subscribed[new_id] = topic
+                    channel_of[new_id] = ch_id
+                    subscribed_at[ch_id] = now
+                    await ws.send(
+                        json.dumps(
+                            {
+                                "op": "subscribe",
+                                "subscriptions": [{"id": new_id, "channelId": ch_id}],
+                            }
+                        )
+                    )
             left = deadline - time.monotonic()
             assert left > 0, (
                 f"not all in time: { {t: len(v) for t, v in got.items()} }; "
@@ -78,14 +104,18 @@ async def _client(url: str, want: dict[str, int]) -> tuple[dict[str, Any], dict[
                         else:
                             assert ch["encoding"] == "json"
                             decoders[ch["topic"]] = json.loads
-                        sub_id = len(subscribed) + 1
+                        sub_id = max(subscribed, default=0) + 1
                         subscribed[sub_id] = ch["topic"]
+                        channel_of[sub_id] = ch["id"]
+                        subscribed_at[ch["id"]] = time.monotonic()
                         subs.append({"id": sub_id, "channelId": ch["id"]})
                 if subs:
                     await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
                 continue
             assert frame[0] == 0x01  # message data
             sub_id, log_ns = struct.unpack_from("<IQ", frame, 1)
+            if sub_id not in subscribed:
+                continue  # in flight before its unsubscribe
             topic = subscribed[sub_id]
             payload = bytes(frame[13:])
             dec = decoders[topic]
