@@ -133,4 +133,6 @@ def table(rows: list[dict[str, object]]) -> str:
 
 
 if __name__ == "__main__":
+    if not DATA.is_dir():
+        raise SystemExit(f"robot_localization's bags not found at {DATA} (../shared/data)")
     print(table(run()))

@@ -187,7 +187,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--from", dest="source", type=Path, help="figures of an earlier run")
     ns = parser.parse_args()
+    if ns.source is not None and not ns.source.is_file():
+        parser.error(f"--from {ns.source}: no such file (python -m benchmarks --json FILE)")
     figures = _figures(ns.source)
+    missing = [m for m in MODULES if m not in figures]
+    if missing:
+        parser.error(
+            f"--from {ns.source}: no figures of {', '.join(missing)} "
+            f"(python -m benchmarks {' '.join(MODULES)} --json FILE)"
+        )
     print(table(figures, memory()))
     return 0
 

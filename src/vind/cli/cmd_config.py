@@ -225,11 +225,11 @@ def _missing_keys(config: Any) -> list[tuple[tuple[str, ...], str]]:
                 f"then one pair per node), got {str(keys)!r}, which does not exist",
             )
         ]
-    names = ["directory", *sorted(config.nodes())]
-    missing = [n for n in names if not (keys / f"{n}.key_secret").is_file()]
+    from vind.node.policy import missing_key_pairs
+
+    missing, cmds = missing_key_pairs(keys, ["directory", *sorted(config.nodes())])
     if not missing:
         return []
-    cmds = "; ".join(f"vind keys generate {n} --dir {keys}" for n in missing)
     return [(where, f"expected a key pair for {', '.join(missing)} in {keys} (create: {cmds})")]
 
 

@@ -238,26 +238,9 @@ def _runs_directory(config: Any, host: str | None, join: bool, endpoint: str | N
 def _monitor_security(config: Any) -> Any:
     """The live view's node in secure mode: the tools' key pair, ``vind-tool``, of the keys
     folder (its status and estimates are then read authenticated, like any node's)."""
-    from vind.errors import SecurityError
-    from vind.node.policy import publish_policy
-    from vind.transport.options import SecurityOptions
+    from vind.node.policy import tool_security
 
-    sec = config.security
-    if not sec.enabled:
-        return None
-    keys = Path(sec.keys_dir)
-    if not (keys / "vind-tool.key_secret").is_file():
-        raise SecurityError(
-            f"security.enabled: the live view needs the tools' key pair in {keys} "
-            f"(create: vind keys generate vind-tool --dir {keys}), or run with --quiet"
-        )
-    return SecurityOptions(
-        enabled=True,
-        keys_dir=keys,
-        key_name="vind-tool",
-        topic_publishers=publish_policy(config),
-        open_unlisted=config.security.allow_unlisted,
-    )
+    return tool_security(config, purpose="the live view (or run with --quiet)")
 
 
 def _verdict(launcher: Any) -> int:

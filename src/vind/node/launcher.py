@@ -182,12 +182,11 @@ class Launcher:
         """Secure mode: the directory's key pair and every node's must be in the keys folder
         before anything starts (a node without its key could only crash-loop)."""
         from vind.errors import SecurityError
+        from vind.node.policy import missing_key_pairs
 
         keys = Path(self.config.security.keys_dir)
-        names = ["directory", *self.node_names]
-        missing = [n for n in names if not (keys / f"{n}.key_secret").is_file()]
+        missing, cmds = missing_key_pairs(keys, ["directory", *self.node_names])
         if missing:
-            cmds = "; ".join(f"vind keys generate {n} --dir {keys}" for n in missing)
             raise SecurityError(
                 f"security.enabled: no key pair in {keys} for {', '.join(missing)} (create: {cmds})"
             )
@@ -389,23 +388,20 @@ class Launcher:
         if now - self._last_join_check_s < 2.0:
             return False
         self._last_join_check_s = now
-        from vind.errors import VindError
+        from vind.errors import SecurityError, VindError
+        from vind.node.policy import TOOL_KEY, tool_security
         from vind.transport.client import DirectoryClient
-        from vind.transport.options import DirectoryOptions, SecurityOptions
+        from vind.transport.options import DirectoryOptions
 
-        security = None
-        sec = self.config.security
-        if sec.enabled:
-            # the tools' key pair, as vind run's live view uses; without it nothing can be asked
-            keys = Path(sec.keys_dir)
-            if not (keys / "vind-tool.key_secret").is_file():
-                return True
-            security = SecurityOptions(enabled=True, keys_dir=keys, key_name="vind-tool")
+        try:
+            security = tool_security(self.config, purpose="checking the joined directory")
+        except SecurityError:
+            return True  # without the tools' key nothing can be asked: not judged
         options = DirectoryOptions(
             endpoint=self.directory_endpoint, request_timeout_s=0.5, retries=0
         )
         try:
-            with DirectoryClient(options, security=security, name="vind-tool") as client:
+            with DirectoryClient(options, security=security, name=TOOL_KEY) as client:
                 names = {n.name for n in client.list_nodes()}
         except VindError:
             return False

@@ -3,9 +3,25 @@ tools of a run (light at import: the supervisor uses it before any filter exists
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 from vind.config import VindConfig
 
-__all__ = ["control_topics", "publish_policy"]
+if TYPE_CHECKING:
+    from vind.transport.options import SecurityOptions
+
+__all__ = [
+    "TOOL_KEY",
+    "control_topics",
+    "missing_key_pairs",
+    "publish_policy",
+    "tool_security",
+]
+
+
+#: the key pair the tools of a secure run use (vind run's live view, its directory queries)
+TOOL_KEY = "vind-tool"
 
 
 def control_topics(config: VindConfig) -> tuple[str, ...]:
@@ -33,3 +49,38 @@ def publish_policy(config: VindConfig) -> dict[str, tuple[str, ...]]:
             for topic in (f.topic, f"{f.topic}/diagnostics"):
                 policy.setdefault(topic, (f.node,))
     return policy
+
+
+def tool_security(config: VindConfig, *, purpose: str) -> SecurityOptions | None:
+    """The CURVE options of a tool of ``config``'s run (None in plain mode): the ``vind-tool``
+    key pair of its keys folder, and the run's publishing policy.
+
+    Raises:
+        SecurityError: the keys folder has no ``vind-tool`` pair (``purpose`` says who needs it).
+    """
+    from vind.errors import SecurityError
+    from vind.transport.options import SecurityOptions
+
+    sec = config.security
+    if not sec.enabled:
+        return None
+    keys = Path(sec.keys_dir)
+    if not (keys / f"{TOOL_KEY}.key_secret").is_file():
+        raise SecurityError(
+            f"security.enabled: {purpose} needs the tools' key pair in {keys} "
+            f"(create: vind keys generate {TOOL_KEY} --dir {keys})"
+        )
+    return SecurityOptions(
+        enabled=True,
+        keys_dir=keys,
+        key_name=TOOL_KEY,
+        topic_publishers=publish_policy(config),
+        open_unlisted=sec.allow_unlisted,
+    )
+
+
+def missing_key_pairs(keys: Path, names: list[str]) -> tuple[list[str], str]:
+    """Which of ``names`` have no key pair in the folder ``keys``, and the ``vind keys
+    generate`` commands that make them ("" when none is missing)."""
+    missing = [n for n in names if not (keys / f"{n}.key_secret").is_file()]
+    return missing, "; ".join(f"vind keys generate {n} --dir {keys}" for n in missing)

@@ -44,14 +44,15 @@ def _send(out: IO[str], msg: Mapping[str, Any]) -> None:
     out.flush()
 
 
-def _reap(out: IO[str]) -> None:
+def _reap(out: IO[str]) -> bool:
+    """Report every child that has ended; whether children are left."""
     while True:
         try:
             pid, status = os.waitpid(-1, os.WNOHANG)
         except ChildProcessError:
-            return
+            return False
         if pid == 0:
-            return
+            return True
         _send(out, {"exit": pid, "code": os.waitstatus_to_exitcode(status)})
 
 
@@ -151,15 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _send(out, {"id": request.get("id"), "pid": pid})
     # input closed: the supervisor is done; reap what is left, then end
     deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline:
-        try:
-            pid, status = os.waitpid(-1, os.WNOHANG)
-        except ChildProcessError:
-            break
-        if pid == 0:
-            time.sleep(0.05)
-            continue
-        _send(out, {"exit": pid, "code": os.waitstatus_to_exitcode(status)})
+    while _reap(out) and time.monotonic() < deadline:
+        time.sleep(0.05)
     return 0
 
 
