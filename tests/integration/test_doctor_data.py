@@ -58,3 +58,17 @@ def test_test1_is_clean_and_a_planted_mounting_and_rate_are_named(
         in bad.stdout
     )
     assert "[rate] /imu/data#gyro: 30.0 Hz, but sensors.imu.rate_hz is 100" in bad.stdout
+
+
+def test_a_range_configuration_whose_beacons_the_recording_holds(shared_data: Path) -> None:
+    """Plaza 2's configuration takes the beacon positions from the recording: the doctor maps
+    its sensors from the configuration without building the filter (which needs them)."""
+    r = _doctor(
+        str(ROOT / "examples" / "range_beacons" / "plaza2_ekf.yaml"),
+        "--recording",
+        str(shared_data / "range_beacons" / "plaza_cmu" / "Plaza2_.mat"),
+    )
+    assert "no beacon positions" not in r.stderr, r.stderr
+    assert r.returncode == 1, r.stderr
+    assert r.stdout.startswith("vind doctor: 1 problem"), r.stdout
+    assert "[covariance] Plaza2#twist:" in r.stdout

@@ -254,15 +254,13 @@ def check_recording(recording: Any, config: Any = None) -> list[Finding]:
     """
     bound: dict[str, Any] = {}
     if config is not None:
-        from vind.fusion.plan import build_fusion
+        from vind.fusion.plan import stream_sources
 
-        for f in config.filters():
-            for b in build_fusion(config, f.name).bindings:
-                if b.recording_topic is None:
-                    continue
-                sensor = config.sensor(b.sensor)
-                bound[f"{b.recording_topic}#{b.recording_part}"] = sensor
-                bound.setdefault(b.recording_topic, sensor)
+        for sensor, _live, rec_topic, part in stream_sources(config):
+            if rec_topic is None:
+                continue
+            bound[f"{rec_topic}#{part}"] = sensor
+            bound.setdefault(rec_topic, sensor)
     out: list[Finding] = []
     for name in sorted(recording.streams):
         b = recording.streams[name]

@@ -144,11 +144,10 @@ def _bound_sensors(config: Any) -> dict[str, Any]:
     bound: dict[str, Any] = {}
     if config is None:
         return bound
-    from vind.fusion.plan import build_fusion
+    from vind.fusion.plan import stream_sources
 
-    for f in config.filters():
-        for b in build_fusion(config, f.name).bindings:
-            bound.setdefault(b.topic, config.sensor(b.sensor))
+    for sensor, live, _rec_topic, _part in stream_sources(config):
+        bound.setdefault(live, sensor)
     return bound
 
 

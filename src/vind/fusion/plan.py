@@ -227,6 +227,25 @@ def _recording_binding(sensor: Sensor, stream: Stream) -> tuple[str | None, str]
     return (str(topic) if topic is not None else None), part
 
 
+def stream_sources(config: VindConfig) -> list[tuple[Sensor, str, str | None, str]]:
+    """(sensor, live topic, recorded topic, part) of every stream a filter of ``config``
+    consumes: what its bindings would name, from the configuration alone (no core is built,
+    so nothing a recording must supply, such as beacon positions, is needed)."""
+    out: list[tuple[Sensor, str, str | None, str]] = []
+    seen: set[str] = set()
+    for f in config.filters():
+        for sensor in config.sensors_for_filter(f.name):
+            if sensor.name in seen:
+                continue
+            seen.add(sensor.name)
+            for stream in sensor.streams:
+                if sensor.message == "Range":
+                    out.append((sensor, stream.topic, range_recording_topic(sensor), "range"))
+                else:
+                    out.append((sensor, stream.topic, *_recording_binding(sensor, stream)))
+    return out
+
+
 def range_recording_topic(sensor: Sensor) -> str:
     """The recording range stream a Range sensor replays (``driver.options.topic``, default the
     sensor's topic)."""

@@ -609,11 +609,10 @@ def _write_vind(rec: Recording, path: Path, report: ConvertReport) -> None:
                     "cdr",
                     {"publisher": "vind convert", "stream": topic},
                 )
-                for i, (_, _, _, msg) in enumerate(
+                for i, (_, _, log, msg) in enumerate(
                     _gnss_messages(T, topic, g, rec.receive_stamps_ns.get(topic))
                 ):
                     payload = bytes(T.store.serialize_cdr(msg, "sensor_msgs/msg/NavSatFix"))
-                    log = _log_times(rec.receive_stamps_ns.get(topic), g.stamps_ns)[i]
                     rows.append((log, cid, payload, i, int(g.stamps_ns[i])))
                 report.topics[topic] = ("sensor_msgs/msg/NavSatFix", len(g))
         rows.sort(key=lambda r: r[0])

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import zmq
 
 from vind.errors import ConfigError, MessageError, TransportError
-from vind.transport.inspection import ToolSession, TopicTap, message_to_dict
+from vind.transport.inspection import ToolSession, TopicTap, message_to_dict, poll_taps
 
 __all__ = ["JsonBridgeStats", "json_frame", "run_json_bridge"]
 
@@ -147,24 +147,23 @@ def run_json_bridge(
                 break
             if count is not None and stats.total >= count:
                 break
-            # a short poll per tap: each follows its own publishers
-            for tap in taps:
-                for r in tap.poll(0.02):
-                    raw = r.message
-                    try:
-                        d = message_to_dict(session.decode(raw))
-                    except MessageError as err:
-                        stats.rejected[tap.topic] += 1
-                        stats.last_error[tap.topic] = str(err)
-                        log.warning("json bridge: %s: not forwarded: %s", tap.topic, err)
-                        continue
-                    frame = json_frame(
-                        raw.topic, raw.type_name, raw.publisher, raw.seq, r.received_ns, d
-                    )
-                    pub.send(frame, copy=False)
-                    stats.forwarded[tap.topic] += 1
-                    if count is not None and stats.total >= count:
-                        break
+            # one poll over every tap's sockets: arrivals are stamped when they arrive
+            for tap, r in poll_taps(taps, 0.05):
+                raw = r.message
+                try:
+                    d = message_to_dict(session.decode(raw))
+                except MessageError as err:
+                    stats.rejected[tap.topic] += 1
+                    stats.last_error[tap.topic] = str(err)
+                    log.warning("json bridge: %s: not forwarded: %s", tap.topic, err)
+                    continue
+                frame = json_frame(
+                    raw.topic, raw.type_name, raw.publisher, raw.seq, r.received_ns, d
+                )
+                pub.send(frame, copy=False)
+                stats.forwarded[tap.topic] += 1
+                if count is not None and stats.total >= count:
+                    break
         for tap in taps:
             tap.close()
     finally:

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from vind.errors import ConfigError
 from vind.geometry import FloatArray, euler_zyx_from_quat, quat_multiply
@@ -120,6 +119,9 @@ def _accel_disturbance(a: FloatArray, dt_s: FloatArray, gravity: float) -> Float
     x = np.where(np.isfinite(x), x, 0.0)
     dt = float(np.median(dt_s[1:])) if len(dt_s) > 1 else 0.01
     k = 1.0 - math.exp(-dt / _TAU_ACC_VAR_S)
+    # scipy.signal costs every vind replay half a second to import: only here, where used
+    from scipy.signal import lfilter
+
     out: FloatArray = lfilter([k], [1.0, -(1.0 - k)], x, zi=[(1.0 - k) * x[0]])[0]
     return out
 
