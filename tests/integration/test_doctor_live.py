@@ -4,6 +4,7 @@ command line) and names exactly that one; a healthy system gives no finding."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -27,14 +28,17 @@ from vind.config import load_config
 from vind.msg import (
     FilterDiagnostics,
     MessageKind,
+    NodeStatus,
     SensorDiagnostics,
     encode,
     sensor_message,
 )
 from vind.node import InprocSystem
 from vind.node.clock import WallClock
+from vind.node.status import HEALTH_ERROR
 from vind.transport import DirectoryClient, TransportOptions, generate_keys
 from vind.transport.inspection import ToolSession
+from vind.transport.options import STATUS_TOPIC
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 
@@ -96,6 +100,12 @@ class System:
             self.ekf.subscribe("gps", lambda _m: None, MessageKind.POSE2D)
             if plant == "filter-clock":
                 self.diag = self.ekf.publisher("ekf/diagnostics", FilterDiagnostics)
+            if plant == "spoof":
+                # a node without a status of its own sends statuses naming ekf, in ERROR
+                liar = self.system.node(
+                    "liar", options=dataclasses.replace(self.system.options, status_period_s=0)
+                )
+                self.spoof = liar.publisher(STATUS_TOPIC, NodeStatus)
             self.system.start()
             self.endpoint = self.system.directory.endpoint
             self._spawn(self._publish)
@@ -137,6 +147,10 @@ class System:
             seq += 1
             if plant == "lost" and k % 10 == 9:
                 seq += 1
+            if plant == "spoof" and k % 5 == 0:
+                self.spoof.publish_raw(
+                    NodeStatus(node="ekf", health=HEALTH_ERROR, last_error="ekf is broken (lie)")
+                )
             if plant == "health" and k % 5 == 0:
                 self.ekf.set_error("gps: decoder: field x: not a number")
             if plant == "filter-clock" and k % 10 == 0:
@@ -223,6 +237,9 @@ def test_a_healthy_system_has_no_finding(running: Callable[[str], System], tmp_p
         ("restart", [("health", "odom")]),
         ("status-clock", [("clock", "gps")]),
         ("filter-clock", [("clock", "ekf <- gps")]),
+        # statuses naming another node are refused: nothing about ekf, and the liar is named
+        # for sending no status of its own
+        ("spoof", [("health", "liar")]),
     ],
 )
 def test_a_planted_mistake_is_named(

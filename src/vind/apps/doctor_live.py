@@ -38,7 +38,7 @@ from vind.apps.top import TopMonitor
 from vind.errors import MessageError
 from vind.msg import ClockBase, MessageKind, kind_from_name
 from vind.transport.framing import RawMessage
-from vind.transport.inspection import ToolSession, message_to_dict
+from vind.transport.inspection import ToolSession
 from vind.transport.options import STATUS_TOPIC
 
 __all__ = ["LiveDoctor", "check_live", "no_directory", "watch"]
@@ -81,7 +81,6 @@ class LiveDoctor(TopMonitor):
         super().__init__(session, lookup_s=lookup_s)
         self.streams: dict[str, _Stream] = {}
         self.nodes_seen: dict[str, _NodeSeen] = {}
-        self.diagnostics: dict[str, dict[str, Any]] = {}
         self.watched_s = 0.0
 
     def watch(self, duration_s: float) -> None:
@@ -92,23 +91,24 @@ class LiveDoctor(TopMonitor):
             self.poll(left)
         self.watched_s += time.monotonic() - start
 
+    @property
+    def diagnostics(self) -> dict[str, dict[str, Any]]:
+        """Each filter's latest diagnostics (the monitor's)."""
+        return self._diagnostics
+
+    def _status_taken(self, owner: str, msg: dict[str, Any], raw: RawMessage, wall_ns: int) -> None:
+        # only statuses the monitor accepted as their publisher's own: one naming another
+        # node is refused there (a problem), and never counted as that node's here
+        seen = self.nodes_seen.setdefault(owner, _NodeSeen(msg))
+        seen.last = msg
+        seen.instances.add(raw.instance)
+        header = msg.get("header", {})
+        if header.get("clock", "CLOCK_BASE_EPOCH") == "CLOCK_BASE_EPOCH":
+            seen.delays_s.append((wall_ns - int(header.get("stamp_ns", 0))) * 1e-9)
+
     def _take(self, st: Any, raw: RawMessage, wall_ns: int) -> None:
         super()._take(st, raw, wall_ns)
         if raw.type_name in (_STATUS_TYPE, _DIAGNOSTICS_TYPE):
-            try:
-                msg = message_to_dict(self.session.decode(raw))
-            except MessageError:
-                return  # named among the monitor's problems already
-            if raw.type_name == _DIAGNOSTICS_TYPE:
-                self.diagnostics[str(msg.get("filter", raw.publisher))] = msg
-                return
-            name = str(msg.get("node", raw.publisher))
-            seen = self.nodes_seen.setdefault(name, _NodeSeen(msg))
-            seen.last = msg
-            seen.instances.add(raw.instance)
-            header = msg.get("header", {})
-            if header.get("clock", "CLOCK_BASE_EPOCH") == "CLOCK_BASE_EPOCH":
-                seen.delays_s.append((wall_ns - int(header.get("stamp_ns", 0))) * 1e-9)
             return
         try:
             kind = kind_from_name(raw.type_name)

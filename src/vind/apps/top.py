@@ -233,8 +233,13 @@ class TopMonitor:
                 )
             else:
                 self._status[owner] = msg
+                self._status_taken(owner, msg, raw, wall_ns)
         elif raw.type_name == _DIAGNOSTICS_TYPE:
             self._diagnostics[str(msg.get("filter", raw.publisher))] = msg
+
+    def _status_taken(self, owner: str, msg: dict[str, Any], raw: RawMessage, wall_ns: int) -> None:
+        """Called with each status accepted as ``owner``'s (its publisher's own): a hook for
+        tools that keep more of a node's history than its last status."""
 
     @staticmethod
     def _delay(st: _TopicState, stamp_ns: int, clock: str, wall_ns: int) -> None:
