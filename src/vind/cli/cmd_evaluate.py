@@ -286,7 +286,6 @@ def _report(ev: Evaluation, total: int, nees: NeesResult | str) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from vind.tools import evaluate
-    from vind.tools.references import ReferenceFrame, projected, sensor_trajectory
 
     reference, frame = load_reference(args)
     estimates = load_estimates(list(args.estimates))
@@ -296,15 +295,8 @@ def run(args: argparse.Namespace) -> int:
     )
     results: list[dict[str, Any]] = []
     for path, traj in estimates:
-        shown, shown_frame = traj, frame
-        if args.horizontal:
-            # map onto the sensor first, then flatten: the lever arm has a vertical part
-            if frame is not None:
-                shown = sensor_trajectory(traj, frame)
-                shown_frame = ReferenceFrame(time_offset_s=frame.time_offset_s, source=frame.source)
-            shown = projected(shown, horizontal=True)
         ev = evaluate(
-            shown,
+            traj,
             reference,
             align=args.align,
             with_scale=args.scale,
@@ -313,7 +305,8 @@ def run(args: argparse.Namespace) -> int:
             time_offset_s=args.time_offset_s,
             rpe_delta=args.rpe_delta,
             rpe_unit=args.rpe_unit,
-            reference_frame=shown_frame,
+            reference_frame=frame,
+            horizontal=args.horizontal,
         )
         nees = _position_nees(path, traj, ev, args.horizontal)
         print("\n".join(_report(ev, len(traj), nees)))

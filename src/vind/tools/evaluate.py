@@ -28,7 +28,7 @@ from vind.tools.metrics import (
     mean_squared_error,
     relative_pose_error,
 )
-from vind.tools.references import ReferenceFrame, sensor_trajectory
+from vind.tools.references import ReferenceFrame, projected, sensor_trajectory
 from vind.tools.trajectory import PoseTrajectory
 
 __all__ = ["Evaluation", "evaluate"]
@@ -114,6 +114,7 @@ def evaluate(
     rpe_unit: RpeUnit = "m",
     n_align: int | None = None,
     reference_frame: ReferenceFrame | None = None,
+    horizontal: bool = False,
 ) -> Evaluation:
     """Pairs, aligns and compares an estimate with a reference.
 
@@ -132,6 +133,9 @@ def evaluate(
             the estimate is mapped onto the sensor (:func:`sensor_trajectory`) and the
             reference's offset is taken off the estimate's stamps (``time_offset_s`` − the
             frame's offset) before anything else.
+        horizontal: score in the x-y plane: the estimate's z is set to 0 after it is mapped
+            onto the sensor (the lever arm has a vertical part); flatten the reference with
+            :func:`vind.tools.references.projected`.
 
     Raises:
         EvaluationError: see :func:`associate`, :func:`fit_alignment`.
@@ -142,6 +146,8 @@ def evaluate(
         # the frame's offset puts reference stamps on the estimate's clock; the association
         # shifts the estimate onto the reference's clock, hence the minus
         time_offset_s -= reference_frame.time_offset_s
+    if horizontal:
+        estimate = projected(estimate, horizontal=True)
     pairs = associate(
         estimate, reference, method=association, max_dt_s=max_dt_s, time_offset_s=time_offset_s
     )

@@ -111,6 +111,24 @@ def test_evaluate_with_the_frame_recovers_a_shifted_lever_armed_reference() -> N
     assert plain.ate.translation.rmse > 0.1 and plain.ate.rotation.rmse > 1.0  # type: ignore[union-attr]
 
 
+def test_evaluate_in_the_plane_maps_onto_the_sensor_first_and_keeps_the_frame() -> None:
+    """``horizontal`` flattens the estimate after it is mapped onto the sensor (whose lever
+    arm has a vertical part), and the evaluation keeps the real frame (its report and the
+    position NEES's body positions need the lever arm)."""
+    body = _body()
+    frame = ReferenceFrame((0.08, -0.02, -0.12), (0.0, 0.8, 0.0, 0.6), time_offset_s=0.2)
+    sensor = sensor_trajectory(body, frame)
+    ref = PoseTrajectory(sensor.stamps_ns - 200_000_000, sensor.position_m, sensor.q_wxyz, "ref")
+    flat_ref = projected(ref, horizontal=True)
+    ev = evaluate(body, flat_ref, align="none", reference_frame=frame, horizontal=True)
+    assert ev.reference_frame is frame and ev.ate.translation.rmse < 1e-9
+    assert np.all(ev.aligned.position_m[:, 2] == 0.0)
+    # flattening before the mapping would leave the lever arm's height in the estimate
+    early_flat = projected(body, horizontal=True)
+    early = evaluate(early_flat, flat_ref, align="none", reference_frame=frame)
+    assert early.ate.translation.rmse > 1e-3
+
+
 def test_projected_drops_height_or_orientation() -> None:
     body = _body()
     flat = projected(body, horizontal=True)
