@@ -80,5 +80,6 @@ def test_the_report_loads_in_chromium_with_every_figure(shared_data: Path, tmp_p
 
     series = nis_series(load_config(CONFIG), open_recording(recording), "ekf")
     summary = json.loads((out / "summary.json").read_text())
+    assert series, "no NIS series"
     for stream, s in series.items():
         assert np.mean(s.nis) == pytest.approx(summary["ekf"]["streams"][stream]["mean_nis"])

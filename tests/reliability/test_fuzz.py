@@ -127,9 +127,12 @@ def test_a_running_filter_node_keeps_a_finite_positive_definite_estimate(
                 sent += 1
                 tried[0] += 1
                 system.spin_until(functools.partial(_more_than, rig, before), timeout_s=10)
-            rig.fn.publish_estimate()  # the node's own check of its belief, as its timer does
+            # no input may make the belief unhealthy: checked before the node's own check
+            # (which would re-initialise it), and that check must find nothing to recover
             b = rig.fn.core.belief
             assert belief_healthy(b.x, b.P), (b.x, np.linalg.eigvalsh(b.P))
+            rig.fn.publish_estimate()  # as the node's timer does
+            assert rig.fn.recoveries == 0
 
         run()
         record_property(
