@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import time
 from collections.abc import Mapping
 
 from google.protobuf.message import Message
@@ -13,6 +14,10 @@ from vind.transport.client import DirectoryClient
 from vind.transport.framing import RawMessage
 
 __all__ = ["SchemaDecoder"]
+
+#: A type the directory did not know is asked for again at most this often: tools look a
+#: schema up per message, and an unknown type must not cost a directory request each time.
+RETRY_UNKNOWN_S = 1.0
 
 
 class SchemaDecoder:
@@ -32,6 +37,9 @@ class SchemaDecoder:
         self._client = client
         self._schemas: dict[str, bytes] = dict(schemas or {})
         self._classes: dict[tuple[str, bytes], type[Message]] = {}
+        #: type -> (its schema, its class): the last class built, found without hashing
+        self._last: dict[str, tuple[bytes, type[Message]]] = {}
+        self._asked: dict[str, float] = {}  # unknown type -> when the directory was asked
 
     def add(self, message_type: str, schema: bytes) -> None:
         self._schemas[message_type] = schema
@@ -41,23 +49,27 @@ class SchemaDecoder:
         not known yet; None if no one knows it)."""
         schema = self._schemas.get(message_type)
         if schema is None and self._client is not None:
-            self._schemas.update(self._client.schemas())
-            schema = self._schemas.get(message_type)
+            now = time.monotonic()
+            if now - self._asked.get(message_type, -RETRY_UNKNOWN_S) >= RETRY_UNKNOWN_S:
+                self._asked[message_type] = now
+                self._schemas.update(self._client.schemas())
+                schema = self._schemas.get(message_type)
         return schema
 
     def message_class(self, message_type: str) -> type[Message]:
         """The class of a type (``MessageError`` if no schema is known for it)."""
-        schema = self._schemas.get(message_type)
-        if schema is None and self._client is not None:
-            self._schemas.update(self._client.schemas())
-            schema = self._schemas.get(message_type)
+        schema = self.schema(message_type)
         if schema is None:
             raise MessageError(f"no schema of {message_type!r} known (nor at the directory)")
+        last = self._last.get(message_type)
+        if last is not None and last[0] is schema:
+            return last[1]
         key = (message_type, hashlib.blake2b(schema, digest_size=16).digest())
         cls = self._classes.get(key)
         if cls is None:
             cls = message_class_from_schema(schema, message_type)
             self._classes[key] = cls
+        self._last[message_type] = (schema, cls)
         return cls
 
     def decode(self, message: RawMessage | tuple[str, bytes]) -> Message:
