@@ -12,7 +12,7 @@ from typing import Any
 
 from vind.cli.cmd_bridge_json import add_json_kind
 from vind.cli.cmd_record import node_options
-from vind.cli.cmd_topic import add_common_options, print_table
+from vind.cli.cmd_topic import add_common_options, positive, print_table
 
 __all__ = ["register"]
 
@@ -75,6 +75,7 @@ def run_ros2(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, kind: Any, label: str) -> int:
     from vind.node.ros_bridge import load_bridge_config
 
+    positive("--duration-s", args.duration_s)
     config = load_bridge_config(args.config)
     options = node_options(args)
     with kind(config, options, name=args.name) as bridge:

@@ -10,7 +10,7 @@ import argparse
 import sys
 from typing import Any
 
-from vind.cli.cmd_topic import add_common_options, open_session
+from vind.cli.cmd_topic import add_common_options, open_session, positive
 
 __all__ = ["add_json_kind"]
 
@@ -44,10 +44,9 @@ def add_json_kind(kinds: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vind.errors import ConfigError
-    from vind.node.json_bridge import JsonBridgeStats, run_json_bridge
+    from vind.node.json_bridge import run_json_bridge
 
-    if args.duration_s is not None and not args.duration_s > 0:
-        raise ConfigError(f"--duration-s: expected a positive number, got {args.duration_s}")
+    positive("--duration-s", args.duration_s)
     if args.count is not None and args.count < 1:
         raise ConfigError(f"-n: expected a number of messages ≥ 1, got {args.count}")
 
@@ -55,7 +54,6 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"json bridge: {', '.join(args.topics)} -> {endpoint}", flush=True)
 
-    stats = JsonBridgeStats()
     with open_session(args) as session:
         try:
             stats = run_json_bridge(

@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from vind.cli.cmd_topic import add_common_options
+from vind.cli.cmd_topic import add_common_options, positive
 
 
 def register(sub: Any) -> None:
@@ -43,7 +43,6 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vind.apps.doctor import check_recording, format_findings
-    from vind.errors import ConfigError
 
     config = None
     if args.config is not None:
@@ -55,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
 
         findings = check_recording(open_recording(args.recording), config)
     else:
-        if not args.duration_s > 0:
-            raise ConfigError(f"--duration-s: expected a positive number, got {args.duration_s}")
+        positive("--duration-s", args.duration_s)
         findings = _live(args, config)
     print(format_findings(findings))
     return 1 if findings else 0

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from vind.cli.cmd_topic import add_common_options, open_session
+from vind.cli.cmd_topic import add_common_options, open_session, positive
 
 
 def register(sub: Any) -> None:
@@ -33,12 +33,9 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from vind.apps.top import run_top
-    from vind.errors import ConfigError
 
-    if not args.interval_s > 0:
-        raise ConfigError(f"--interval-s: expected a positive number, got {args.interval_s}")
-    if args.duration_s is not None and not args.duration_s > 0:
-        raise ConfigError(f"--duration-s: expected a positive number, got {args.duration_s}")
+    positive("--interval-s", args.interval_s)
+    positive("--duration-s", args.duration_s)
     session = open_session(args)
     try:
         return run_top(

@@ -106,7 +106,9 @@ def print_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
         print("  ".join(cells).rstrip())
 
 
-def _positive(name: str, value: float | None, *, integer: bool = False) -> None:
+def positive(name: str, value: float | None, *, integer: bool = False) -> None:
+    """A command-line number that must be finite and > 0 (None: not given): else a
+    ``ConfigError`` naming the option."""
     from vind.errors import ConfigError
 
     if value is None:
@@ -297,7 +299,7 @@ def _echo(args: argparse.Namespace) -> int:
     from vind.errors import MessageError, ReceiveTimeout
     from vind.transport.inspection import format_message, message_to_dict
 
-    _positive("--duration-s", args.duration_s)
+    positive("--duration-s", args.duration_s)
     if args.count < 0:
         from vind.errors import ConfigError
 
@@ -376,8 +378,8 @@ def _format_bw(topic: str, b: BandwidthReport) -> str:
 def _measure(args: argparse.Namespace, *, bandwidth: bool) -> int:
     from vind.transport.inspection import BandwidthMonitor, RateMonitor
 
-    _positive("--duration-s", args.duration_s)
-    _positive("--window", args.window, integer=True)
+    positive("--duration-s", args.duration_s)
+    positive("--window", args.window, integer=True)
     rate = RateMonitor(args.window)
     bw = BandwidthMonitor(args.window)
     with open_session(args) as session, session.tap(args.topic) as tap:
@@ -453,8 +455,8 @@ def _pub(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"TYPE: expected one of {', '.join(k.value for k in MessageKind)}, got {args.type!r}"
         )
-    _positive("--rate-hz", args.rate_hz)
-    _positive("--timeout-s", args.timeout_s)
+    positive("--rate-hz", args.rate_hz)
+    positive("--timeout-s", args.timeout_s)
     if args.count < 0:
         raise ConfigError(f"--count: expected ≥ 0 (0: until Ctrl-C), got {args.count}")
     if args.wait_s < 0:

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vind.cli.cmd_topic import add_common_options, open_session
+from vind.cli.cmd_topic import add_common_options, open_session, positive
 
 
 def register(sub: Any) -> None:
@@ -74,8 +74,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port: expected 0..65535, got {args.port}")
-    if args.duration_s is not None and not args.duration_s > 0:
-        raise ConfigError(f"--duration-s: expected a positive number, got {args.duration_s}")
+    positive("--duration-s", args.duration_s)
     from vind.apps.viz import serve
 
     def ready(url: str) -> None:
