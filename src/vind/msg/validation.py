@@ -139,15 +139,16 @@ def _stamp_reason(stamp_ns: int) -> str | None:
     return None
 
 
-def _indefinite(mats: NDArray[np.float64]) -> NDArray[np.bool_]:
+def indefinite(mats: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Per (d, d) matrix of a (k, d, d) stack of finite symmetric matrices: is one of its
-    eigenvalues below −PSD_TOLERANCE · max |C|? One function for the per-row and the
-    vectorised paths, so both give the same verdict."""
+    eigenvalues below −PSD_TOLERANCE · max |C|, and its lowest eigenvalue. One function for
+    the messages' per-row and vectorised paths and for a filter's belief, so all give the
+    same verdict."""
     if mats.shape[0] == 0:
-        return np.zeros(0, dtype=bool)
-    lowest = np.linalg.eigvalsh(mats)[:, 0]
+        return np.zeros(0, dtype=bool), np.zeros(0)
+    lowest: NDArray[np.float64] = np.asarray(np.linalg.eigvalsh(mats)[:, 0], dtype=np.float64)
     scale = np.abs(mats).reshape(mats.shape[0], -1).max(axis=1)
-    return np.asarray(lowest < -PSD_TOLERANCE * scale)
+    return np.asarray(lowest < -PSD_TOLERANCE * scale), lowest
 
 
 def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> str | None:
@@ -181,8 +182,8 @@ def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> 
     if dim > 1 and all(math.isfinite(c) for c in cov):
         mat = np.array(cov, dtype=np.float64).reshape(1, dim, dim)
         dense = any(cov[r * dim + c] != 0.0 for r in range(dim) for c in range(dim) if r != c)
-        if dense and _indefinite(mat)[0]:
-            low = float(np.linalg.eigvalsh(mat)[0, 0])
+        if dense and (verdict := indefinite(mat))[0][0]:
+            low = float(verdict[1][0])
             return (
                 f"covariance: expected a positive semi-definite matrix, got one with "
                 f"eigenvalue {low:.6g} (a correlation beyond ±1)"
@@ -404,7 +405,7 @@ def validate_rows(
             # positive semi-definite (a diagonal one surely is; others by their eigenvalues)
             dense = np.flatnonzero(ok & finite_c.all(axis=1) & (cf[:, r.upper] != 0.0).any(axis=1))
             if dense.size:
-                ok[dense] &= ~_indefinite(cf[dense].reshape(-1, r.dim, r.dim))
+                ok[dense] &= ~indefinite(cf[dense].reshape(-1, r.dim, r.dim))[0]
         # values
         finite_v = np.isfinite(v)
         all_finite = bool(finite_v.all())

@@ -40,6 +40,7 @@ from vind.msg import (
     MessageKind,
     SensorMessage,
 )
+from vind.msg.validation import indefinite
 from vind.node.drivers import attach_drivers, make_driver
 from vind.node.policy import control_topics, publish_policy
 
@@ -143,15 +144,15 @@ def value_bounds(limits: ValueLimits) -> dict[MessageKind, np.ndarray]:
 
 
 def belief_healthy(x: np.ndarray, P: np.ndarray) -> bool:
-    """A belief a filter may go on from: finite, and P symmetric positive semi-definite (no
-    eigenvalue below −1e-9 of its largest variance: a state the filter holds fixed may have
-    none)."""
+    """A belief a filter may go on from: finite, and P symmetric positive semi-definite (the
+    messages' test, :func:`vind.msg.validation.indefinite`: a state the filter holds fixed may
+    have no variance)."""
     if not (np.isfinite(x).all() and np.isfinite(P).all()):
         return False
     scale = max(float(np.abs(np.diag(P)).max(initial=0.0)), 1e-300)
     if not np.allclose(P, P.T, rtol=1e-6, atol=1e-9 * scale):
         return False
-    return bool(np.linalg.eigvalsh(0.5 * (P + P.T))[0] >= -1e-9 * scale)
+    return not bool(indefinite((0.5 * (P + P.T))[None])[0][0])
 
 
 #: How long after a self re-initialisation the filter's estimates carry the DIVERGED flag [s].
