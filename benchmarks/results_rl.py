@@ -42,12 +42,11 @@ CASES = (
 
 def _se2_rms(est: np.ndarray, ref: np.ndarray) -> tuple[float, float]:
     """Horizontal RMS after the best rotation about z and translation, and that rotation."""
-    a = est - est.mean(axis=0)
-    b = ref - ref.mean(axis=0)
-    ang = float(np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]), np.sum(a * b)))
-    c, s = np.cos(ang), np.sin(ang)
-    rot = a @ np.array([[c, s], [-s, c]])
-    return float(np.sqrt(np.mean(np.sum((rot - b) ** 2, axis=1)))), float(np.degrees(ang))
+    from vind.tools.alignment import umeyama
+
+    R, t, _s = umeyama(est, ref)  # 2D points: a rotation in the plane plus a translation
+    rms = float(np.sqrt(np.mean(np.sum((est @ R.T + t - ref) ** 2, axis=1))))
+    return rms, float(np.degrees(np.arctan2(R[1, 0], R[0, 0])))
 
 
 def _score(track: FilterTrack, fixes_t: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vind.geometry import matrix_from_quat, quat_normalize, quat_slerp, so3_log
+from vind.geometry import matrix_from_quat, quat_multiply, quat_slerp, rotation_angle_between
 from vind.msg import MessageBatch
 from vind.tools.errors import EvaluationError
 
@@ -114,13 +114,10 @@ def score_held_out_poses(
     u = ((t - t0) / np.maximum(t1 - t0, 1)).astype(np.float64)
     p = track_position_m[j] + u[:, None] * (track_position_m[j + 1] - track_position_m[j])
     q = quat_slerp(track_q_wxyz[j], track_q_wxyz[j + 1], u)
-    R_wb = matrix_from_quat(q)
-    R_bs = matrix_from_quat(np.asarray(rotation_wxyz, dtype=np.float64))
-    p_pred = p + R_wb @ np.asarray(translation_m, dtype=np.float64)
-    R_pred = R_wb @ R_bs
-    R_meas = matrix_from_quat(quat_normalize(z[:, 3:7]))
+    p_pred = p + matrix_from_quat(q) @ np.asarray(translation_m, dtype=np.float64)
+    q_pred = quat_multiply(q, np.asarray(rotation_wxyz, dtype=np.float64))
     e_p = np.linalg.norm(p_pred - z[:, :3], axis=1)
-    e_r = np.degrees(np.linalg.norm(so3_log(np.swapaxes(R_meas, 1, 2) @ R_pred), axis=-1))
+    e_r = np.degrees(rotation_angle_between(z[:, 3:7], q_pred))
     return HeldOutScore(
         int(t.shape[0]),
         float(math.sqrt(float(np.mean(e_p * e_p)))),

@@ -95,7 +95,7 @@ def _topics_of(rec: _Record | None, publishing: bool) -> set[str]:
     if rec is None:
         return set()
     if publishing:
-        return {p.topic for p in rec.reg.publications}
+        return set(rec.published)
     return set(rec.reg.subscriptions)
 
 
