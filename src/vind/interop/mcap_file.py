@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from vind import __version__
 from vind.errors import InteropError, MessageError
+from vind.interop.mcap_header import MCAP_MAGIC, mcap_profile
 from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import Recording
 from vind.msg import Header as _Header
@@ -62,7 +63,6 @@ __all__ = [
     "stream_name",
 ]
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: Name of the metadata record the recorder writes when it closes the file.
 RECORDER_METADATA = "vind.recorder"
 _SEQ_MOD = 1 << 32
@@ -453,22 +453,8 @@ class RecordingFile:
 
 def is_vind_mcap(path: Path) -> bool:
     """An MCAP file that is not a ROS bag (profile ``ros1`` / ``ros2``): a Vind recording."""
-    if not path.is_file():
-        return False
-    try:
-        with path.open("rb") as f:
-            head = f.read(4096)
-    except OSError:
-        return False
-    if not head.startswith(MCAP_MAGIC):
-        return False
-    at = len(MCAP_MAGIC)
-    # the Header record: opcode 0x01, u64 length, then profile as u32 length + bytes
-    if len(head) < at + 13 or head[at] != 0x01:
-        return False
-    n = int.from_bytes(head[at + 9 : at + 13], "little")
-    profile = head[at + 13 : at + 13 + n]
-    return profile not in (b"ros1", b"ros2")
+    profile = mcap_profile(path)
+    return profile is not None and profile not in (b"ros1", b"ros2")
 
 
 # --- summaries ----------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.errors import InteropError
+from vind.interop.mcap_header import mcap_profile
 from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import GnssBatch, Recording
 from vind.msg import MessageBatch, MessageKind
@@ -63,21 +64,8 @@ def _is_ros2_bag(path: Path) -> bool:
 
 
 def _is_ros2_mcap(path: Path) -> bool:
-    """A bare ROS 2 ``.mcap`` file (no bag folder): MCAP magic, then a Header record whose
-    profile is ``ros2``."""
-    if not path.is_file():
-        return False
-    try:
-        with path.open("rb") as f:
-            head = f.read(64)
-    except OSError:
-        return False
-    magic = b"\x89MCAP0\r\n"
-    at = len(magic)
-    if not head.startswith(magic) or len(head) < at + 13 or head[at] != 0x01:
-        return False
-    n = int.from_bytes(head[at + 9 : at + 13], "little")
-    return head[at + 13 : at + 13 + n] == b"ros2"
+    """A bare ROS 2 ``.mcap`` file (no bag folder): its Header record's profile is ``ros2``."""
+    return mcap_profile(path) == b"ros2"
 
 
 # --- column extraction from flat float64 bodies -------------------------------------------------
