@@ -216,17 +216,9 @@ class Launcher:
             d = self.config.directory
             security = None
             if self.config.security.enabled:
-                from vind.node.policy import publish_policy
-                from vind.transport.options import SecurityOptions
+                from vind.node.policy import security_options
 
-                sec = self.config.security
-                security = SecurityOptions(
-                    enabled=True,
-                    keys_dir=Path(sec.keys_dir),
-                    key_name="directory",
-                    topic_publishers=publish_policy(self.config),
-                    open_unlisted=self.config.security.allow_unlisted,
-                )
+                security = security_options(self.config, "directory")
             endpoint = self.directory_endpoint_override or d.endpoint
             try:
                 self._server = DirectoryServer(endpoint, ttl_s=d.ttl_s, security=security)

@@ -16,6 +16,7 @@ __all__ = [
     "control_topics",
     "missing_key_pairs",
     "publish_policy",
+    "security_options",
     "tool_security",
 ]
 
@@ -51,6 +52,23 @@ def publish_policy(config: VindConfig) -> dict[str, tuple[str, ...]]:
     return policy
 
 
+def security_options(config: VindConfig, key_name: str | None = None) -> SecurityOptions:
+    """The CURVE options of ``config`` for the key pair ``key_name`` (None: the node's own
+    name): its keys folder, publishing policy and subscriber lists, one build for the nodes,
+    the run's directory and its tools."""
+    from vind.transport.options import SecurityOptions
+
+    sec = config.security
+    return SecurityOptions(
+        enabled=sec.enabled,
+        keys_dir=Path(sec.keys_dir),
+        key_name=key_name,
+        topic_publishers=publish_policy(config),
+        open_unlisted=sec.allow_unlisted,
+        topic_subscribers=dict(sec.subscribers),
+    )
+
+
 def tool_security(config: VindConfig, *, purpose: str) -> SecurityOptions | None:
     """The CURVE options of a tool of ``config``'s run (None in plain mode): the ``vind-tool``
     key pair of its keys folder, and the run's publishing policy.
@@ -59,7 +77,6 @@ def tool_security(config: VindConfig, *, purpose: str) -> SecurityOptions | None
         SecurityError: the keys folder has no ``vind-tool`` pair (``purpose`` says who needs it).
     """
     from vind.errors import SecurityError
-    from vind.transport.options import SecurityOptions
 
     sec = config.security
     if not sec.enabled:
@@ -70,13 +87,7 @@ def tool_security(config: VindConfig, *, purpose: str) -> SecurityOptions | None
             f"security.enabled: {purpose} needs the tools' key pair in {keys} "
             f"(create: vind keys generate {TOOL_KEY} --dir {keys})"
         )
-    return SecurityOptions(
-        enabled=True,
-        keys_dir=keys,
-        key_name=TOOL_KEY,
-        topic_publishers=publish_policy(config),
-        open_unlisted=sec.allow_unlisted,
-    )
+    return security_options(config, TOOL_KEY)
 
 
 def missing_key_pairs(keys: Path, names: list[str]) -> tuple[list[str], str]:

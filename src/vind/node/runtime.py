@@ -42,14 +42,14 @@ from vind.msg import (
 )
 from vind.msg.validation import indefinite
 from vind.node.drivers import attach_drivers, make_driver
-from vind.node.policy import control_topics, publish_policy
+from vind.node.policy import security_options
 
 if TYPE_CHECKING:
     # imported when a filter node is built: a sensor node never loads the fusion core (numba)
     from vind.fusion import FusionCore, Outcome
     from vind.fusion.plan import FusionPlan
 
-__all__ = ["FilterNode", "control_topics", "node_options", "publish_policy", "run_node_process"]
+__all__ = ["FilterNode", "node_options", "run_node_process"]
 
 log = logging.getLogger(__name__)
 
@@ -63,7 +63,7 @@ def node_options(
 ) -> Any:
     """The middleware's ``NodeOptions`` for a node of ``config``."""
     from vind.node.node import NodeOptions
-    from vind.transport.options import DirectoryOptions, SecurityOptions, TransportOptions
+    from vind.transport.options import DirectoryOptions, TransportOptions
 
     t = config.transport
     bind = "127.0.0.1"
@@ -89,18 +89,10 @@ def node_options(
         request_timeout_s=d.request_timeout_s,
         retries=d.retries,
     )
-    s = config.security
-    security = SecurityOptions(
-        enabled=s.enabled,
-        keys_dir=Path(s.keys_dir),
-        topic_publishers=publish_policy(config),
-        open_unlisted=config.security.allow_unlisted,
-        topic_subscribers=dict(s.subscribers),
-    )
     return NodeOptions(
         transport=transport,
         directory=directory,
-        security=security,
+        security=security_options(config),
         status_period_s=status_period_s,
         host=host,
     )
