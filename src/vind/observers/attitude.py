@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike
 from vind.errors import ConfigError, GeometryError
 from vind.geometry import FloatArray
 from vind.observers import _attitude_kernel as _k
-from vind.observers.mahony import MahonyConfig, _intervals, _sensor_rows
+from vind.observers.mahony import _intervals, _sensor_rows
 
 __all__ = [
     "AttitudeFilter",
@@ -307,9 +307,7 @@ def attitude_filter_run(
             raise GeometryError(f"mag: expected {n} rows like gyro_rad_s, got {mg.shape[0]}")
     else:
         mg = np.full((n, 3), np.nan)
-    if dt_s is None and stamp_ns is None:
-        raise GeometryError("dt_s: expected a sample period, per-sample intervals or stamp_ns")
-    dts = _intervals(n, dt_s, stamp_ns, MahonyConfig())
+    dts = _intervals(n, dt_s, stamp_ns)
     s = np.zeros(_k.STATE_SIZE)
     Q = np.empty((n, 4))
     B = np.empty((n, 3))

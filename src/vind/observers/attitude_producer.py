@@ -24,6 +24,7 @@ heading is in the filter's world frame.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -113,11 +114,11 @@ def _imu_rows(
     return t, g, np.ascontiguousarray(a)
 
 
-def _accel_disturbance(a: FloatArray, dt_s: FloatArray, gravity: float) -> FloatArray:
-    """First-order low-pass of ``(|a| - g)²`` over ``_TAU_ACC_VAR_S`` (m²/s⁴)."""
+def _accel_disturbance(a: FloatArray, dt: float, gravity: float) -> FloatArray:
+    """First-order low-pass of ``(|a| - g)²`` over ``_TAU_ACC_VAR_S`` (m²/s⁴), at the
+    typical sample interval ``dt``."""
     x = (np.linalg.norm(a, axis=1) - gravity) ** 2
     x = np.where(np.isfinite(x), x, 0.0)
-    dt = float(np.median(dt_s[1:])) if len(dt_s) > 1 else 0.01
     k = 1.0 - math.exp(-dt / _TAU_ACC_VAR_S)
     # scipy.signal costs every vind replay half a second to import: only here, where used
     from scipy.signal import lfilter
@@ -157,22 +158,20 @@ def attitude_messages(
         )
     t, g, a = _imu_rows(gyro, accel)
     dts = np.concatenate([[0.0], np.diff(t).astype(np.float64) * 1e-9])
+    dt_mean = float(np.median(dts[1:])) if len(dts) > 1 else 0.01
     if settings.producer == "mahony":
         cfg = MahonyConfig(kp=settings.kp, ki=settings.ki)
-        q = mahony_run(g, a, config=cfg, stamp_ns=t).q_wxyz
-        var_a = _accel_disturbance(a, dts, settings.gravity_m_s2)
+        q = mahony_run(g, a, config=cfg, dt_s=dts).q_wxyz
+        var_a = _accel_disturbance(a, dt_mean, settings.gravity_m_s2)
     else:
         acfg = AttitudeFilterConfig(gravity_m_s2=settings.gravity_m_s2)
         if settings.tau_acc_s is not None:
-            acfg = AttitudeFilterConfig(
-                tau_acc_s=settings.tau_acc_s, gravity_m_s2=settings.gravity_m_s2
-            )
-        traj = attitude_filter_run(g, a, config=acfg, stamp_ns=t)
+            acfg = dataclasses.replace(acfg, tau_acc_s=settings.tau_acc_s)
+        traj = attitude_filter_run(g, a, config=acfg, dt_s=dts)
         q, var_a = traj.q_wxyz, traj.accel_disturbance_m2_s4
     if settings.initial_yaw_rad:
         h = 0.5 * settings.initial_yaw_rad
         q = quat_multiply(np.array([math.cos(h), 0.0, 0.0, math.sin(h)]), q)
-    dt_mean = float(np.median(dts[1:])) if len(dts) > 1 else 0.01
     var_incl = inclination_covariance(
         settings.gain_1_s,
         settings.gyro_noise_density,

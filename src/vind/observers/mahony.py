@@ -394,9 +394,14 @@ def _sensor_rows(x: ArrayLike, name: str, allow_non_finite: bool) -> FloatArray:
 
 
 def _intervals(
-    n: int, dt_s: float | ArrayLike | None, stamp_ns: ArrayLike | None, config: MahonyConfig
+    n: int,
+    dt_s: float | ArrayLike | None,
+    stamp_ns: ArrayLike | None,
+    default_dt_s: float | None = None,
+    default_name: str = "",
 ) -> FloatArray:
-    """Per-sample intervals ``dts[k]`` (s) ending at sample k; ``dts[0]`` is unused."""
+    """Per-sample intervals ``dts[k]`` (s) ending at sample k; ``dts[0]`` is unused.
+    ``default_dt_s`` (named ``default_name`` in errors) stands in when neither is given."""
     if dt_s is not None and stamp_ns is not None:
         raise GeometryError("dt_s, stamp_ns: expected at most one of them, got both")
     if stamp_ns is not None:
@@ -415,12 +420,12 @@ def _intervals(
             )
         return np.concatenate([[0.0], d.astype(np.float64) * 1e-9])
     if dt_s is None:
-        if config.dt_s is None:
+        if default_dt_s is None:
+            also = f" (and {default_name} is None)" if default_name else ""
             raise GeometryError(
-                "dt_s: expected a sample period, per-sample intervals or stamp_ns, got none "
-                "(and MahonyConfig.dt_s is None)"
+                f"dt_s: expected a sample period, per-sample intervals or stamp_ns, got none{also}"
             )
-        dt_s = config.dt_s
+        dt_s = default_dt_s
     d_arr = as_float_array(dt_s, "dt_s")
     if d_arr.ndim == 0:
         if d_arr <= 0.0:
@@ -554,7 +559,7 @@ def mahony_run(
             raise GeometryError(f"mag: expected {n} rows like gyro_rad_s, got {mg.shape[0]}")
     else:
         mg = np.zeros((n, 3))
-    dts = _intervals(n, dt_s, stamp_ns, config)
+    dts = _intervals(n, dt_s, stamp_ns, config.dt_s, "MahonyConfig.dt_s")
     state0 = mahony_initial_state(config, acc[0], mg[0] if use_mag else None)
     Q = np.empty((n, 4))
     B = np.empty((n, 3))

@@ -27,7 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from vind.errors import ConfigError, InteropError
-from vind.geometry import FloatArray, matrix_from_quat, quat_multiply, quat_normalize
+from vind.geometry import (
+    FloatArray,
+    matrix_from_quat,
+    quat_from_euler_zyx,
+    quat_multiply,
+    quat_normalize,
+)
 from vind.tools.io import read_trajectory
 from vind.tools.trajectory import PoseTrajectory
 
@@ -254,8 +260,7 @@ def _truth_trajectory(path: Path, name: str | None) -> PoseTrajectory | None:
     xyz = np.column_stack([b.values[:, 0], b.values[:, 1], np.zeros(len(b))])
     q = None
     if np.all(np.asarray(b.mask) & 0b100) and np.all(np.isfinite(b.values[:, 2])):
-        half = b.values[:, 2] / 2
-        q = np.column_stack([np.cos(half), np.zeros((len(b), 2)), np.sin(half)])
+        q = quat_from_euler_zyx(b.values[:, 2], 0.0, 0.0)
     label = name if name is not None else truths[0].removesuffix("#truth")
     return PoseTrajectory.from_unsorted(b.stamps_ns, xyz, q, label)
 
