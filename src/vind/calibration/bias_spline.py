@@ -19,7 +19,7 @@ drifts with the sensor, and it does not then enter the time offset's Jacobian.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,6 +50,12 @@ class BiasSpline:
     dim: int
     walk: FloatArray
     duration_s: float
+    #: the solver asks for the same series' basis and the same prior at every evaluation of
+    #: the objective: each is built once (the basis per time array, held with it)
+    _bases: dict[int, tuple[FloatArray, FloatArray]] = field(
+        default_factory=dict, init=False, repr=False
+    )
+    _priors: dict[float, FloatArray] = field(default_factory=dict, init=False, repr=False)
 
     @staticmethod
     def covering(
@@ -85,7 +91,17 @@ class BiasSpline:
         return self.grid.n_control * self.dim
 
     def basis(self, t_s: FloatArray) -> FloatArray:
-        """(N, n_control) basis values at the times ``t_s`` (dense; k non-zeros per row)."""
+        """(N, n_control) basis values at the times ``t_s`` (dense; k non-zeros per row;
+        built once per array of times, which must not change in place)."""
+        hit = self._bases.get(id(t_s))
+        if hit is not None and hit[0] is t_s:
+            return hit[1]
+        out = self._basis(t_s)
+        out.setflags(write=False)
+        self._bases[id(t_s)] = (t_s, out)
+        return out
+
+    def _basis(self, t_s: FloatArray) -> FloatArray:
         seg, u = self.grid.locate(np.asarray(t_s, dtype=np.float64))
         Bk = polynomial_weights(basis_matrix(self.grid.order), u, 0, self.grid.dt_s)
         out = np.zeros((u.shape[0], self.n_control))
@@ -101,12 +117,20 @@ class BiasSpline:
     def mean_weights(self) -> FloatArray:
         """(n_control,) weights ``a`` with ``mean_t b(t) = Σ_j a_j c_j`` over the domain."""
         t = np.linspace(self.grid.t0_s, self.grid.t_end_s, 20 * self.grid.n_segments + 1)
-        out: FloatArray = self.basis(t).mean(axis=0)
+        out: FloatArray = self._basis(t).mean(axis=0)
         return out
 
     def prior_sqrt(self, weight: float = 1.0) -> FloatArray:
         """``L`` with ``‖L c‖² = weight · (1/T) ∫ ‖ḃ‖²_{Q⁻¹} dt`` for ``c`` the control points
         flattened row by row (control point, then component); shape (size, size)."""
+        hit = self._priors.get(weight)
+        if hit is None:
+            hit = self._prior_sqrt(weight)
+            hit.setflags(write=False)
+            self._priors[weight] = hit
+        return hit
+
+    def _prior_sqrt(self, weight: float) -> FloatArray:
         k, dt = self.grid.order, self.grid.dt_s
         xq, wq = np.polynomial.legendre.leggauss(k)
         u = 0.5 * (xq + 1.0)
