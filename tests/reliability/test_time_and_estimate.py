@@ -3,7 +3,6 @@ never die. Each scenario of the issue, reproduced on a real node loop (zmq inpro
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 
@@ -12,7 +11,6 @@ import pytest
 
 from vind.config import VindConfig, load_config_text
 from vind.errors import MessageError
-from vind.fusion.codes import MAX_PREDICT_STEPS
 from vind.fusion.plan import build_fusion
 from vind.msg import (
     Estimate,
@@ -25,7 +23,7 @@ from vind.msg import (
 )
 from vind.node.inproc import InprocSystem
 from vind.node.runtime import FilterNode, belief_healthy
-from vind.node.status import HEALTH_DEGRADED, health_name
+from vind.node.status import health_name
 
 CONFIG = """\
 version: 1
@@ -151,7 +149,6 @@ def test_one_prediction_takes_a_bounded_number_of_steps(
     t0 = time.monotonic()
     core.push("pose", _pose(2**63 - 1, (1.0, 2.0), seq=1))
     took = time.monotonic() - t0
-    assert MAX_PREDICT_STEPS == 10_000
     assert took < 30  # generous under load; unbounded it would take days
     assert belief_healthy(core.belief.x, core.belief.P)
     record_property("figures", f"one 2^63-1 ns prediction: {took * 1e3:.0f} ms, finite")
@@ -243,6 +240,4 @@ def test_a_non_psd_covariance_is_rejected_at_validation() -> None:
     ok = np.array([[1.0, 0.999, 0.0], [0.999, 1.0, 0.0], [0.0, 0.0, 1.0]])
     sensor_message(MessageKind.POSE2D, 1, [0.0, 0.0, 0.0], ok)
     edge = np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # singular, valid
-    sensor_message(MessageKind.POSE2D, 1, [0.0, 0.0, 0.0], edge)
-    assert math.isfinite(float(np.linalg.eigvalsh(edge)[0]))
-    assert HEALTH_DEGRADED  # the health constants are importable from the status module
+    sensor_message(MessageKind.POSE2D, 1, [0.0, 0.0, 0.0], edge)  # accepted: no error

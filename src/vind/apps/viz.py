@@ -369,6 +369,7 @@ def serve(
     ``on_ready(url)`` is called once the server listens (``port`` 0 picks a free port).
     """
     from vind.transport.inspection import message_to_dict, poll_taps
+    from vind.transport.options import STATUS_TOPIC
 
     context = foxglove.Context()
     try:
@@ -391,7 +392,7 @@ def serve(
                     bridge.last_error = str(err)
                     entries = []
                 for e in entries:
-                    if e.publishers and e.topic not in taps and e.topic != "/vind/status":
+                    if e.publishers and e.topic not in taps and e.topic != STATUS_TOPIC:
                         tap = session.tap(e.topic)
                         tap.refresh()
                         taps[e.topic] = tap

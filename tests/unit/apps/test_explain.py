@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 from vind.apps.explain import explain_config, format_explanation
+from vind.config import load_config
 from vind.errors import ConfigError
+from vind.fusion.plan import build_fusion
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 
@@ -121,8 +123,17 @@ def test_a_filter_that_cannot_be_built_is_a_warning_not_a_traceback(tmp_path: Pa
 def test_a_shared_sensor_gives_each_filter_what_its_model_can_predict() -> None:
     # the wheels' yaw rate is an input of ekf_imu's model: that filter leaves it out, the
     # unicycle filter beside it fuses it
-    exp = explain_config(EXAMPLES / "config" / "robot_base.yaml")
+    path = EXAMPLES / "config" / "robot_base.yaml"
+    exp = explain_config(path)
     assert not [w for w in exp.warnings() if "cannot be built" in w]
+    config = load_config(path)
+    fused = {}
+    for f in config.filter_names:
+        (wheels,) = [
+            m.model for m in build_fusion(config, f).core.measurements if m.sensor == "wheels"
+        ]
+        fused[f] = [c for i, c in enumerate(wheels.components) if wheels.mask >> i & 1]
+    assert fused == {"ekf_imu": ["vx"], "ukf_odom": ["vx", "yaw_rate"]}
 
 
 def test_text_shows_topology_observation_warnings_and_origins() -> None:
