@@ -28,4 +28,9 @@ parameters:
           3: [-4.0, 3.0, 2.8]
   filters:
     ekf:
-      process_noise: {diagonal: [1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2]}
+      # Not the paper's Table 1 (1e-2 on every state): ranges constrain position alone, so with
+      # that much noise on heading and gyro bias the heading wanders off once the robot turns
+      # (the bias state runs to -0.1 rad/s) and only the ranges hold the position. Heading and
+      # the biases get noise near the Xsens's own; the velocities keep room for the tilt that
+      # the planar model leaves in the accelerometer's x, y.
+      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-7]}

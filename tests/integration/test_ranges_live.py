@@ -20,7 +20,7 @@ from vind.node import InprocSystem, Node, NodeOptions
 from vind.node.clock import ReplayClock
 from vind.node.launcher import Launcher
 from vind.node.runtime import FilterNode
-from vind.sim.recording import simulate
+from vind.sim.recording import SimRecording, simulate
 from vind.sim.scenarios import pioneer_paper_scenario
 from vind.transport.options import DirectoryOptions
 
@@ -28,9 +28,11 @@ EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "pioneer"
 CONFIG = EXAMPLES / "xsens_ranges.yaml"
 
 
-def _streams(plan: FusionPlan, duration_s: float, seed: int) -> list[tuple[str, MessageBatch]]:
-    """The plan's streams from one simulated run: the Xsens's accelerometer and gyro messages
-    and the Hexamite's raw ranges."""
+def _simulated(
+    plan: FusionPlan, duration_s: float, seed: int
+) -> tuple[list[tuple[str, MessageBatch]], SimRecording]:
+    """The plan's streams from one simulated run (the Xsens's accelerometer and gyro messages
+    and the Hexamite's raw ranges), and the run itself, with its ground truth."""
     scenario = pioneer_paper_scenario(duration_s)
     rec = simulate(scenario, seed=seed)
     (hexamite,) = [s for s in scenario.sensors if s.name == "hexamite"]
@@ -42,7 +44,7 @@ def _streams(plan: FusionPlan, duration_s: float, seed: int) -> list[tuple[str, 
     for b in plan.bindings:
         msgs = ranges if b.kind is MessageKind.RANGE else by_kind[b.kind]
         out.append((b.stream, MessageBatch.from_messages(msgs)))
-    return out
+    return out, rec
 
 
 def _caught_up(node: FilterNode, sent: int) -> bool:
@@ -53,7 +55,7 @@ def _caught_up(node: FilterNode, sent: int) -> bool:
 def test_live_ranges_over_zeromq_equal_the_replay() -> None:
     cfg = load_config(CONFIG)
     offline = build_fusion(cfg, "ekf")
-    streams = _streams(offline, 8.0, seed=3)
+    streams, _ = _simulated(offline, 8.0, seed=3)
     period_ns = round(1e9 / offline.output_rate_hz)
     offline.core.run_sequence(streams, output_period_ns=period_ns, predict_to_now=True)
     radio = offline.core.stats["hexamite_ranges"]
@@ -128,13 +130,14 @@ parameters:
       extrinsic: {translation: [-0.05, 0.0, 0.45]}
       time_offset_s: -0.030
       timeout_s: 1.0
+      mahalanobis_threshold: 16.0
       producer_options:
         beacons: {0: [-4.0, -3.0, 2.8], 1: [4.0, -3.0, 2.8], 2: [4.0, 3.0, 2.8],
                   3: [-4.0, 3.0, 2.8]}
   filters:
     ekf:
       motion_model: planar_imu
-      process_noise: {diagonal: [1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2]}
+      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-7]}
       initial_state: {x: 0.06, y: -1.90, yaw: 0.05}
       initial_covariance: {diagonal: [0.25, 0.25, 0.01, 0.01, 0.1, 0.01, 0.01, 1.0e-4]}
       output_rate_hz: 20
@@ -164,7 +167,7 @@ def test_a_range_sensor_runs_under_vind_run(tmp_path: Path) -> None:
     cfg_path.write_text(RUN_CONFIG % {"port": port}, encoding="utf-8")
     cfg = load_config(cfg_path)
     offline = build_fusion(cfg, "ekf")
-    streams = _streams(offline, 60.0, seed=0)  # as the sim drivers simulate it
+    streams, rec = _simulated(offline, 60.0, seed=0)  # as the sim drivers simulate it
     track = offline.core.run_sequence(
         streams, output_period_ns=round(1e9 / offline.output_rate_hz), predict_to_now=True
     )
@@ -206,8 +209,20 @@ def test_a_range_sensor_runs_under_vind_run(tmp_path: Path) -> None:
     k = int(np.searchsorted(track.stamps_ns, t_sim))
     assert 0 < k < len(track.stamps_ns)
     x_replay = track.states[k - 1]
+    truth = rec.trajectory.evaluate(t_sim / 1e9)
+    xy_live = np.asarray(last.pose.values[:2])
+    names = list(last.covariance_names)
+    i_xy = [names.index("x"), names.index("y")]
+    P_xy = last.covariance[np.ix_(i_xy, i_xy)]
+    err = xy_live - truth.position_m[0, :2]
+    yaw = last.state[list(last.state_names).index("yaw")]
+    yaw_err = np.angle(np.exp(1j * (yaw - truth.yaw_rad[0])))
     # live, the filter fuses what arrived in time (on a loaded machine a node may start after
-    # sim time 0 and the filter from a robot that has moved; no gate, so the ranges pull it
-    # back), so its estimate follows the replay closely rather than bit for bit (the test
-    # above feeds both the same messages and compares bits)
-    assert np.hypot(last.pose.values[0] - x_replay[0], last.pose.values[1] - x_replay[1]) < 0.15
+    # sim time 0, the filter from a robot that has moved, and the ranges pull it back through
+    # the gate's 4 sigma), so its estimate is held to the truth, with the covariance it states,
+    # and to the replay closely rather than bit for bit (the test above feeds both the same
+    # messages and compares bits); the replay's own error on this run stays under 0.2 m
+    assert np.hypot(*err) < 0.15, (err, t_sim)
+    assert float(err @ np.linalg.solve(P_xy, err)) < 18.4, (err, P_xy)  # χ²(2) at 99.99 %
+    assert abs(yaw_err) < 0.3, yaw_err
+    assert np.hypot(*(xy_live - x_replay[:2])) < 0.15, (xy_live, x_replay[:2])
