@@ -29,8 +29,8 @@ parameters:
   filters:
     ekf:
       # Not the paper's Table 1 (1e-2 on every state): ranges constrain position alone, so with
-      # that much noise on heading and gyro bias the heading wanders off once the robot turns
-      # (the bias state runs to -0.1 rad/s) and only the ranges hold the position. Heading and
-      # the biases get noise near the Xsens's own; the velocities keep room for the tilt that
-      # the planar model leaves in the accelerometer's x, y.
-      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-7]}
+      # that much noise on heading and gyro bias the bias state wanders once the robot turns and
+      # heading goes with it (1.8 rad RMS over the 90 s run) while the ranges hold the position.
+      # Here heading and the biases get noise near the Xsens's own and the velocities a little
+      # room above its accelerometer's (tuned on seed 0; seeds 1-3 give the same figures).
+      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-6, 1.0e-5, 1.0e-5, 1.0e-8]}

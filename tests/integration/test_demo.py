@@ -25,6 +25,11 @@ def test_error_ordering_and_outputs(tmp_path: Path) -> None:
     assert mse["xsens_both"] < mse["xsens_hexamite"] < mse["xsens_optitrack"]
     # and every combination tracks the path to well under the mocap noise
     assert all(r.rmse_m < 0.2 for r in res.results)
+    # the mocap observes heading; the Hexamite's positions alone, under the paper's tuning, do not
+    # hold it (the table reports it, the paper does not)
+    heading = {r.config: r.heading_rmse_rad for r in res.results}
+    assert heading["xsens_optitrack"] < 0.02 and heading["xsens_both"] < 0.02
+    assert "heading RMSE [°]" in res.table()
     assert res.figure is not None and res.figure.stat().st_size > 20_000
     assert (tmp_path / "xsens_both" / "ekf.tum").exists()
     assert "XSens" in res.table()

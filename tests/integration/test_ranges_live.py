@@ -55,7 +55,7 @@ def _caught_up(node: FilterNode, sent: int) -> bool:
 def test_live_ranges_over_zeromq_equal_the_replay() -> None:
     cfg = load_config(CONFIG)
     offline = build_fusion(cfg, "ekf")
-    streams, _ = _simulated(offline, 8.0, seed=3)
+    streams, _ = _simulated(offline, 8.0, seed=0)  # the run the example starts from
     period_ns = round(1e9 / offline.output_rate_hz)
     offline.core.run_sequence(streams, output_period_ns=period_ns, predict_to_now=True)
     radio = offline.core.stats["hexamite_ranges"]
@@ -137,7 +137,7 @@ parameters:
   filters:
     ekf:
       motion_model: planar_imu
-      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-4, 1.0e-5, 1.0e-5, 1.0e-7]}
+      process_noise: {diagonal: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-6, 1.0e-5, 1.0e-5, 1.0e-8]}
       initial_state: {x: 0.06, y: -1.90, yaw: 0.05}
       initial_covariance: {diagonal: [0.25, 0.25, 0.01, 0.01, 0.1, 0.01, 0.01, 1.0e-4]}
       output_rate_hz: 20

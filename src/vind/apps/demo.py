@@ -4,7 +4,8 @@ One simulated run (XSens and ArduIMU IMUs, Hexamite ultrasound positions, OptiTr
 noise, and the un-noised OptiTrack as ground truth) is fused by every sensor combination of
 ``examples/pioneer/`` — each IMU driving the EKF, with the noisy OptiTrack, with the Hexamite,
 and with both — and each combination's mean squared position error against the ground truth is
-tabled (the paper's Figure 5 measure).
+tabled (the paper's Figure 5 measure), with its heading error beside it (which the paper does not
+report, and which position-only aiding under the paper's tuning holds poorly).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from vind.apps.replay import FilterTrack, replay, write_outputs
 from vind.config import load_config
 from vind.errors import VindError
 from vind.fusion.plan import build_fusion
+from vind.geometry import angle_diff, euler_zyx_from_quat
 from vind.interop import Recording
 from vind.msg import MessageBatch, MessageKind, SensorMessage
 from vind.sim.recording import SimRecording, simulate
@@ -88,6 +90,7 @@ class CombinationResult:
         config: configuration file stem; imu / aiding: what it fuses.
         mse_m2: mean squared position error against the ground truth [m²].
         rmse_m: its root [m]; max_error_m: largest position error [m].
+        heading_rmse_rad: root mean squared heading (yaw) error [rad].
         track: the filter's estimates.
     """
 
@@ -97,6 +100,7 @@ class CombinationResult:
     mse_m2: float
     rmse_m: float
     max_error_m: float
+    heading_rmse_rad: float
     track: FilterTrack
 
 
@@ -119,11 +123,13 @@ class PaperResult:
         """The error table, as text."""
         head = (
             f"{'IMU':8s} {'aiding sensors':30s} {'MSE [m²]':>10s} {'RMSE [m]':>9s} {'max [m]':>8s}"
+            f" {'heading RMSE [°]':>17s}"
         )
         rows = [head, "-" * len(head)]
         for r in self.results:
             rows.append(
                 f"{r.imu:8s} {r.aiding:30s} {r.mse_m2:10.5f} {r.rmse_m:9.4f} {r.max_error_m:8.3f}"
+                f" {np.degrees(r.heading_rmse_rad):17.1f}"
             )
         return "\n".join(rows)
 
@@ -149,6 +155,16 @@ def _position_errors(
     ref_y = np.interp(t, t_ns, xy[:, 1])
     est = track.position_m[inside]
     return np.asarray(np.hypot(est[:, 0] - ref_x, est[:, 1] - ref_y))
+
+
+def _heading_errors(
+    track: FilterTrack, t_ns: NDArray[np.int64], q_wxyz: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The estimate's yaw minus the truth's at each estimate inside the truth's span [rad],
+    the truth's yaw interpolated unwrapped (it is sampled at 120 Hz, the estimates at 50 Hz)."""
+    inside = (track.stamps_ns >= t_ns[0]) & (track.stamps_ns <= t_ns[-1])
+    ref = np.interp(track.stamps_ns[inside], t_ns, np.unwrap(euler_zyx_from_quat(q_wxyz)[0]))
+    return np.asarray(angle_diff(euler_zyx_from_quat(track.q_wxyz[inside])[0], ref))
 
 
 def run_paper_experiment(
@@ -200,6 +216,7 @@ def run_paper_experiment(
         runs = [_run_combination(job) for job in jobs]
     for (stem, imu, aiding), track in zip(chosen, runs, strict=True):
         err = _position_errors(track, truth.stamps_ns, truth.values[:, :2])
+        heading = _heading_errors(track, truth.stamps_ns, truth.values[:, 3:7])
         results.append(
             CombinationResult(
                 stem,
@@ -208,6 +225,7 @@ def run_paper_experiment(
                 float(np.mean(err**2)),
                 float(np.sqrt(np.mean(err**2))),
                 float(np.max(err)),
+                float(np.sqrt(np.mean(heading**2))),
                 track,
             )
         )

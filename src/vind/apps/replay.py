@@ -99,7 +99,7 @@ def _planar(batch: MessageBatch, kind: MessageKind) -> MessageBatch:
         yaw = np.full(n, np.nan)
         ok = np.all(np.isfinite(q), axis=1)
         if ok.any():
-            yaw[ok] = np.asarray(euler_zyx_from_quat(q[ok]))[..., 0]
+            yaw[ok] = euler_zyx_from_quat(q[ok])[0]
         values = np.column_stack([batch.values[:, 0], batch.values[:, 1], yaw])
     else:
         values = batch.values[:, [0, 1, 5]]

@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         args.duration_s, args.seed, args.output, figure=not args.no_figure
     )
     print()
-    print("Mean squared position error against the ground truth (un-noised OptiTrack):")
+    print("Position and heading errors against the ground truth (un-noised OptiTrack):")
     print(result.table())
     print()
     print(f"outputs (trajectories, states, summaries): {args.output.resolve()}/<combination>/")

@@ -1,0 +1,42 @@
+"""vind.apps.replay: binding a recording's streams to what the configuration's sensors publish."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vind.apps.demo import config_dir, to_recording
+from vind.apps.replay import replay
+from vind.config import load_config
+from vind.geometry import angle_diff, euler_zyx_from_quat
+from vind.sim import pioneer_paper_scenario, simulate
+
+# the motion capture's recorded stream is a 3D pose; this filter's sensor publishes a 2D one
+PLANAR_MOCAP = """\
+extends: {base}
+system: {{name: planar-mocap}}
+topology:
+  sensors:
+    xsens: {{consumers: {{ekf: input}}}}
+    optitrack: {{message: Pose2D, consumers: {{ekf: measurement}}}}
+parameters:
+  sensors:
+    optitrack:
+      noise: {{std: [0.001, 0.001, 0.002]}}
+"""
+
+
+def test_a_3d_pose_stream_feeds_a_2d_pose_sensor_with_its_yaw(tmp_path: Path) -> None:
+    sim = simulate(pioneer_paper_scenario(duration_s=12.0), seed=0)
+    path = tmp_path / "planar_mocap.yaml"
+    path.write_text(PLANAR_MOCAP.format(base=config_dir() / "base.yaml"), encoding="utf-8")
+    track = replay(load_config(path), to_recording(sim)).tracks["ekf"]
+    truth = sim.trajectory.evaluate(track.stamps_ns / 1e9)
+    # millimetre positions and 2 mrad headings, 120 times a second: the filter follows them
+    xy_err = np.hypot(*(track.position_m[:, :2] - truth.position_m[:, :2]).T)
+    yaw_err = angle_diff(euler_zyx_from_quat(track.q_wxyz)[0], truth.yaw_rad)
+    later = track.stamps_ns > 1e9
+    assert np.max(xy_err[later]) < 0.01
+    assert np.max(np.abs(yaw_err[later])) < 0.01
+    assert track.stats["optitrack"]["applied"] > 1000
