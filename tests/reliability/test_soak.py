@@ -73,7 +73,10 @@ parameters:
       motion_model: planar_imu
       process_noise: {diagonal: [1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2]}
       initial_covariance: {diagonal: [0.25, 0.25, 0.01, 0.01, 0.1, 0.01, 0.01, 1.0e-4]}
-      output_rate_hz: 1000
+      # an estimate right after each message that moves the belief (the IMU's 1 kHz), the timer
+      # only between messages: the least latency from a sensor to the estimate
+      publish_on_update: true
+      output_rate_hz: 100
 """
 
 #: A subscriber of the estimate that is stopped (SIGSTOP) half-way and never reads again.
@@ -250,7 +253,8 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
         growth_stopped_mb = float(rss_mb[half:].max() - rss_mb[half])
         figures = (
             f"{SOAK_S:g} s of 1 kHz IMU (gyro + accel) + 100 Hz pose + 10 Hz GNSS into a filter "
-            f"process publishing at 1 kHz: sensor-publish -> estimate latency {_figures(lat)}; "
+            f"process publishing on each update: sensor-publish -> estimate latency "
+            f"{_figures(lat)}; "
             f"with a stopped subscriber of the estimate (second half): {_figures(lat2)}; "
             f"estimates {rate1:.0f}/s then {rate2:.0f}/s; filter CPU {cpu * 100:.0f}% of a core; "
             f"RSS {rss_mb[quarter]:.1f} MB at {rss[quarter][0]:.0f} s, max {rss_mb.max():.1f} MB "

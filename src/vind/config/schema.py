@@ -659,6 +659,13 @@ class FilterParams(ConfigModel):
         description="Predict each published estimate to the publishing time instead of the last "
         "measurement.",
     )
+    publish_on_update: Bool = Field(
+        default=False,
+        description="Live, also publish an estimate right after each message that moves the "
+        "belief forward (at the driving IMU's rate): the least latency from a sensor to the "
+        "estimate; the output_rate_hz timer then publishes only when no message did for a "
+        "period.",
+    )
     lag_window_s: NonNegativeNumber = Field(
         default=1.0,
         description="How late a measurement may arrive and still be fused in order (s); 0 = none.",

@@ -118,6 +118,7 @@ class FusionPlan:
     bindings: tuple[StreamBinding, ...]
     output_rate_hz: float
     predict_to_now: bool
+    publish_on_update: bool
     world_frame: str
     body_frame: str
     topic: str
@@ -536,6 +537,7 @@ def build_fusion(
         (*bindings, *range_bindings),
         f.params.output_rate_hz,
         f.params.predict_to_now,
+        f.params.publish_on_update,
         f.params.frames.world,
         f.params.frames.body,
         f.topic,

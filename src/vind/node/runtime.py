@@ -206,6 +206,9 @@ class FilterNode:
         self.outcomes: dict[str, dict[Outcome, int]] = {}
         self.estimates_published = 0
         self.last_estimate: Any = None
+        self._period_s = 1.0 / self.plan.output_rate_hz
+        self._published_stamp: int | None = None
+        self._published_mono = -math.inf
         for b in self.plan.bindings:
             self._watch[b.stream] = _StreamWatch()
             self.outcomes[b.stream] = {}
@@ -218,7 +221,7 @@ class FilterNode:
         self.set_pose_kind = MessageKind.POSE3D if names & {"z", "pz"} else MessageKind.POSE2D
         node.subscribe(f"{self.plan.topic}/set_pose", self._on_set_pose, self.set_pose_kind)
         node.subscribe(f"{self.plan.topic}/reset", self._on_reset, Header)
-        node.timer(1.0 / self.plan.output_rate_hz, self.publish_estimate)
+        node.timer(self._period_s, self._on_timer)
         node.timer(1.0, self.publish_diagnostics)
 
     def _resume(self, path: Path, max_age_ns: int) -> None:
@@ -314,6 +317,7 @@ class FilterNode:
         # a replay clock runs ahead of a paced replay's backlog by design: age is judged on a
         # live clock only (a stamp ahead of a replay clock is still refused)
         max_age_ns = self._max_age_ns if clock.live else 2**63
+        on_update = self.plan.publish_on_update
 
         def on_message(msg: SensorMessage) -> None:
             now = clock.now_ns()
@@ -343,6 +347,9 @@ class FilterNode:
             watch.delays_s.append((now - msg.stamp_ns) * 1e-9)
             outcome = push(stream, msg)
             counts[outcome] = counts.get(outcome, 0) + 1
+            if on_update and self.core.stamp_ns != self._published_stamp:
+                # the belief is at the newest message: nothing to predict
+                self.publish_estimate(predict=False)
 
         return on_message
 
@@ -368,12 +375,18 @@ class FilterNode:
         log.warning("%s: belief diverged; re-initialised from %s", self.name, source)
         return True
 
-    def publish_estimate(self) -> None:
-        """Publish the current estimate (predicted to now if configured)."""
+    def _on_timer(self) -> None:
+        # publishing on update, the timer only fills the gaps between messages
+        if self.plan.publish_on_update and time.monotonic() - self._published_mono < self._period_s:
+            return
+        self.publish_estimate()
+
+    def publish_estimate(self, predict: bool = True) -> None:
+        """Publish the current estimate (predicted to now if configured and ``predict``)."""
         if self.core.stamp_ns is None:
             return
         self.check_belief()
-        now = self.node.clock.now_ns() if self.plan.predict_to_now else None
+        now = self.node.clock.now_ns() if predict and self.plan.predict_to_now else None
         try:
             est = self.core.estimate(
                 now, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
@@ -396,6 +409,8 @@ class FilterNode:
         self._est_pub.publish(est)
         self.last_estimate = est
         self.estimates_published += 1
+        self._published_stamp = self.core.stamp_ns
+        self._published_mono = time.monotonic()
         if self.state_path is not None:
             mono = time.monotonic()
             if mono >= self._next_save_s:

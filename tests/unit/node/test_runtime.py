@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from vind.config import load_config_text
@@ -112,3 +114,29 @@ def test_a_3d_filter_takes_a_pose3d_on_set_pose() -> None:
         x = fn.core.belief.x
         assert abs(x[names.index("z")] - 7.0) < 1e-9
         assert abs(x[names.index("yaw")] - 0.5) < 1e-9
+
+
+def test_publishing_on_update_gives_one_estimate_per_message_at_its_stamp() -> None:
+    # a timer of one tick per 100 s, which never fires here: every estimate comes from a message
+    on_update = "output_rate_hz: 0.01\n      publish_on_update: true"
+    text = CONFIG.replace("output_rate_hz: 50", on_update)
+    cfg = load_config_text(text, "f.yaml")
+    with InprocSystem(status_period_s=0) as system:
+        fn = FilterNode(system.node("f"), cfg, "f")
+        assert fn.plan.publish_on_update
+        src = system.node("src")
+        pub = src.publisher("pose", MessageKind.POSE2D)
+        got: list[Any] = []
+        system.node("listener").subscribe("f", got.append, Estimate)
+        system.spin_until(lambda: pub.subscriber_count() > 0)
+        now = src.clock.now_ns()
+        stamps = [now + i * 10**7 for i in range(20)]
+        for t in stamps:
+            pub.publish(sensor_message(MessageKind.POSE2D, t, [1, 2, 0], np.eye(3)))
+        system.spin_until(lambda: len(got) >= 20, timeout_s=5)
+        assert [e.stamp_ns for e in got] == stamps
+        # a message that leaves the belief at the same stamp publishes nothing more
+        pub.publish(sensor_message(MessageKind.POSE2D, stamps[-1], [1, 2, 0], np.eye(3)))
+        system.spin_until(lambda: fn.core.stats["pose"].received == 21, timeout_s=5)
+        assert fn.core.stats["pose"].applied == 21
+        assert fn.estimates_published == 20
