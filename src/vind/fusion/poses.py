@@ -133,7 +133,7 @@ def pose_view(
     tw_mask = (0b000111 if "linear_velocity" in kin else 0) | (
         0b111000 if "angular_velocity" in kin else 0
     )
-    q = np.asarray(quat_from_matrix(R))
+    q = np.asarray(quat_from_matrix(R, atol=None))  # the model builds R as a rotation
     pose = _sensor_message(
         MessageKind.POSE3D,
         stamp_ns,

@@ -255,6 +255,8 @@ def quat_from_matrix(R: ArrayLike, atol: float | None = ROTATION_ATOL) -> FloatA
         GeometryError: Wrong shape, non-finite values, or (with ``atol``) not a rotation.
     """
     M = as_rotation_matrix(R, "R", atol)
+    if M.ndim == 2:
+        return _quat_from_one_matrix(M.tolist())
     m00, m01, m02 = M[..., 0, 0], M[..., 0, 1], M[..., 0, 2]
     m10, m11, m12 = M[..., 1, 0], M[..., 1, 1], M[..., 1, 2]
     m20, m21, m22 = M[..., 2, 0], M[..., 2, 1], M[..., 2, 2]
@@ -272,6 +274,28 @@ def quat_from_matrix(R: ArrayLike, atol: float | None = ROTATION_ATOL) -> FloatA
     q = np.take_along_axis(candidates, choice[..., None, None], axis=-2)[..., 0, :]
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return quat_canonical(q)
+
+
+def _quat_from_one_matrix(M: list[list[float]]) -> FloatArray:
+    """:func:`quat_from_matrix`'s formulas and choice for one matrix, in scalars: a filter
+    publishing an estimate converts one matrix at a time, where building the four candidate
+    stacks costs ten times the arithmetic."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = M
+    tr = m00 + m11 + m22
+    # np.argmax's choice: the first of the largest
+    lead = max(tr, m00, m11, m22)
+    if tr == lead:
+        q = (1.0 + tr, m21 - m12, m02 - m20, m10 - m01)
+    elif m00 == lead:
+        q = (m21 - m12, 1.0 + 2.0 * m00 - tr, m01 + m10, m02 + m20)
+    elif m11 == lead:
+        q = (m02 - m20, m01 + m10, 1.0 + 2.0 * m11 - tr, m12 + m21)
+    else:
+        q = (m10 - m01, m02 + m20, m12 + m21, 1.0 + 2.0 * m22 - tr)
+    out = np.array(q, dtype=np.float64)
+    out /= np.linalg.norm(out)
+    first = next((v for v in out.tolist() if v != 0.0), 0.0)
+    return -out if first < 0.0 else out
 
 
 def quat_from_euler_zyx(

@@ -151,11 +151,31 @@ def indefinite(mats: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np
     return np.asarray(lowest < -PSD_TOLERANCE * scale), lowest
 
 
+def _covariance_valid(cov: Sequence[float], dim: int) -> bool:
+    """The rules of :func:`_covariance_reason` in numpy for a finite covariance: True only if
+    that function would find nothing (False: ask it what, NaN entries included). Every message
+    built or decoded passes here, and a Python pass over 36 entries costs four times this."""
+    C = np.asarray(cov, dtype=np.float64).reshape(dim, dim)
+    if not np.isfinite(C).all():
+        return False
+    largest = float(np.abs(C).max())
+    tol = SYMMETRY_TOLERANCE * max(1.0, largest)
+    diag = np.diagonal(C)
+    if diag.min() < 0.0 or float(np.abs(C - C.T).max()) > tol:
+        return False
+    if dim > 1 and np.count_nonzero(C) > np.count_nonzero(diag):
+        # indefinite()'s test, on the one matrix
+        return not float(np.linalg.eigvalsh(C)[0]) < -PSD_TOLERANCE * largest
+    return True
+
+
 def _covariance_reason(cov: Sequence[float], dim: int, nan_ok: bool = False) -> str | None:
     """Why a row-major covariance is rejected, None if it is valid (finite, or NaN if
     ``nan_ok``; variances ≥ 0; symmetric within tolerance)."""
     if len(cov) != dim * dim:
         return f"covariance: expected {dim * dim} values (row-major {dim}x{dim}), got {len(cov)}"
+    if _covariance_valid(cov, dim):
+        return None
     scale = 1.0
     for i, c in enumerate(cov):
         if math.isfinite(c):

@@ -142,7 +142,9 @@ def belief_healthy(x: np.ndarray, P: np.ndarray) -> bool:
     if not (np.isfinite(x).all() and np.isfinite(P).all()):
         return False
     scale = max(float(np.abs(np.diag(P)).max(initial=0.0)), 1e-300)
-    if not np.allclose(P, P.T, rtol=1e-6, atol=1e-9 * scale):
+    # np.allclose(P, P.T, rtol=1e-6, atol=1e-9 * scale) on finite values, without its overhead
+    # (a filter publishing on every update checks its belief a thousand times a second)
+    if (np.abs(P - P.T) > 1e-9 * scale + 1e-6 * np.abs(P.T)).any():
         return False
     return not bool(indefinite((0.5 * (P + P.T))[None])[0][0])
 

@@ -74,6 +74,17 @@ def test_quat_from_matrix_matches_scipy() -> None:
     same_rotation(quat_from_matrix(R), q_ref, atol=1e-14)
 
 
+def test_one_matrix_gives_the_quaternion_of_a_stack_bit_for_bit() -> None:
+    # one matrix takes a scalar path; every branch of Shepperd's choice, ties (the identity, a
+    # half turn about each axis, where two candidates are equal) and a negative lead included
+    R = Rotation.random(2000, rng=np.random.default_rng(3)).as_matrix()
+    half_turns = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
+    R = np.concatenate([R, np.array([*half_turns, np.diag([-1.0, -1.0, 1.0])])])
+    one = np.array([quat_from_matrix(m) for m in R])
+    assert np.array_equal(one, quat_from_matrix(R))
+    assert quat_from_matrix(R[0]).shape == (4,)
+
+
 def test_rotvec_conversions_match_scipy() -> None:
     q = random_quats(500)
     np.testing.assert_allclose(rotvec_from_quat(q), scipy_rot(q).as_rotvec(), atol=1e-13)
