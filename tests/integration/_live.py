@@ -31,6 +31,12 @@ def live_run(tmp_path: Path, *, wait_topics: tuple[str, ...] = ("ekf",)) -> Iter
     # the simulated sensors run long enough for several tools' tests on one system
     text = (CONFIG % {"port": port}).replace("duration_s: 60", "duration_s: 600")
     assert text.count("duration_s: 600") == 2
+    # and without the Hexamite's scripted 5 s outage at 30 s, which the tools would rightly
+    # name (a missing sensor, a silent topic) if a test's watch fell into it
+    text = text.replace(
+        "{sensor: hexamite, duration_s: 600}", "{sensor: hexamite, duration_s: 600, outages: false}"
+    )
+    assert "outages: false" in text
     cfg.write_text(text, encoding="utf-8")
     build_fusion(load_config(cfg), "ekf").core.warm_up()
     endpoint = f"tcp://127.0.0.1:{port}"

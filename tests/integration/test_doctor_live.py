@@ -98,7 +98,7 @@ class System:
             self.ekf = self.system.node("ekf")
             self.pub = gps.publisher("gps", MessageKind.POSE2D)
             self.ekf.subscribe("gps", lambda _m: None, MessageKind.POSE2D)
-            if plant == "filter-clock":
+            if plant in ("filter-clock", "missing"):
                 self.diag = self.ekf.publisher("ekf/diagnostics", FilterDiagnostics)
             if plant == "spoof":
                 # a node without a status of its own sends statuses naming ekf, in ERROR
@@ -143,7 +143,8 @@ class System:
             if plant == "future":
                 stamp = time.time_ns() + 500_000_000
             m = sensor_message(MessageKind.POSE2D, stamp, [1.0, 2.0, 0.5], cov, frame_id="odom")
-            self.pub.publish_payload(encode(m, seq), seq)
+            if plant != "silent":  # a driver whose data ended: registered, publishing nothing
+                self.pub.publish_payload(encode(m, seq), seq)
             seq += 1
             if plant == "lost" and k % 10 == 9:
                 seq += 1
@@ -164,6 +165,17 @@ class System:
                                 role="measurement",
                                 refused={"future": k + 1},
                                 clock_ahead_s=1.5,
+                            )
+                        ],
+                    )
+                )
+            if plant == "missing" and k % 10 == 0:
+                self.diag.publish_raw(
+                    FilterDiagnostics(
+                        filter="ekf",
+                        sensors=[
+                            SensorDiagnostics(
+                                sensor="gps", stream="gps", role="measurement", missing=True
                             )
                         ],
                     )
@@ -237,6 +249,7 @@ def test_a_healthy_system_has_no_finding(running: Callable[[str], System], tmp_p
         ("restart", [("health", "odom")]),
         ("status-clock", [("clock", "gps")]),
         ("filter-clock", [("clock", "ekf <- gps")]),
+        ("missing", [("missing", "ekf <- gps")]),
         # statuses naming another node are refused: nothing about ekf, and the liar is named
         # for sending no status of its own
         ("spoof", [("health", "liar")]),
@@ -257,6 +270,15 @@ def test_a_rate_other_than_the_configured_one(
     s = running("")
     got, text = _doctor(s.endpoint, _config(tmp_path, 10))
     assert got == [("rate", "gps")], text
+
+
+def test_a_registered_sensor_that_publishes_nothing(
+    running: Callable[[str], System], tmp_path: Path
+) -> None:
+    s = running("silent")
+    got, text = _doctor(s.endpoint, _config(tmp_path, RATE_HZ))
+    assert got == [("rate", "gps")], text
+    assert "0 messages in" in text and "the sensor is silent" in text
 
 
 # --- the command line: no directory, a port held by another program, CURVE refusals -----------

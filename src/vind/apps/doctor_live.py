@@ -16,7 +16,9 @@ then names:
 ``lost``      gaps in the sequence numbers, seen by the tap and counted by the subscribing nodes
 ``health``    a node whose health is not OK (with its last error), that restarted while watched,
               or whose status never arrived
-``rate``      with the configuration, a sensor whose rate differs from its ``rate_hz``
+``rate``      with the configuration, a sensor whose rate differs from its ``rate_hz``, or
+              that is registered and silent
+``missing``   a filter that has had no data from one of its sensors for longer than its timeout
 ============  ===================================================================================
 
 and, on the sensor messages tapped live, the recording checks
@@ -324,6 +326,17 @@ def _filters(doc: LiveDoctor) -> list[Finding]:
                         _FIX_CLOCK,
                     )
                 )
+            if s.get("missing"):
+                out.append(
+                    Finding(
+                        "missing",
+                        where,
+                        f"the filter has had no data from {s.get('sensor', '')} for longer "
+                        "than its timeout_s: its estimate goes on without it",
+                        "look at the sensor's node (vind node info, its last error, its log): a "
+                        "driver whose data ended, an unplugged device, a crashed process",
+                    )
+                )
             delay = _num(s.get("mean_delay_s"))
             if math.isfinite(delay) and delay > LAG_TOLERANCE_S:
                 out.append(
@@ -343,6 +356,23 @@ def _streams(doc: LiveDoctor, bound: dict[str, Any]) -> list[Finding]:
     from vind.interop.mcap_file import batch_of_payloads
 
     out: list[Finding] = []
+    published = {p.topic for e in doc._entries for p in e.publications}
+    for topic in sorted(published & bound.keys()):
+        sensor = bound[topic]
+        seen = len(doc.streams[topic].payloads) if topic in doc.streams else 0
+        want = float(sensor.params.rate_hz)
+        # silent: fewer than two messages where the configured rate gives at least five
+        if seen < 2 and want * doc.watched_s >= 5:
+            out.append(
+                Finding(
+                    "rate",
+                    topic,
+                    f"{_n(seen, 'message')} in {doc.watched_s:.1f} s, but "
+                    f"sensors.{sensor.name}.rate_hz is {want:g}: the sensor is silent",
+                    "look at its node's last error (vind node info, vind top): a driver whose "
+                    "data ended, an unplugged device, a crashed program",
+                )
+            )
     for topic in sorted(doc.streams):
         s = doc.streams[topic]
         if len(s.payloads) < 2:

@@ -519,16 +519,21 @@ class FusionCore:
         needed = {"position", "heading"}
         return sorted(needed - seen)
 
-    def estimate(self, stamp_ns: int | None = None, **meta: str) -> EstimateData:
+    def estimate(
+        self, stamp_ns: int | None = None, *, now_ns: int | None = None, **meta: str
+    ) -> EstimateData:
         """The belief as an :class:`EstimateData` at ``stamp_ns`` (predicted) or its own stamp.
 
+        ``now_ns``: the time at which sensors are judged missing (default: the estimate's
+        stamp). Live, it is the clock's: when every sensor falls silent the belief's stamp
+        stops with them, and judged there none would ever be missing.
         ``meta`` may give frame_id, child_frame_id, filter (names for the message).
         """
         own = self.stamp_ns if self.stamp_ns is not None else 0
         when = own if stamp_ns is None else max(stamp_ns, own)
         b = self.belief_at(when) if when > own else self.belief
         mm = self.motion_model
-        missing = self.missing_sensors(when)
+        missing = self.missing_sensors(when if now_ns is None else max(now_ns, when))
         flags = EstimateFlag.NONE
         if self.fused:
             flags |= EstimateFlag.INITIALISED

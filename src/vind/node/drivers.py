@@ -32,7 +32,9 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import logging
+import math
 import sys
+import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -328,16 +330,35 @@ def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) ->
     return spec.factory(node, config, sensor, options, start_ns)
 
 
+#: How often a node restates that a driver's data ended [s] (its health stays DEGRADED).
+END_RESTATE_S = 1.0
+
+
 def attach_drivers(node: Any, drivers: Iterable[Driver], period_s: float = 0.002) -> None:
-    """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due)."""
+    """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due).
+
+    A driver whose data end (a simulated run's length, a recording's last message: one with
+    an ``end_note``) leaves the node DEGRADED with that note as its last error from then on:
+    the sensor is silent for good, and a node that says OK would hide it."""
     due = list(drivers)
     if not due:
         return
+    restate_at: dict[int, float] = {}
 
     def pump() -> None:
         now = node.clock.now_ns()
-        for d in due:
+        for i, d in enumerate(due):
             d.poll(now)
+            note = getattr(d, "end_note", None)
+            if note is None or not d.done:
+                continue
+            mono = time.monotonic()
+            if mono < restate_at.get(i, -math.inf):
+                continue
+            if i not in restate_at:
+                log.warning("%s: %s", node.name, note)
+            restate_at[i] = mono + END_RESTATE_S
+            node.set_error(note)
 
     node.timer(period_s, pump)
 
@@ -366,6 +387,10 @@ class PacedDriver:
         self._items = items
         self._i = 0
         self.published = 0
+        #: what the node says once every item is published
+        self.end_note = (
+            f"{sensor.name}: no more data (its {sensor.params.driver.kind} driver ended)"
+        )
         # skip what is already past (a restarted driver resumes at the present)
         now = node.clock.now_ns()
         while self._i < len(items) and items[self._i][1].stamp_ns < now - 50_000_000:
@@ -481,6 +506,10 @@ class SimDriver(PacedDriver):
                 f"sensors.{sensor.name}.driver.options.scenario: unknown scenario {name!r}"
             )
         duration = float(options.get("duration_s", 120.0))
+        ended = (
+            f"{sensor.name}: its simulated run ended at {duration:g} s "
+            f"(sensors.{sensor.name}.driver.options.duration_s sets how long it runs)"
+        )
         scenario = factory(duration)
         source = str(options.get("sensor", sensor.name))
         names = [s.name for s in scenario.sensors]
@@ -492,6 +521,14 @@ class SimDriver(PacedDriver):
         # simulate only this sensor: each sensor draws from its own seeded generator, so its
         # data equal those of the whole scenario's run (other processes simulate the others)
         only = tuple(s for s in scenario.sensors if s.name == source)
+        outages = options.get("outages", True)
+        if not isinstance(outages, bool):
+            raise ConfigError(
+                f"sensors.{sensor.name}.driver.options.outages: expected true or false, "
+                f"got {outages!r}"
+            )
+        if not outages:
+            only = tuple(dataclasses.replace(s, dropouts=()) for s in only)
         sim = simulate(
             dataclasses.replace(scenario, sensors=only), seed=int(options.get("seed", 0))
         )
@@ -511,6 +548,7 @@ class SimDriver(PacedDriver):
             )
             items_a = [(sensor.topic, m.shifted(start_ns)) for m in batch]
             super().__init__(node, sensor, items_a)
+            self.end_note = ended
             return
         if sensor.message == "Range":  # a beacon system's raw ranges instead of its positions
             (simulated,) = only
@@ -537,6 +575,7 @@ class SimDriver(PacedDriver):
                 f"{', '.join(s.message for s in sensor.streams)}"
             )
         super().__init__(node, sensor, items)
+        self.end_note = ended
 
 
 class ReplayDriver(PacedDriver):
@@ -603,6 +642,12 @@ SIM = DriverSpec(
         DriverParameter("sensor", "the scenario's sensor (default: the configured sensor's name)"),
         DriverParameter("seed", "the simulation's seed (the same in every process)", 0),
         DriverParameter("duration_s", "the simulated run's length [s]", 120.0),
+        DriverParameter(
+            "outages",
+            "keep the scenario's scripted outages (the Pioneer's Hexamite is silent from 30 to "
+            "35 s); false: steady data, single lost messages only",
+            True,
+        ),
         # configurations name the preset for the reader's benefit (examples/pioneer); the
         # scenario already builds its sensor from it
         DriverParameter(

@@ -388,11 +388,12 @@ class FilterNode:
         if self.core.stamp_ns is None:
             return
         self.check_belief()
-        now = self.node.clock.now_ns() if predict and self.plan.predict_to_now else None
+        clock_ns = self.node.clock.now_ns()
+        now = clock_ns if predict and self.plan.predict_to_now else None
         try:
             est = self.core.estimate(
-                now, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
-                filter=self.name,
+                now, now_ns=clock_ns, frame_id=self.plan.world_frame,
+                child_frame_id=self.plan.body_frame, filter=self.name,
             )  # fmt: skip
         except VindError as err:  # a prediction to now that failed numerically
             self.node.set_error(f"{self.name}: estimate: {err}")
@@ -401,8 +402,8 @@ class FilterNode:
         # second eigen-decomposition per publication would cost a fifth of it
         if now is not None and not belief_healthy(est.state, est.covariance):
             est = self.core.estimate(
-                None, frame_id=self.plan.world_frame, child_frame_id=self.plan.body_frame,
-                filter=self.name,
+                None, now_ns=clock_ns, frame_id=self.plan.world_frame,
+                child_frame_id=self.plan.body_frame, filter=self.name,
             )  # fmt: skip
         b = self.core.belief
         self.last_good = (b.x.copy(), b.P.copy())
@@ -450,7 +451,15 @@ class FilterNode:
         return pb
 
     def publish_diagnostics(self) -> None:
-        self._diag_pub.publish_raw(self.diagnostics())
+        pb = self.diagnostics()
+        missing = sorted({d.sensor for d in pb.sensors if d.missing})
+        if missing and self.core.fed:
+            # said again every second while it lasts: the node stays DEGRADED, and vind top and
+            # vind doctor show why (its estimates carry SENSOR_MISSING)
+            self.node.set_error(
+                f"{self.name}: no data from {', '.join(missing)} for longer than its timeout_s"
+            )
+        self._diag_pub.publish_raw(pb)
 
     def _on_set_pose(self, msg: SensorMessage) -> None:
         """Set the pose part of the state from the filter's natural pose message (Pose2D: x, y,

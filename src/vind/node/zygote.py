@@ -92,6 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     config_path = Path(args[0])
     die_with_supervisor()
+    # a terminal's Ctrl-C reaches the whole process group; this server ends with its
+    # supervisor (its input closes, or the supervisor's death signal), so SIGINT here would
+    # only print a KeyboardInterrupt traceback into vind run's output
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in args[1:]:
         importlib.import_module(name)
     config: Any = None

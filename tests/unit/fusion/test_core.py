@@ -185,6 +185,20 @@ def test_dropout_grows_covariance_flags_and_recovers() -> None:
     assert abs(core.belief.x[0] - truth_x) < 0.05
 
 
+def test_sensors_fallen_silent_are_missing_at_the_clock_not_at_the_belief() -> None:
+    # live, every sensor stops: the belief's stamp stops with them, and only the clock shows
+    # how long they have been gone
+    core, _ = _cv_core(timeout_s=0.5)
+    for i in range(10):
+        core.push("pose", _pose(i * 100 * MS, 0.0, 0.0))
+    last = 900 * MS
+    assert core.estimate().missing_sensors == ()
+    assert core.estimate(now_ns=last + 400 * MS).missing_sensors == ()
+    est = core.estimate(now_ns=last + 600 * MS)
+    assert est.missing_sensors == ("pose",) and est.status & EstimateFlag.SENSOR_MISSING
+    assert est.stamp_ns == last  # not predicted: only judged at the clock
+
+
 def test_differential_pose_becomes_velocity() -> None:
     mm = Cv2D(Qc=np.full(6, 1e-3))
     odom = MeasurementStream(

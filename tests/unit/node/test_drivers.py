@@ -180,3 +180,34 @@ def test_paced_driver_publishes_when_due_and_skips_the_past() -> None:
         system.spin_until(lambda: len(got) == 3)
         assert [m.values[0] for m in got] == [1.0, 2.0, 3.0]
         attach_drivers(node, [])  # nothing to poll: no timer
+
+
+def test_a_driver_whose_data_ended_leaves_its_node_degraded() -> None:
+    from vind.node.status import HEALTH_DEGRADED, HEALTH_OK
+
+    sensor = _cfg("replay").sensor("pose")
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("pose")
+        now = node.clock.now_ns()
+        items = [("pose", sensor_message(MessageKind.POSE2D, now, [0.0, 0, 0], np.eye(3)))]
+        driver = PacedDriver(node, sensor, items)
+        assert node.health() == HEALTH_OK
+        attach_drivers(node, [driver], period_s=0.001)
+        system.spin_until(lambda: driver.done and node.last_error == driver.end_note)
+        assert node.health() == HEALTH_DEGRADED
+        assert driver.end_note == "pose: no more data (its replay driver ended)"
+        # and it says so again while it lasts, not once
+        node.last_error = ""
+        system.spin_until(lambda: node.last_error == driver.end_note, timeout_s=3)
+
+
+def test_a_simulated_run_says_when_it_ends_and_how_to_make_it_longer() -> None:
+    cfg = _cfg("sim", "{sensor: optitrack_noisy, duration_s: 2}")
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("pose")
+        driver = make_driver(node, cfg, cfg.sensor("pose"), node.clock.now_ns())
+        assert isinstance(driver, PacedDriver)
+        assert driver.end_note == (
+            "pose: its simulated run ended at 2 s "
+            "(sensors.pose.driver.options.duration_s sets how long it runs)"
+        )

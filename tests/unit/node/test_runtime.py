@@ -140,3 +140,28 @@ def test_publishing_on_update_gives_one_estimate_per_message_at_its_stamp() -> N
         system.spin_until(lambda: fn.core.stats["pose"].received == 21, timeout_s=5)
         assert fn.core.stats["pose"].applied == 21
         assert fn.estimates_published == 20
+
+
+def test_a_sensor_fallen_silent_degrades_the_filter_node() -> None:
+    from vind.node.status import HEALTH_DEGRADED
+
+    text = CONFIG.replace(
+        "      noise: {diagonal: [1.0e-4", "      timeout_s: 0.2\n      noise: {diagonal: [1.0e-4"
+    )
+    cfg = load_config_text(text, "f.yaml")
+    with InprocSystem(status_period_s=0) as system:
+        node = system.node("f")
+        fn = FilterNode(node, cfg, "f")
+        pub = system.node("src").publisher("pose", MessageKind.POSE2D)
+        got: list[Any] = []
+        system.node("listener").subscribe("f", got.append, Estimate)
+        system.spin_until(lambda: pub.subscriber_count() > 0)
+        pub.publish(sensor_message(MessageKind.POSE2D, node.clock.now_ns(), [1, 2, 0], np.eye(3)))
+        system.spin_until(lambda: fn.core.stats["pose"].applied == 1)
+        fn.publish_diagnostics()
+        assert node.last_error == ""  # just heard from
+        # then nothing: the belief's stamp stays at the message, the clock goes on
+        system.spin_until(lambda: bool(got) and got[-1].missing_sensors == ("pose",), timeout_s=3)
+        fn.publish_diagnostics()
+        assert node.last_error == "f: no data from pose for longer than its timeout_s"
+        assert node.health() == HEALTH_DEGRADED
