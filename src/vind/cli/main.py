@@ -85,16 +85,34 @@ def _print_error(err: VindError) -> None:
         print(f"vind: error: {err}", file=sys.stderr)
 
 
+def _deepest_parser(
+    parser: argparse.ArgumentParser, args: argparse.Namespace
+) -> argparse.ArgumentParser:
+    """The (sub)parser of the command ``args`` parsed: ``vind config check`` -> check's."""
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        chosen = getattr(args, subs[0].dest, None) if subs else None
+        if chosen is None or chosen not in subs[0].choices:
+            return parser
+        parser = subs[0].choices[chosen]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``vind`` command; returns the process exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        # argparse names an unknown option with the top-level usage; the command's own usage
+        # shows the options the user meant (exits 2)
+        _deepest_parser(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
     level = logging.WARNING - 10 * min(int(args.verbose), 2)
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     func: Handler | None = getattr(args, "func", None)
     if func is None:
-        parser.print_help()
-        return 0
+        # no command is a usage error (exit 2, as argparse gives for a missing argument), so a
+        # script that lost its command fails; vind --help is the way to ask for the help
+        parser.print_help(sys.stderr)
+        return 2
     try:
         return func(args)
     except VindError as err:

@@ -14,9 +14,17 @@ from vind.errors import ConfigError, TransportError
 
 
 def test_help_lists_subcommands(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main_module.main([]) == 0
+    with pytest.raises(SystemExit) as exc:
+        main_module.main(["--help"])
+    assert exc.value.code == 0
     out = capsys.readouterr().out
-    assert "usage: vind" in out
+    assert "usage: vind" in out and "replay" in out
+
+
+def test_no_command_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main_module.main([]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "usage: vind" in captured.err
 
 
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:
@@ -78,3 +86,14 @@ def test_python_dash_m_vind_works() -> None:
     )
     assert proc.returncode == 0
     assert proc.stdout.strip() == f"vind {__version__}"
+
+
+def test_an_unknown_option_shows_the_commands_own_usage(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main_module.main(["config", "check", "--nope", "x.yaml"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: vind config check")
+    assert "vind config check: error: unrecognized arguments: --nope" in err
