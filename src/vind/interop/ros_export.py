@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vind.errors import InteropError
+from vind.interop.outputs import refuse_existing
 from vind.interop.recording import GnssBatch, Recording
 from vind.msg import EstimateData, MessageBatch, MessageKind
 
@@ -635,8 +636,7 @@ def write_recording(
         InteropError: the output exists, or cannot be written.
     """
     out = Path(path)
-    if out.exists():
-        raise InteropError(f"{out}: exists; remove it or name another output")
+    refuse_existing(out)
     report = ConvertReport(str(out), fmt)
     try:
         if fmt == "vind":
@@ -689,8 +689,7 @@ def convert(source: str | Path, output: str | Path, *, to: str | None = None) ->
 
     src, out = Path(source), Path(output)
     fmt = format_of(out, to)
-    if out.exists():
-        raise InteropError(f"{out}: exists; remove it or name another output")
+    refuse_existing(out)
     rec = open_recording(src)
     estimates = _read_estimates(src) if fmt != "vind" else {}
     return write_recording(rec, out, fmt, estimates=estimates)
