@@ -2,7 +2,9 @@
 
 The recorder is a node registered at the directory (:mod:`vind.node.recorder`); it stops on
 Ctrl-C, SIGTERM, ``--duration-s`` or ``--max-messages``, closes the file and prints what it
-wrote, dropped and found lost per topic. Light at import.
+wrote, dropped and found lost per topic (``--quiet``: only the one ``wrote ...`` line; warnings
+and errors go to stderr either way). An existing output is refused unless ``--force``. Light
+at import.
 """
 
 from __future__ import annotations
@@ -86,7 +88,14 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--include-status", action="store_true", help="with --all, record /vind/status too"
     )
-    p.add_argument("-o", "--output", type=Path, required=True, help="the .mcap file to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        help="the .mcap file to write (new: an existing file is refused unless --force)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite the output if it exists already")
     p.add_argument("--duration-s", type=float, default=None, help="stop after this long [s]")
     p.add_argument(
         "-n", "--max-messages", type=int, default=None, help="stop after this many messages"
@@ -109,19 +118,32 @@ def register(subparsers: Any) -> None:
         "--compression", choices=("zstd", "lz4", "none"), default="zstd", help="chunk compression"
     )
     p.add_argument("--name", default="vind-record", help="the recorder's node name")
-    p.add_argument("--quiet", "-q", action="store_true", help="print only the summary")
+    p.add_argument(
+        "--quiet",
+        "-q",
+        action="store_true",
+        help="print only the one summary line (warnings and errors still go to stderr)",
+    )
     add_common_options(p)
     p.set_defaults(func=run)
 
 
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
 def run(args: argparse.Namespace) -> int:
     from vind.errors import ConfigError
+    from vind.interop.outputs import refuse_existing
     from vind.node.recorder import Recorder, RecordOptions, RecordSummary
 
     if args.output.suffix != ".mcap":
         raise ConfigError(f"-o/--output: expected a .mcap file, got {str(args.output)!r}")
     if args.output.is_dir():
         raise ConfigError(f"-o/--output: {args.output} is a folder, expected a .mcap file")
+    if not args.force:
+        # before the directory is asked or the recorder opens (and so truncates) the file
+        refuse_existing(args.output, overwrite_option="--force")
     options = RecordOptions(
         topics=tuple(args.topics),
         all_topics=args.all,
@@ -140,10 +162,17 @@ def run(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
 
+    # the progress line is rewritten in place (no newline): a warning printed meanwhile must
+    # start a line of its own, and the next progress line starts after it
+    progress_shown = False
+
     def progress(s: RecordSummary) -> None:
+        nonlocal progress_shown
+        progress_shown = True
         print(
-            f"\rrecording {args.output}: {s.messages} messages, {len(s.written)} topics, "
-            f"{s.total_dropped} dropped, {s.total_lost} lost, {s.duration_s:.0f} s",
+            f"\rrecording {args.output}: {_n(s.messages, 'message')}, "
+            f"{_n(len(s.written), 'topic')}, {s.total_dropped} dropped, {s.total_lost} lost, "
+            f"{s.duration_s:.0f} s",
             end="",
             file=sys.stderr,
             flush=True,
@@ -157,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
-    if not args.quiet and sys.stderr.isatty():
+    if progress_shown:
         print(file=sys.stderr)
     topics = sorted(
         set(summary.written) | set(summary.dropped) | set(summary.lost) | set(summary.no_schema)
@@ -172,12 +201,13 @@ def run(args: argparse.Namespace) -> int:
         )
         for t in topics
     ]
-    if rows:
+    if rows and not args.quiet:
         print_table(("topic", "written", "dropped", "lost", "publishers"), rows)
-    print(
-        f"wrote {summary.messages} messages on {len(summary.written)} topics to {args.output} "
-        f"in {summary.duration_s:.1f} s"
+    line = (
+        f"wrote {_n(summary.messages, 'message')} on {_n(len(summary.written), 'topic')} to "
+        f"{args.output} in {summary.duration_s:.1f} s"
     )
+    print(line)
     if summary.total_dropped:
         print(
             f"vind: warning: the recorder fell behind and dropped {summary.total_dropped} "

@@ -1,0 +1,94 @@
+"""``vind record`` as a user runs it, against a live in-process system over tcp loopback (a real
+directory; ``cam`` publishes ``pose``): an existing output refused unless ``--force``,
+``--quiet``'s one line and the counts' grammar."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.support.procs import LiveSystem
+from vind.cli.main import main
+
+pytest.importorskip("mcap", reason="the 'record' extra (mcap) is not installed")
+
+PLAIN = (
+    "vind: plain mode (no CURVE keys: --keys-dir or $VIND_KEYS_DIR): traffic is neither "
+    "encrypted nor authenticated"
+)
+
+
+@pytest.fixture(scope="module")
+def live() -> Iterator[LiveSystem]:
+    with LiveSystem(rate_hz=200.0) as system:
+        yield system
+
+
+def record(
+    capsys: pytest.CaptureFixture[str], live: LiveSystem, out: Path, *argv: str
+) -> tuple[int, str, str]:
+    code = main(["record", *argv, "-o", str(out), "--directory", live.endpoint])
+    stdout, stderr = capsys.readouterr()
+    return code, stdout, stderr
+
+
+def test_an_existing_output_is_refused_before_anything_starts(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"the first recording")
+    code, stdout, stderr = record(capsys, live, out, "pose", "--duration-s", "0.5", "--quiet")
+    assert code == 1 and stdout == ""
+    # one line, and no plain-mode notice: the directory was not even asked
+    assert stderr.splitlines() == [
+        f"vind: error: {out}: exists; remove it, name another output or give --force to "
+        "overwrite it"
+    ]
+    assert out.read_bytes() == b"the first recording"
+
+
+def test_force_overwrites(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from vind.interop.mcap_file import recording_info
+
+    out = tmp_path / "run.mcap"
+    out.write_bytes(b"the first recording")
+    code, stdout, _ = record(capsys, live, out, "pose", "-n", "5", "--duration-s", "10", "--force")
+    assert code == 0 and "wrote 5 messages" in stdout
+    assert recording_info(out).messages == 5
+
+
+def test_the_help_names_force(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["record", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--force overwrite the output if it exists already" in text
+    assert "an existing file is refused unless --force" in text
+
+
+def test_quiet_prints_only_the_summary_line(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "quiet.mcap"
+    code, stdout, stderr = record(capsys, live, out, "pose", "--duration-s", "0.5", "--quiet")
+    assert code == 0
+    (line,) = stdout.splitlines()
+    assert re.fullmatch(rf"wrote \d+ messages on 1 topic to {re.escape(str(out))} in 0\.\d s", line)
+    assert stderr.splitlines() == [PLAIN]  # no banner; warnings and errors would be here
+
+
+def test_counts_of_one_are_singular(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "one.mcap"
+    code, stdout, _ = record(capsys, live, out, "pose", "-n", "1", "--duration-s", "10")
+    assert code == 0
+    lines = stdout.splitlines()
+    assert lines[0].split() == ["topic", "written", "dropped", "lost", "publishers"]
+    row = lines[1].split()
+    assert row[:2] == ["pose", "1"] and row[-1] == "cam"
+    assert lines[-1].startswith(f"wrote 1 message on 1 topic to {out} in ")
