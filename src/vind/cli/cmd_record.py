@@ -132,6 +132,10 @@ def _n(count: int, noun: str) -> str:
     return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
+def _no_publisher(topic: str) -> str:
+    return f"vind: warning: {topic}: no publisher seen; nothing recorded from it"
+
+
 def run(args: argparse.Namespace) -> int:
     from vind.errors import ConfigError
     from vind.interop.outputs import refuse_existing
@@ -178,18 +182,39 @@ def run(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    warned: set[str] = set()
+
+    def no_publisher(topic: str) -> None:
+        nonlocal progress_shown
+        if progress_shown:
+            print(file=sys.stderr)
+            progress_shown = False
+        print(_no_publisher(topic), file=sys.stderr, flush=True)
+        warned.add(topic)
+
     if not args.quiet:
         what = "every topic" if args.all else ", ".join(args.topics)
         print(f"recording {what} into {args.output} (Ctrl-C stops)", file=sys.stderr)
     try:
-        summary = recorder.run(None if args.quiet or not sys.stderr.isatty() else progress)
+        summary = recorder.run(
+            None if args.quiet or not sys.stderr.isatty() else progress, no_publisher
+        )
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
     if progress_shown:
         print(file=sys.stderr)
+    # a named topic nobody published was said once during the recording if it lasted long
+    # enough; a shorter one says it now, so the user hears it exactly once either way
+    for t in summary.no_publisher:
+        if t not in warned:
+            print(_no_publisher(t), file=sys.stderr)
     topics = sorted(
-        set(summary.written) | set(summary.dropped) | set(summary.lost) | set(summary.no_schema)
+        set(summary.written)
+        | set(summary.dropped)
+        | set(summary.lost)
+        | set(summary.no_schema)
+        | set(summary.no_publisher)
     )
     rows = [
         (
@@ -197,7 +222,8 @@ def run(args: argparse.Namespace) -> int:
             str(summary.written.get(t, 0)),
             str(summary.dropped.get(t, 0)),
             str(summary.lost.get(t, 0)),
-            ", ".join(summary.publishers.get(t, [])) or "-",
+            ", ".join(summary.publishers.get(t, []))
+            or ("none seen" if t in summary.no_publisher else "-"),
         )
         for t in topics
     ]
@@ -207,6 +233,8 @@ def run(args: argparse.Namespace) -> int:
         f"wrote {_n(summary.messages, 'message')} on {_n(len(summary.written), 'topic')} to "
         f"{args.output} in {summary.duration_s:.1f} s"
     )
+    if summary.no_publisher:
+        line += f"; no publisher seen on {', '.join(summary.no_publisher)}"
     print(line)
     if summary.total_dropped:
         print(

@@ -4,7 +4,9 @@ It registers at the directory as a node subscribing the recorded topics (``--all
 the directory lists, looked up again every ``refresh_s``, so topics that appear later are
 recorded too), receives in the generic mode (payloads are not decoded) and writes each message
 with its topic, type, publisher, instance, sequence number, send stamp and receive time
-(:mod:`vind.interop.mcap_file`).
+(:mod:`vind.interop.mcap_file`). A topic named on the command line that no publisher serves
+(a typo, a node not started) is reported after ``publisher_wait_s`` and in the summary, rather
+than leaving the user to find an empty channel in the file later.
 
 Two threads: the node's loop receives and stamps the receive time; the writer (the caller's
 thread) writes and finishes a chunk every ``flush_s``, so a recorder killed by SIGKILL leaves a
@@ -52,6 +54,9 @@ class RecordOptions:
         refresh_s: how often ``all_topics`` looks for new topics.
         hwm: ZeroMQ high-water mark of each subscription (messages queued per publisher).
         name: the recorder's node name.
+        publisher_wait_s: how long a named topic may have no publisher before the recorder
+            says so (the directory answers in milliseconds; a second or two is a publisher
+            that is not there, or a misspelt topic).
     """
 
     topics: tuple[str, ...] = ()
@@ -66,6 +71,7 @@ class RecordOptions:
     refresh_s: float = 1.0
     hwm: int = 10_000
     name: str = "vind-record"
+    publisher_wait_s: float = 2.0
 
     def __post_init__(self) -> None:
         if not self.topics and not self.all_topics:
@@ -80,6 +86,10 @@ class RecordOptions:
             raise ConfigError(f"--queue-size: expected ≥ 1 message, got {self.queue_size}")
         if not self.flush_s > 0:
             raise ConfigError(f"--flush-s: expected a positive period, got {self.flush_s}")
+        if not self.publisher_wait_s > 0:
+            raise ConfigError(
+                f"publisher_wait_s: expected a positive duration, got {self.publisher_wait_s}"
+            )
 
 
 @dataclass(slots=True)
@@ -97,6 +107,8 @@ class RecordSummary:
             has, per topic (not recorded).
         duration_s: how long it recorded.
         publishers: publisher names seen per topic.
+        no_publisher: the named topics (not those ``all_topics`` found) that never had a
+            publisher while recording, in the order named: nothing was recorded from them.
     """
 
     path: str
@@ -107,6 +119,7 @@ class RecordSummary:
     no_schema: dict[str, int] = field(default_factory=dict)
     duration_s: float = 0.0
     publishers: dict[str, list[str]] = field(default_factory=dict)
+    no_publisher: list[str] = field(default_factory=list)
 
     @property
     def messages(self) -> int:
@@ -129,6 +142,7 @@ class RecordSummary:
             "no_schema": self.no_schema,
             "duration_s": self.duration_s,
             "publishers": self.publishers,
+            "no_publisher": self.no_publisher,
         }
 
 
@@ -180,6 +194,8 @@ class Recorder:
         self._missing: dict[str, float] = {}  # type name -> when to ask for its schema again
         self._channels: dict[tuple[str, str, str, int], int] = {}
         self._stop = threading.Event()
+        # named topics without a publisher seen yet (a dict: ordered as named, no repeats)
+        self._unseen: dict[str, None] = dict.fromkeys(options.topics)
         self.summary = RecordSummary(str(self.path))
         self.started_ns = 0
         self._started = False
@@ -283,6 +299,14 @@ class Recorder:
             n += 1
         return n
 
+    def _look_for_publishers(self) -> None:
+        """Forget the named topics that have a publisher now or received anything."""
+        for topic in list(self._unseen):
+            sub = self._subs[topic]
+            # a publisher that came and went between two looks still left messages behind
+            if sub.publishers or sub.stats.messages or self._dropped.get(topic):
+                del self._unseen[topic]
+
     def start(self) -> None:
         """Start receiving (the node's loop) now; :meth:`run` writes. Called by :meth:`run`
         if not before."""
@@ -294,11 +318,19 @@ class Recorder:
         """Ask :meth:`run` to finish (from another thread or a signal handler)."""
         self._stop.set()
 
-    def run(self, on_progress: Callable[[RecordSummary], None] | None = None) -> RecordSummary:
+    def run(
+        self,
+        on_progress: Callable[[RecordSummary], None] | None = None,
+        on_no_publisher: Callable[[str], None] | None = None,
+    ) -> RecordSummary:
         """Record until the duration, the message limit or :meth:`stop`; close the file.
 
         Args:
             on_progress: called with the summary so far about once a second.
+            on_no_publisher: called once, ``publisher_wait_s`` after the start, with each named
+                topic that has had no publisher until then (the recording goes on: one may
+                start later). The summary's ``no_publisher`` lists those still without one at
+                the end.
         """
         opts = self.options
         self.start()
@@ -307,6 +339,9 @@ class Recorder:
         next_flush = start + opts.flush_s
         next_refresh = start
         next_progress = start + 1.0
+        next_look = start
+        wait_until = start + opts.publisher_wait_s
+        warned = False
         limit = opts.max_messages
         try:
             while not self._stop.is_set():
@@ -324,11 +359,20 @@ class Recorder:
                 if time.monotonic() >= next_flush:
                     self.writer.flush()
                     next_flush = time.monotonic() + opts.flush_s
+                if self._unseen and now >= next_look:
+                    self._look_for_publishers()
+                    next_look = now + 0.1
+                if not warned and now >= wait_until:
+                    warned = True
+                    if on_no_publisher is not None:
+                        for topic in self._unseen:
+                            on_no_publisher(topic)
                 if on_progress is not None and now >= next_progress:
                     self._update_counts(time.monotonic() - start)
                     on_progress(self.summary)
                     next_progress = now + 1.0
         finally:
+            self._look_for_publishers()  # before the node closes its connections
             self.node.close()
             # what was received before the node closed is written too (the limit permitting)
             left = None if limit is None else max(0, limit - self.summary.messages)
@@ -337,6 +381,7 @@ class Recorder:
                 self._dropped[raw.topic] += 1
             self._queue.clear()
             self._update_counts(time.monotonic() - start)
+            self.summary.no_publisher = list(self._unseen)
             if self._client is not None:
                 self._client.close()
             self.writer.close(self.summary.as_metadata())

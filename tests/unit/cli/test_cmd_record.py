@@ -1,6 +1,7 @@
 """``vind record`` as a user runs it, against a live in-process system over tcp loopback (a real
-directory; ``cam`` publishes ``pose``): an existing output refused unless ``--force``,
-``--quiet``'s one line and the counts' grammar."""
+directory; ``cam`` publishes ``pose``; ``ekf`` subscribes to ``imu0``, which nobody publishes):
+an existing output refused unless ``--force``, ``--quiet``'s one line, the counts' grammar, and
+named topics that no publisher serves."""
 
 from __future__ import annotations
 
@@ -92,3 +93,38 @@ def test_counts_of_one_are_singular(
     row = lines[1].split()
     assert row[:2] == ["pose", "1"] and row[-1] == "cam"
     assert lines[-1].startswith(f"wrote 1 message on 1 topic to {out} in ")
+
+
+def test_a_topic_without_a_publisher_is_said_once_and_summarised(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "typo.mcap"
+    # longer than the recorder's wait (2 s): said while recording
+    code, stdout, stderr = record(capsys, live, out, "pose", "nosuchtopic", "--duration-s", "2.5")
+    assert code == 0  # the rest was recorded: not a failure
+    warning = "vind: warning: nosuchtopic: no publisher seen; nothing recorded from it"
+    assert stderr.splitlines().count(warning) == 1
+    assert "pose: no publisher" not in stderr
+    rows = {ln.split()[0]: ln.split() for ln in stdout.splitlines()[1:-1]}
+    assert rows["nosuchtopic"] == ["nosuchtopic", "0", "0", "0", "none", "seen"]
+    assert rows["pose"][-1] == "cam"
+    assert stdout.splitlines()[-1].endswith(" s; no publisher seen on nosuchtopic")
+
+
+def test_a_short_recording_says_it_at_the_end(
+    live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "short.mcap"
+    code, stdout, stderr = record(
+        capsys, live, out, "imu0", "nosuchtopic", "--duration-s", "0.5", "--quiet"
+    )
+    assert code == 0
+    assert stderr.splitlines() == [
+        PLAIN,
+        "vind: warning: imu0: no publisher seen; nothing recorded from it",
+        "vind: warning: nosuchtopic: no publisher seen; nothing recorded from it",
+    ]
+    (line,) = stdout.splitlines()
+    assert line == (
+        f"wrote 0 messages on 0 topics to {out} in 0.5 s; no publisher seen on imu0, nosuchtopic"
+    )
