@@ -377,8 +377,12 @@ class Recorder:
             # what was received before the node closed is written too (the limit permitting)
             left = None if limit is None else max(0, limit - self.summary.messages)
             self._write_queued(left)
-            for _, raw in self._queue:
-                self._dropped[raw.topic] += 1
+            # what is still queued was dropped only if the limit did not leave it out: past
+            # --max-messages it was never to be written, and counting it would warn that the
+            # recorder fell behind
+            if limit is None or self.summary.messages < limit:
+                for _, raw in self._queue:
+                    self._dropped[raw.topic] += 1
             self._queue.clear()
             self._update_counts(time.monotonic() - start)
             self.summary.no_publisher = list(self._unseen)

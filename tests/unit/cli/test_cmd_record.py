@@ -86,12 +86,14 @@ def test_counts_of_one_are_singular(
     live: LiveSystem, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "one.mcap"
-    code, stdout, _ = record(capsys, live, out, "pose", "-n", "1", "--duration-s", "10")
+    code, stdout, stderr = record(capsys, live, out, "pose", "-n", "1", "--duration-s", "10")
     assert code == 0
     lines = stdout.splitlines()
     assert lines[0].split() == ["topic", "written", "dropped", "lost", "publishers"]
     row = lines[1].split()
-    assert row[:2] == ["pose", "1"] and row[-1] == "cam"
+    # what arrived past the limit was never to be written: not dropped, no "fell behind"
+    assert row == ["pose", "1", "0", "0", "cam"]
+    assert "behind" not in stderr
     assert lines[-1].startswith(f"wrote 1 message on 1 topic to {out} in ")
 
 

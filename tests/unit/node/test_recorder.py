@@ -74,3 +74,36 @@ def test_a_recording_shorter_than_the_wait_says_nothing_early(
     # the caller learns it from the summary (vind record then says it once, at the end)
     assert said == [] and summary.no_publisher == ["nosuchtopic"]
     assert summary.written["pose"] > 0
+
+
+def test_what_arrives_past_the_message_limit_is_not_counted_dropped(
+    live: LiveSystem, tmp_path: Path
+) -> None:
+    import numpy as np
+
+    from vind.msg import sensor_message
+    from vind.node.recorder import Recorder, RecordOptions
+
+    opts = NodeOptions(directory=DirectoryOptions(endpoint=live.endpoint), status_period_s=0)
+    options = RecordOptions(topics=("burst",), duration_s=10.0, max_messages=3)
+    recorder = Recorder(tmp_path / "limit.mcap", options, opts)
+    node = Node("burster", opts)
+    pub = node.publisher("burst", MessageKind.POSE2D)
+    node.start()
+    result: list[object] = []
+    thread = threading.Thread(target=lambda: result.append(recorder.run()))
+    thread.start()
+    try:
+        deadline = time.monotonic() + 10
+        while pub.subscriber_count() == 0:
+            assert time.monotonic() < deadline, "the recorder never subscribed"
+            time.sleep(0.01)
+        # fifty at once: most are queued together, and only three are to be written
+        for i in range(50):
+            pub.publish(sensor_message(MessageKind.POSE2D, i + 1, [float(i), 0, 0], np.eye(3)))
+        thread.join(15)
+    finally:
+        node.close()
+    (summary,) = result
+    assert summary.messages == 3  # type: ignore[attr-defined]
+    assert summary.dropped == {}  # type: ignore[attr-defined]
