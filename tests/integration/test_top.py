@@ -125,3 +125,23 @@ def test_top_quits_cleanly_on_ctrl_c(live: str, tmux: Tmux) -> None:
     tmux("send-keys", "-t", "t", "C-c")
     text = tmux.wait_for(lambda t: "TOP-EXIT=" in t, 15, "vind top exiting on Ctrl-C")
     assert "TOP-EXIT=0" in text and "Traceback" not in text
+
+
+def test_top_into_a_pipe_prints_a_snapshot_every_interval(live: str) -> None:
+    # not a terminal: a live redraw would print nothing until it ends; a killed tool, never
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vind", "top", "--directory", live, "--interval-s", "0.5"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "COLUMNS": "150"},
+    )
+    try:
+        time.sleep(4.0)
+    finally:
+        proc.terminate()
+        out, err = proc.communicate(timeout=15)
+    assert proc.returncode in (0, -15), err
+    assert out.count("vind top · directory " + live) >= 3, out
+    assert "xsens/gyro" in out and "Traceback" not in err

@@ -483,6 +483,20 @@ def run_top(
                 mon.poll(t_end - time.monotonic())
             console.print(render(mon.snapshot()))
             return 0
+        if not console.is_terminal:
+            # a pipe or a file: a live redraw would print only when it ends (never, if the
+            # tool is killed); print a snapshot every interval instead, as top -b does
+            try:
+                next_draw = time.monotonic() + interval_s
+                while time.monotonic() < end:
+                    mon.poll(max(0.0, min(next_draw, end) - time.monotonic()))
+                    if time.monotonic() >= next_draw:
+                        console.print(render(mon.snapshot()))
+                        console.file.flush()
+                        next_draw = time.monotonic() + interval_s
+            except KeyboardInterrupt:
+                pass
+            return 0
         try:
             with (
                 _keys() as fd,
