@@ -136,7 +136,7 @@ def run_sequence(
     out_P = np.zeros((cap, mm.dim_dx, mm.dim_dx))
     outcome = np.zeros(total, dtype=np.int64)
     n_streams = len(core.stats)
-    s_nis = np.zeros((n_streams, 4))
+    s_nis = np.zeros((n_streams, 5))  # sum, count, last, down-weighted, last one's dof
     s_nis[:, 2] = math.nan
     s0 = core._initial
     fin_x = np.zeros(mm.dim_x)
@@ -257,6 +257,7 @@ def _absorb(
             st.nis_sum += float(s_nis[i, 0])
             st.nis_count += int(s_nis[i, 1])
             st.last_nis = float(s_nis[i, 2])
+            st.last_nis_dof = int(s_nis[i, 4])
     sensors = [s.sensor for s in core.inputs] + [m.sensor for m in core.measurements]
     sensors += [r.sensor for r in core.ranges]
     for i, sensor in enumerate(sensors):

@@ -75,6 +75,7 @@ class _Result(NamedTuple):
     downweighted: int
     fused: int
     rejected: int
+    dof: int  # components the update used (the NIS's degrees of freedom), 0 without a NIS
 
 
 class FusionCore:
@@ -353,6 +354,7 @@ class FusionCore:
         self._tally(idx, result, +1)
         if result.nis_counted:
             st.last_nis = result.nis
+            st.last_nis_dof = result.dof
         self._expire()
         return result.outcome
 
@@ -463,7 +465,13 @@ class FusionCore:
         if status:
             check_status(status, f"{type(self.filter).__name__}.predict to {e.key[0]} ns")
         result = _Result(
-            Outcome(oc), bool(info[0]), float(info[1]), int(info[2]), int(info[3]), int(info[4])
+            Outcome(oc),
+            bool(info[0]),
+            float(info[1]),
+            int(info[2]),
+            int(info[3]),
+            int(info[4]),
+            int(info[5]),
         )
         return KernelState(ox, oP, osi, osin, previous_pose, first_pose), result
 

@@ -20,7 +20,8 @@ correction, and per measurement-model row the model's parameter arrays.
 
 :func:`fuse_event` writes the new kernel state into the ``o*`` arrays (a copy of the old one
 when the event leaves it unchanged) and ``info``: NIS counted (0/1), the NIS, down-weighted
-(0/1), fused (0/1), rejected by the gate (0/1).
+(0/1), fused (0/1), rejected by the gate (0/1), and the number of components the update used
+(the NIS's degrees of freedom: the message's mask and the configured one, finite values).
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ __all__ = [
     "track_poses",
 ]
 
-#: entries of ``info``: NIS counted, NIS, down-weighted, fused, rejected
-INFO_SIZE = 5
+#: entries of ``info``: NIS counted, NIS, down-weighted, fused, rejected, components used
+INFO_SIZE = 6
 
 # the stream table tuple (:meth:`vind.fusion.table.StreamTable.kernel_table`), by position
 T_FKIND = 0  # FilterKind
@@ -346,6 +347,7 @@ def fuse_event(
         return OK, Outcome.UNUSABLE
     info[0] = 1.0
     info[1] = nis
+    info[5] = m_used
     if gated and role == Role.RANGE and s_range[k, 4] == 1.0:
         # Huber: R' = R + (d/c − 1) S so that S' = (d/c) S, d = √NIS, c = √gate
         w = math.sqrt(nis / s_gate[k])
@@ -474,7 +476,7 @@ def run_events(
     out_x: np.ndarray,
     out_P: np.ndarray,
     ev_outcome: np.ndarray,
-    s_nis: np.ndarray,  # (S, 4) out: sum, count, last, down-weighted updates
+    s_nis: np.ndarray,  # (S, 5) out: sum, count, last, down-weighted updates, last one's dof
     fin_x: np.ndarray,
     fin_P: np.ndarray,
     fin_si: np.ndarray,
@@ -525,6 +527,7 @@ def run_events(
                 s_nis[k, 0] += info[1]
                 s_nis[k, 1] += 1.0
                 s_nis[k, 2] = info[1]
+                s_nis[k, 4] = info[5]
             s_nis[k, 3] += info[2]
             fused += int(info[3])
             rejected += int(info[4])

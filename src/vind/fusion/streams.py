@@ -178,6 +178,9 @@ class StreamStats:
     downweighted: int = 0
     last_stamp_ns: int | None = None
     last_nis: float = math.nan
+    #: the degrees of freedom of ``last_nis``: the components that update used (the message's
+    #: mask and the configured one, finite values), which is what its χ² bounds need
+    last_nis_dof: int = 0
     nis_sum: float = 0.0
     nis_count: int = 0
 
