@@ -394,6 +394,10 @@ class MotionLayout:
         config_states: the names a configuration file gives the error states (initial state,
             process noise); None: ``error_states``.
         doc: one-line description.
+        position_states: the error states holding the body's position in the world frame,
+            axis by axis (``dim`` of them, for a model whose ``kinematics`` has ``position``;
+            empty: not known): what a tool reading a state CSV plots and scores as the
+            position.
     """
 
     name: str
@@ -408,6 +412,7 @@ class MotionLayout:
     linear: bool
     config_states: tuple[str, ...] | None = None
     doc: str = ""
+    position_states: tuple[str, ...] = ()
     # derived in __post_init__
     angle_indices: tuple[int, ...] = field(init=False)
 
@@ -431,6 +436,15 @@ class MotionLayout:
             )
         if self.config_states is not None and len(self.config_states) != len(self.error_states):
             raise ValueError(f"{self.name}: one configuration name per error state")
+        if self.position_states and (
+            "position" not in self.kinematics
+            or len(self.position_states) != self.dim
+            or not set(self.position_states) <= set(self.error_states)
+        ):
+            raise ValueError(
+                f"{self.name}: position_states must be {self.dim} of the error states of a "
+                f"model with a position, got {self.position_states}"
+            )
         if not 0 <= self.kernel_id < MOTION_AUGMENTED_OFFSET:
             raise ValueError(f"{self.name}: kernel id must be in 0..{MOTION_AUGMENTED_OFFSET - 1}")
         object.__setattr__(self, "angle_indices", tuple(angles))
@@ -507,6 +521,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             True,
             False,
             doc="planar IMU-driven model: position, world velocity, yaw, accel and yaw-rate biases",
+            position_states=("x", "y"),
         ),
         "imu3d": MotionLayout(
             "imu3d",
@@ -532,6 +547,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             ),
             doc="3D IMU-driven error-state model: position, velocity, attitude error (rotation "
             "vector), accel and gyro biases",
+            position_states=("px", "py", "pz"),
         ),
         "omni3d": MotionLayout(
             "omni3d",
@@ -545,6 +561,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             False,
             False,
             doc="3D omnidirectional model (robot_localization): pose, body velocities, body accels",
+            position_states=("x", "y", "z"),
         ),
         "cv2d": MotionLayout(
             "cv2d",
@@ -558,6 +575,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             False,
             False,
             doc="planar constant-velocity model with body-frame velocities",
+            position_states=("x", "y"),
         ),
         "unicycle2d": MotionLayout(
             "unicycle2d",
@@ -571,6 +589,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
             False,
             False,
             doc="planar unicycle: forward speed along the heading and yaw rate",
+            position_states=("x", "y"),
         ),
         **{
             name: MotionLayout(
@@ -586,6 +605,7 @@ MOTION_LAYOUTS: Final[Mapping[str, MotionLayout]] = MappingProxyType(
                 True,
                 doc=f"point mass in {dim}D, constant {what} (world-frame derivatives of the "
                 "position; truly linear: a plain KF runs it)",
+                position_states=_point_states(dim, 1),
             )
             for name, kernel_id, dim, order, what in (
                 ("point_cv2d", 6, 2, 2, "velocity"),

@@ -178,3 +178,26 @@ def test_a_bad_layout_is_refused() -> None:
             False,
             True,
         )
+
+
+def test_every_built_in_model_with_a_position_names_its_position_states() -> None:
+    for name, m in MOTION_LAYOUTS.items():
+        if "position" in m.kinematics:
+            assert len(m.position_states) == m.dim, name
+            assert set(m.position_states) <= set(m.error_states), name
+    assert MOTION_LAYOUTS["imu3d"].position_states == ("px", "py", "pz")
+    assert MOTION_LAYOUTS["cv2d"].position_states == ("x", "y")
+    with pytest.raises(ValueError, match="position_states must be 2 of the error states"):
+        MotionLayout(
+            "bad",
+            9,
+            ("a", "b"),
+            ("a", "b"),
+            (ManifoldBlock(Manifold.EUCLIDEAN, 0, 2),),
+            (),
+            frozenset({"position"}),
+            2,
+            False,
+            True,
+            position_states=("a", "c"),
+        )
