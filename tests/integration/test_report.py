@@ -83,3 +83,69 @@ def test_the_report_loads_in_chromium_with_every_figure(shared_data: Path, tmp_p
     assert series, "no NIS series"
     for stream, s in series.items():
         assert np.mean(s.nis) == pytest.approx(summary["ekf"]["streams"][stream]["mean_nis"])
+
+
+@pytest.mark.parametrize(
+    ("config", "recording", "references"),
+    [
+        (
+            CONFIG,
+            "range_beacons/labyrinth_tuc",
+            ["range_beacons/labyrinth_tuc/Indoor_UWB_GT.txt", "range_beacons/labyrinth_tuc"],
+        ),
+        (
+            ROOT / "examples" / "range_beacons" / "plaza1_ekf.yaml",
+            "range_beacons/plaza_cmu/Plaza1_.mat",
+            ["range_beacons/plaza_cmu/Plaza1_.mat"],
+        ),
+    ],
+    ids=["labyrinth", "plaza1"],
+)
+def test_the_report_takes_the_references_vind_evaluate_reads(
+    shared_data: Path, tmp_path: Path, config: Path, recording: str, references: list[str]
+) -> None:
+    out = tmp_path / "out"
+    assert (
+        cli.main(["replay", str(config), str(shared_data / recording), "-o", str(out), "-q"]) == 0
+    )
+    for ref in references:
+        assert cli.main(["report", str(out), "-r", str(shared_data / ref)]) == 0
+        page = (out / "report.html").read_text(encoding="utf-8")
+        # the data set's ground truth overlaps the estimate: a real error figure, no note
+        assert "inside the band: x: " in page and 'class="note">errors' not in page
+
+
+def test_euroc_nis_is_the_replays_and_the_errors_have_the_imu3d_axes(
+    shared_data: Path, tmp_path: Path
+) -> None:
+    config = ROOT / "examples" / "euroc" / "imu_vicon_ekf.yaml"
+    out = tmp_path / "out"
+    data = shared_data / "euroc_v2_03"
+    assert cli.main(["replay", str(config), str(data), "-o", str(out), "-q"]) == 0
+    args = ["report", str(out), "-r", str(data / "vicon0"), "--config", str(config)]
+    assert cli.main([*args, "--extrinsic", f"{config}:vicon0"]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    # the Vicon marker's track implied by the estimate, on the body's clock: inside ±3σ
+    assert "inside the band: x: 100 %, y: 100 %, z: 100 %." in page
+    assert (out / "ekf_ellipses.png").is_file()
+    # vicon0 has time_offset_s +0.2 s: fed in the core's order its NIS is the replay's
+    from vind.apps.report import nis_series
+    from vind.config import load_config
+
+    stats = json.loads((out / "summary.json").read_text())["ekf"]["streams"]["vicon0"]
+    s = nis_series(load_config(config), open_recording(data), "ekf")["vicon0"]
+    assert len(s.nis) == stats["applied"] + stats["gated"]
+    assert np.mean(s.nis) == pytest.approx(stats["mean_nis"], rel=1e-9)
+    assert set(s.dof) == {6}
+
+
+def test_the_nis_dof_are_the_components_the_masks_let_through(shared_data: Path) -> None:
+    from vind.apps.report import nis_series
+    from vind.config import load_config
+
+    config = ROOT / "examples" / "robot_localization" / "bag1_ekf.yaml"
+    bag = shared_data / "robot_localization" / "test1_husky_gps_imu_odom.bag"
+    series = nis_series(load_config(config), open_recording(bag), "husky")
+    # odom mask [vx, vy, vz]; imu [roll_rate, pitch_rate | ax, ay, az]; orientation [r, p, y]
+    dof = {name: set(s.dof) for name, s in series.items()}
+    assert dof == {"odom": {3}, "imu/gyro": {2}, "imu/accel": {3}, "imu_orientation": {3}}

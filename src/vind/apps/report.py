@@ -93,17 +93,24 @@ def stream_timing(
 
 
 def nis_series(config: Any, recording: Any, filter_name: str) -> dict[str, NisSeries]:
-    """Run one filter over a recording message by message; the NIS of every update by stream."""
+    """Run one filter over a recording message by message; the NIS of every update by stream.
+
+    The messages go to the core in its own event order, (stamp + the stream's
+    ``time_offset_s``, stream, sequence number), the order ``vind replay`` fuses them in: fed
+    by their raw stamps, a stream with a clock offset arrives ahead of (or behind) the inputs
+    it is predicted with, and the core rewinds and re-applies it later, so the NIS seen when it
+    was pushed would not be the one it finally counts. In this order nothing is rewound, and
+    every NIS (and its count) is the replay's.
+    """
     from vind.apps.replay import _recorded_beacons, bind_streams
     from vind.fusion.plan import build_fusion
-    from vind.msg import merge_order
 
     plan = build_fusion(
         config, filter_name, None, _recorded_beacons(config, filter_name, recording)
     )
     core = plan.core
     streams = bind_streams(plan, config, recording)
-    which, rows = merge_order([b.stamps_ns for _, b in streams])
+    which, rows = core_event_order(core, streams)
     out: dict[str, NisSeries] = {}
     for k, i in zip(which.tolist(), rows.tolist(), strict=True):
         name, batch = streams[k]
@@ -113,10 +120,32 @@ def nis_series(config: Any, recording: Any, filter_name: str) -> dict[str, NisSe
         core.push(name, msg)
         if st.nis_count > before:  # this message was fused (or gated) with a NIS
             s = out.setdefault(name, NisSeries(name))
-            s.stamps_ns.append(msg.stamp_ns)
+            s.stamps_ns.append(msg.stamp_ns + core.time_offset_ns(name))  # the filter's clock
             s.nis.append(float(st.last_nis))
-            s.dof.append(int(np.count_nonzero(msg.used)))
+            # the components the update used (the message's mask and the configured one), as
+            # the core counted them: the χ² bounds of this NIS
+            s.dof.append(int(st.last_nis_dof))
     return out
+
+
+def core_event_order(core: Any, streams: Sequence[tuple[str, Any]]) -> tuple[Any, Any]:
+    """(which stream, row in its batch) of every message in the fusion core's event order:
+    by the stamp shifted by the stream's time offset, then the stream's index in the core,
+    then the sequence number (the key :meth:`vind.fusion.FusionCore.push` orders events by, and
+    :func:`vind.fusion.batch.run_sequence` sorts by)."""
+    stamps, index, seqs, which, rows = [], [], [], [], []
+    for k, (name, b) in enumerate(streams):
+        n = len(b.stamps_ns)
+        stamps.append(np.asarray(b.stamps_ns, dtype=np.int64) + core.time_offset_ns(name))
+        index.append(np.full(n, core.stream_index(name), dtype=np.int64))
+        seqs.append(np.arange(n, dtype=np.int64) if b.seq is None else b.seq.astype(np.int64))
+        which.append(np.full(n, k, dtype=np.int64))
+        rows.append(np.arange(n, dtype=np.int64))
+    if not streams:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    order = np.lexsort((np.concatenate(seqs), np.concatenate(index), np.concatenate(stamps)))
+    return np.concatenate(which)[order], np.concatenate(rows)[order]
 
 
 def _figure_trajectory(est: Any, ref: Any, path: Path) -> None:
@@ -126,42 +155,76 @@ def _figure_trajectory(est: Any, ref: Any, path: Path) -> None:
     save_figure(fig, path)
 
 
-def _figure_errors(est: Any, table: Any, ref: Any, path: Path) -> dict[str, float]:
-    """Error per axis against the reference interpolated to the estimate's stamps, with ±3σ."""
+def position_states(motion_model: str, table: Any) -> tuple[str, ...]:
+    """The state CSV's columns holding the body position, axis by axis (x, y[, z] of the
+    world): the motion model's ``position_states`` from the layout table (``px, py, pz`` for
+    ``imu3d``, ``x, y`` for the planar models); for a model without a layout there (``linear``,
+    a plug-in without one) the CSV's own names (``x, y, z`` / ``px, py, pz`` / ``x, y``).
+    Only those with a standard deviation column are returned: the bands need it."""
+    from vind.errors import EstimationError
+    from vind.models import MOTION_MODEL_REGISTRY
+
+    try:
+        layout = MOTION_MODEL_REGISTRY.get(motion_model).layout
+    except EstimationError:  # a model this installation does not know (a missing plug-in)
+        layout = None
+    names = layout.position_states if layout is not None and layout.position_states else ()
+    if names and all(n in table.sigma_names for n in names):
+        return tuple(names)
+    return tuple(table.position_axes())
+
+
+def _figure_errors(
+    est: Any, table: Any, ref: Any, axes: Sequence[str], path: Path
+) -> dict[str, float]:
+    """Error per axis against the reference interpolated to the estimate's stamps, with ±3σ
+    (``axes``: the state CSV's position columns, world x, y[, z] in order)."""
+    from vind.errors import InteropError
     from vind.tools.plot import new_figure, plot_style, save_figure
 
+    if not axes:
+        raise InteropError(
+            f"{table.path.name} has no position standard deviations (covariance components: "
+            f"{', '.join(table.sigma_names)})"
+        )
+    if len(table) != len(est):
+        raise InteropError(
+            f"{table.path.name} has {len(table)} rows for the {len(est)} poses of {est.name}"
+        )
     t = est.stamps_ns
     inside = (t >= ref.stamps_ns[0]) & (t <= ref.stamps_ns[-1])
+    if not np.any(inside):
+        raise InteropError(
+            f"{est.name} and the reference {ref.name} do not overlap in time (are the clocks "
+            "on the same base?)"
+        )
     ts = (t[inside] - t[0]) * 1e-9
-    axes = [a for a in ("x", "y", "z") if f"sigma_{a}" in {f"sigma_{n}" for n in table.sigma_names}]
     share: dict[str, float] = {}
     with plot_style():
-        fig = new_figure(8, 2.2 * max(len(axes), 1))
-        for j, a in enumerate(axes):
-            ax = fig.add_subplot(len(axes), 1, j + 1)
-            k = "xyz".index(a)
+        fig = new_figure(8, 2.2 * len(axes))
+        for k, column in enumerate(axes):
+            a = "xyz"[k]  # the world axis this column holds
+            ax = fig.add_subplot(len(axes), 1, k + 1)
             r = np.interp(t[inside], ref.stamps_ns, ref.position_m[:, k])
             e = est.position_m[inside, k] - r
-            s = 3 * table.sigmas[inside, table.sigma_names.index(a)]
+            s = 3 * table.sigma(column)[inside]
             ax.fill_between(ts, -s, s, color="tab:blue", alpha=0.2, label="±3σ")
             ax.plot(ts, e, color="tab:blue", lw=0.8, label=f"error {a}")
             ax.axhline(0, color="black", lw=0.5)
             ax.set_ylabel(f"{a} error [m]")
             ax.legend(loc="upper right", fontsize=7)
             share[a] = float(np.mean(np.abs(e) <= s)) if len(e) else math.nan
-        if axes:
-            fig.axes[-1].set_xlabel("time [s]")
+        fig.axes[-1].set_xlabel("time [s]")
         fig.suptitle(f"{est.name}: error per axis against the reference, with ±3σ")
     save_figure(fig, path)
     return share
 
 
-def _figure_ellipses(est: Any, table: Any, ref: Any, path: Path) -> None:
+def _figure_ellipses(est: Any, table: Any, ref: Any, axes: Sequence[str], path: Path) -> None:
     from vind.tools.consistency import covariance_from_sigmas
     from vind.tools.plot import plot_covariance_ellipses, save_figure
 
-    i = [table.sigma_names.index(a) for a in ("x", "y")]
-    cov = covariance_from_sigmas(table.sigmas[:, i])
+    cov = covariance_from_sigmas(np.column_stack([table.sigma(a) for a in axes[:2]]))
     every = max(1, len(est.stamps_ns) // 40)
     fig = plot_covariance_ellipses(
         est, cov, every=every, n_sigma=2.0, reference=ref, title=f"{est.name}: 2σ x–y ellipses"
@@ -275,11 +338,25 @@ def write_report(
     reference: Path | None = None,
     config: Path | None = None,
     recording: Path | None = None,
+    topic: str | None = None,
+    datum: tuple[float, float, float] | None = None,
+    reference_frame: Any = None,
 ) -> Path:
     """Write ``report.html`` and its PNGs into ``out_dir`` (a ``vind replay`` output folder);
-    returns the page's path."""
+    returns the page's path.
+
+    ``reference`` is read as ``vind evaluate`` reads its ``--reference``
+    (:func:`vind.tools.references.read_reference`: TUM, ASL/EuRoC poses or their folder, a
+    data set's own ground truth such as the Labyrinth folder or ``*_GT.txt`` and the Plaza
+    ``.mat``, a bag's NavSatFix as ENU about ``datum`` from ``topic``).
+    ``reference_frame`` (a :class:`vind.tools.references.ReferenceFrame`) is where the
+    reference sensor sits on the body and its clock offset, as ``vind evaluate --extrinsic``
+    takes it: each estimate is mapped onto that sensor and the reference's stamps put on the
+    estimate's clock before they are compared.
+    """
     from vind.errors import VindError
     from vind.tools import read_state_csv, read_trajectory
+    from vind.tools.references import read_reference
 
     summary_path = out_dir / "summary.json"
     if not summary_path.is_file():
@@ -288,7 +365,13 @@ def write_report(
         )
     summary = json.loads(summary_path.read_text(encoding="utf-8"))
     filters = [k for k, v in summary.items() if isinstance(v, dict) and "streams" in v]
-    ref = read_trajectory(reference, name="reference") if reference is not None else None
+    ref = read_reference(reference, topic=topic, datum=datum) if reference is not None else None
+    if ref is not None and reference_frame is not None and reference_frame.time_offset_s:
+        from vind.tools.trajectory import PoseTrajectory
+
+        # as a sensor's time_offset_s: the reference's stamps + offset are the body's clock
+        shift = round(reference_frame.time_offset_s * 1e9)
+        ref = PoseTrajectory(ref.stamps_ns + shift, ref.position_m, ref.q_wxyz, ref.name)
     source = Path(recording) if recording is not None else Path(str(summary.get("source", "")))
     parts: list[str] = [
         f"<p>recording <code>{html.escape(str(source))}</code>, "
@@ -296,6 +379,16 @@ def write_report(
         + (f"; reference <code>{html.escape(str(reference))}</code>" if reference else "")
         + "</p>"
     ]
+    frame_text = ""
+    if reference_frame is not None:
+        tx, ty, tz = reference_frame.translation_m
+        frame_text = (
+            f"t ({tx:.4f}, {ty:.4f}, {tz:.4f}) m, q_wxyz "
+            f"({', '.join(f'{c:.4f}' for c in reference_frame.q_wxyz)}), clock "
+            f"{reference_frame.time_offset_s:+g} s"
+            + (f" from {reference_frame.source}" if reference_frame.source else "")
+        )
+        parts.append(f"<p>reference sensor: {html.escape(frame_text)}</p>")
     figures = 0
     cfg = rec = None
     if config is not None:
@@ -365,6 +458,11 @@ def write_report(
         s = summary[name]
         tum = out_dir / f"{name}.tum"
         est = read_trajectory(tum, name=name)
+        if ref is not None and reference_frame is not None:
+            from vind.tools.references import sensor_trajectory
+
+            # the reference sensor's track implied by the estimate (vind evaluate's mapping)
+            est = sensor_trajectory(est, reference_frame)
         table = read_state_csv(out_dir / f"{name}_state.csv")
         parts.append(f"<h2>Filter {html.escape(name)} ({html.escape(str(s['motion_model']))})</h2>")
         parts.append(
@@ -385,9 +483,10 @@ def write_report(
             )
         )
         figures += 1
+        axes = position_states(str(s["motion_model"]), table)
         if ref is not None:
             try:
-                share = _figure_errors(est, table, ref, out_dir / f"{name}_errors.png")
+                share = _figure_errors(est, table, ref, axes, out_dir / f"{name}_errors.png")
             except VindError as err:
                 parts.append(f'<p class="note">errors: {html.escape(str(err))}</p>')
             else:
@@ -396,18 +495,25 @@ def write_report(
                     _img(
                         f"{name}_errors.png",
                         "Error per axis (estimate − reference "
-                        "interpolated to its stamps, no alignment) with the filter's "
-                        f"±3σ band; inside the band: {text}.",
+                        "interpolated to its stamps, no alignment"
+                        + (
+                            f"; the estimate mapped onto the reference sensor, {frame_text}"
+                            if reference_frame is not None
+                            else ""
+                        )
+                        + ") with the filter's "
+                        f"±3σ band of the body position; inside the band: {text}.",
                     )
                 )
                 figures += 1
-        if {"x", "y"} <= set(table.sigma_names):
-            _figure_ellipses(est, table, ref, out_dir / f"{name}_ellipses.png")
+        if len(axes) >= 2:
+            _figure_ellipses(est, table, ref, axes, out_dir / f"{name}_ellipses.png")
             parts.append(
                 _img(
                     f"{name}_ellipses.png",
                     "2σ x–y ellipses (from the standard "
-                    "deviations the replay writes: their axes are x and y).",
+                    f"deviations the replay writes, sigma_{axes[0]} and sigma_{axes[1]}: their "
+                    "axes are x and y).",
                 )
             )
             figures += 1

@@ -20,15 +20,18 @@ if TYPE_CHECKING:
     from vind.tools.references import ReferenceFrame
 
 __all__ = [
+    "REFERENCE_HELP",
     "add_alignment_arguments",
     "add_reference_arguments",
     "load_estimates",
     "load_reference",
+    "reference_frame",
     "register",
 ]
 
 _TRAJ_HELP = "TUM file, ASL/EuRoC pose CSV (or its folder), or a vind replay output folder"
-_REF_HELP = (
+#: what ``--reference`` takes (``vind report -r`` takes the same, read the same way)
+REFERENCE_HELP = (
     "the reference: TUM, ASL/EuRoC pose CSV or folder (state_groundtruth_estimate0, vicon0), "
     "CMU Plaza .mat, Labyrinth folder or *_GT.txt, a ROS bag's NavSatFix (as ENU)"
 )
@@ -71,20 +74,22 @@ def add_reference_arguments(p: argparse.ArgumentParser) -> None:
 
 def load_reference(args: argparse.Namespace) -> tuple[PoseTrajectory, ReferenceFrame | None]:
     """The reference trajectory and, with ``--extrinsic`` or an offset, its sensor's frame."""
-    from vind.errors import ConfigError
-    from vind.tools.references import (
-        ReferenceFrame,
-        parse_datum,
-        projected,
-        read_reference,
-        read_reference_frame,
-    )
+    from vind.tools.references import parse_datum, projected, read_reference
 
     datum = parse_datum(args.datum) if args.datum is not None else None
     reference = read_reference(args.reference, topic=args.topic, datum=datum)
     reference = projected(reference, horizontal=args.horizontal, orientation=not args.position_only)
+    return reference, reference_frame(args.extrinsic, args.reference_time_offset_s)
+
+
+def reference_frame(spec: str | None, time_offset_s: float | None) -> ReferenceFrame | None:
+    """The reference sensor's frame from ``--extrinsic SPEC`` (``FILE[:SENSOR]`` or numbers)
+    and ``--reference-time-offset-s`` (which overrides the file's offset); None without
+    either."""
+    from vind.errors import ConfigError
+    from vind.tools.references import ReferenceFrame, read_reference_frame
+
     frame: ReferenceFrame | None = None
-    spec: str | None = args.extrinsic
     if spec is not None:
         file, _, sensor = spec.partition(":")
         if Path(file).is_file():
@@ -93,12 +98,10 @@ def load_reference(args: argparse.Namespace) -> tuple[PoseTrajectory, ReferenceF
             raise ConfigError(f"--extrinsic {spec}: no such file {file}")
         else:
             frame = ReferenceFrame.parse(spec)
-    if args.reference_time_offset_s is not None:
+    if time_offset_s is not None:
         frame = frame or ReferenceFrame(source="command line")
-        frame = ReferenceFrame(
-            frame.translation_m, frame.q_wxyz, args.reference_time_offset_s, frame.source
-        )
-    return reference, frame
+        frame = ReferenceFrame(frame.translation_m, frame.q_wxyz, time_offset_s, frame.source)
+    return frame
 
 
 def add_alignment_arguments(p: argparse.ArgumentParser, *, align_default: str | None) -> None:
@@ -160,7 +163,9 @@ def register(sub: Any) -> None:
         "(and the position NEES when a vind replay state CSV is beside it).",
     )
     p.add_argument("estimates", nargs="+", type=Path, metavar="EST", help=_TRAJ_HELP)
-    p.add_argument("--reference", "-r", type=Path, required=True, metavar="REF", help=_REF_HELP)
+    p.add_argument(
+        "--reference", "-r", type=Path, required=True, metavar="REF", help=REFERENCE_HELP
+    )
     add_reference_arguments(p)
     add_alignment_arguments(p, align_default="se3")
     p.add_argument(
