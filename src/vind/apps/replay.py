@@ -14,7 +14,6 @@ beacon positions unless the sensor's ``producer_options.beacons`` gives them.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -35,7 +34,7 @@ from vind.fusion.plan import (
 )
 from vind.fusion.step import track_poses
 from vind.geometry import euler_zyx_from_quat, quat_from_matrix
-from vind.interop import GnssBatch, RangeBatch, Recording, write_tum
+from vind.interop import GnssBatch, RangeBatch, Recording, json_text, write_tum
 from vind.msg import MessageBatch, MessageKind
 from vind.observers import EnuDatum, covariance_enu_from_local_enu, enu_from_geodetic
 from vind.observers.attitude_producer import ATTITUDE_PRODUCERS, attitude_messages
@@ -367,7 +366,7 @@ def write_outputs(result: ReplayResult, out_dir: str | Path) -> list[Path]:
                 + (f" {s.get('downweighted', 0):13.0f}" if robust else "")
             )
     js = out / "summary.json"
-    js.write_text(json.dumps(summary, indent=2, default=float) + "\n", encoding="utf-8")
+    js.write_text(json_text.dumps(summary) + "\n", encoding="utf-8")
     txt = out / "summary.txt"
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [*written, js, txt]

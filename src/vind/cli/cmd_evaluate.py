@@ -10,7 +10,6 @@ reference sensor on the body. The metrics are defined in ``docs/tools.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -220,17 +219,6 @@ def _position_nees(
         return str(err)
 
 
-def _json_safe(obj: Any) -> Any:
-    """NaN and infinities become null (JSON has no such numbers)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def _fmt(x: float, digits: int = 4) -> str:
     return "nan" if math.isnan(x) else f"{x:.{digits}g}"
 
@@ -328,7 +316,9 @@ def run(args: argparse.Namespace) -> int:
             },
             "estimates": results,
         }
-        text = json.dumps(_json_safe(doc), indent=2, allow_nan=False) + "\n"
+        from vind.interop import json_text
+
+        text = json_text.dumps(doc) + "\n"
         try:
             args.json.write_text(text, encoding="utf-8")
         except OSError as err:

@@ -40,3 +40,22 @@ def test_a_3d_pose_stream_feeds_a_2d_pose_sensor_with_its_yaw(tmp_path: Path) ->
     assert np.max(xy_err[later]) < 0.01
     assert np.max(np.abs(yaw_err[later])) < 0.01
     assert track.stats["optitrack"]["applied"] > 1000
+
+
+def test_the_summary_is_standard_json(tmp_path: Path) -> None:
+    import json
+
+    from vind.apps.replay import write_outputs
+
+    sim = simulate(pioneer_paper_scenario(duration_s=12.0), seed=0)
+    cfg = load_config(config_dir() / "xsens_hexamite.yaml")
+    write_outputs(replay(cfg, to_recording(sim)), tmp_path)
+    text = (tmp_path / "summary.json").read_text(encoding="utf-8")
+
+    def refuse(name: str) -> float:
+        raise AssertionError(f"summary.json holds {name}, which JSON has not")
+
+    summary = json.loads(text, parse_constant=refuse)
+    # an input stream has no NIS: null, where Python's json would write a bare NaN
+    assert summary["ekf"]["streams"]["xsens/gyro"]["mean_nis"] is None
+    assert summary["ekf"]["streams"]["hexamite"]["mean_nis"] > 0
