@@ -29,7 +29,7 @@ import pytest
 from tests.support.procs import start_directory
 from vind.config import load_config
 from vind.fusion.plan import build_fusion
-from vind.msg import Estimate, MessageKind, sensor_message
+from vind.msg import Estimate, FilterDiagnostics, MessageKind, sensor_message
 from vind.node.node import Node, NodeOptions
 from vind.transport import DirectoryClient
 from vind.transport.options import DirectoryOptions
@@ -190,10 +190,17 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
     sensors_node = Node("sensors", opts)
     listener = Node("listener", opts)
     estimates: list[tuple[int, int]] = []
+    # the filter's own count of the messages it took, once a second
+    taken: list[int] = []
     try:
         sensors = _Sensors(sensors_node)
         listener.subscribe(
             "ekf", lambda e: estimates.append((time.time_ns(), e.stamp_ns)), Estimate
+        )
+        listener.subscribe(
+            "ekf/diagnostics",
+            lambda d: taken.append(sum(s.received for s in d.sensors)),
+            FilterDiagnostics,
         )
         sensors_node.start()
         listener.start()
@@ -223,6 +230,8 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
         rss: list[tuple[float, float]] = []
         halfway_stamp = 0
         half_estimates = 0
+        half_taken = 0
+        start_taken = taken[-1] if taken else 0
         while (t := time.monotonic() - t0) < SOAK_S:
             assert filt.poll() is None, "the filter process ended"
             rss.append((t, _rss_mb(filt.pid)))
@@ -230,9 +239,11 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
                 os.kill(stopped.pid, signal.SIGSTOP)  # from now on it never reads again
                 halfway_stamp = sensors.stamps[-1]
                 half_estimates = len(estimates)
+                half_taken = taken[-1]
             time.sleep(1.0)
         cpu = (_cpu_s(filt.pid) - cpu0) / SOAK_S
         end_estimates = len(estimates)
+        end_taken = taken[-1]
         sensors.stop.set()
         sensors.thread.join(5)
         time.sleep(1.0)  # the last estimates arrive
@@ -246,6 +257,11 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
         # the estimates kept coming in both halves, at about the output rate
         rate1 = (half_estimates - e_warm) / (SOAK_S / 2)
         rate2 = (end_estimates - half_estimates) / (SOAK_S / 2)
+        # what the filter took per second, by its own diagnostics (published on update, the
+        # estimates come one per batch when the machine holds the filter back; the input does
+        # not)
+        took1 = (half_taken - start_taken) / (SOAK_S / 2)
+        took2 = (end_taken - half_taken) / (SOAK_S / 2)
         rss_mb = np.array([m for _, m in rss])
         quarter = len(rss_mb) // 4
         growth_mb = float(rss_mb[quarter:].max() - rss_mb[quarter])
@@ -256,7 +272,8 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
             f"process publishing on each update: sensor-publish -> estimate latency "
             f"{_figures(lat)}; "
             f"with a stopped subscriber of the estimate (second half): {_figures(lat2)}; "
-            f"estimates {rate1:.0f}/s then {rate2:.0f}/s; filter CPU {cpu * 100:.0f}% of a core; "
+            f"estimates {rate1:.0f}/s then {rate2:.0f}/s; messages taken {took1:.0f}/s then "
+            f"{took2:.0f}/s; filter CPU {cpu * 100:.0f}% of a core; "
             f"RSS {rss_mb[quarter]:.1f} MB at {rss[quarter][0]:.0f} s, max {rss_mb.max():.1f} MB "
             f"(+{growth_mb:.1f} MB after the first quarter, +{growth_stopped_mb:.1f} MB while "
             f"the subscriber was stopped); sender behind schedule {sensors.late_ticks} times"
@@ -264,7 +281,8 @@ def test_soak(tmp_path: Path, record_property: Callable[[str, object], None]) ->
         record_property("figures", figures)
         print(figures)
         assert lat1.size > 0 and lat2.size > 0
-        assert rate2 > 0.5 * rate1, "the stopped subscriber slowed the filter"
+        assert took2 > 0.5 * took1, "the stopped subscriber slowed the filter"
+        assert rate2 > 0, "no estimate while the subscriber was stopped"
         assert growth_mb < 50, f"the filter's memory grew {growth_mb:.1f} MB"
     finally:
         sensors_node.close()

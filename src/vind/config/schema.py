@@ -661,10 +661,10 @@ class FilterParams(ConfigModel):
     )
     publish_on_update: Bool = Field(
         default=False,
-        description="Live, also publish an estimate right after each message that moves the "
-        "belief forward (at the driving IMU's rate): the least latency from a sensor to the "
-        "estimate; the output_rate_hz timer then publishes only when no message did for a "
-        "period.",
+        description="Live, also publish an estimate right after the messages that move the "
+        "belief forward (at the driving IMU's rate; one per batch when the node falls behind): "
+        "the least latency from a sensor to the estimate; the output_rate_hz timer then "
+        "publishes only when no message did for a period.",
     )
     lag_window_s: NonNegativeNumber = Field(
         default=1.0,

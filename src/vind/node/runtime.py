@@ -211,6 +211,7 @@ class FilterNode:
         self._period_s = 1.0 / self.plan.output_rate_hz
         self._published_stamp: int | None = None
         self._published_mono = -math.inf
+        self._publish_pending = False
         for b in self.plan.bindings:
             self._watch[b.stream] = _StreamWatch()
             self.outcomes[b.stream] = {}
@@ -349,9 +350,12 @@ class FilterNode:
             watch.delays_s.append((now - msg.stamp_ns) * 1e-9)
             outcome = push(stream, msg)
             counts[outcome] = counts.get(outcome, 0) + 1
-            if on_update and self.core.stamp_ns != self._published_stamp:
-                # the belief is at the newest message: nothing to predict
-                self.publish_estimate(predict=False)
+            if on_update and not self._publish_pending:
+                # once the loop has taken what is queued: one estimate per message while the
+                # node keeps up, one per batch when it falls behind (an estimate per message
+                # costs five pushes, and would keep it behind for good)
+                self._publish_pending = True
+                self.node.call_soon(self._publish_update)
 
         return on_message
 
@@ -376,6 +380,11 @@ class FilterNode:
         self.node.set_error(f"{self.name}: belief diverged; re-initialised from {source}")
         log.warning("%s: belief diverged; re-initialised from %s", self.name, source)
         return True
+
+    def _publish_update(self) -> None:
+        self._publish_pending = False
+        if self.core.stamp_ns != self._published_stamp:
+            self.publish_estimate(predict=False)  # the belief is at the newest message
 
     def _on_timer(self) -> None:
         # publishing on update, the timer only fills the gaps between messages

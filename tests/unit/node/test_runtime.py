@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -116,8 +117,12 @@ def test_a_3d_filter_takes_a_pose3d_on_set_pose() -> None:
         assert abs(x[names.index("yaw")] - 0.5) < 1e-9
 
 
-def test_publishing_on_update_gives_one_estimate_per_message_at_its_stamp() -> None:
-    # a timer of one tick per 100 s, which never fires here: every estimate comes from a message
+def _more_than(items: list[Any], n: int) -> bool:
+    return len(items) > n
+
+
+def test_publishing_on_update_gives_an_estimate_per_message_or_per_backlog() -> None:
+    # a timer of one tick per 100 s, which never fires here: every estimate comes from messages
     on_update = "output_rate_hz: 0.01\n      publish_on_update: true"
     text = CONFIG.replace("output_rate_hz: 50", on_update)
     cfg = load_config_text(text, "f.yaml")
@@ -130,16 +135,24 @@ def test_publishing_on_update_gives_one_estimate_per_message_at_its_stamp() -> N
         system.node("listener").subscribe("f", got.append, Estimate)
         system.spin_until(lambda: pub.subscriber_count() > 0)
         now = src.clock.now_ns()
-        stamps = [now + i * 10**7 for i in range(20)]
-        for t in stamps:
+        stamps = [now + i * 10**7 for i in range(40)]
+        # one at a time, each taken before the next is sent: an estimate for each, at its stamp
+        for k, t in enumerate(stamps[:20]):
             pub.publish(sensor_message(MessageKind.POSE2D, t, [1, 2, 0], np.eye(3)))
-        system.spin_until(lambda: len(got) >= 20, timeout_s=5)
-        assert [e.stamp_ns for e in got] == stamps
+            system.spin_until(functools.partial(_more_than, got, k), timeout_s=5)
+        assert [e.stamp_ns for e in got] == stamps[:20]
         # a message that leaves the belief at the same stamp publishes nothing more
-        pub.publish(sensor_message(MessageKind.POSE2D, stamps[-1], [1, 2, 0], np.eye(3)))
+        pub.publish(sensor_message(MessageKind.POSE2D, stamps[19], [1, 2, 0], np.eye(3)))
         system.spin_until(lambda: fn.core.stats["pose"].received == 21, timeout_s=5)
-        assert fn.core.stats["pose"].applied == 21
+        system.spin_until(lambda: not fn._publish_pending, timeout_s=5)
         assert fn.estimates_published == 20
+        # twenty queued at once (a node behind): fewer estimates, the last at the newest message
+        for t in stamps[20:]:
+            pub.publish(sensor_message(MessageKind.POSE2D, t, [1, 2, 0], np.eye(3)))
+        system.spin_until(lambda: bool(got) and got[-1].stamp_ns == stamps[-1], timeout_s=5)
+        later = [e.stamp_ns for e in got[20:]]
+        assert 1 <= len(later) < 20 and set(later) <= set(stamps[20:])
+        assert later == sorted(later)
 
 
 def test_a_sensor_fallen_silent_degrades_the_filter_node() -> None:
