@@ -1,6 +1,6 @@
 """Issue 15, item 8: load held. A 1 kHz IMU, a 100 Hz pose and a 10 Hz GNSS go through the real
 transport (tcp, a directory process) into a real filter node process for ``VIND_SOAK_S``
-seconds (CI: 30). Measured and recorded, not asserted (a shared CI machine has no timing to
+seconds (CI: 60). Measured and recorded, not asserted (a shared CI machine has no timing to
 promise): sensor-publish -> published-estimate-that-includes-it latency (p50, p99, max), the
 filter process's CPU and resident memory. Asserted: the filter keeps up (estimates published
 throughout, every message received), its memory stays flat, and a subscriber of the estimate
@@ -36,9 +36,8 @@ from vind.transport.options import DirectoryOptions
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: Seconds of load; CI runs 30 s (60 s at 1 kHz on a shared 2-core machine alongside the rest of
-#: the suite is too heavy), ``VIND_SOAK_S=600`` runs ten minutes.
-SOAK_S = float(os.environ.get("VIND_SOAK_S", "30"))
+#: Seconds of load (issue 15 asks a minute in CI); ``VIND_SOAK_S=600`` runs ten minutes.
+SOAK_S = float(os.environ.get("VIND_SOAK_S", "60"))
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(SOAK_S * 3 + 240)]
 
