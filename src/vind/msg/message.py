@@ -286,7 +286,7 @@ def sensor_message(
             f"got {m}"
         )
     values_list = v.tolist()
-    if mask_nan and not np.isfinite(v.sum()):
+    if mask_nan and np.isnan(v).any():  # (a sum would overflow on huge finite values)
         m = mask_nan_bits(kind, values_list, m)
     if not isinstance(stamp_ns, int | np.integer):
         raise MessageError(
