@@ -142,10 +142,22 @@ def associate(
     if idx.size == 0:
         est_span = f"{estimate.stamps_ns[0] * 1e-9:.3f}..{estimate.stamps_ns[-1] * 1e-9:.3f} s"
         ref_span = f"{tr[0] * 1e-9:.3f}..{tr[-1] * 1e-9:.3f} s"
+        t_est = estimate.stamps_ns + round(time_offset_s * 1e9)
+        overlap = t_est[0] <= tr[-1] and tr[0] <= t_est[-1]
+        spacing_s = float(np.median(np.diff(tr))) * 1e-9 if len(tr) > 1 else math.inf
+        if overlap and spacing_s > max_dt_s:
+            # the spans meet: not the clocks, but a reference sparser than the tolerance
+            need = math.ceil(spacing_s * 100) / 100
+            why = (
+                f"the reference has a sample every {spacing_s:.3g} s (median): raise the "
+                f"tolerance (--max-dt-s) to at least {need:g} s"
+            )
+        else:
+            why = "are the clocks on the same base?"
         raise EvaluationError(
             f"no sample of {est_name} (stamps {est_span}, time offset {time_offset_s:g} s) has "
             f"reference data within {max_dt_s:g} s ({display_name(reference, 'reference')} spans "
-            f"{ref_span}, method {method}); are the clocks on the same base?"
+            f"{ref_span}, method {method}); {why}"
         )
     est = estimate.subset(idx)
     ref = PoseTrajectory(est.stamps_ns, pos, q, reference.name)

@@ -88,3 +88,17 @@ def test_no_overlap_says_why() -> None:
         associate(est, ref, method="cubic")  # type: ignore[arg-type]
     with pytest.raises(EvaluationError, match="max_dt_s"):
         associate(est, ref, max_dt_s=-1.0)
+
+
+def test_a_reference_sparser_than_the_tolerance_says_so_not_the_clocks() -> None:
+    # a 5 Hz ground truth (as CMU Plaza's) and estimates half-way between its samples: the spans
+    # meet, and only the tolerance keeps every pair out
+    ref = line(10, 5.0, 1.0, t0_ns=1_000 * S, name="gt")
+    est = line(9, 5.0, 1.0, t0_ns=1_000 * S + 100_000_000, name="ekf")
+    with pytest.raises(
+        EvaluationError,
+        match=r"sample every 0\.2 s \(median\): raise the tolerance \(--max-dt-s\) to at least "
+        r"0\.2 s",
+    ):
+        associate(est, ref, max_dt_s=0.05)
+    assert len(associate(est, ref, max_dt_s=0.2)) == 9
