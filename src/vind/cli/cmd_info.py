@@ -80,4 +80,8 @@ def run(args: argparse.Namespace) -> int:
         )
         for t, n in sorted(dropped.items()):
             print(f"  dropped {n} on {t}")
+        unserved = rec.get("no_publisher") or []
+        if unserved:
+            # topics named to vind record that nothing published: absent above, not empty
+            print(f"  no publisher seen on {', '.join(unserved)}: nothing recorded from it")
     return 0

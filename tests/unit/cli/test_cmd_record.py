@@ -111,6 +111,10 @@ def test_a_topic_without_a_publisher_is_said_once_and_summarised(
     assert rows["nosuchtopic"] == ["nosuchtopic", "0", "0", "0", "none", "seen"]
     assert rows["pose"][-1] == "cam"
     assert stdout.splitlines()[-1].endswith(" s; no publisher seen on nosuchtopic")
+    # and vind info says it of the file
+    assert main(["info", str(out)]) == 0
+    info = capsys.readouterr().out
+    assert "  no publisher seen on nosuchtopic: nothing recorded from it" in info.splitlines()
 
 
 def test_a_short_recording_says_it_at_the_end(
