@@ -27,7 +27,9 @@ at the first incomplete record.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import logging
 import math
 from collections import defaultdict
 from collections.abc import Iterator, Mapping, Sequence
@@ -45,6 +47,8 @@ from vind.interop.reader_spec import ReaderSpec
 from vind.interop.recording import Recording
 from vind.msg import Header as _Header
 from vind.msg import MessageBatch, MessageKind, decode_rows, kind_from_name
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "MCAP_MAGIC",
@@ -728,6 +732,22 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
     if not rec.streams and not rec.gnss:
         what = f" ({f.truncated})" if f.truncated else ""
         raise InteropError(f"{path}: no Vind sensor messages in this MCAP file{what}")
+    if not f.complete:
+        # every command that reads it goes on with what there is (a killed recorder's file is
+        # worth its complete chunks), but none may pass the part for the whole
+        rec = dataclasses.replace(rec, incomplete=f.truncated or "no footer")
+        spans = [b.stamps_ns[[0, -1]] for b in rec.streams.values() if len(b)]
+        upto = (
+            f", {(max(s[1] for s in spans) - min(s[0] for s in spans)) * 1e-9:.1f} s of data"
+            if spans
+            else ""
+        )
+        log.warning(
+            "%s: incomplete recording (%s): read up to its last complete chunk%s",
+            path,
+            rec.incomplete,
+            upto,
+        )
     return rec
 
 

@@ -160,6 +160,8 @@ class Recording:
         ranges: ranges to beacons by stream name.
         receive_stamps_ns: for bag streams, the time the recorder received each message (the
             header stamp is in the batch), for delay diagnostics.
+        incomplete: why the file ended before its end ("" if it did not): a killed recorder's
+            file, read up to its last complete chunk.
     """
 
     source: str
@@ -167,6 +169,7 @@ class Recording:
     gnss: dict[str, GnssBatch] = field(default_factory=dict)
     receive_stamps_ns: dict[str, NDArray[np.int64]] = field(default_factory=dict)
     ranges: dict[str, RangeBatch] = field(default_factory=dict)
+    incomplete: str = ""
 
     def stream(self, name: str) -> MessageBatch:
         """A stream by name; ``InteropError`` listing what exists otherwise."""

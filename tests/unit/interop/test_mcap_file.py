@@ -5,6 +5,7 @@ publisher, and read as a Recording by the reader registry."""
 
 from __future__ import annotations
 
+import logging
 import shutil
 from pathlib import Path
 
@@ -140,7 +141,9 @@ def test_the_mcap_library_and_protobuf_decoder_read_it_as_it_is(tmp_path: Path) 
     assert message.sequence == ((1 << 32) - 45) % (1 << 32)
 
 
-def test_a_file_cut_anywhere_keeps_every_complete_chunk(tmp_path: Path) -> None:
+def test_a_file_cut_anywhere_keeps_every_complete_chunk(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
     """What a recorder killed mid-write leaves: the file ends at an arbitrary byte. Every
     message of a chunk written completely before the cut is read; reading stops cleanly."""
     full = tmp_path / "full.mcap"
@@ -164,8 +167,13 @@ def test_a_file_cut_anywhere_keeps_every_complete_chunk(tmp_path: Path) -> None:
     # the recording reader and the probe take it too
     cut.write_bytes(data[: len(data) // 2])
     assert is_vind_mcap(cut)
-    rec = open_recording(cut)
+    with caplog.at_level(logging.WARNING, logger="vind.interop.mcap_file"):
+        rec = open_recording(cut)
     assert 0 < len(rec.stream("imu#gyro")) < 200
+    # and says that it read a part: replay, convert, export and doctor go on with it
+    assert rec.incomplete
+    assert f"{cut}: incomplete recording (" in caplog.text
+    assert not open_recording(full).incomplete
 
 
 def test_info_counts_gaps_and_losses_per_publisher(tmp_path: Path) -> None:
