@@ -151,6 +151,7 @@ def _plural(n: int, word: str) -> str:
 def _check(args: argparse.Namespace) -> int:
     from vind.config.loader import config_document, try_load_config
     from vind.config.source import config_error, sort_problems
+    from vind.fusion.plan import fused_twice
     from vind.node.drivers import check_drivers
 
     problems: list[str] = []
@@ -162,6 +163,7 @@ def _check(args: argparse.Namespace) -> int:
         if config is not None:
             # can it run here: drivers that exist, their options, their devices, the keys
             found = check_drivers(config, offline=args.offline)
+            found.extend(fused_twice(config))
             if not args.offline:
                 found.extend(_missing_keys(config))
             if found:

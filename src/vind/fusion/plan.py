@@ -39,7 +39,7 @@ from vind.filters import (
 from vind.fusion.core import FusionCore
 from vind.fusion.streams import InputPart, InputStream, MeasurementStream, RangeStream
 from vind.geometry import quat_from_rotvec
-from vind.layouts import COMPONENT_KINEMATICS, OUT_OF_PLANE_COMPONENTS
+from vind.layouts import COMPONENT_KINEMATICS, MESSAGE_LAYOUTS, OUT_OF_PLANE_COMPONENTS
 from vind.models import (
     Augmented,
     MeasurementModel,
@@ -416,6 +416,45 @@ def _measurement_model(
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
 
 
+def fused_twice(config: VindConfig) -> list[tuple[tuple[str, ...], str]]:
+    """(key path, problem) for each sensor of a filter that reads the same recorded stream as
+    an earlier one of that filter with components in common: the filter would fuse each of
+    those messages twice and trust it twice as much. (Disjoint masks, one sensor taking the
+    position and another the heading, are fine.) From the configuration alone: ``vind config
+    check`` says it, and :func:`build_fusion` refuses it."""
+    out: list[tuple[tuple[str, ...], str]] = []
+    for f in config.filters():
+        first: dict[tuple[str, str], tuple[str, set[str]]] = {}
+        for sensor in config.sensors_for_filter(f.name):
+            bound: list[tuple[MessageKind, str | None, str]]
+            if sensor.message == RANGE_MESSAGE:
+                bound = [(MessageKind.RANGE, range_recording_topic(sensor), "range")]
+            else:
+                bound = [
+                    (kind_from_name(st.message), *_recording_binding(sensor, st))
+                    for st in sensor.streams
+                ]
+            mask = sensor.params.mask
+            for kind, topic, part in bound:
+                if topic is None:
+                    continue
+                used = set(mask) if mask is not None else set(MESSAGE_LAYOUTS[kind].components)
+                other, other_used = first.setdefault((topic, part), (sensor.name, used))
+                common = sorted(used & other_used)
+                if other != sensor.name and common:
+                    out.append(
+                        (
+                            ("parameters", "sensors", sensor.name, "driver"),
+                            f"filter {f.name}: {other} and {sensor.name} both read "
+                            f"{topic}#{part} and use {', '.join(common)} of it: the filter "
+                            "would fuse each message "
+                            "twice and trust it twice as much; bind one to another stream "
+                            "(driver.options topic/part) or give them disjoint masks",
+                        )
+                    )
+    return out
+
+
 def build_fusion(
     config: VindConfig,
     filter_name: str,
@@ -503,6 +542,11 @@ def build_fusion(
                         relative=p.relative,
                     )
                 )
+    twice = [
+        message for _, message in fused_twice(config) if message.startswith(f"filter {f.name}:")
+    ]
+    if twice:
+        raise ConfigError(f"filters.{f.name}: {twice[0].split(': ', 1)[1]}")
     x0, P0 = _initial_belief(f, base)
     if extra:  # the calibration states: configured initial values, independent of the rest
         nb = P0.shape[0]

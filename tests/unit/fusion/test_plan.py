@@ -44,3 +44,39 @@ def test_two_d_with_nothing_left_to_fuse_names_the_sensor() -> None:
     )
     with pytest.raises(ConfigError, match=r"imu_orientation: two_d drops every component"):
         _fused(True, text)
+
+
+def test_a_recorded_stream_read_twice_by_one_filter_is_refused() -> None:
+    from pathlib import Path
+
+    from vind.config import load_config_text
+    from vind.errors import ConfigError
+    from vind.fusion.plan import build_fusion, fused_twice
+
+    base = Path(__file__).resolve().parents[3] / "examples" / "robot_localization"
+    twice = f"""\
+extends: {base / "bag2_ekf.yaml"}
+topology:
+  sensors:
+    odom2: {{message: Twist3D, consumers: {{jackal: measurement}}}}
+parameters:
+  sensors:
+    odom2:
+      rate_hz: 50
+      driver: {{kind: replay, options: {{topic: /jackal_velocity_controller/odom, part: twist}}}}
+      mask: [%s]
+      use_message_covariance: true
+"""
+    cfg = load_config_text(twice % "vx, vy", str(base / "twice.yaml"))
+    ((path, message),) = fused_twice(cfg)
+    assert path == ("parameters", "sensors", "odom2", "driver")
+    assert message.startswith(
+        "filter jackal: odom and odom2 both read /jackal_velocity_controller/odom#twist and "
+        "use vx, vy of it"
+    )
+    with pytest.raises(ConfigError, match="filters.jackal: odom and odom2 both read"):
+        build_fusion(cfg, "jackal")
+    # a component the other does not use: not fused twice
+    disjoint = load_config_text(twice % "roll_rate", str(base / "twice.yaml"))
+    assert fused_twice(disjoint) == []
+    build_fusion(disjoint, "jackal")
