@@ -69,6 +69,25 @@ def test_a_range_configuration_whose_beacons_the_recording_holds(shared_data: Pa
         str(shared_data / "range_beacons" / "plaza_cmu" / "Plaza2_.mat"),
     )
     assert "no beacon positions" not in r.stderr, r.stderr
-    assert r.returncode == 1, r.stderr
-    assert r.stdout.startswith("vind doctor: 1 problem"), r.stdout
-    assert "[covariance] Plaza2#twist:" in r.stdout
+    # the odometry's zero variances are no problem here: its sensor is fused with the noise
+    # its configuration gives, never with the messages' covariances
+    assert (r.returncode, r.stdout) == (0, "vind doctor: no problems found\n"), r.stderr
+    bare = _doctor(
+        "--recording", str(shared_data / "range_beacons" / "plaza_cmu" / "Plaza2_.mat")
+    )
+    assert "[covariance] Plaza2#twist:" in bare.stdout  # without a configuration, they are
+
+
+def test_an_imu_frame_body_tilted_by_its_initial_state_has_gravity_where_expected(
+    shared_data: Path,
+) -> None:
+    """EuRoC's example fuses in the IMU's frame, which its initial_state tilts (gravity reads
+    along the IMU's +x): the gravity check takes the filter's initial attitude, not the body's
+    +z, as up; and Vicon's zero variances are no problem under its configured noise."""
+    r = _doctor(
+        str(ROOT / "examples" / "euroc" / "imu_vicon_ekf.yaml"),
+        "--recording",
+        str(shared_data / "euroc_v2_03"),
+    )
+    assert "[gravity]" not in r.stdout, r.stdout
+    assert "[covariance]" not in r.stdout, r.stdout

@@ -162,7 +162,9 @@ def _stillest(values: np.ndarray, t: np.ndarray, window_s: float = 1.0) -> np.nd
     return None if best is None else best[1]
 
 
-def _inertial(name: str, b: Any, sensor: Any, *, gyro_bias: bool = True) -> list[Finding]:
+def _inertial(
+    name: str, b: Any, sensor: Any, *, gyro_bias: bool = True, body_up: Any = None
+) -> list[Finding]:
     out: list[Finding] = []
     t = b.stamps_ns
     if b.kind is MessageKind.ACCEL3D:
@@ -183,7 +185,8 @@ def _inertial(name: str, b: Any, sensor: Any, *, gyro_bias: bool = True) -> list
             )
         elif sensor is not None and g > 0.5 * GRAVITY:
             up = sensor.rotation_matrix() @ mean / g
-            angle = math.degrees(math.acos(max(-1.0, min(1.0, float(up[2])))))
+            want = np.array([0.0, 0.0, 1.0]) if body_up is None else np.asarray(body_up)
+            angle = math.degrees(math.acos(max(-1.0, min(1.0, float(up @ want)))))
             if angle > 30:
                 axis = "xyz"[int(np.argmax(np.abs(mean)))]
                 sign = "+" if mean[int(np.argmax(np.abs(mean)))] > 0 else "-"
@@ -193,7 +196,8 @@ def _inertial(name: str, b: Any, sensor: Any, *, gyro_bias: bool = True) -> list
                         name,
                         f"gravity on the wrong axis for the configured mounting: at rest it "
                         f"reads along {sign}{axis} of the sensor, which the configured "
-                        f"extrinsic turns {angle:.0f}° away from the body's up (+z)",
+                        f"extrinsic turns {angle:.0f}° away from the body's up (+z, or as the "
+                        "filter's initial_state tilts the body)",
                         f"fix sensors.{sensor.name}.extrinsic's rotation (p_body = R p_sensor): "
                         "the specific force at rest must map to +z of the body",
                     )
@@ -222,6 +226,7 @@ def check_stream(
     *,
     compare_clocks: bool = True,
     gyro_bias: bool = True,
+    body_up: Any = None,
 ) -> list[Finding]:
     """The checks of one message stream: stamps, clocks, losses, covariances, the inertial
     checks and, with the configured ``sensor`` bound to it, its rate.
@@ -236,10 +241,14 @@ def check_stream(
             minus stamps are delays; False uses the receive times only for the arrival order.
         gyro_bias: whether to judge a gyro's bias from its stillest second, which needs a
             stretch at rest (a robot turning at a constant rate reads like a bias).
+        body_up: the world's up in the body frame at rest (None: the body's +z), from
+            :func:`vind.fusion.plan.body_up_at_start`.
     """
     out = _timing(name, batch.stamps_ns, receive_ns, batch.seq, compare_clocks=compare_clocks)
-    out += _covariance(name, batch)
-    out += _inertial(name, batch, sensor, gyro_bias=gyro_bias)
+    # a sensor fused with its configured noise never uses the messages' covariances
+    if sensor is None or sensor.params.use_message_covariance:
+        out += _covariance(name, batch)
+    out += _inertial(name, batch, sensor, gyro_bias=gyro_bias, body_up=body_up)
     if sensor is not None:
         out += _rate(name, batch.stamps_ns, sensor)
     return out
@@ -253,9 +262,11 @@ def check_recording(recording: Any, config: Any = None) -> list[Finding]:
         config: the configuration (a loaded ``VindConfig``) whose sensors replay the recording.
     """
     bound: dict[str, Any] = {}
+    ups: dict[str, Any] = {}
     if config is not None:
-        from vind.fusion.plan import stream_sources
+        from vind.fusion.plan import body_up_at_start, stream_sources
 
+        ups = body_up_at_start(config)
         for sensor, _live, rec_topic, part in stream_sources(config):
             if rec_topic is None:
                 continue
@@ -266,7 +277,9 @@ def check_recording(recording: Any, config: Any = None) -> list[Finding]:
         b = recording.streams[name]
         if len(b) < 2 or name.endswith("#truth"):
             continue
-        out += check_stream(name, b, _receive(recording, name), bound.get(name))
+        bound_sensor = bound.get(name)
+        up = ups.get(bound_sensor.name) if bound_sensor is not None else None
+        out += check_stream(name, b, _receive(recording, name), bound_sensor, body_up=up)
     for name in sorted(recording.gnss):
         t = recording.gnss[name].stamps_ns
         if len(t) > 1:

@@ -416,6 +416,25 @@ def _measurement_model(
         raise ConfigError(f"sensors.{sensor.name}: {err}") from err
 
 
+def body_up_at_start(config: VindConfig) -> dict[str, FloatArray]:
+    """Per sensor, the world's up (+z) in the body frame at the start of the first filter that
+    consumes it: +z of the body unless the filter's ``initial_state`` tilts the body (an IMU
+    frame as the body, as EuRoC's). From the configuration alone, for ``vind doctor``'s
+    gravity check."""
+    out: dict[str, FloatArray] = {}
+    for f in config.filters():
+        try:
+            mm = build_motion_model(f, config)
+            x0, _ = _initial_belief(f, mm)
+            R_world_body = np.asarray(mm.body_kinematics(x0)[1])
+        except (ConfigError, EstimationError, ValueError):
+            continue  # the configuration's own checks name what is wrong
+        up = R_world_body.T @ np.array([0.0, 0.0, 1.0])
+        for sensor in config.sensors_for_filter(f.name):
+            out.setdefault(sensor.name, up)
+    return out
+
+
 def fused_twice(config: VindConfig) -> list[tuple[tuple[str, ...], str]]:
     """(key path, problem) for each sensor of a filter that reads the same recorded stream as
     an earlier one of that filter with components in common: the filter would fuse each of
