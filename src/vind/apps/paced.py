@@ -8,6 +8,7 @@ system takes, timing and all — while ``vind replay`` without ``--rate`` feeds 
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -37,6 +38,9 @@ def replay_paced(
 
     if not rate > 0:
         raise ConfigError(f"--rate: expected a positive factor, got {rate}")
+    if not math.isfinite(rate):
+        # every message would be due at once: most arrive late at the filters and are dropped
+        raise ConfigError(f"--rate: expected a finite factor, got {rate}")
     names = [f.name for f in config.filters()] if filters is None else list(filters)
     t_wall0 = time.perf_counter()
     # the filters' clock is the recording's: timers (output rate) and predict-to-now follow it

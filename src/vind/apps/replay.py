@@ -14,8 +14,9 @@ beacon positions unless the sensor's ``producer_options.beacons`` gives them.
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +44,7 @@ __all__ = [
     "FilterTrack",
     "ReplayResult",
     "bind_streams",
+    "remove_stale_outputs",
     "replay",
     "write_outputs",
 ]
@@ -370,3 +372,41 @@ def write_outputs(result: ReplayResult, out_dir: str | Path) -> list[Path]:
     txt = out / "summary.txt"
     txt.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [*written, js, txt]
+
+
+#: The keys of ``summary.json`` that are not filter names.
+_SUMMARY_KEYS = frozenset({"source", "duration_s"})
+
+
+def remove_stale_outputs(out_dir: str | Path, filters: Iterable[str]) -> list[Path]:
+    """Remove the files an earlier replay wrote into ``out_dir`` for filters not in ``filters``.
+
+    Replaying into the same folder again is how a configuration is iterated on; a filter of the
+    earlier run that this one does not have would leave its ``<filter>.tum`` and
+    ``<filter>_state.csv`` behind, looking current to ``vind evaluate`` and ``vind plot``. Only
+    the files the earlier ``summary.json`` names as its filters' are removed, never anything else
+    in the folder (it may hold the user's own files). A folder without a readable
+    ``summary.json`` is not a replay's and is left alone.
+
+    Returns:
+        The files removed.
+    """
+    out = Path(out_dir)
+    try:
+        previous = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return []
+    if not isinstance(previous, dict):
+        return []
+    keep = set(filters)
+    removed: list[Path] = []
+    for name in previous:
+        if name in _SUMMARY_KEYS or name in keep or not isinstance(previous[name], dict):
+            continue
+        for path in (out / f"{name}.tum", out / f"{name}_state.csv"):
+            # a name with a separator ("../x") would reach outside the folder: not ours
+            if path.parent != out or not path.is_file() or path.is_symlink():
+                continue
+            path.unlink()
+            removed.append(path)
+    return removed

@@ -35,13 +35,22 @@ def register(sub: Any) -> None:
     p.add_argument("config", type=Path, help="calibration configuration (YAML)")
     p.add_argument("recording", type=Path, help="the recording (a format listed above)")
     p.add_argument(
-        "--output", "-o", type=Path, required=True, help="result fragment (YAML; .json beside it)"
+        "--output",
+        "-o",
+        type=Path,
+        required=True,
+        help="result fragment (YAML; the .json beside it; -o X.json writes X.yaml and X.json). "
+        "New: an existing file is refused unless --force, the configuration always",
     )
     p.add_argument(
         "--report",
         type=Path,
         metavar="DIR",
-        help="also write report.txt, cross_validation.png and raw_vs_calibrated.png here",
+        help="also write report.txt, cross_validation.png and raw_vs_calibrated.png in this "
+        "folder (created; existing report files are refused unless --force)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="overwrite the output files if they exist already"
     )
     p.add_argument("--quiet", "-q", action="store_true", help="print only errors and warnings")
     p.set_defaults(func=run)
@@ -101,6 +110,24 @@ class _Progress:
             )
 
 
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse, before the minutes of computation, every output that could not be written or
+    that would destroy something: the result would otherwise be lost after the work (a folder
+    as ``-o``, a file as ``--report``), or written over the configuration or another result."""
+    from vind.calibration.io import report_paths, result_paths
+    from vind.errors import InteropError
+    from vind.interop.outputs import check_output_file
+
+    inputs = [args.config, args.recording]
+    files = list(result_paths(args.output))
+    if args.report is not None:
+        if args.report.exists() and not args.report.is_dir():
+            raise InteropError(f"{args.report}: is a file; --report names a folder")
+        files += report_paths(args.report)
+    for path in files:
+        check_output_file(path, inputs=inputs, overwrite_option="--force", force=args.force)
+
+
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
@@ -118,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     out = Console(file=sys.stdout, highlight=False, soft_wrap=True)
     err = Console(file=sys.stderr, highlight=False, soft_wrap=True)
+    _check_outputs(args)
     loaded = load_setup(args.config)
     recording = open_recording(args.recording)
     bound = bind_setup(loaded, recording, args.recording)

@@ -29,7 +29,16 @@ def register(sub: Any) -> None:
     m.add_argument(
         "inputs", nargs="+", type=Path, metavar="IN", help="a recording or a vind replay output"
     )
-    m.add_argument("--output", "-o", type=Path, required=True, metavar="FILE.mat")
+    m.add_argument(
+        "--output",
+        "-o",
+        type=Path,
+        required=True,
+        metavar="FILE.mat",
+        help="the .mat file to write (new: an existing file is refused unless --force; one of "
+        "the inputs always)",
+    )
+    m.add_argument("--force", action="store_true", help="overwrite the output if it exists already")
     m.set_defaults(func=run_mat)
     k = verbs.add_parser(
         "kitti",
@@ -45,14 +54,23 @@ def register(sub: Any) -> None:
         type=Path,
         required=True,
         metavar="OUT",
-        help="the pose file for one trajectory; a folder (<name>.txt each) for several",
+        help="the pose file for one trajectory (and OUT's <stem>.times.txt); for several, or "
+        "if OUT is a folder already, a folder of <name>.txt and <name>.times.txt (created, "
+        "whatever OUT's name); an existing file is refused unless --force, an input always",
+    )
+    k.add_argument(
+        "--force", action="store_true", help="overwrite the output files if they exist already"
     )
     k.set_defaults(func=run_kitti)
 
 
 def run_mat(args: argparse.Namespace) -> int:
+    from vind.interop.outputs import check_output_file
     from vind.tools.export import export_mat
 
+    # before reading anything: the inputs can be minutes of loading, and an output that is an
+    # input (export mat lab -o lab/ekf.tum) would replace the data being exported
+    check_output_file(args.output, inputs=args.inputs, overwrite_option="--force", force=args.force)
     path, lines = export_mat(list(args.inputs), args.output)
     for line in lines:
         print(f"  {line}")
@@ -63,18 +81,35 @@ def run_mat(args: argparse.Namespace) -> int:
 def run_kitti(args: argparse.Namespace) -> int:
     from vind.cli.cmd_evaluate import load_estimates
     from vind.errors import InteropError
-    from vind.tools.export import write_kitti
+    from vind.interop.outputs import check_output_file
+    from vind.tools.export import kitti_times_path, write_kitti
 
     trajs = load_estimates(list(args.trajectories))
     out: Path = args.output
-    if len(trajs) > 1 or out.is_dir():
+    folder = len(trajs) > 1 or out.is_dir()
+    if folder:
+        if out.exists() and not out.is_dir():
+            raise InteropError(
+                f"{out}: is a file; {len(trajs)} trajectories are written as a folder of "
+                "<name>.txt: name a folder"
+            )
+        targets = [out / f"{t.name.replace('/', '_')}.txt" for _, t in trajs]
+    else:
+        targets = [out]
+    # every file checked before the first is written, so that a refusal leaves nothing half done
+    for target in targets:
+        for path in (target, kitti_times_path(target)):
+            check_output_file(
+                path, inputs=args.trajectories, overwrite_option="--force", force=args.force
+            )
+    if folder:
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise InteropError(f"{out}: cannot create the folder: {err.strerror or err}") from err
-        targets = [out / f"{t.name.replace('/', '_')}.txt" for _, t in trajs]
-    else:
-        targets = [out]
+        if len(trajs) > 1:
+            # a folder named k3.txt surprises; say that OUT is one on purpose
+            print(f"{out}: a folder of {len(trajs)} KITTI pose files, one per trajectory")
     for (_, traj), target in zip(trajs, targets, strict=True):
         poses, times = write_kitti(target, traj)
         print(f"wrote {poses} and {times} ({len(traj)} poses)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -23,13 +24,20 @@ def register(sub: Any) -> None:
     )
     p.add_argument("config", type=Path, help="configuration file")
     p.add_argument("recording", type=Path, help="the recording (bag, folder or file)")
-    p.add_argument("--output", "-o", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--output",
+        "-o",
+        type=Path,
+        required=True,
+        help="output folder (an earlier replay's folder is overwritten, and the files of its "
+        "filters this run does not write are removed)",
+    )
     p.add_argument(
         "--filter", action="append", dest="filters", metavar="NAME", help="only this filter"
     )
     p.add_argument(
         "--rate",
-        type=float,
+        type=_rate,
         help="publish the recording through the transport at RATE x real time into live filter "
         "nodes (default: feed the filters directly, as fast as possible)",
     )
@@ -37,12 +45,28 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
+def _rate(text: str) -> float:
+    """A finite positive factor: ``inf`` would schedule every message at once (most arrive
+    late and are dropped), ``nan`` compares false with every deadline."""
+    try:
+        rate = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(rate) and rate > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite positive factor, got {text!r}")
+    return rate
+
+
 def run(args: argparse.Namespace) -> int:
-    from vind.apps.replay import replay, write_outputs
+    from vind.apps.replay import remove_stale_outputs, replay, write_outputs
     from vind.config import load_config
+    from vind.errors import InteropError
     from vind.interop import open_recording
 
     t0 = time.perf_counter()
+    # before the replay, which can take minutes: a file in the way would fail only when writing
+    if args.output.exists() and not args.output.is_dir():
+        raise InteropError(f"{args.output}: is a file; --output names a folder")
     config = load_config(args.config)
     recording = open_recording(args.recording)
     if args.rate is not None:
@@ -51,8 +75,14 @@ def run(args: argparse.Namespace) -> int:
         result = replay_paced(config, recording, args.rate, args.filters)
     else:
         result = replay(config, recording, args.filters)
+    removed = remove_stale_outputs(args.output, result.tracks)
     files = write_outputs(result, args.output)
     if not args.quiet:
+        if removed:
+            print(
+                f"removed {', '.join(p.name for p in removed)}: filters of an earlier replay "
+                "into this folder that this run did not write"
+            )
         print((args.output / "summary.txt").read_text(encoding="utf-8"), end="")
         print(f"wrote {len(files)} files to {args.output} in {time.perf_counter() - t0:.2f} s")
     return 0

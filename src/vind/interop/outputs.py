@@ -8,11 +8,12 @@ is the explicit way to overwrite.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 from vind.errors import InteropError
 
-__all__ = ["refuse_existing"]
+__all__ = ["check_output_file", "refuse_existing"]
 
 
 def refuse_existing(path: str | Path, *, overwrite_option: str | None = None) -> None:
@@ -34,3 +35,63 @@ def refuse_existing(path: str | Path, *, overwrite_option: str | None = None) ->
     raise InteropError(
         f"{out}: exists; remove it, name another output or give {overwrite_option} to overwrite it"
     )
+
+
+def check_output_file(
+    path: str | Path,
+    *,
+    inputs: Sequence[str | Path] = (),
+    overwrite_option: str | None = None,
+    force: bool = False,
+) -> None:
+    """Check, before any work, that a file can be written at ``path``.
+
+    A command that fails on its output only after minutes of computation loses the result, and
+    one that writes over its own input loses the input; both are refused here, each with one
+    line. An input is refused even with ``force``: overwriting what is being read is never the
+    intent.
+
+    Args:
+        path: the file about to be written.
+        inputs: the files and folders the command reads; ``path`` may be none of them, nor an
+            existing file inside one of the folders.
+        overwrite_option: as in :func:`refuse_existing`.
+        force: an existing file (not an input) is overwritten instead of refused.
+
+    Raises:
+        InteropError: ``path`` is a folder, an input or inside a folder read, sits below a file,
+            or exists and ``force`` is not given.
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise InteropError(f"{out}: is a folder; name the file to write")
+    for item in inputs:
+        src = Path(item)
+        if _same(out, src):
+            raise InteropError(f"{out}: is an input of this command; name another output")
+        if out.exists() and src.is_dir() and _inside(out, src):
+            raise InteropError(
+                f"{out}: is inside the input folder {src}; name an output outside it"
+            )
+    for parent in out.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InteropError(f"{out}: cannot write below {parent}, which is a file")
+            break
+    if not force:
+        refuse_existing(out, overwrite_option=overwrite_option)
+
+
+def _same(a: Path, b: Path) -> bool:
+    # resolve() follows symlinks and "..", so that lab/../lab/ekf.tum is lab/ekf.tum; samefile
+    # also catches hard links
+    if a.resolve() == b.resolve():
+        return True
+    try:
+        return a.exists() and b.exists() and a.samefile(b)
+    except OSError:
+        return False
+
+
+def _inside(a: Path, folder: Path) -> bool:
+    return folder.resolve() in a.resolve().parents

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -59,3 +60,22 @@ def test_the_summary_is_standard_json(tmp_path: Path) -> None:
     # an input stream has no NIS: null, where Python's json would write a bare NaN
     assert summary["ekf"]["streams"]["xsens/gyro"]["mean_nis"] is None
     assert summary["ekf"]["streams"]["hexamite"]["mean_nis"] > 0
+
+
+def test_only_the_files_an_earlier_summary_names_are_stale(tmp_path: Path) -> None:
+    from vind.apps.replay import remove_stale_outputs
+
+    # no summary.json: not a replay's folder, nothing is touched
+    (tmp_path / "old.tum").write_text("")
+    assert remove_stale_outputs(tmp_path, ["ekf"]) == []
+    (tmp_path / "summary.json").write_text("not json")
+    assert remove_stale_outputs(tmp_path, ["ekf"]) == []
+    # a summary naming a filter outside the folder ("../x") or one whose files are gone
+    outside = tmp_path.parent / f"{tmp_path.name}-x.tum"
+    outside.write_text("")
+    summary = {"source": "r", "duration_s": 1.0, "old": {}, "ekf": {}, "gone": {},
+               f"../{tmp_path.name}-x": {}}  # fmt: skip
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    (tmp_path / "ekf.tum").write_text("")
+    assert remove_stale_outputs(tmp_path, ["ekf"]) == [tmp_path / "old.tum"]
+    assert outside.exists() and (tmp_path / "ekf.tum").exists()

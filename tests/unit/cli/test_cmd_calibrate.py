@@ -119,10 +119,16 @@ def test_quiet_prints_nothing_but_warnings(
         ),
         encoding="utf-8",
     )
+    # -o X.json: the JSON there, the fragment at X.yaml (not the JSON's own name); an earlier
+    # result is overwritten with --force
     out = tmp_path / "result.yaml"
-    code = main_module.main(["calibrate", str(config), str(asl), "-o", str(out), "--quiet"])
+    out.write_text("earlier result\n", encoding="utf-8")
+    code = main_module.main(
+        ["calibrate", str(config), str(asl), "-o", str(out.with_suffix(".json")), "-q", "--force"]
+    )
     captured = capsys.readouterr()
     assert code == 0
+    assert json.loads(out.with_suffix(".json").read_text(encoding="utf-8"))["sensors"]
     assert captured.out == ""
     warnings = [line for line in captured.err.splitlines() if line]
     assert len(warnings) >= 2, warnings
@@ -161,3 +167,38 @@ def test_mistakes_are_one_line_each(
     (line,) = capsys.readouterr().err.splitlines()
     assert code == 1
     assert line.startswith(f"vind: error: {config}:14:13: sensors.pose_b.stream: expected a ")
+
+
+def test_outputs_are_checked_before_the_calibration(
+    asl: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = tmp_path / "calib.yaml"
+    config.write_text(CONFIG, encoding="utf-8")
+    kept = tmp_path / "r.yaml"
+    kept.write_text("kept", encoding="utf-8")
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    afile = tmp_path / "afile"
+    afile.write_text("kept", encoding="utf-8")
+    force = "exists; remove it, name another output or give --force to overwrite it"
+    for argv, error in (
+        (["-o", str(kept)], f"{kept}: {force}"),
+        # -o r.json writes the fragment r.yaml too: that one is in the way
+        (["-o", str(tmp_path / "r.json")], f"{kept}: {force}"),
+        (
+            ["-o", str(config), "--force"],
+            f"{config}: is an input of this command; name another output",
+        ),
+        (["-o", str(folder)], f"{folder}: is a folder; name the file to write"),
+        (
+            ["-o", str(tmp_path / "n.yaml"), "--report", str(afile)],
+            f"{afile}: is a file; --report names a folder",
+        ),
+    ):
+        code = main_module.main(["calibrate", str(config), str(asl), *argv])
+        captured = capsys.readouterr()
+        # at once: "calibrating ..." is the first line of the work
+        assert (code, captured.out, captured.err) == (1, "", f"vind: error: {error}\n"), argv
+    assert kept.read_text(encoding="utf-8") == "kept" and afile.read_text() == "kept"
+    assert config.read_text(encoding="utf-8") == CONFIG
+    assert not (tmp_path / "n.yaml").exists()

@@ -30,7 +30,9 @@ if TYPE_CHECKING:
 __all__ = [
     "RunInfo",
     "fragment_yaml",
+    "report_paths",
     "report_text",
+    "result_paths",
     "result_record",
     "write_report",
     "write_result",
@@ -337,18 +339,30 @@ def result_record(
     return dict(_finite(rec))
 
 
+def result_paths(output: Path) -> tuple[Path, Path]:
+    """The fragment (YAML) and the sidecar (JSON) that ``--output output`` names.
+
+    ``res.yaml`` gives ``res.yaml`` and ``res.json``; ``res.json`` gives ``res.yaml`` and
+    ``res.json`` too, since the sidecar "beside" a ``.json`` output would otherwise be the
+    output itself and the fragment would be lost under it.
+    """
+    if output.suffix.lower() == ".json":
+        return output.with_suffix(".yaml"), output
+    return output, output.with_suffix(".json")
+
+
 def write_result(
     result: CalibrationResult, bound: BoundSetup, output: Path, info: RunInfo | None = None
 ) -> tuple[Path, Path]:
-    """Write the fragment to ``output`` and the sidecar beside it (``.json``)."""
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(fragment_yaml(result, bound, info), encoding="utf-8")
-    sidecar = output.with_suffix(".json")
+    """Write the fragment and the sidecar that ``output`` names (:func:`result_paths`)."""
+    fragment, sidecar = result_paths(output)
+    fragment.parent.mkdir(parents=True, exist_ok=True)
+    fragment.write_text(fragment_yaml(result, bound, info), encoding="utf-8")
     sidecar.write_text(
         json.dumps(result_record(result, bound, info), indent=2, allow_nan=False) + "\n",
         encoding="utf-8",
     )
-    return output, sidecar
+    return fragment, sidecar
 
 
 # --- report.txt -------------------------------------------------------------------------------
@@ -395,6 +409,15 @@ def report_text(result: CalibrationResult, bound: BoundSetup, info: RunInfo | No
     return "\n".join(lines) + "\n"
 
 
+def report_paths(folder: Path) -> list[Path]:
+    """The files :func:`write_report` writes in ``folder``."""
+    return [
+        folder / "report.txt",
+        folder / "cross_validation.png",
+        folder / "raw_vs_calibrated.png",
+    ]
+
+
 def write_report(
     result: CalibrationResult,
     bound: BoundSetup,
@@ -406,11 +429,7 @@ def write_report(
     from vind.tools.plot import save_figure
 
     folder.mkdir(parents=True, exist_ok=True)
-    files = [
-        folder / "report.txt",
-        folder / "cross_validation.png",
-        folder / "raw_vs_calibrated.png",
-    ]
+    files = report_paths(folder)
     files[0].write_text(report_text(result, bound, info), encoding="utf-8")
     save_figure(plot_cross_validation(result, bound), files[1])
     if window_s is None and bound.setup.report.window_s is not None:
