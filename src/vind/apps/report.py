@@ -332,6 +332,31 @@ def _table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+def _read_summary(path: Path) -> dict[str, Any]:
+    """The replay's ``summary.json`` as a JSON object; a ``ConfigError`` naming the file when it
+    is unreadable, not JSON or not the object ``vind replay`` writes (a folder damaged or not a
+    replay's)."""
+    expected = "expected the JSON object `vind replay ... --output` writes"
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{path}: not UTF-8 text ({err.reason}); {expected}") from err
+    except json.JSONDecodeError as err:
+        why = "empty file" if not err.doc.strip() else f"{err.msg} at line {err.lineno}"
+        raise ConfigError(f"{path}: not JSON ({why}); {expected}") from err
+    if not isinstance(data, dict):
+        kinds = {list: "an array", str: "a string", bool: "a boolean", type(None): "null"}
+        got = kinds.get(type(data), "a number")
+        raise ConfigError(f"{path}: {expected}, got {got}")
+    for name, entry in data.items():
+        streams = entry.get("streams", {}) if isinstance(entry, dict) else {}
+        if not isinstance(streams, dict) or not all(isinstance(v, dict) for v in streams.values()):
+            raise ConfigError(f"{path}: {name}.streams: {expected}, with a table per stream")
+    return data
+
+
 def write_report(
     out_dir: Path,
     *,
@@ -363,7 +388,7 @@ def write_report(
         raise ConfigError(
             f"{out_dir}: no summary.json; expected the folder `vind replay ... --output` wrote"
         )
-    summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    summary = _read_summary(summary_path)
     filters = [k for k, v in summary.items() if isinstance(v, dict) and "streams" in v]
     ref = read_reference(reference, topic=topic, datum=datum) if reference is not None else None
     if ref is not None and reference_frame is not None and reference_frame.time_offset_s:
@@ -396,6 +421,16 @@ def write_report(
         from vind.interop import open_recording
 
         cfg = load_config(config)
+        missing = [f for f in filters if f not in cfg.filter_names]
+        if missing:
+            # the NIS is the run's filters again: another configuration's would be no replay of
+            # this run, so say so before the recording is read
+            has = ", ".join(cfg.filter_names) or "none"
+            raise ConfigError(
+                f"{config}: no filter named {', '.join(repr(f) for f in missing)}; the replay "
+                f"in {out_dir} ran {', '.join(filters)}, the configuration has {has}: expected "
+                "the configuration the replay ran"
+            )
         rec = open_recording(source)
         timings = [
             stream_timing(name, b.stamps_ns, _receive(rec, name), b.seq)

@@ -14,6 +14,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from vind.cli.cmd_topic import finite
+
 if TYPE_CHECKING:
     from vind.tools import Evaluation, NeesResult, PoseTrajectory
     from vind.tools.references import ReferenceFrame
@@ -48,7 +50,7 @@ def add_reference_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--reference-time-offset-s",
-        type=float,
+        type=finite,
         metavar="S",
         help="added to the reference's stamps to put them on the estimate's clock, as a "
         "sensor's time_offset_s (default: the --extrinsic file's, else 0)",
@@ -130,7 +132,7 @@ def add_alignment_arguments(p: argparse.ArgumentParser, *, align_default: str | 
     )
     p.add_argument(
         "--time-offset-s",
-        type=float,
+        type=finite,
         default=0.0,
         metavar="S",
         help="added to the estimates' stamps to put them on the reference clock (default 0)",

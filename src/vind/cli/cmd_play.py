@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from vind.cli.cmd_record import node_options
-from vind.cli.cmd_topic import add_common_options, print_table
+from vind.cli.cmd_topic import add_common_options, finite, print_table
 
 __all__ = ["register"]
 
@@ -26,13 +26,14 @@ def register(subparsers: Any) -> None:
         "becomes the player's own sequence.",
     )
     p.add_argument("file", type=Path, metavar="FILE", help="a Vind .mcap recording")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default: 1)")
+    # finite here (inf would be accepted as a factor); > 0 is PlayOptions' own check
+    p.add_argument("--rate", type=finite, default=1.0, help="speed factor (default: 1)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
-    p.add_argument("--start-s", type=float, default=0.0, help="skip the recording's first seconds")
+    p.add_argument("--start-s", type=finite, default=0.0, help="skip the recording's first seconds")
     p.add_argument(
         "--wait-s",
-        type=float,
+        type=finite,
         default=1.0,
         help="wait up to this long for a subscriber of each topic (default: %(default)s)",
     )

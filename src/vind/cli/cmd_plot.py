@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from vind.cli.cmd_evaluate import add_alignment_arguments, add_reference_arguments
+from vind.cli.cmd_topic import finite_between, finite_positive
 
 __all__ = ["register"]
 
@@ -57,9 +58,19 @@ def register(sub: Any) -> None:
         "<name>_state.csv beside it: <output stem>_<name>_cov<suffix>",
     )
     p.add_argument(
-        "--n-sigma", type=float, default=2.0, metavar="N", help="ellipse size (default 2σ)"
+        "--n-sigma",
+        type=finite_positive,
+        default=2.0,
+        metavar="N",
+        help="ellipse size (default 2σ)",
     )
-    p.add_argument("--dpi", type=float, default=150.0, help="resolution of raster figures")
+    p.add_argument(
+        "--dpi",
+        # beyond 1200 a figure's pixels do not fit in memory (MemoryError), below 10 nothing shows
+        type=finite_between(10.0, 1200.0),
+        default=150.0,
+        help="resolution of raster figures, 10 to 1200 (default 150)",
+    )
     p.set_defaults(func=run)
 
 
@@ -86,6 +97,12 @@ def run(args: argparse.Namespace) -> int:
     )
     from vind.tools.references import projected, sensor_trajectory
 
+    for option, path in (("--output", args.output), ("--errors", args.errors)):
+        # before the trajectories are read and aligned, not after
+        if path is not None and path.is_dir():
+            raise EvaluationError(
+                f"{option} {path}: is a directory; expected a figure file (.png, .pdf, .svg)"
+            )
     reference, frame = load_reference(args) if args.reference is not None else (None, None)
     align: AlignMethod = args.align or ("se3" if reference is not None else "none")
     if reference is None and align != "none":

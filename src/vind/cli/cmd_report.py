@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from vind.cli.cmd_evaluate import REFERENCE_HELP
+from vind.cli.cmd_topic import finite
 
 
 def register(sub: Any) -> None:
@@ -45,7 +46,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--reference-time-offset-s",
-        type=float,
+        type=finite,
         metavar="S",
         help="added to the reference's stamps to put them on the estimate's clock "
         "(default: the --extrinsic file's, else 0)",

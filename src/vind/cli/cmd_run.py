@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from vind.cli._help import DRIVER_KINDS, RegistryHelpFormatter
+from vind.cli.cmd_topic import endpoint
 
 __all__ = ["register"]
 
@@ -32,6 +33,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--directory",
         metavar="ENDPOINT",
+        type=endpoint,
         help="the directory's endpoint, tcp://host:port, instead of the configuration's",
     )
     p.add_argument(

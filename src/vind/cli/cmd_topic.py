@@ -25,14 +25,23 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from vind.transport.inspection import BandwidthReport, RateReport, ToolSession
 
-__all__ = ["add_common_options", "open_session", "print_table", "register"]
+__all__ = [
+    "add_common_options",
+    "endpoint",
+    "finite",
+    "finite_between",
+    "finite_positive",
+    "open_session",
+    "print_table",
+    "register",
+]
 
 _KEYS_ENV = "VIND_KEYS_DIR"
 
@@ -43,6 +52,7 @@ def add_common_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--directory",
         metavar="ENDPOINT",
+        type=endpoint,
         default=None,
         help="the directory, tcp://host:port (default: $VIND_DIRECTORY, else the "
         "DirectoryOptions default, tcp://127.0.0.1:5550)",
@@ -116,6 +126,55 @@ def positive(name: str, value: float | None, *, integer: bool = False) -> None:
     if not value > 0 or not math.isfinite(value):
         what = "a positive integer" if integer else "a positive number"
         raise ConfigError(f"{name}: expected {what}, got {value}")
+
+
+def finite(text: str) -> float:
+    """An argparse ``type``: a finite number. ``float`` takes ``nan`` and ``inf``, which no
+    option of Vind means (an offset, a rate, a size) and which fail later as a traceback; this
+    makes them a usage error at parse time (exit 2)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def finite_positive(text: str) -> float:
+    """An argparse ``type``: a finite number > 0 (a factor, a size)."""
+    value = finite(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def finite_between(low: float, high: float) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number in [low, high] (a resolution: beyond a sane range
+    the figure does not fit in memory)."""
+
+    def parse(text: str) -> float:
+        value = finite(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"expected a number from {low:g} to {high:g}, got {text!r}"
+            )
+        return value
+
+    parse.__name__ = "number"  # argparse names the type in "invalid number value"
+    return parse
+
+
+def endpoint(text: str) -> str:
+    """An argparse ``type``: a directory endpoint, checked as ``DirectoryOptions`` checks it,
+    so a malformed ``--directory`` is a usage error of every tool rather than a traceback from
+    wherever the options are built."""
+    from vind.transport.options import check_endpoint
+
+    try:
+        return check_endpoint(text, "")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def register(subparsers: Any) -> None:

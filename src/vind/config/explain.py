@@ -23,7 +23,7 @@ from typing import Any
 from vind.config.frozen import thaw
 from vind.config.options import inline_yaml
 from vind.config.schema import VindConfig
-from vind.config.source import Document, Mark, config_error, load_document
+from vind.config.source import Document, Mark, config_error, load_document, read_config_text
 from vind.config.text import KeyPath, dotted
 from vind.config.views import Sensor
 
@@ -77,8 +77,10 @@ def read_document(path: str | Path) -> Document:
     name = str(path)
     file = Path(path)
     try:
-        text = file.read_text(encoding="utf-8")
-    except OSError as err:
+        # read as the loader (vind config check) reads: the size limit, and a file that is not
+        # UTF-8 is a reading problem (ValueError), not a traceback
+        text = read_config_text(file)
+    except (OSError, ValueError) as err:
         raise config_error([f"{name}:1:1: expected a readable configuration file: {err}"]) from err
     doc, problems = load_document(text, name, file.parent, path=file.resolve())
     if problems:

@@ -347,8 +347,18 @@ class RecordingFile:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        convert = f"; `vind convert {self.path} run.mcap` makes one of it"
+        if self.path.is_dir():
+            if (self.path / "metadata.yaml").is_file():
+                raise InteropError(
+                    f"{self.path}: a ROS 2 bag folder, not a Vind recording{convert}"
+                )
+            raise InteropError(f"{self.path}: is a directory; expected a Vind .mcap recording")
         if not self.path.is_file():
             raise InteropError(f"{self.path}: no such file")
+        if mcap_profile(self.path) in (b"ros1", b"ros2"):
+            # it would read as a recording without a topic Vind can use, which misleads
+            raise InteropError(f"{self.path}: a ROS bag (.mcap), not a Vind recording{convert}")
         with self.path.open("rb") as f:
             magic = f.read(len(MCAP_MAGIC))
         if magic != MCAP_MAGIC:

@@ -73,6 +73,12 @@ class PlaySummary:
         return sum(self.sent.values())
 
 
+def _topics_of(path: Path) -> str:
+    """The topics a recording holds that a player can send (protobuf ones), for a message."""
+    topics = sorted({m.topic for m in RecordingFile(path).messages()})
+    return ", ".join(topics) if topics else "no topic it can play"
+
+
 class Player:
     """Republishes a recording (see the module). Use :meth:`run`.
 
@@ -91,13 +97,16 @@ class Player:
         messages = list(file.messages(options.topics))
         if file.truncated:
             log.warning("%s: read up to where it ends early (%s)", self.path, file.truncated)
-        if not messages:
-            what = f" of {', '.join(options.topics)}" if options.topics else ""
-            raise InteropError(f"{self.path}: no messages{what} to play")
         if options.topics is not None:
             missing = sorted(set(options.topics) - {m.topic for m in messages})
             if missing:
-                raise InteropError(f"{self.path}: no messages on {', '.join(missing)}")
+                # a mistyped topic: name what the recording has to choose from
+                raise InteropError(
+                    f"{self.path}: no messages of {', '.join(missing)} to play; the recording "
+                    f"has {_topics_of(self.path)}"
+                )
+        if not messages:
+            raise InteropError(f"{self.path}: no messages to play")
         messages.sort(key=lambda m: m.receive_ns)
         first = messages[0].receive_ns
         start_ns = first + round(options.start_s * 1e9)

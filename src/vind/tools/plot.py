@@ -334,12 +334,19 @@ def plot_covariance_ellipses(
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: float = 150.0) -> Path:
-    """Write a figure (format from the suffix: .png, .pdf, .svg) and return its path.
+    """Write a figure (format from the suffix: .png, .pdf, .svg; .png added to a name without
+    one) and return the path written.
 
     Raises:
         InteropError: the file cannot be written.
     """
     out = Path(path)
+    if out.is_dir():
+        raise InteropError(f"{out}: is a directory; expected a figure file (.png, .pdf, .svg)")
+    if not out.suffix:
+        # matplotlib appends its default format's suffix to such a name: the path returned
+        # (and the one `vind plot` prints) must be the file written
+        out = out.with_name(f"{out.name}.png")
     try:
         fig.savefig(out, dpi=dpi)
     except (OSError, ValueError) as err:

@@ -21,6 +21,7 @@ __all__ = [
     "SecurityOptions",
     "TransportKind",
     "TransportOptions",
+    "check_endpoint",
 ]
 
 TransportKind = Literal["tcp", "ipc", "inproc"]
@@ -108,6 +109,22 @@ class TransportOptions:
         return self.hwm_per_topic.get(topic, self.hwm)
 
 
+def check_endpoint(endpoint: str, name: str = "DirectoryOptions.endpoint") -> str:
+    """``endpoint`` if it has the form of a directory endpoint, else a ``ConfigError`` (a
+    ``ValueError``, as the config layer expects) naming ``name`` (where the value came from;
+    "": argparse names the option)
+    and the forms: a value from the command line or ``$VIND_DIRECTORY`` reaches here too, and
+    must be one line, not a traceback."""
+    from vind.errors import ConfigError
+
+    if "://" not in endpoint:
+        raise ConfigError(
+            (f"{name}: " if name else "")
+            + f"expected 'tcp://host:port', 'ipc://path' or 'inproc://name', got {endpoint!r}"
+        )
+    return endpoint
+
+
 @dataclass(frozen=True, slots=True)
 class DirectoryOptions:
     """Where the directory is and how nodes talk to it.
@@ -128,11 +145,8 @@ class DirectoryOptions:
 
     def __post_init__(self) -> None:
         o = "DirectoryOptions"
-        if self.endpoint is not None and "://" not in self.endpoint:
-            raise ValueError(
-                f"{o}.endpoint: expected 'tcp://host:port', 'ipc://path' or 'inproc://name', "
-                f"got {self.endpoint!r}"
-            )
+        if self.endpoint is not None:
+            check_endpoint(self.endpoint)
         _positive(o, "ttl_s", self.ttl_s)
         _positive(o, "refresh_s", self.refresh_s)
         _positive(o, "request_timeout_s", self.request_timeout_s)

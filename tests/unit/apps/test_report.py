@@ -15,7 +15,7 @@ from vind.apps.demo import config_dir, to_recording
 from vind.apps.replay import replay, write_outputs
 from vind.apps.report import nis_series, write_report
 from vind.config import load_config
-from vind.errors import InteropError
+from vind.errors import ConfigError, InteropError
 from vind.interop.tum import write_tum
 from vind.sim import pioneer_paper_scenario, simulate
 from vind.tools import read_state_csv
@@ -164,3 +164,36 @@ def test_a_missing_reference_is_an_error(tmp_path: Path) -> None:
     out, _ = _imu3d_output(tmp_path)
     with pytest.raises(InteropError, match="no such file"):
         write_report(out, reference=tmp_path / "absent.tum")
+
+
+@pytest.mark.parametrize(
+    ("content", "why"),
+    [
+        (b"{bad", "not JSON"),
+        (b"", "not JSON \\(empty file\\)"),
+        (b"\xff\xfe\x00\x81garbage", "not UTF-8"),
+        (b"[1, 2]", "got an array"),
+        (b'{"ekf": {"motion_model": "imu3d", "streams": [1]}}', "ekf.streams"),
+    ],
+)
+def test_a_damaged_summary_is_an_error_naming_the_file(
+    tmp_path: Path, content: bytes, why: str
+) -> None:
+    out, _ = _imu3d_output(tmp_path)
+    (out / "summary.json").write_bytes(content)
+    with pytest.raises(ConfigError, match=f"summary.json: .*{why}") as info:
+        write_report(out)
+    assert "expected the JSON object `vind replay ... --output` writes" in str(info.value)
+
+
+def test_a_configuration_without_the_runs_filter_is_an_error_before_the_recording(
+    tmp_path: Path,
+) -> None:
+    out, _ = _imu3d_output(tmp_path)
+    # its filter is "jackal", the run's "ekf"; the summary's source does not exist, so a
+    # configuration that got past the check would fail on the recording instead
+    other = Path(__file__).parents[3] / "examples/robot_localization/bag2_ukf.yaml"
+    with pytest.raises(
+        ConfigError, match="no filter named 'ekf'.* ran ekf, the configuration has jackal"
+    ):
+        write_report(out, config=other)

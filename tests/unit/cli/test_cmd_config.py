@@ -324,3 +324,17 @@ def test_check_recognises_a_calibration_configuration(
     assert main(["config", "check", str(bad)]) == 1
     err = capsys.readouterr().err
     assert f"{bad}:4:20: sensors.imu0.modality: expected one of 'imu'" in err, err
+
+
+def test_explain_reads_a_non_utf8_file_as_check_does(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "nonutf8.yaml"
+    path.write_bytes(b"version: 1\nsystem: {name: \xff\xfe}\n")
+    assert main(["config", "check", str(path)]) == 1
+    checked = capsys.readouterr().err
+    assert main(["config", "explain", str(path)]) == 1
+    explained = capsys.readouterr().err
+    assert explained == checked
+    assert explained.startswith(f"vind: error: {path}:1:1: expected a readable configuration file")
+    assert "codec can't decode byte 0xff" in explained and explained.count("\n") == 1

@@ -195,3 +195,18 @@ def test_cli_modules_are_light_at_import() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=False, timeout=120
     )
     assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("command", ["evaluate", "plot"])
+@pytest.mark.parametrize("option", ["--time-offset-s", "--reference-time-offset-s"])
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_offsets_are_usage_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], command: str, option: str, value: str
+) -> None:
+    est, ref = write_pair(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main_module.main([command, str(est), "-r", str(ref), f"{option}={value}"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"{option}: expected a finite number, got '{value}'" in err
+    assert "Traceback" not in err

@@ -110,6 +110,50 @@ def test_option_mistakes(
     assert not (tmp_path / "f.png").exists()  # checked before anything is drawn
 
 
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--dpi", "100000", "expected a number from 10 to 1200, got '100000'"),
+        ("--dpi", "5", "expected a number from 10 to 1200, got '5'"),
+        ("--dpi", "nan", "expected a finite number, got 'nan'"),
+        ("--n-sigma", "-1", "expected a positive number, got '-1'"),
+        ("--n-sigma", "0", "expected a positive number, got '0'"),
+        ("--n-sigma", "nan", "expected a finite number, got 'nan'"),
+        ("--n-sigma", "inf", "expected a finite number, got 'inf'"),
+    ],
+)
+def test_option_values_out_of_range_are_usage_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str, message: str
+) -> None:
+    run = _replay_folder(tmp_path / "run")
+    with pytest.raises(SystemExit) as exc:
+        main_module.main(["plot", str(run), "-o", str(tmp_path / "f.png"), f"{option}={value}"])
+    assert exc.value.code == 2
+    assert f"{option}: {message}" in capsys.readouterr().err
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_the_path_printed_is_the_file_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    ok = _reference(tmp_path / "ref.tum")
+    # matplotlib appends .png to a name without a suffix: that is the file to name
+    bare = tmp_path / "pnoext"
+    assert main_module.main(["plot", str(ok), "-o", str(bare)]) == 0
+    assert capsys.readouterr().out == f"wrote {bare}.png\n"
+    assert _is_png(tmp_path / "pnoext.png") and not bare.exists()
+    # a folder is not a figure file: refused before anything is drawn
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    assert main_module.main(["plot", str(ok), "-o", str(folder)]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == (
+        f"vind: error: --output {folder}: is a directory; expected a figure file "
+        "(.png, .pdf, .svg)\n"
+    )
+    assert captured.out == "" and not (tmp_path / "adir.png").exists()
+
+
 def test_missing_and_unreadable_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     missing = tmp_path / "nope.tum"
     assert main_module.main(["plot", str(missing), "-o", str(tmp_path / "f.png")]) == 1

@@ -327,3 +327,39 @@ def test_pub_without_a_directory_fails_and_says_nothing_was_published(
     last = err.strip().splitlines()[-1]
     assert last.startswith("vind: error: directory tcp://127.0.0.1:")
     assert "no answer within 1 s; nothing published" in last
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["topic", "list"],
+        ["doctor"],
+        ["play", "x.mcap"],
+        ["record", "-o", "x.mcap", "/t"],
+        ["run", "config.yaml"],
+    ],
+)
+def test_a_malformed_directory_endpoint_is_a_usage_error(
+    command: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--directory", "notanendpoint"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert (
+        "argument --directory: expected 'tcp://host:port', 'ipc://path' or 'inproc://name', "
+        "got 'notanendpoint'" in err
+    )
+    assert "Traceback" not in err
+
+
+def test_a_malformed_directory_from_the_environment_is_one_line(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("VIND_DIRECTORY", "foo")
+    assert main(["topic", "list", "--timeout-s", "0.2"]) == 1
+    err = capsys.readouterr().err
+    assert err.endswith(
+        "vind: error: $VIND_DIRECTORY: expected 'tcp://host:port', 'ipc://path' or "
+        "'inproc://name', got 'foo'\n"
+    )

@@ -277,3 +277,25 @@ def test_probe_and_errors(tmp_path: Path) -> None:
         RecordingWriter(tmp_path / "b.mcap", compression="gzip")
     with pytest.raises(InteropError, match="cannot write"):
         RecordingWriter(tmp_path / "no" / "such" / "b.mcap")
+
+
+def test_a_folder_or_a_ros_bag_is_named_for_what_it_is(tmp_path: Path) -> None:
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    with pytest.raises(InteropError, match="adir: is a directory; expected a Vind .mcap"):
+        RecordingFile(folder)
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n", encoding="utf-8")
+    with pytest.raises(
+        InteropError, match=r"bag: a ROS 2 bag folder, not a Vind recording; `vind convert"
+    ):
+        RecordingFile(bag)
+    path = tmp_path / "a.mcap"
+    _write_system(path, n=4)
+    data = path.read_bytes()
+    at = 8 + 9 + 4  # magic, header opcode + length, profile length
+    ros2 = tmp_path / "ros2.mcap"
+    ros2.write_bytes(data[: at - 4] + b"\x04\0\0\0ros2" + data[at:])
+    with pytest.raises(InteropError, match=r"a ROS bag \(.mcap\), not a Vind recording; `vind"):
+        RecordingFile(ros2)

@@ -43,6 +43,7 @@ from vind.transport.options import (
     DirectoryOptions,
     SecurityOptions,
     TransportOptions,
+    check_endpoint,
 )
 from vind.transport.records import NodeEntry, PublisherEntry, TopicEntry
 from vind.transport.schemas import SchemaDecoder
@@ -86,10 +87,11 @@ KEYS_DIR_ENV = "VIND_KEYS_DIR"
 
 
 def default_directory() -> str:
-    """``$VIND_DIRECTORY`` or the default endpoint of :class:`DirectoryOptions`."""
-    return (
-        os.environ.get(DIRECTORY_ENV) or DirectoryOptions().endpoint or DEFAULT_DIRECTORY_ENDPOINT
-    )
+    """``$VIND_DIRECTORY`` or the default endpoint of :class:`DirectoryOptions`; a
+    ``ConfigError`` naming the variable when it is not an endpoint."""
+    if os.environ.get(DIRECTORY_ENV):
+        return check_endpoint(os.environ[DIRECTORY_ENV], f"${DIRECTORY_ENV}")
+    return DirectoryOptions().endpoint or DEFAULT_DIRECTORY_ENDPOINT
 
 
 # --- the session and the tap ------------------------------------------------------------------

@@ -1,0 +1,20 @@
+"""``vind report``: option values checked at parse time (usage errors, exit 2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import vind.cli.main as main_module
+
+
+@pytest.mark.parametrize("value", ["nan", "inf"])
+def test_a_non_finite_reference_offset_is_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], value: str
+) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main_module.main(["report", str(tmp_path), "--reference-time-offset-s", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--reference-time-offset-s: expected a finite number, got '{value}'" in err
