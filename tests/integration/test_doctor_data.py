@@ -72,9 +72,7 @@ def test_a_range_configuration_whose_beacons_the_recording_holds(shared_data: Pa
     # the odometry's zero variances are no problem here: its sensor is fused with the noise
     # its configuration gives, never with the messages' covariances
     assert (r.returncode, r.stdout) == (0, "vind doctor: no problems found\n"), r.stderr
-    bare = _doctor(
-        "--recording", str(shared_data / "range_beacons" / "plaza_cmu" / "Plaza2_.mat")
-    )
+    bare = _doctor("--recording", str(shared_data / "range_beacons" / "plaza_cmu" / "Plaza2_.mat"))
     assert "[covariance] Plaza2#twist:" in bare.stdout  # without a configuration, they are
 
 
