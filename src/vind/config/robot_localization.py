@@ -368,6 +368,12 @@ class _NodeConverter:
             declared = pr.get("filter_type")
             if isinstance(declared, str) and declared.lower() in ("ekf", "ukf"):
                 ftype = declared.lower()
+            elif declared is not None:
+                p.add(
+                    (*path, "filter_type"),
+                    f"expected ekf or ukf (robot_localization's filters), got {show(declared)}",
+                )
+                ftype = "ekf"
             elif "ukf" in self.node.lower() or any(k in pr for k in ("alpha", "beta", "kappa")):
                 ftype = "ukf"
             else:

@@ -174,6 +174,13 @@ def test_filter_type_override() -> None:
             + "]\n",
             r"p\.yaml:2:1: process_noise_covariance: expected a list of 15 or 225 numbers, got 3 ",
         ),
+        (
+            "frequency: 30\nfilter_type: pf\nodom0: /odom\nodom0_config: ["
+            + ", ".join(["true"] * 15)
+            + "]\n",
+            r"p\.yaml:2:14: filter_type: expected ekf or ukf \(robot_localization's filters\), "
+            r"got 'pf'",
+        ),
         ("a: [\n", r"p\.yaml:2:1: invalid YAML"),
         ("just: text\n", r"expected the parameters of a robot_localization filter node"),
     ],
