@@ -23,7 +23,14 @@ from typing import Any
 from vind.config.frozen import thaw
 from vind.config.options import inline_yaml
 from vind.config.schema import VindConfig
-from vind.config.source import Document, Mark, config_error, load_document, read_config_text
+from vind.config.source import (
+    Document,
+    Mark,
+    NotUtf8Error,
+    config_error,
+    load_document,
+    read_config_text,
+)
 from vind.config.text import KeyPath, dotted
 from vind.config.views import Sensor
 
@@ -81,7 +88,10 @@ def read_document(path: str | Path) -> Document:
         # UTF-8 is a reading problem (ValueError), not a traceback
         text = read_config_text(file)
     except (OSError, ValueError) as err:
-        raise config_error([f"{name}:1:1: expected a readable configuration file: {err}"]) from err
+        line, col = (err.line, err.col) if isinstance(err, NotUtf8Error) else (1, 1)
+        raise config_error(
+            [f"{name}:{line}:{col}: expected a readable configuration file: {err}"]
+        ) from err
     doc, problems = load_document(text, name, file.parent, path=file.resolve())
     if problems:
         raise config_error([str(p) for p in problems])

@@ -31,6 +31,7 @@ from vind.config.schema import (
 from vind.config.source import (
     Document,
     Mark,
+    NotUtf8Error,
     Problem,
     child,
     config_error,
@@ -145,6 +146,9 @@ def _read(path: str | Path) -> tuple[Document, list[Problem]]:
         return doc, [doc.problem((), f"expected an existing configuration file, got {name!r}")]
     except (OSError, ValueError) as err:
         doc = Document({}, root=Mark(name, 1, 1), files=[name], broken=True)
+        if isinstance(err, NotUtf8Error):
+            at = Mark(name, err.line, err.col)
+            return doc, [Problem(at, (), f"expected a readable configuration file: {err}")]
         return doc, [doc.problem((), f"expected a readable configuration file: {err}")]
     return load_document(text, name, file.parent, path=file.resolve())
 

@@ -197,7 +197,23 @@ def read_config_text(path: Path) -> str:
         raise ValueError(
             f"expected a file of at most {limit} bytes (VIND_CONFIG_MAX_BYTES), got more"
         )
-    return data.decode("utf-8")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise NotUtf8Error(data, err) from err
+
+
+class NotUtf8Error(ValueError):
+    """A configuration file that is not UTF-8 text, with where its first bad byte is (an
+    editor shows lines and columns, not byte offsets)."""
+
+    def __init__(self, data: bytes, err: UnicodeDecodeError) -> None:
+        start = err.start
+        self.line = data.count(b"\n", 0, start) + 1
+        self.col = start - (data.rfind(b"\n", 0, start) + 1) + 1
+        super().__init__(
+            f"not UTF-8 text: byte 0x{data[start]:02x} is no UTF-8 here (save the file as UTF-8)"
+        )
 
 
 def parse_text(text: str, name: str) -> tuple[Document, list[Problem]]:
@@ -540,8 +556,9 @@ def load_document(
             broken = True
             continue
         except (OSError, ValueError) as err:
+            at = f" (line {err.line}, column {err.col})" if isinstance(err, NotUtf8Error) else ""
             problems.append(
-                Problem(where, where_path, f"expected a readable file, got {entry!r}: {err}")
+                Problem(where, where_path, f"expected a readable file, got {entry!r}: {err}{at}")
             )
             broken = True
             continue

@@ -336,5 +336,6 @@ def test_explain_reads_a_non_utf8_file_as_check_does(
     assert main(["config", "explain", str(path)]) == 1
     explained = capsys.readouterr().err
     assert explained == checked
-    assert explained.startswith(f"vind: error: {path}:1:1: expected a readable configuration file")
-    assert "codec can't decode byte 0xff" in explained and explained.count("\n") == 1
+    # at the line and column of the first bad byte, as an editor counts them
+    assert explained.startswith(f"vind: error: {path}:2:16: expected a readable configuration file")
+    assert "not UTF-8 text: byte 0xff" in explained and explained.count("\n") == 1
