@@ -290,11 +290,23 @@ def _write(text: str, output: str | None, force: bool) -> None:
 
 
 def _init(args: argparse.Namespace) -> int:
+    import math
     import sys
 
-    from vind.config.init import InitAnswers, parse_sensor_list, questionnaire, starter_config
+    from vind.config.init import (
+        InitAnswers,
+        name_problem,
+        parse_sensor_list,
+        questionnaire,
+        starter_config,
+    )
     from vind.errors import VindError
 
+    # the options go into the generated text: checked here, so that a problem names the
+    # option and not a line of a file the user never saw
+    why = name_problem(args.name)
+    if why is not None:
+        raise VindError(f"--name: {why}")
     datum: tuple[float, float, float] | None = None
     if args.datum is not None:
         parts = args.datum.replace(",", " ").split()
@@ -302,6 +314,11 @@ def _init(args: argparse.Namespace) -> int:
             lat, lon, alt = (float(p) for p in parts)
         except ValueError:
             raise VindError(f"--datum: expected LAT,LON,ALT, got {args.datum!r}") from None
+        if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
+            raise VindError(
+                f"--datum: expected a latitude in [-90, 90] deg, a longitude in [-180, 180] deg "
+                f"and a finite altitude, got {args.datum!r}"
+            )
         datum = (lat, lon, alt)
     base = InitAnswers(
         sensors=("imu", "odom"),

@@ -341,7 +341,8 @@ def _asker(ask: Ask, tell: Tell) -> Callable[[str, str, Callable[[str], str | No
     return choice
 
 
-def _name_ok(answer: str) -> str | None:
+def name_problem(answer: str) -> str | None:
+    """Why ``answer`` is no system name (None: it is one)."""
     if answer and answer[0].isalpha() and answer.replace("_", "").replace("-", "").isalnum():
         return None
     return f"expected a name (a letter, then letters, digits, _ or -), got {answer!r}"
@@ -374,7 +375,7 @@ def questionnaire(ask: Ask, tell: Tell, defaults: InitAnswers | None = None) -> 
             return str(err)
         return None
 
-    name = choice("System name", d.name, _name_ok)
+    name = choice("System name", d.name, name_problem)
     keys = parse_sensor_list(
         choice(f"Sensors, comma-separated ({kinds})", ",".join(d.sensors), sensors_ok)
     )

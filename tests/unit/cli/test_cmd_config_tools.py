@@ -84,6 +84,10 @@ def test_init_writes_a_file_that_check_accepts(
     [
         (["--sensors", "imu,sonar"], "--sensors: unknown sensor 'sonar'"),
         (["--sensors", "gnss", "--datum", "north"], "--datum: expected LAT,LON,ALT, got 'north'"),
+        # named by the option, not by a line of the generated text the user never saw
+        (["--sensors", "gnss", "--datum", "100,400,0"], "--datum: expected a latitude in [-90"),
+        (["--sensors", "imu", "--name", "a}, x: {b"], "--name: expected a name (a letter, "),
+        (["--sensors", "imu", "--name", "123"], "--name: expected a name"),
     ],
 )
 def test_init_errors(args: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
