@@ -239,6 +239,11 @@ def parse_datum(text: str) -> tuple[float, float, float]:
         raise ConfigError(f"datum {text!r}: expected LAT,LON[,ALT] numbers") from err
     if len(v) not in (2, 3) or not all(math.isfinite(x) for x in v):
         raise ConfigError(f"datum {text!r}: expected LAT,LON[,ALT] (deg, deg, m)")
+    if not (abs(v[0]) <= 90 and abs(v[1]) <= 180):
+        raise ConfigError(
+            f"datum {text!r}: expected a latitude in [-90, 90] deg and a longitude in "
+            "[-180, 180] deg"
+        )
     return (v[0], v[1], v[2] if len(v) == 3 else 0.0)
 
 

@@ -46,6 +46,8 @@ def test_parse_extrinsic_and_datum() -> None:
     assert parse_datum("42.1,-71.2") == (42.1, -71.2, 0.0)
     with pytest.raises(ConfigError, match="LAT,LON"):
         parse_datum("north")
+    with pytest.raises(ConfigError, match=r"datum '100,200': expected a latitude in \[-90, 90\]"):
+        parse_datum("100,200")
 
 
 def test_the_calibration_result_gives_the_extrinsic_and_the_clock() -> None:
