@@ -44,7 +44,7 @@ from vind import __version__
 from vind.errors import InteropError, MessageError
 from vind.interop.mcap_header import MCAP_MAGIC, mcap_profile
 from vind.interop.reader_spec import ReaderSpec
-from vind.interop.recording import Recording
+from vind.interop.recording import RangeBatch, Recording
 from vind.msg import Header as _Header
 from vind.msg import MessageBatch, MessageKind, decode_rows, kind_from_name
 
@@ -215,11 +215,13 @@ class RecordingWriter:
         publisher: str,
         instance: int,
         stream: str = "",
+        beacons: Mapping[int, Sequence[float]] | None = None,
     ) -> int:
         """The channel id of one publisher instance's topic (registered on first use);
         ``stream`` (metadata ``stream``) names the :class:`Recording` stream the topic's
         messages are read into, when :func:`stream_name` would not give it back (a converted
-        ROS bag's ``/odom#pose``)."""
+        ROS bag's ``/odom#pose``); ``beacons`` (metadata ``beacons``, JSON) the surveyed beacon
+        positions of a Range topic, 2D ones included, which a Range message cannot carry."""
         key = (topic, publisher, instance)
         cid = self._channels.get(key)
         if cid is None:
@@ -234,7 +236,12 @@ class RecordingWriter:
                 "protobuf",
                 sid,
                 {"publisher": publisher, "instance": str(instance), "type": type_name}
-                | ({"stream": stream} if stream else {}),
+                | ({"stream": stream} if stream else {})
+                | (
+                    {"beacons": json.dumps({str(k): list(v) for k, v in beacons.items()})}
+                    if beacons
+                    else {}
+                ),
             )
             self._channels[key] = cid
         return cid
@@ -376,6 +383,8 @@ class RecordingFile:
         self.skipped: dict[str, int] = defaultdict(int)
         #: topic -> the stream its channel's metadata names (see RecordingWriter.channel)
         self.streams: dict[str, str] = {}
+        #: per Range topic, the beacon positions its channel's metadata gives
+        self.beacons: dict[str, dict[int, tuple[float, ...]]] = {}
 
     def messages(
         self, topics: Sequence[str] | None = None, *, foreign: bool = False
@@ -430,6 +439,10 @@ class RecordingFile:
                             self.skipped[f"channel {record.topic} (not protobuf)"] += 1
                         if record.metadata.get("stream"):
                             self.streams[record.topic] = record.metadata["stream"]
+                        if record.metadata.get("beacons"):
+                            self.beacons[record.topic] = _beacons_metadata(
+                                record.metadata["beacons"], f"{self.path}: {record.topic}"
+                            )
                         try:
                             instance = int(record.metadata.get("instance", "0"))
                         except ValueError:
@@ -734,6 +747,11 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
         name = f.streams.get(topic) or stream_name(topic, kind)
         rec.streams[name] = batch
         rec.receive_stamps_ns[name] = recv
+        if kind is MessageKind.RANGE:
+            # and as the recording's ranges, which a Range sensor's replay binds by topic
+            rec.ranges[topic] = _range_batch(
+                batch, f.beacons.get(topic, {}), f"{path}: topic {topic!r}"
+            )
     if ros:
         from vind.interop.rosbag import convert_ros2_payloads
 
@@ -759,6 +777,37 @@ def read_mcap(path: Path, topics: list[str] | None = None) -> Recording:
             upto,
         )
     return rec
+
+
+def _beacons_metadata(text: str, source: str) -> dict[int, tuple[float, ...]]:
+    try:
+        raw = json.loads(text)
+        return {int(k): tuple(float(c) for c in v) for k, v in raw.items()}
+    except (ValueError, TypeError, AttributeError) as err:
+        raise InteropError(
+            f"{source}: beacons metadata: expected {{id: [x, y(, z)]}}: {err}"
+        ) from err
+
+
+def _range_batch(
+    batch: MessageBatch, surveyed: Mapping[int, tuple[float, ...]], source: str
+) -> RangeBatch:
+    """``Range`` messages as a :class:`RangeBatch`: the beacon positions the channel's
+    metadata gives (2D ones included), else those the messages carry (the last one given)."""
+    v = batch.values
+    beacons: dict[int, tuple[float, ...]] = {}
+    for row in v[np.all(np.isfinite(v[:, 2:5]), axis=1)]:
+        beacons[int(row[1])] = (float(row[2]), float(row[3]), float(row[4]))
+    beacons.update(surveyed)
+    return RangeBatch.build(
+        batch.stamps_ns,
+        v[:, 0],
+        batch.covariance[:, 0, 0],
+        v[:, 1].astype(np.int64),  # Range's beacon id is an integer the message holds as a double
+        beacons,
+        frame_id=batch.frame_id,
+        source=source,
+    )
 
 
 #: The readers of this module, for the registry (:mod:`vind.interop.readers`).

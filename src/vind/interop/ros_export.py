@@ -579,7 +579,7 @@ def _mcap_topic(name: str, parts_of_source: int) -> str:
 
 def _write_vind(rec: Recording, path: Path, report: ConvertReport) -> None:
     from vind.interop.mcap_file import RecordingWriter
-    from vind.msg import encode, proto_class, schema_of
+    from vind.msg import encode, proto_class, schema_of, sensor_message
 
     per_source: dict[str, int] = defaultdict(int)
     for name in rec.streams:
@@ -616,11 +616,32 @@ def _write_vind(rec: Recording, path: Path, report: ConvertReport) -> None:
                     payload = bytes(T.store.serialize_cdr(msg, "sensor_msgs/msg/NavSatFix"))
                     rows.append((log, cid, payload, i, int(g.stamps_ns[i])))
                 report.topics[topic] = ("sensor_msgs/msg/NavSatFix", len(g))
+        schema = schema_of(proto_class(MessageKind.RANGE))
+        for topic, rb in sorted(rec.ranges.items()):
+            # as Range messages on the recording's range topic, each with its beacon's surveyed
+            # position where the recording has one (reading them back gives the same ranges)
+            cid = w.channel(
+                topic, MessageKind.RANGE.full_name, schema, "vind convert", 0, beacons=rb.beacons
+            )
+            logs = _log_times(rec.receive_stamps_ns.get(topic), rb.stamps_ns)
+            for i in range(len(rb)):
+                # a message carries a 3D position only: a beacon surveyed in the plane is in the
+                # channel's metadata alone (its height stays the configuration's business)
+                pos = tuple(rb.beacons.get(int(rb.beacon_id[i]), ()))
+                where = pos if len(pos) == 3 else (math.nan,) * 3
+                m = sensor_message(
+                    MessageKind.RANGE,
+                    int(rb.stamps_ns[i]),
+                    [float(rb.range_m[i]), float(rb.beacon_id[i]), *where],
+                    [[float(rb.variance_m2[i])]],
+                    frame_id=rb.frame_id,
+                    seq=i,
+                )
+                rows.append((logs[i], cid, encode(m), i, m.stamp_ns))
+            report.topics[topic] = (MessageKind.RANGE.full_name, len(rb))
         rows.sort(key=lambda r: r[0])
         for log, cid, payload, seq, stamp in rows:
             w.write(cid, payload, seq=seq, receive_ns=log, stamp_ns=stamp)
-    for name, batch in rec.ranges.items():
-        report.left_out[name] = f"{len(batch)} ranges: not written by vind convert"
 
 
 def write_recording(

@@ -351,3 +351,29 @@ def test_cli(bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "exists" in capsys.readouterr().err
     assert main(["convert", str(tmp_path / "nothing.bag"), str(tmp_path / "o.mcap")]) == 1
     assert "no such file or folder" in capsys.readouterr().err
+
+
+def test_ranges_go_into_a_vind_recording_and_come_back(tmp_path: Path) -> None:
+    from vind.interop import Recording
+    from vind.interop.recording import RangeBatch
+    from vind.interop.ros_export import write_recording
+
+    # four beacons, two surveyed in 3D, one in the plane, one unknown; one variance not given
+    ranges = RangeBatch.build(
+        np.arange(1, 9, dtype=np.int64) * 100_000_000,
+        np.array([1.0, 2.0, 3.0, 4.0, 1.5, 2.5, 3.5, 4.5]),
+        np.array([1e-4, 1e-4, np.nan, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4]),
+        np.array([1, 2, 3, 4, 1, 2, 3, 4]),
+        {1: (0.0, 0.0, 2.0), 2: (5.0, 0.0, 2.5), 3: (5.0, 4.0)},
+        frame_id="radio",
+    )
+    rec = Recording("synthetic", ranges={"uwb": ranges})
+    out = tmp_path / "ranges.mcap"
+    report = write_recording(rec, out, "vind")
+    assert report.topics["uwb"] == ("vind.v1.Range", 8) and not report.left_out
+    back = open_recording(out).ranges["uwb"]
+    for field in ("stamps_ns", "range_m", "variance_m2", "beacon_id"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(ranges, field))
+    # a beacon surveyed in the plane comes back in the plane; an unsurveyed one stays unknown
+    assert back.beacons == {1: (0.0, 0.0, 2.0), 2: (5.0, 0.0, 2.5), 3: (5.0, 4.0)}
+    assert back.frame_id == "radio"
