@@ -161,7 +161,10 @@ class _Problems:
         self.lines: list[str] = []
 
     def add(self, path: KeyPath, message: str) -> None:
-        self.lines.append(str(self.doc.problem(path, message)))
+        # a value read twice (frequency: by the filter and by its sensors' rates) is one problem
+        line = str(self.doc.problem(path, message))
+        if line not in self.lines:
+            self.lines.append(line)
 
 
 def _is_filter_params(data: Mapping[str, Any]) -> bool:
@@ -255,7 +258,12 @@ def _config_vector(params: Mapping[str, Any], key: str, p: _Problems, path: KeyP
         or len(value) != _N
         or not all(isinstance(v, bool) for v in value)
     ):
-        got = f"{len(value)} values" if isinstance(value, list) else show(value)
+        if isinstance(value, list) and len(value) == _N:
+            # the right length: name the entry that is no boolean, and which state it is
+            i = next(i for i, v in enumerate(value) if not isinstance(v, bool))
+            got = f"{show(value[i])} for {RL_STATES[i]} (entry {i})"
+        else:
+            got = f"{len(value)} values" if isinstance(value, list) else show(value)
         p.add((*path, key), f"expected 15 booleans ({' '.join(RL_STATES)}), got {got}")
         return [False] * _N
     return list(value)

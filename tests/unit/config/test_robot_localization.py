@@ -181,13 +181,18 @@ def test_filter_type_override() -> None:
             r"p\.yaml:2:14: filter_type: expected ekf or ukf \(robot_localization's filters\), "
             r"got 'pf'",
         ),
+        (
+            "frequency: 30\nodom0: /odom\nodom0_config: [nope" + ", true" * 14 + "]\n",
+            r"p\.yaml:3:1: odom0_config: expected 15 booleans \(.*\), got 'nope' for x \(entry 0\)",
+        ),
         ("a: [\n", r"p\.yaml:2:1: invalid YAML"),
         ("just: text\n", r"expected the parameters of a robot_localization filter node"),
     ],
 )
 def test_problems_name_the_position(text: str, message: str) -> None:
-    with pytest.raises(ConfigError, match=message):
+    with pytest.raises(ConfigError, match=message) as err:
         convert_robot_localization(text, "p.yaml")
+    assert len(err.value.problems) == len(set(err.value.problems))  # each said once
 
 
 def test_unknown_mount_or_rate_is_an_error() -> None:
