@@ -78,13 +78,36 @@ def run_mat(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_kitti(args: argparse.Namespace) -> int:
+def _trajectories(paths: list[Path]) -> list[tuple[Path, Any]]:
+    """Each input's trajectories: a filter's output, or else a data set's ground truth in any
+    format vind evaluate reads as a reference (KITTI's tools want the truth in their format
+    too)."""
     from vind.cli.cmd_evaluate import load_estimates
+    from vind.errors import VindError
+    from vind.tools.references import read_reference
+
+    out: list[tuple[Path, Any]] = []
+    for p in paths:
+        try:
+            out += load_estimates([p])
+        except VindError as as_estimate:
+            if not p.exists():
+                raise
+            try:
+                out.append((p, read_reference(p)))
+            except VindError as as_reference:
+                raise VindError(
+                    f"{p}: neither a trajectory ({as_estimate}) nor a reference ({as_reference})"
+                ) from as_reference
+    return out
+
+
+def run_kitti(args: argparse.Namespace) -> int:
     from vind.errors import InteropError
     from vind.interop.outputs import check_output_file
     from vind.tools.export import kitti_times_path, write_kitti
 
-    trajs = load_estimates(list(args.trajectories))
+    trajs = _trajectories(list(args.trajectories))
     out: Path = args.output
     folder = len(trajs) > 1 or out.is_dir()
     if folder:

@@ -111,3 +111,19 @@ def test_kitti_of_several_trajectories_is_a_folder_and_says_it(
     assert (code, err) == (1, f"vind: error: {single}: is a file; 2 trajectories are written as "
                               "a folder of <name>.txt: name a folder\n")  # fmt: skip
     assert single.read_text() == "kept"
+
+
+def test_kitti_of_a_data_sets_ground_truth(
+    shared_data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # CMU Plaza's truth is no filter output: it is read as vind evaluate reads references
+    mat = shared_data / "range_beacons" / "plaza_cmu" / "Plaza1_.mat"
+    out = tmp_path / "plaza1.txt"
+    assert main(["export", "kitti", str(mat), "-o", str(out)]) == 0
+    assert "(9658 poses)" in capsys.readouterr().out
+    assert len(out.read_text(encoding="utf-8").splitlines()) == 9658
+    # a file that is neither says what each reading found
+    bad = tmp_path / "bad.txt"
+    bad.write_text("not a trajectory\n", encoding="utf-8")
+    assert main(["export", "kitti", str(bad), "-o", str(tmp_path / "b.txt")]) == 1
+    assert "neither a trajectory (" in capsys.readouterr().err
