@@ -41,8 +41,24 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from vind.interop.ros_export import FORMATS, convert
+    import sys
 
+    from vind.interop.ros_export import FORMATS, convert, format_of
+
+    by_name = format_of(args.output)
+    suffix = args.output.suffix
+    if (
+        args.to is not None
+        and suffix in (".mcap", ".bag")
+        and args.to != by_name
+        and not (args.to == "ros2-mcap" and suffix == ".mcap")
+    ):
+        # every reader (Vind's, rosbag, Foxglove) takes the file by its extension
+        print(
+            f"vind: warning: {args.output}: writing {FORMATS[args.to]} (--to {args.to}) under a "
+            f"name that says {FORMATS[by_name]}; readers go by the extension",
+            file=sys.stderr,
+        )
     report = convert(args.input, args.output, to=args.to)
     if args.quiet:
         return 0

@@ -331,6 +331,17 @@ def test_format_from_the_name_and_to() -> None:
         format_of(Path("a"), "ros3")
 
 
+def test_a_format_its_name_contradicts_is_written_with_a_warning(
+    bag: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "x.mcap"
+    assert main(["convert", str(bag), str(out), "--to", "ros1", "--quiet"]) == 0
+    assert "x.mcap: writing a ROS 1 bag" in capsys.readouterr().err
+    # a ROS 2 bag with mcap storage may well be called .mcap: no warning
+    assert main(["convert", str(bag), str(tmp_path / "y.mcap"), "--to", "ros2-mcap", "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
 def test_an_existing_output_is_refused(bag: Path, tmp_path: Path) -> None:
     out = tmp_path / "x.bag"
     out.write_bytes(b"keep")
