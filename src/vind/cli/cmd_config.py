@@ -408,6 +408,8 @@ def _from_robot_localization(args: argparse.Namespace) -> int:
         raise VindError(f"cannot read {args.params}: {err}") from None
     if args.replay is not None and args.replay_output is None:
         raise VindError("--replay needs --replay-output DIR (where vind replay writes)")
+    if args.replay_output is not None and args.replay is None:
+        raise VindError("--replay-output goes with --replay RECORDING (nothing to replay)")
     system = Path(args.output).stem if args.output else None
     conv = convert_robot_localization(
         source,

@@ -53,7 +53,9 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--config", type=Path, help="the replay's configuration (NIS and timing)")
     p.add_argument(
-        "--recording", type=Path, help="the recording (default: the source in summary.json)"
+        "--recording",
+        type=Path,
+        help="with --config: the recording (default: the source in summary.json)",
     )
     p.set_defaults(func=run)
 
@@ -61,8 +63,12 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from vind.apps.report import write_report
     from vind.cli.cmd_evaluate import reference_frame
+    from vind.errors import VindError
     from vind.tools.references import parse_datum
 
+    if args.recording is not None and args.config is None:
+        # the recording is read only to re-run the filter for its NIS, which needs the config
+        raise VindError("--recording goes with --config CONFIG (the replay's configuration)")
     page = write_report(
         args.out_dir,
         reference=args.reference,

@@ -160,6 +160,7 @@ def test_from_robot_localization_writes_and_names_what_it_dropped(
         ),
         (["--mount", "imu0=1,2"], "--mount: expected NAME=x,y,z,yaw,pitch,roll"),
         (["--replay", "x.bag"], "--replay needs --replay-output DIR"),
+        (["--replay-output", "out"], "--replay-output goes with --replay RECORDING"),
     ],
 )
 def test_from_robot_localization_errors(

@@ -18,3 +18,11 @@ def test_a_non_finite_reference_offset_is_a_usage_error(
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert f"--reference-time-offset-s: expected a finite number, got '{value}'" in err
+
+
+def test_a_recording_without_its_configuration_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # it is read only to re-run the filter, which needs the configuration: never ignored
+    assert main_module.main(["report", str(tmp_path), "--recording", "run.mcap"]) == 1
+    assert "--recording goes with --config CONFIG" in capsys.readouterr().err
