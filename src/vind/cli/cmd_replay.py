@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 from typing import Any
 
 from vind.cli._help import RECORDING_FORMATS, RegistryHelpFormatter
+from vind.cli.cmd_topic import finite_positive
 
 __all__ = ["register"]
 
@@ -37,24 +37,12 @@ def register(sub: Any) -> None:
     )
     p.add_argument(
         "--rate",
-        type=_rate,
+        type=finite_positive,  # inf would schedule every message at once, nan never
         help="publish the recording through the transport at RATE x real time into live filter "
         "nodes (default: feed the filters directly, as fast as possible)",
     )
     p.add_argument("--quiet", "-q", action="store_true", help="print only errors")
     p.set_defaults(func=run)
-
-
-def _rate(text: str) -> float:
-    """A finite positive factor: ``inf`` would schedule every message at once (most arrive
-    late and are dropped), ``nan`` compares false with every deadline."""
-    try:
-        rate = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(rate) and rate > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite positive factor, got {text!r}")
-    return rate
 
 
 def run(args: argparse.Namespace) -> int:

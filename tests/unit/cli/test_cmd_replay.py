@@ -75,5 +75,6 @@ def test_a_rate_that_is_not_finite_and_positive_is_a_usage_error(
         main(["replay", str(CONFIG), str(recording), "-o", str(tmp_path / "o"), "--rate", rate])
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert f"argument --rate: expected a finite positive factor, got {rate!r}" in err
+    want = "a positive number" if rate == "0" else "a finite number"
+    assert f"argument --rate: expected {want}, got {rate!r}" in err
     assert not (tmp_path / "o").exists()
