@@ -1,9 +1,11 @@
 """The rule of every command that writes a new file or folder: an existing one is refused.
 
 A recording or a converted bag is the result of minutes of work; writing over it because the
-same name was typed twice loses it without a word. So ``vind convert`` and ``vind record``
-refuse an existing output with one line naming it, before they start; ``vind record --force``
-is the explicit way to overwrite.
+same name was typed twice loses it without a word. So ``vind convert``, ``vind record``,
+``vind export`` and ``vind calibrate`` refuse an existing output with one line naming it,
+before they start (:func:`refuse_existing`; :func:`check_output_file` also refuses a folder,
+an input of the command and a file inside a folder it reads); ``--force`` is the explicit way
+to overwrite, where a command has it.
 """
 
 from __future__ import annotations
