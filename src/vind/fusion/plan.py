@@ -239,12 +239,19 @@ def stream_sources(config: VindConfig) -> list[tuple[Sensor, str, str | None, st
             if sensor.name in seen:
                 continue
             seen.add(sensor.name)
-            for stream in sensor.streams:
-                if sensor.message == "Range":
-                    out.append((sensor, stream.topic, range_recording_topic(sensor), "range"))
-                else:
-                    out.append((sensor, stream.topic, *_recording_binding(sensor, stream)))
+            out += [(sensor, live, rec, part) for _, live, rec, part in _sensor_sources(sensor)]
     return out
+
+
+def _sensor_sources(sensor: Sensor) -> list[tuple[MessageKind, str, str | None, str]]:
+    """(kind, live topic, recorded topic, part) of each of a sensor's streams."""
+    if sensor.message == RANGE_MESSAGE:
+        (stream,) = sensor.streams
+        return [(MessageKind.RANGE, stream.topic, range_recording_topic(sensor), "range")]
+    return [
+        (kind_from_name(st.message), st.topic, *_recording_binding(sensor, st))
+        for st in sensor.streams
+    ]
 
 
 def range_recording_topic(sensor: Sensor) -> str:
@@ -441,36 +448,35 @@ def fused_twice(config: VindConfig) -> list[tuple[tuple[str, ...], str]]:
     those messages twice and trust it twice as much. (Disjoint masks, one sensor taking the
     position and another the heading, are fine.) From the configuration alone: ``vind config
     check`` says it, and :func:`build_fusion` refuses it."""
-    out: list[tuple[tuple[str, ...], str]] = []
-    for f in config.filters():
-        first: dict[tuple[str, str], tuple[str, set[str]]] = {}
-        for sensor in config.sensors_for_filter(f.name):
-            bound: list[tuple[MessageKind, str | None, str]]
-            if sensor.message == RANGE_MESSAGE:
-                bound = [(MessageKind.RANGE, range_recording_topic(sensor), "range")]
-            else:
-                bound = [
-                    (kind_from_name(st.message), *_recording_binding(sensor, st))
-                    for st in sensor.streams
-                ]
-            mask = sensor.params.mask
-            for kind, topic, part in bound:
-                if topic is None:
-                    continue
-                used = set(mask) if mask is not None else set(MESSAGE_LAYOUTS[kind].components)
-                other, other_used = first.setdefault((topic, part), (sensor.name, used))
-                common = sorted(used & other_used)
-                if other != sensor.name and common:
-                    out.append(
-                        (
-                            ("parameters", "sensors", sensor.name, "driver"),
-                            f"filter {f.name}: {other} and {sensor.name} both read "
-                            f"{topic}#{part} and use {', '.join(common)} of it: the filter "
-                            "would fuse each message "
-                            "twice and trust it twice as much; bind one to another stream "
-                            "(driver.options topic/part) or give them disjoint masks",
-                        )
+    return [
+        (("parameters", "sensors", sensor, "driver"), f"filter {f.name}: {why}")
+        for f in config.filters()
+        for sensor, why in _fused_twice_by(config, f)
+    ]
+
+
+def _fused_twice_by(config: VindConfig, f: Filter) -> list[tuple[str, str]]:
+    """(sensor, why) for :func:`fused_twice`, for one filter."""
+    out: list[tuple[str, str]] = []
+    first: dict[tuple[str, str], tuple[str, set[str]]] = {}
+    for sensor in config.sensors_for_filter(f.name):
+        mask = sensor.params.mask
+        for kind, _live, topic, part in _sensor_sources(sensor):
+            if topic is None:
+                continue
+            used = set(mask) if mask is not None else set(MESSAGE_LAYOUTS[kind].components)
+            other, other_used = first.setdefault((topic, part), (sensor.name, used))
+            common = sorted(used & other_used)
+            if other != sensor.name and common:
+                out.append(
+                    (
+                        sensor.name,
+                        f"{other} and {sensor.name} both read {topic}#{part} and use "
+                        f"{', '.join(common)} of it: the filter would fuse each message twice "
+                        "and trust it twice as much; bind one to another stream "
+                        "(driver.options topic/part) or give them disjoint masks",
                     )
+                )
     return out
 
 
@@ -561,11 +567,9 @@ def build_fusion(
                         relative=p.relative,
                     )
                 )
-    twice = [
-        message for _, message in fused_twice(config) if message.startswith(f"filter {f.name}:")
-    ]
+    twice = _fused_twice_by(config, f)
     if twice:
-        raise ConfigError(f"filters.{f.name}: {twice[0].split(': ', 1)[1]}")
+        raise ConfigError(f"filters.{f.name}: {twice[0][1]}")
     x0, P0 = _initial_belief(f, base)
     if extra:  # the calibration states: configured initial values, independent of the rest
         nb = P0.shape[0]
