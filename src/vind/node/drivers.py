@@ -32,9 +32,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import logging
-import math
 import sys
-import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
@@ -330,35 +328,28 @@ def make_driver(node: Any, config: VindConfig, sensor: Sensor, start_ns: int) ->
     return spec.factory(node, config, sensor, options, start_ns)
 
 
-#: How often a node restates that a driver's data ended [s] (its health stays DEGRADED).
-END_RESTATE_S = 1.0
-
-
 def attach_drivers(node: Any, drivers: Iterable[Driver], period_s: float = 0.002) -> None:
     """Poll ``drivers`` on ``node``'s loop every ``period_s`` (they publish what is due).
 
     A driver whose data end (a simulated run's length, a recording's last message: one with
-    an ``end_note``) leaves the node DEGRADED with that note as its last error from then on:
-    the sensor is silent for good, and a node that says OK would hide it."""
+    an ``end_note``) leaves the node DEGRADED with that note as a lasting condition
+    (:meth:`~vind.node.Node.set_condition`): the sensor is silent for good, and a node that
+    says OK would hide it."""
     due = list(drivers)
     if not due:
         return
-    restate_at: dict[int, float] = {}
+    ended: set[int] = set()
 
     def pump() -> None:
         now = node.clock.now_ns()
         for i, d in enumerate(due):
             d.poll(now)
             note = getattr(d, "end_note", None)
-            if note is None or not d.done:
+            if note is None or i in ended or not d.done:
                 continue
-            mono = time.monotonic()
-            if mono < restate_at.get(i, -math.inf):
-                continue
-            if i not in restate_at:
-                log.warning("%s: %s", node.name, note)
-            restate_at[i] = mono + END_RESTATE_S
-            node.set_error(note)
+            ended.add(i)
+            log.warning("%s: %s", node.name, note)
+            node.set_condition(f"driver {i}", note)
 
     node.timer(period_s, pump)
 

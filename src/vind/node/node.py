@@ -122,6 +122,8 @@ class Node:
         #: diverged belief), by reason; NodeStatus adds the subscribers' own rejections
         self.rejections: dict[str, int] = {}
         self._last_error_s = -1e9
+        #: lasting problems by key (:meth:`set_condition`): DEGRADED while any is set
+        self._conditions: dict[str, str] = {}
         self._error_log_s = -1e9
         self._fatal = False
         self._problems_seen = 0
@@ -624,6 +626,17 @@ class Node:
         self.last_error_stamp_ns = self.clock.now_ns()
         self._last_error_s = time.monotonic()
 
+    def set_condition(self, key: str, message: str | None) -> None:
+        """Set (or, with None, clear) a lasting problem under ``key``: a sensor a filter has
+        not heard from, a driver whose data ended. The node is DEGRADED while any is set, not
+        just for a while as after :meth:`set_error`, and a new or changed one becomes its last
+        error."""
+        if message is None:
+            self._conditions.pop(key, None)
+        elif self._conditions.get(key) != message:
+            self._conditions[key] = message
+            self.set_error(message)
+
     def note_rejection(self, reason: str) -> None:
         """Count one message refused for ``reason`` (shown in ``NodeStatus``)."""
         self.rejections[reason] = self.rejections.get(reason, 0) + 1
@@ -687,6 +700,8 @@ class Node:
             return HEALTH_STOPPING
         if self._fatal:
             return HEALTH_ERROR
+        if self._conditions:
+            return HEALTH_DEGRADED
         now = time.monotonic()
         period = max(self.options.status_period_s, 1.0)
         if now - self._last_error_s < 2 * period:

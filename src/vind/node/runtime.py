@@ -462,12 +462,14 @@ class FilterNode:
     def publish_diagnostics(self) -> None:
         pb = self.diagnostics()
         missing = sorted({d.sensor for d in pb.sensors if d.missing})
-        if missing and self.core.fed:
-            # said again every second while it lasts: the node stays DEGRADED, and vind top and
-            # vind doctor show why (its estimates carry SENSOR_MISSING)
-            self.node.set_error(
-                f"{self.name}: no data from {', '.join(missing)} for longer than its timeout_s"
-            )
+        # DEGRADED while it lasts, OK again when they are back; vind top and vind doctor show
+        # why (its estimates carry SENSOR_MISSING)
+        self.node.set_condition(
+            f"{self.name}: missing",
+            f"{self.name}: no data from {', '.join(missing)} for longer than its timeout_s"
+            if missing and self.core.fed
+            else None,
+        )
         self._diag_pub.publish_raw(pb)
 
     def _on_set_pose(self, msg: SensorMessage) -> None:

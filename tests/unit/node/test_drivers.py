@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -196,9 +197,11 @@ def test_a_driver_whose_data_ended_leaves_its_node_degraded() -> None:
         system.spin_until(lambda: driver.done and node.last_error == driver.end_note)
         assert node.health() == HEALTH_DEGRADED
         assert driver.end_note == "pose: no more data (its replay driver ended)"
-        # and it says so again while it lasts, not once
-        node.last_error = ""
-        system.spin_until(lambda: node.last_error == driver.end_note, timeout_s=3)
+        # and stays so while it lasts, past the while a passing error degrades a node for
+        deadline = time.monotonic() + 2.5
+        while time.monotonic() < deadline:
+            system.spin_once(0.05)
+        assert node.health() == HEALTH_DEGRADED and node.last_error == driver.end_note
 
 
 def test_a_simulated_run_says_when_it_ends_and_how_to_make_it_longer() -> None:

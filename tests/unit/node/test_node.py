@@ -328,3 +328,20 @@ def test_run_until_signal() -> None:
     assert node.run_until_signal() == signal.SIGTERM
     assert node.closed
     assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_a_condition_degrades_the_node_while_it_lasts() -> None:
+    # no directory: nothing else (an unconnected agent) degrades it meanwhile
+    options = NodeOptions(directory=DirectoryOptions(endpoint=None), status_period_s=0)
+    node = Node("cond", options)
+    assert node.health() == HEALTH_OK
+    node.set_condition("gps", "gps: no data")
+    assert node.health() == HEALTH_DEGRADED and node.last_error == "gps: no data"
+    node.set_error("something else")
+    node.set_condition("gps", "gps: no data")  # unchanged: the newer error stays the last
+    assert node.last_error == "something else"
+    time.sleep(2.1)  # past the while set_error degrades a node for (status period ≤ 1 s)
+    assert node.health() == HEALTH_DEGRADED  # the condition holds it
+    node.set_condition("gps", None)
+    assert node.health() == HEALTH_OK
+    node.close()
